@@ -1,0 +1,18 @@
+# Time scheme and plant (ROS 2 params file). See README "How time works".
+/**:
+  ros__parameters:
+    time:
+      plant_rate: 1000          # plant integration steps per second [Hz] (RK4)
+      control_rate: 200         # control tick: fast sensors, filters, observer, controller [Hz]
+      slow_rate: 3              # star tracker and camera [Hz]
+      alarm_rate: 10            # re-publication of /observer/alarm and /control/mode [Hz]
+      diagnostics_rate: 1       # [Hz]
+    plant:
+      initial:                  # defaults; a scenario's `initial` overrides
+        joint_positions: [0.0, 0.6, 0.0, -1.2, 0.0, 0.6, 0.0]   # [rad]
+        attitude: [0.0, 0.0, 0.0, 1.0]                        # x y z w, R_tb
+        joint_velocities: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] # [rad/s]
+        base_angular_velocity: [0.0, 0.0, 0.0]                # omega_b [rad/s]
+        base_linear_velocity: [0.0, 0.0, 0.0]                 # v_b [m/s]
+        base_position: [0.0, 0.0, 0.0]                        # p_tb in T [m]
+        gimbal_angles: [0.0, 0.0, 0.0, 0.0]                   # [rad]

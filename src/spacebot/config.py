@@ -1,0 +1,190 @@
+"""Configuration as data: loading the ``config/*.yaml`` files and validating values.
+
+Every config file is a ROS 2 parameters file (``/**: ros__parameters: ...``) so the
+nodes load it with ``--ros-args --params-file`` and the pure cores read the very same
+file through :func:`load_config`. Validation errors are :class:`ConfigError` with one
+line that names the file and the dotted key.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+CONFIG_FILES = ("robot.yaml", "actuators.yaml", "sensors.yaml", "sim.yaml",
+                "control.yaml", "observer.yaml")
+
+
+class ConfigError(ValueError):
+    """A bad configuration or scenario value; the message is one line naming file and key."""
+
+
+def default_config_dir() -> Path:
+    """The repository's ``config/`` directory (``SPACEBOT_CONFIG`` overrides)."""
+    import os
+    env = os.environ.get("SPACEBOT_CONFIG")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "config"
+
+
+def _params_block(doc: Any, path: Path, node: str | None) -> dict:
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: expected a mapping at top level")
+    out: dict = {}
+    for key in ("/**", node):
+        if key is None or key not in doc:
+            continue
+        block = doc[key]
+        if not isinstance(block, dict) or "ros__parameters" not in block:
+            raise ConfigError(f"{path}: {key}: expected a 'ros__parameters' mapping")
+        out.update(block["ros__parameters"] or {})
+    return out
+
+
+class Section:
+    """A validated view of one mapping of a config or scenario file.
+
+    ``Section(data, source, prefix)`` remembers where it came from so that every
+    accessor error reads ``<file>: <prefix.key>: <what is wrong>``.
+    """
+
+    def __init__(self, data: Mapping, source: str, prefix: str = ""):
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{source}: {prefix or '<root>'}: expected a mapping")
+        self.data = data
+        self.source = source
+        self.prefix = prefix
+
+    def _key(self, key: str) -> str:
+        return f"{self.prefix}.{key}" if self.prefix else key
+
+    def error(self, key: str, msg: str) -> ConfigError:
+        return ConfigError(f"{self.source}: {self._key(key)}: {msg}")
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default: Any = ...) -> Any:
+        if key not in self.data:
+            if default is ...:
+                raise self.error(key, "missing key")
+            return default
+        return self.data[key]
+
+    def section(self, key: str) -> "Section":
+        return Section(self.raw(key), self.source, self._key(key))
+
+    def keys(self):
+        return list(self.data.keys())
+
+    def check_keys(self, allowed: Sequence[str]) -> None:
+        """Unknown keys are an error, never silently ignored."""
+        for k in self.data:
+            if k not in allowed:
+                raise self.error(str(k), f"unknown key (allowed: {', '.join(allowed)})")
+
+    def float(self, key: str, default: Any = ..., *, positive: bool = False,
+              nonneg: bool = False) -> float:
+        v = self.raw(key, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.error(key, f"expected a number, got {v!r}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise self.error(key, f"expected a finite number, got {v}")
+        if positive and v <= 0.0:
+            raise self.error(key, f"expected a positive number, got {v}")
+        if nonneg and v < 0.0:
+            raise self.error(key, f"expected a non-negative number, got {v}")
+        return v
+
+    def int(self, key: str, default: Any = ..., *, positive: bool = False) -> int:
+        v = self.raw(key, default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.error(key, f"expected an integer, got {v!r}")
+        if positive and v <= 0:
+            raise self.error(key, f"expected a positive integer, got {v}")
+        return int(v)
+
+    def bool(self, key: str, default: Any = ...) -> bool:
+        v = self.raw(key, default)
+        if not isinstance(v, bool):
+            raise self.error(key, f"expected true or false, got {v!r}")
+        return v
+
+    def str(self, key: str, default: Any = ..., *, choices: Sequence[str] | None = None) -> str:
+        v = self.raw(key, default)
+        if not isinstance(v, str):
+            raise self.error(key, f"expected a string, got {v!r}")
+        if choices is not None and v not in choices:
+            raise self.error(key, f"expected one of {', '.join(choices)}, got {v!r}")
+        return v
+
+    def vector(self, key: str, length: int | None = None, default: Any = ..., *,
+               positive: bool = False, nonneg: bool = False) -> np.ndarray:
+        v = self.raw(key, default)
+        return as_vector(v, length, lambda m: self.error(key, m), positive=positive,
+                         nonneg=nonneg)
+
+    def str_list(self, key: str, default: Any = ...) -> tuple[str, ...]:
+        v = self.raw(key, default)
+        if not isinstance(v, (list, tuple)) or not all(isinstance(s, str) for s in v):
+            raise self.error(key, f"expected a list of strings, got {v!r}")
+        return tuple(v)
+
+
+def as_vector(v: Any, length: int | None, err, *, positive: bool = False,
+              nonneg: bool = False) -> np.ndarray:
+    """Validate ``v`` as a finite float vector of ``length``; ``err(msg)`` builds the error."""
+    if isinstance(v, (str, bytes)) or not hasattr(v, "__len__"):
+        raise err(f"expected a list of numbers, got {v!r}")
+    if any(isinstance(x, bool) or not isinstance(x, (int, float, np.floating, np.integer))
+           for x in v):
+        raise err(f"expected a list of numbers, got {list(v)!r}")
+    a = np.asarray(v, dtype=float)
+    if length is not None and a.shape != (length,):
+        raise err(f"expected {length} numbers, got {a.size}")
+    if not np.all(np.isfinite(a)):
+        raise err(f"expected finite numbers, got {a.tolist()}")
+    if positive and np.any(a <= 0.0):
+        raise err(f"expected positive numbers, got {a.tolist()}")
+    if nonneg and np.any(a < 0.0):
+        raise err(f"expected non-negative numbers, got {a.tolist()}")
+    return a
+
+
+class Config:
+    """All ``config/*.yaml`` files of a config directory, merged per top-level key.
+
+    ``cfg.section("observer")`` returns a :class:`Section` whose errors name the file
+    the key came from.
+    """
+
+    def __init__(self, config_dir: str | Path | None = None, node: str | None = None):
+        self.dir = Path(config_dir) if config_dir is not None else default_config_dir()
+        if not self.dir.is_dir():
+            raise ConfigError(f"{self.dir}: config directory not found")
+        self._blocks: dict[str, tuple[dict, str]] = {}
+        for name in CONFIG_FILES:
+            path = self.dir / name
+            if not path.exists():
+                continue
+            try:
+                doc = yaml.safe_load(path.read_text())
+            except yaml.YAMLError as exc:
+                raise ConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
+            for key, value in _params_block(doc, path, node).items():
+                self._blocks[key] = (value, str(path))
+
+    def section(self, key: str) -> Section:
+        if key not in self._blocks:
+            raise ConfigError(f"{self.dir}: no config file defines '{key}' "
+                              f"(looked in {', '.join(CONFIG_FILES)})")
+        data, source = self._blocks[key]
+        return Section(data, source, key)
+
+    def path(self, relative: str) -> Path:
+        return (self.dir / relative).resolve()

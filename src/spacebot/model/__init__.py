@@ -1,0 +1,1 @@
+"""Robot description and the centroidal quantities of paper sections II-III."""

@@ -1,0 +1,1 @@
+"""Plant simulator: multibody (pinocchio) + VSCMG rotors + thrusters + contacts."""

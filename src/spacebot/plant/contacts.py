@@ -1,0 +1,104 @@
+"""External contacts of a scenario: applied forces and penalty obstacles.
+
+Obstacle distances come from coal through pinocchio's GeometryModel (the URDF collision
+geometry: the base box and the link cylinders). On penetration depth ``delta > 0`` the
+robot receives the frictionless normal force ``-max(0, k delta + c delta_dot) n`` at its
+witness point, with ``n`` the unit normal from robot to obstacle.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from ..model.robot import RobotModel
+from ..scenario import Scenario
+
+
+@dataclass
+class ContactSample:
+    """One active contact at one instant (truth)."""
+
+    link: str
+    point_link: np.ndarray    # [m], link frame
+    point_world: np.ndarray   # [m], T
+    force_world: np.ndarray   # [N], T
+
+
+class ContactModel:
+    """Evaluates the scenario's contacts; wrenches go to pinocchio's fext (local frames)."""
+
+    def __init__(self, robot: RobotModel, scenario: Scenario):
+        self.robot = robot
+        self.applied = scenario.applied_forces
+        self.obstacles = scenario.obstacles
+        self._geom = None
+        if self.obstacles:
+            g = robot.geom.copy()
+            robot_geoms = list(range(g.ngeoms))
+            self._geom_link = {}
+            for gid in robot_geoms:
+                go = g.geometryObjects[gid]
+                self._geom_link[gid] = robot.model.frames[go.parentFrame].name
+            self._pair_info = []
+            for k, ob in enumerate(self.obstacles):
+                shape = coal.Sphere(ob.radius) if ob.shape == "sphere" else coal.Box(*ob.size)
+                oid = g.addGeometryObject(pin.GeometryObject(
+                    f"obstacle_{k}", 0, pin.SE3(np.eye(3), ob.center), shape))
+                for gid in robot_geoms:
+                    g.addCollisionPair(pin.CollisionPair(gid, oid))
+                    self._pair_info.append((gid, k))
+            self._geom = g
+            self._gdata = g.createData()
+
+    @property
+    def has_any(self) -> bool:
+        return bool(self.applied) or bool(self.obstacles)
+
+    def evaluate(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data,
+                 fext: list) -> list[ContactSample]:
+        """Add the contact wrenches at time t to ``fext`` (pin.Force per joint, local).
+
+        ``data`` must hold forwardKinematics(q, v). Returns the active contacts.
+        """
+        out: list[ContactSample] = []
+        model = self.robot.model
+        for c in self.applied:
+            if not c.active(t):
+                continue
+            jid = self.robot.link_joint[c.link]
+            oMi = data.oMi[jid]
+            f_local = c.force if c.frame == "link" else oMi.rotation.T @ c.force
+            fext[jid] = fext[jid] + pin.Force(f_local, np.cross(c.point, f_local))
+            out.append(ContactSample(c.link, c.point.copy(), oMi.act(c.point),
+                                     oMi.rotation @ f_local))
+        if self._geom is not None:
+            pin.updateGeometryPlacements(model, data, self._geom, self._gdata)
+            pin.computeDistances(self._geom, self._gdata)
+            for r, (gid, k) in zip(self._gdata.distanceResults, self._pair_info):
+                if r.min_distance >= 0.0:
+                    continue
+                ob = self.obstacles[k]
+                link = self._geom_link[gid]
+                jid = self.robot.link_joint.get(link, self._geom.geometryObjects[gid].parentJoint)
+                oMi = data.oMi[jid]
+                p_w = np.array(r.getNearestPoint1())
+                n = np.array(r.normal)
+                nn = np.linalg.norm(n)
+                if nn < 1e-12:
+                    continue
+                n /= nn
+                r_local = oMi.actInv(p_w)
+                vj = data.v[jid]
+                v_point_w = oMi.rotation @ (vj.linear + np.cross(vj.angular, r_local))
+                depth = -r.min_distance
+                mag = ob.stiffness * depth + ob.damping * float(v_point_w @ n)
+                if mag <= 0.0:
+                    continue
+                F_w = -mag * n
+                f_local = oMi.rotation.T @ F_w
+                fext[jid] = fext[jid] + pin.Force(f_local, np.cross(r_local, f_local))
+                out.append(ContactSample(link, r_local, p_w, F_w))
+        return out
