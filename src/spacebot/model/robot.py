@@ -4,8 +4,9 @@ added as gimbal and wheel bodies, and the centroidal quantities of paper section
 Generalized velocity (pinocchio's free-flyer convention, which is the paper's):
 ``nu = [v_b, omega_b, qdot]`` with v_b, omega_b the base linear/angular velocity in B
 (B at the base CoM, the base_link frame) and qdot every internal joint rate: the arm
-joints, then the gimbal rates gamma_dot, then the wheel rates omega_w (relative to
-their gimbal). Configuration ``q = [p_tb (T), quat_tb (x y z w), q_arm, gamma, theta_w]``.
+joints, then for each VSCMG its gimbal rate and its wheel rate (relative to the gimbal).
+Use the ``idx_*`` index arrays rather than positions. Configuration
+``q = [p_tb (T), quat_tb (x y z w), q_arm, (gamma_i, theta_w_i) per unit]``.
 """
 from __future__ import annotations
 
@@ -140,14 +141,13 @@ class RobotModel:
                 model.appendBodyToJoint(base, I_gimbal, X)
                 model.appendBodyToJoint(base, I_wheel, X)
             return
-        gids = []
+        # Depth-first order (gimbal_i, then its wheel_i): pinocchio's crba assumes every
+        # subtree spans a contiguous range of velocity indices.
         for i, X in enumerate(placements):
-            jid = model.addJoint(base, pin.JointModelRZ(), X, f"gimbal_{i + 1}")
-            model.appendBodyToJoint(jid, I_gimbal, pin.SE3.Identity())
-            gids.append(jid)
-        for i, gid in enumerate(gids):
-            jid = model.addJoint(gid, pin.JointModelRX(), pin.SE3.Identity(), f"wheel_{i + 1}")
-            model.appendBodyToJoint(jid, I_wheel, pin.SE3.Identity())
+            gid = model.addJoint(base, pin.JointModelRZ(), X, f"gimbal_{i + 1}")
+            model.appendBodyToJoint(gid, I_gimbal, pin.SE3.Identity())
+            wid = model.addJoint(gid, pin.JointModelRX(), pin.SE3.Identity(), f"wheel_{i + 1}")
+            model.appendBodyToJoint(wid, I_wheel, pin.SE3.Identity())
 
     # Indices ---------------------------------------------------------------------
     @property

@@ -1,0 +1,104 @@
+"""Bad configuration and scenario input stops with one line naming the file and key."""
+from __future__ import annotations
+
+import shutil
+
+import pytest
+import yaml
+
+from spacebot.config import Config, ConfigError
+from spacebot.model.robot import load_robot
+from spacebot.model.urdf_gen import generate_urdf
+from spacebot.plant.plant import PlantParams
+from spacebot.plant.thrusters import ThrusterParams
+from spacebot.scenario import parse_scenario
+
+from conftest import REPO
+
+
+def _copy_config(tmp_path):
+    d = tmp_path / "config"
+    shutil.copytree(REPO / "config", d)
+    return d
+
+
+def _edit(path, fn):
+    doc = yaml.safe_load(path.read_text())
+    fn(doc["/**"]["ros__parameters"])
+    path.write_text(yaml.safe_dump(doc))
+
+
+def _one_line(exc):
+    msg = str(exc.value)
+    assert "\n" not in msg
+    return msg
+
+
+def test_missing_key(tmp_path):
+    d = _copy_config(tmp_path)
+    _edit(d / "actuators.yaml", lambda p: p["actuators"]["thrusters"].pop("f_max"))
+    with pytest.raises(ConfigError) as e:
+        ThrusterParams.from_config(Config(d))
+    msg = _one_line(e)
+    assert "actuators.yaml" in msg and "actuators.thrusters.f_max" in msg and "missing" in msg
+
+
+def test_wrong_length(tmp_path):
+    d = _copy_config(tmp_path)
+    _edit(d / "actuators.yaml",
+          lambda p: p["actuators"]["thrusters"]["units"]["t01"].update(position_b=[1.0, 2.0]))
+    with pytest.raises(ConfigError) as e:
+        ThrusterParams.from_config(Config(d))
+    assert "actuators.thrusters.units.t01.position_b" in _one_line(e)
+    assert "expected 3 numbers, got 2" in str(e.value)
+
+
+def test_nan(tmp_path):
+    d = _copy_config(tmp_path)
+    _edit(d / "sim.yaml", lambda p: p["plant"]["initial"].update(joint_positions=[float("nan")] * 7))
+    with pytest.raises(ConfigError) as e:
+        PlantParams.from_config(Config(d))
+    assert "sim.yaml" in _one_line(e) and "plant.initial.joint_positions" in str(e.value)
+
+
+def test_non_positive_mass():
+    desc = yaml.safe_load((REPO / "config" / "robot_description.yaml").read_text())
+    desc["links"][4]["mass"] = 0.0
+    with pytest.raises(ConfigError) as e:
+        generate_urdf(desc, "robot_description.yaml")
+    assert "links[4].mass" in _one_line(e) and "positive" in str(e.value)
+
+
+def test_unphysical_inertia_rejected():
+    """Table 1's link 2 (0.026, 0.026, 0.053) breaks the triangle inequality."""
+    desc = yaml.safe_load((REPO / "config" / "robot_description.yaml").read_text())
+    desc["links"][1]["inertia"] = [0.026, 0.026, 0.053]
+    with pytest.raises(ConfigError) as e:
+        generate_urdf(desc, "robot_description.yaml")
+    assert "triangle inequality" in _one_line(e)
+
+
+def test_missing_urdf(tmp_path):
+    d = _copy_config(tmp_path)
+    (d / "robot.urdf").unlink()
+    with pytest.raises(ConfigError) as e:
+        load_robot(Config(d))
+    assert "robot.urdf" in _one_line(e)
+
+
+@pytest.mark.parametrize("doc, key", [
+    ({"duration": 1.0, "bogus": 1}, "bogus"),
+    ({"duration": -1.0}, "duration"),
+    ({"duration": 1.0, "initial": {"joint_positions": [0.0] * 6}}, "initial.joint_positions"),
+    ({"duration": 1.0, "contacts": [{"type": "applied_force", "link": "link9", "point": [0, 0, 0],
+                                     "force": [1, 0, 0], "start": 0, "duration": 1}]}, "contacts[0].link"),
+    ({"duration": 1.0, "contacts": [{"type": "obstacle", "shape": "sphere", "center": [0, 0, 0],
+                                     "radius": 0.1, "stiffness": 1e3, "damping": 1.0, "color": 1}]},
+     "contacts[0].color"),
+    ({"duration": 1.0, "controller": "magic"}, "controller"),
+])
+def test_scenario_errors(doc, key):
+    links = ("base_link",) + tuple(f"link{i}" for i in range(1, 8))
+    with pytest.raises(ConfigError) as e:
+        parse_scenario(doc, "s.yaml", link_names=links)
+    assert _one_line(e).startswith(f"s.yaml: {key}:")

@@ -1,0 +1,82 @@
+"""Robot model: the centroidal quantities of paper sections II-III against independent
+computations (pinocchio crba / centroidal momentum), and the URDF against its source."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spacebot.model import urdf_gen
+
+from conftest import REPO
+
+
+def _random_state(robot, rng):
+    quat = rng.normal(size=4)
+    gamma = rng.uniform(-1, 1, robot.vscmg.count) if robot.idx_v_gimbal.size else None
+    q = robot.configuration(rng.normal(size=3), quat, rng.uniform(-1.5, 1.5, robot.n_arm),
+                            gamma, None if gamma is None else rng.uniform(0, 6, gamma.size))
+    v = rng.normal(scale=0.3, size=robot.nv)
+    return q, v
+
+
+def test_urdf_matches_description():
+    """config/robot.urdf is exactly what config/robot_description.yaml generates."""
+    assert urdf_gen.main(["--config", str(REPO / "config"), "--check"]) == 0
+
+
+def test_mass_and_links(robot):
+    """Total mass is Table 1's sum (the VSCMG masses are part of the base, eq. 65)."""
+    assert robot.mass == pytest.approx(150 + 2.71 + 2.71 + 2.54 + 2.50 + 1.30 + 1.57 + 0.2)
+    assert robot.n_arm == 7 and robot.n_int == 7 + 8
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_decoupling_eq13(robot, seed):
+    """Gamma^-T M Gamma^-1 = blockdiag(m E, M*) (eq. 13): the translational block is m E
+    with zero coupling, and M* (eq. 33) is its lower-right block. Tolerance 1e-10
+    relative: two linear solves on a matrix with condition number ~1e4."""
+    rng = np.random.default_rng(seed)
+    q, _ = _random_state(robot, rng)
+    c = robot.centroidal(q)
+    Gi = np.linalg.inv(c.Gamma)
+    T = Gi.T @ c.M @ Gi
+    scale = np.abs(c.M).max()
+    np.testing.assert_allclose(T[0:3, 0:3], c.m * np.eye(3), atol=1e-10 * scale)
+    np.testing.assert_allclose(T[0:3, 3:], 0.0, atol=1e-10 * scale)
+    np.testing.assert_allclose(T[3:, 3:], c.M_star, atol=1e-10 * scale)
+    np.testing.assert_allclose(c.M_star, c.M_star.T, atol=1e-12 * scale)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_angular_momentum_matches_pinocchio(robot, seed):
+    """h_c = I_c (omega_b + Jw_bar qdot) equals pinocchio's centroidal angular momentum
+    (rotated to C), and m v_c (eq. 9) its linear momentum."""
+    rng = np.random.default_rng(100 + seed)
+    q, v = _random_state(robot, rng)
+    c = robot.centroidal(q)
+    L_t, H_t = robot.momentum_world(q, v)
+    h_c = c.I_c @ (v[3:6] + c.Jw_bar @ v[6:])
+    np.testing.assert_allclose(h_c, c.R_tb.T @ H_t, rtol=1e-10, atol=1e-12)
+    v_c = (c.Gamma @ v)[0:3]
+    np.testing.assert_allclose(c.m * v_c, L_t, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(c.p_tc, robot.com(q), atol=1e-12)
+
+
+def test_kinetic_energy_split(robot, rng):
+    """T = 1/2 m v_c^2 + 1/2 w^T M* w (eq. A.8) equals pinocchio's kinetic energy."""
+    q, v = _random_state(robot, rng)
+    c = robot.centroidal(q)
+    v_c = (c.Gamma @ v)[0:3]
+    w = v[3:]
+    T = 0.5 * c.m * v_c @ v_c + 0.5 * w @ c.M_star @ w
+    assert T == pytest.approx(robot.kinetic_energy(q, v), rel=1e-11)
+
+
+def test_vscmg_pyramid_momentum_cancels(robot):
+    """With all gimbals at 0 and equal wheel speeds the pyramid's momentum is zero."""
+    vs = robot.vscmg
+    _, u_s, _ = vs.axes(np.zeros(vs.count))
+    np.testing.assert_allclose(u_s.sum(axis=1), 0.0, atol=1e-15)
+    g, s, t = vs.axes(np.array([0.3, -0.2, 0.1, 0.5]))
+    for i in range(vs.count):   # right-handed orthonormal (s, t, g)
+        np.testing.assert_allclose(np.cross(s[:, i], t[:, i]), g[:, i], atol=1e-15)

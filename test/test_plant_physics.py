@@ -1,0 +1,169 @@
+"""Plant physics acceptance (issue 2, section 4): conservation laws, energy/work,
+agreement with MuJoCo, and the thruster pulse impulse."""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from spacebot.plant.plant import ActuatorCommand, make_plant
+from spacebot.plant.thrusters import ThrusterBank, ThrusterParams
+from spacebot.scenario import parse_scenario
+
+from mujoco_model import mjcf_from_urdf
+
+_KP = np.array([30.0, 30.0, 20.0, 20.0, 1.0, 1.0, 0.2])     # [N m/rad]
+_KD = np.array([5.0, 5.0, 3.0, 3.0, 0.3, 0.3, 0.05])       # [N m s/rad]
+
+
+def _scenario(**kw):
+    doc = {"duration": 10.0, "controller": "none", "noise": False}
+    doc.update(kw)
+    return parse_scenario(doc, "test")
+
+
+def _zero_linear_momentum(plant):
+    """Choose v_b so that the system CoM is at rest: v_b = -(omega_b x p_bc + Jv_bar qdot)."""
+    c = plant.robot.centroidal(plant.q)
+    plant.v[0:3] = -(np.cross(plant.v[3:6], c.p_bc) + c.Jv_bar @ plant.v[6:])
+
+
+def _drive(plant, seconds, k0=0):
+    """Arbitrary arm and VSCMG motion: joints track sinusoids with a PD law, gimbal-rate
+    and wheel-acceleration commands are sinusoids. Internal torques only."""
+    q0 = plant.truth().q.copy()
+    cmd = ActuatorCommand.zero(7, 4)
+    for k in range(k0, k0 + int(round(seconds * 200))):
+        t = k * 0.005
+        tr = plant.truth()
+        q_d = q0 + 0.3 * np.sin(2 * np.pi * 0.3 * t + np.arange(7))
+        cmd.joint_torque = _KP * (q_d - tr.q) - _KD * tr.qdot
+        cmd.gimbal_rate = 0.1 * np.cos(2 * np.pi * 0.3 * t + np.arange(4))
+        cmd.wheel_accel = 3.0 * np.cos(2 * np.pi * 0.2 * t + np.arange(4))
+        plant.step_tick(cmd)
+
+
+@pytest.fixture(scope="module")
+def free_run(cfg):
+    """10 s of joint and VSCMG motion, thrusters off, no contact, initial spin."""
+    plant = make_plant(cfg, _scenario(initial={"base_angular_velocity": [0.01, -0.02, 0.015]}))
+    plant.track_work = True
+    _zero_linear_momentum(plant)
+    start = dict(com=plant.truth().p_tc, mom=plant.momentum_world(), ke=plant.kinetic_energy())
+    _drive(plant, 10.0)
+    return plant, start
+
+
+def test_com_stays_put(free_run):
+    """No external force: the system CoM drifts less than 1e-9 m over 10 s."""
+    plant, start = free_run
+    assert np.linalg.norm(plant.truth().p_tc - start["com"]) < 1e-9
+    assert np.linalg.norm(plant.momentum_world()[0]) < 1e-9      # linear momentum [N s]
+
+
+def test_angular_momentum_conserved(free_run):
+    """Angular momentum about the CoM, in T, constant to 1e-9 relative over 10 s (the
+    wheels hold 12.6 N m s each, so this also checks the rotor coupling)."""
+    plant, start = free_run
+    H0 = start["mom"][1]
+    H1 = plant.momentum_world()[1]
+    assert np.linalg.norm(H1 - H0) / np.linalg.norm(H0) < 1e-9
+
+
+def test_energy_equals_work(free_run):
+    """Torques only: Delta KE equals the work of joint, gimbal and wheel torques to 1e-6
+    relative (work accumulated exactly as tau . Delta q per held-torque step)."""
+    plant, start = free_run
+    dke = plant.kinetic_energy() - start["ke"]
+    assert abs(plant.work) > 1e-3
+    assert abs(dke - plant.work) < 1e-6 * max(abs(plant.work), abs(dke))
+
+
+def test_agrees_with_mujoco(cfg):
+    """Free-floating base+arm (VSCMG welded to the base, gravity off) against MuJoCo
+    (RK4, same 1 ms step, MJCF built independently from the URDF): base pose and joint
+    angles agree to 1e-6 over 2 s of the same torque profile."""
+    plant = make_plant(cfg, _scenario(), lock_vscmg=True)
+    robot = plant.robot
+    mj = mujoco.MjModel.from_xml_string(mjcf_from_urdf(robot.robot.urdf, robot.vscmg))
+    md = mujoco.MjData(mj)
+    q_init = plant.truth().q
+    md.qpos[:] = 0.0
+    md.qpos[3] = 1.0                       # w x y z
+    md.qpos[7:] = q_init
+    mujoco.mj_forward(mj, md)
+    amp = np.array([2.0, 2.0, 1.0, 1.0, 0.05, 0.05, 0.01])
+    cmd = ActuatorCommand.zero(7, 0)
+    for k in range(400):
+        tau = amp * np.sin(2 * np.pi * 0.5 * k * 0.005 + np.arange(7))
+        cmd.joint_torque = tau
+        plant.step_tick(cmd)
+        md.qfrc_applied[:] = 0.0
+        md.qfrc_applied[6:] = tau
+        for _ in range(5):
+            mujoco.mj_step(mj, md)
+    tr = plant.truth()
+    quat_mj = md.qpos[3:7]                 # w x y z
+    quat_pin = np.r_[tr.quat_tb[3], tr.quat_tb[:3]]
+    if quat_mj @ quat_pin < 0:
+        quat_mj = -quat_mj
+    assert np.abs(tr.q - q_init).max() > 0.05           # the arm really moved
+    np.testing.assert_allclose(tr.p_tb, md.qpos[0:3], atol=1e-6)
+    np.testing.assert_allclose(quat_pin, quat_mj, atol=1e-6)
+    np.testing.assert_allclose(tr.q, md.qpos[7:], atol=1e-6)
+
+
+def _pair_pulse(cfg, on_time, nonideal=True):
+    """Fire the +x thruster pair (pure force) for one PWM period; |Delta p| [N s]."""
+    plant = make_plant(cfg, _scenario(actuator_nonidealities=nonideal))
+    p0 = plant.momentum_world()[0]
+    on = np.zeros(plant.thrusters.p.count)
+    on[[0, 1]] = on_time                   # t01, t02: +x force, symmetric about B
+    cmd = ActuatorCommand.zero(7, 4)
+    cmd.thruster_on_time = on
+    plant.step_tick(cmd)
+    cmd.thruster_on_time = None
+    for _ in range(29):                    # 150 ms: > 30 tau_fall after the valve closes
+        plant.step_tick(cmd)
+    return plant, np.linalg.norm(plant.momentum_world()[0] - p0)
+
+
+@pytest.mark.parametrize("on_time", [0.002, 0.02, 0.05])
+def test_thruster_pulse_impulse(cfg, on_time):
+    """A pulse delivers f_max [t_on - tau_r (1 - e^(-t_on/tau_r))] + f(t_on) tau_f, exactly
+    (to 1e-6 relative), whatever the valve delay and the 1 ms step."""
+    plant, J = _pair_pulse(cfg, on_time)
+    expected = 2 * plant.thruster_params.pulse_impulse(on_time)
+    assert J == pytest.approx(expected, rel=1e-6)
+
+
+def test_thruster_dead_zone(cfg):
+    """On-times below min_on_time produce nothing; ideal thrusters give f_max t_on."""
+    p = ThrusterParams.from_config(cfg)
+    _, J = _pair_pulse(cfg, 0.5 * p.min_on_time)
+    assert J == 0.0
+    _, J = _pair_pulse(cfg, 0.013, nonideal=False)
+    assert J == pytest.approx(2 * p.f_max * 0.013, rel=1e-6)
+
+
+def test_thruster_lag_against_fine_integration(cfg):
+    """The exact piecewise-exponential mean force agrees with a 1 us forward-Euler
+    integration of df/dt = (f_max u - f)/tau (first-order error ~1e-3 relative)."""
+    p = ThrusterParams.from_config(cfg)
+    bank = ThrusterBank(p)
+    on = np.zeros(p.count)
+    on[0] = 0.0137
+    bank.command(0.0, on)
+    means = [bank.advance(k * 1e-3, 1e-3)[0] for k in range(40)]
+    dt, f, fine = 1e-6, 0.0, []
+    for k in range(40):
+        acc = 0.0
+        for j in range(1000):
+            t = k * 1e-3 + j * dt
+            u = 1.0 if p.valve_delay <= t < p.valve_delay + 0.0137 else 0.0
+            tau = p.tau_rise if u else p.tau_fall
+            acc += f * dt
+            f += dt * (p.f_max * u - f) / tau
+        fine.append(acc / 1e-3)
+    np.testing.assert_allclose(means, fine, atol=3e-3 * p.f_max)
+    assert means[7] == 0.0 and means[8] > 0.0       # nothing before the 8 ms valve delay
