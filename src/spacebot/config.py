@@ -179,6 +179,15 @@ class Config:
             for key, value in _params_block(doc, path, node).items():
                 self._blocks[key] = (value, str(path))
 
+    @classmethod
+    def from_params(cls, params: dict, config_dir: str | Path | None = None,
+                    source: str = "ros parameters") -> "Config":
+        """A Config from a node's parameters (nested dict), paths relative to config_dir."""
+        self = cls.__new__(cls)
+        self.dir = Path(config_dir) if config_dir is not None else default_config_dir()
+        self._blocks = {k: (v, f"{source} ({k})") for k, v in params.items()}
+        return self
+
     def section(self, key: str) -> Section:
         if key not in self._blocks:
             raise ConfigError(f"{self.dir}: no config file defines '{key}' "

@@ -1,0 +1,1 @@
+"""Bags: rosbag2 directories with MCAP storage (rosbags), metrics and figures."""

@@ -1,0 +1,33 @@
+"""Reading rosbag2/MCAP bags with rosbags' AnyReader into numpy time series."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from rosbags.highlevel import AnyReader
+
+from .typestore import typestore
+
+
+def read_messages(bag: str | Path, topics=None):
+    """Yield (topic, t_ns, message) in log-time order; messages are rosbags objects."""
+    bag = Path(bag)
+    if not bag.exists():
+        raise FileNotFoundError(f"{bag}: no such bag")
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            yield conn.topic, t_ns, reader.deserialize(raw, conn.msgtype)
+
+
+def topic_counts(bag: str | Path) -> dict[str, int]:
+    with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
+        out: dict[str, int] = {}
+        for c in reader.connections:
+            out[c.topic] = out.get(c.topic, 0) + c.msgcount
+        return out
+
+
+def custom_data(bag: str | Path) -> dict:
+    import yaml
+    meta = yaml.safe_load((Path(bag) / "metadata.yaml").read_text())
+    return meta["rosbag2_bagfile_information"].get("custom_data") or {}

@@ -1,0 +1,71 @@
+"""``spacebot bench [COMPONENT]``: benchmarks, one JSON object on stdout.
+
+Costs are wall-clock per 200 Hz tick (median over repeats) and, for the plant, per
+simulated second. Run on an otherwise idle machine; numbers are for this machine.
+"""
+from __future__ import annotations
+
+import os
+import platform
+import time
+
+import numpy as np
+
+from .config import Config
+from .model.robot import load_robot
+from .plant.plant import ActuatorCommand, Plant, PlantParams
+from .scenario import parse_scenario
+
+
+def _timeit(fn, repeats: int) -> list[float]:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def bench_plant(cfg: Config, seconds: float = 2.0, repeats: int = 3) -> dict:
+    """Plant alone (RK4 at plant_rate, VSCMG servos, idle thrusters, no contact), driven
+    like free_floating.yaml; plus the same with one thruster pair firing at 50 % duty."""
+    sc = parse_scenario({"duration": seconds, "controller": "none", "noise": False}, "bench")
+    robot = load_robot(cfg)
+    params = PlantParams.from_config(cfg)
+    ticks = int(round(seconds * params.time.control_rate))
+
+    def run(thrust: bool):
+        plant = Plant(params, robot, sc)
+        cmd = ActuatorCommand.zero(robot.n_arm, plant.k)
+        on = np.zeros(plant.thrusters.p.count)
+        on[[0, 1]] = 0.025
+        n_pwm = int(round(params.thrusters.pwm_period * params.time.control_rate))
+        for k in range(ticks):
+            cmd.joint_torque = 0.3 * np.sin(0.01 * k + np.arange(robot.n_arm))
+            cmd.gimbal_rate = 0.02 * np.sin(0.01 * k + np.arange(plant.k))
+            cmd.thruster_on_time = on if (thrust and k % n_pwm == 0) else None
+            plant.step_tick(cmd)
+
+    out = {}
+    for label, thrust in (("idle_thrusters", False), ("thrusting", True)):
+        t = min(_timeit(lambda: run(thrust), repeats)) / seconds
+        out[label] = {"wall_s_per_sim_s": t, "real_time_factor": 1.0 / t,
+                      "per_tick_ms": 1e3 * t / params.time.control_rate,
+                      "per_plant_step_us": 1e6 * t / params.time.plant_rate}
+    return out
+
+
+BENCHES = {"plant": bench_plant}
+
+
+def run_bench(component: str = "all", config_dir=None) -> dict:
+    cfg = Config(config_dir)
+    names = list(BENCHES) if component in (None, "all") else [component]
+    unknown = [n for n in names if n not in BENCHES]
+    if unknown:
+        raise ValueError(f"unknown benchmark {unknown[0]!r} (available: all, {', '.join(BENCHES)})")
+    result = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                          "processor": platform.processor() or platform.machine()}}
+    for n in names:
+        result[n] = BENCHES[n](cfg)
+    return result

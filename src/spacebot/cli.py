@@ -1,0 +1,75 @@
+"""``spacebot`` command line (interfaces.md section 1)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .config import ConfigError
+
+
+def _write_metrics(metrics: dict, path: str | None) -> None:
+    text = json.dumps(metrics, indent=2)
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(text + "\n")
+
+
+def cmd_sim(args) -> int:
+    from .runner.sim import run_sim
+    res = run_sim(args.scenario, seed=args.seed, duration=args.duration, record=args.record,
+                  config_dir=args.config, progress=(not args.quiet) and sys.stderr.isatty())
+    _write_metrics(res.metrics, args.metrics)
+    if not args.quiet:
+        print(json.dumps(res.metrics, indent=2))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+    print(json.dumps(run_bench(args.component, config_dir=args.config), indent=2))
+    return 0
+
+
+def cmd_node(args) -> int:
+    from .nodes import registry
+    return registry.run_node(args.name, args.ros_args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="spacebot", description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=None, help="config directory (default: the repo's config/)")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("sim", help="closed loop in one process (no DDS)")
+    p.add_argument("--scenario", required=True, help="scenario YAML (config/scenarios/*.yaml)")
+    p.add_argument("--seed", type=int, default=None, help="overrides the scenario's seed")
+    p.add_argument("--record", default=None, metavar="DIR", help="write a rosbag2 (MCAP) directory")
+    p.add_argument("--metrics", default=None, metavar="FILE", help="write the metrics JSON")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="simulated seconds")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no metrics on stdout")
+    p.set_defaults(func=cmd_sim)
+    p = sub.add_parser("bench", help="benchmarks; prints one JSON object")
+    p.add_argument("component", nargs="?", default="all")
+    p.set_defaults(func=cmd_bench)
+    p = sub.add_parser("node", help="run one node of the suite")
+    p.add_argument("name")
+    p.add_argument("ros_args", nargs=argparse.REMAINDER)
+    p.set_defaults(func=cmd_node)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, FileNotFoundError, FileExistsError, ValueError) as exc:
+        print(f"spacebot {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"spacebot {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Thin rclpy shells around the pure cores (one node per component)."""

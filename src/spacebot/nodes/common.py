@@ -1,0 +1,107 @@
+"""Shared pieces of the thin nodes: QoS, parameters -> Config, diagnostics, main()."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+
+from ..config import Config, default_config_dir
+from ..topics import BY_NAME
+from .convert import time_msg
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+
+
+def qos_for(topic: str) -> QoSProfile:
+    """The QoS of a topic of spacebot/topics.py."""
+    cls = BY_NAME[topic].qos
+    return {"sensor": qos_profile_sensor_data, "latched": LATCHED, "reliable": RELIABLE}[cls]
+
+
+def nested_parameters(node: Node) -> dict:
+    """All parameters of ``node`` as a nested dict ("a.b.c" -> {"a": {"b": {"c": ..}}})."""
+    out: dict = {}
+    for name, param in node._parameters.items():
+        if name in ("use_sim_time",) or name.startswith("qos_overrides"):
+            continue
+        parts = name.split(".")
+        d = out
+        for p in parts[:-1]:
+            d = d.setdefault(p, {})
+        value = param.value
+        if hasattr(value, "tolist"):
+            value = value.tolist()
+        elif isinstance(value, (list, tuple)):
+            value = list(value)
+        d[parts[-1]] = value
+    return out
+
+
+class SpacebotNode(Node):
+    """Node base: parameters from --params-file (config/*.yaml), a Config built from
+    them, and a /diagnostics publisher."""
+
+    def __init__(self, name: str):
+        super().__init__(name, automatically_declare_parameters_from_overrides=True,
+                         allow_undeclared_parameters=True)
+        params = nested_parameters(self)
+        config_dir = params.pop("config_dir", None) or str(default_config_dir())
+        self.config_dir = Path(config_dir)
+        self.cfg = Config.from_params(params, self.config_dir) if params.get("robot") \
+            else Config(self.config_dir)
+        self.params = params
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.faults: dict[str, int] = {}
+
+    def param(self, name: str, default):
+        return self.params.get(name, default)
+
+    def fault(self, key: str, message: str, t_ns: int = 0) -> None:
+        """Count a rejected input; log its first occurrence; publish a diagnostic."""
+        n = self.faults.get(key, 0) + 1
+        self.faults[key] = n
+        if n == 1:
+            self.get_logger().warning(f"{key}: {message} (further ones counted on /diagnostics)")
+        self.publish_diagnostics(t_ns, level=DiagnosticStatus.WARN, message=message)
+
+    def publish_diagnostics(self, t_ns: int, level=DiagnosticStatus.OK, message="ok",
+                            values: dict | None = None) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = time_msg(t_ns)
+        st = DiagnosticStatus(level=level, name=self.get_name(), message=message,
+                              hardware_id="spacebot")
+        kv = {f"rejected.{k}": str(v) for k, v in self.faults.items()}
+        kv.update({k: str(v) for k, v in (values or {}).items()})
+        st.values = [KeyValue(key=k, value=v) for k, v in kv.items()]
+        arr.status = [st]
+        self._diag_pub.publish(arr)
+
+
+def run(node_cls, args=None) -> int:
+    """ros2/demos-style main: init, spin, clean shutdown on Ctrl-C or external shutdown."""
+    rclpy.init(args=args)
+    node = None
+    rc = 0
+    try:
+        node = node_cls()
+        rclpy.spin(node)
+        rc = getattr(node, "exit_code", 0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:   # one line, not a traceback, for bad config and the like
+        print(f"[{node_cls.__name__}] error: {exc}", file=sys.stderr)
+        rc = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return rc

@@ -1,0 +1,115 @@
+"""plant node: the simulator core behind topics, in lock-step with the allocator.
+
+Publishes /clock and the truth topics of tick k, then waits for /actuators/command
+stamped t_k, steps the plant to t_{k+1} and publishes again (lock-step). With
+``realtime: true`` it instead advances on a wall-clock timer with the latest command,
+counting the ticks whose command was late (deadline misses, on /diagnostics).
+
+Parameters (besides config/*.yaml): ``scenario`` (path), ``seed`` (int),
+``duration`` [s] (0 = the scenario's), ``realtime`` (bool), ``start_delay`` [s]
+(wall time to wait before tick 0, so subscribers are matched).
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from spacebot_msgs.msg import ActuatorCommand as ActuatorCommandMsg
+
+from ..model.robot import load_robot
+from ..plant.plant import ActuatorCommand, Plant, PlantParams
+from ..scenario import load_scenario
+from ..timing import TimeParams
+from . import convert
+from .common import SpacebotNode, qos_for, run
+from ..topics import TOPICS
+
+
+class PlantNode(SpacebotNode):
+    def __init__(self):
+        super().__init__("plant")
+        robot = load_robot(self.cfg)
+        self.scenario = load_scenario(self.param("scenario", ""), link_names=robot.robot.contact_links)
+        self.time = TimeParams.from_config(self.cfg)
+        self.core = Plant(PlantParams.from_config(self.cfg), robot, self.scenario)
+        self.robot = robot
+        duration = float(self.param("duration", 0.0)) or self.scenario.duration
+        self.n_ticks = self.time.n_ticks(duration)
+        self.realtime = bool(self.param("realtime", False))
+        self.k = 0
+        self.exit_code = 0
+        self.deadline_misses = 0
+        self.pubs = {t.name: self.create_publisher(self._msg_class(t.type), t.name, qos_for(t.name))
+                     for t in TOPICS if t.publisher == "plant"}
+        self.cmd = ActuatorCommand.zero(robot.n_arm, self.core.k)
+        self._pending: dict[int, ActuatorCommand] = {}
+        self.create_subscription(ActuatorCommandMsg, "/actuators/command", self.on_command,
+                                 qos_for("/actuators/command"))
+        delay = float(self.param("start_delay", 1.0))
+        self._start_timer = self.create_timer(max(delay, 1e-3), self._start)
+
+    @staticmethod
+    def _msg_class(type_name: str):
+        pkg, _, name = type_name.split("/")
+        return getattr(__import__(f"{pkg}.msg", fromlist=[name]), name)
+
+    def _start(self):
+        self._start_timer.cancel()
+        self.publish_tick()
+        if self.realtime:
+            self._rt_timer = self.create_timer(self.time.tick, self._realtime_tick)
+
+    def publish_tick(self):
+        t_ns = self.time.tick_time_ns(self.k)
+        tr = self.core.truth()
+        for topic, msg in convert.plant_truth_msgs(tr, self.robot.robot.arm_joints, self.core.k).items():
+            self.pubs[topic].publish(msg)
+        if self.k % (self.time.control_rate // self.time.diagnostics_rate) == 0:
+            self.publish_diagnostics(t_ns, values={"tick": self.k, "deadline_misses": self.deadline_misses})
+
+    def on_command(self, msg: ActuatorCommandMsg):
+        t_ns = convert.time_ns(msg.header.stamp)
+        try:
+            cmd = convert.actuator_command_from_msg(msg, self.robot.n_arm, self.core.k,
+                                                    self.core.thrusters.p.count)
+        except ValueError as exc:
+            self.fault("actuator_command", str(exc), t_ns)
+            return
+        if self.realtime:
+            self._pending[t_ns] = cmd
+            return
+        if t_ns != self.time.tick_time_ns(self.k):
+            self.fault("stale_command", f"command stamped {t_ns} ns, plant at tick {self.k}", t_ns)
+            return
+        self._advance(cmd)
+
+    def _advance(self, cmd: ActuatorCommand):
+        if self.k >= self.n_ticks:
+            return
+        self.core.step_tick(cmd)
+        self.k += 1
+        self.publish_tick()
+        if self.k >= self.n_ticks:
+            self.get_logger().info(f"simulated {self.k * self.time.tick:.3f} s; done")
+            self.create_timer(0.5, self._finish)
+
+    def _realtime_tick(self):
+        t_ns = self.time.tick_time_ns(self.k)
+        cmd = self._pending.pop(t_ns, None)
+        if cmd is None:
+            self.deadline_misses += 1
+            cmd = self.cmd
+        self.cmd = cmd
+        self._pending = {t: c for t, c in self._pending.items() if t > t_ns}
+        self._advance(cmd)
+
+    def _finish(self):
+        raise SystemExit(0)
+
+
+def main(args=None):
+    sys.exit(run(PlantNode, args))
+
+
+if __name__ == "__main__":
+    main()

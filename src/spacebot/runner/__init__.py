@@ -1,0 +1,1 @@
+"""In-process closed loop (``spacebot sim``): the node graph's cores, in its order."""

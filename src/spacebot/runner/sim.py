@@ -1,0 +1,137 @@
+"""``spacebot sim``: the whole closed loop in one process, no DDS.
+
+The loop calls the very same core objects as the nodes, in the order of the node graph
+and at the rates of config/sim.yaml (spacebot/timing.py): at each 200 Hz tick t_k the
+plant's truth is sampled, every downstream core steps once, and the allocator's command
+for t_k drives the plant to t_{k+1}. With ``--record`` the same topics and types as a
+``launch`` recording are written (rosbag2, MCAP storage).
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..bag.metrics import Trace, compute_metrics
+from ..config import Config, ConfigError
+from ..model.robot import load_robot
+from ..plant.plant import ActuatorCommand, Plant, PlantParams
+from ..scenario import Scenario, load_scenario
+from ..timing import TimeParams
+
+AVAILABLE_CONTROLLERS = ("none",)
+
+
+def git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, timeout=5).stdout.strip() or "unknown"
+    except Exception:
+        return "unknown"
+
+
+@dataclass
+class SimResult:
+    metrics: dict
+    trace: Trace
+    plant: Plant
+
+
+class Excitation:
+    """Scenario ``excitation``: sinusoidal commands added to the allocator's output."""
+
+    def __init__(self, scenario: Scenario):
+        self.e = scenario.excitation
+
+    def apply(self, t: float, cmd: ActuatorCommand) -> ActuatorCommand:
+        if self.e is None:
+            return cmd
+        w = 2.0 * np.pi * self.e.frequency * t
+        n, k = self.e.joint_torque.size, self.e.gimbal_rate.size
+        cmd.joint_torque = cmd.joint_torque + self.e.joint_torque * np.sin(w + np.arange(n))
+        cmd.gimbal_rate = cmd.gimbal_rate + self.e.gimbal_rate * np.sin(w + 0.5 + np.arange(k))
+        cmd.wheel_accel = cmd.wheel_accel + self.e.wheel_accel * np.cos(w + np.arange(k))
+        return cmd
+
+
+class Simulation:
+    """One closed-loop run. ``Simulation(cfg, scenario, seed).run()``."""
+
+    def __init__(self, cfg: Config, scenario: Scenario, seed: int | None = None,
+                 duration: float | None = None, record: str | Path | None = None,
+                 progress: bool = False):
+        if scenario.controller not in AVAILABLE_CONTROLLERS:
+            raise ConfigError(f"{scenario.source}: controller: '{scenario.controller}' is not "
+                              f"available in this build (available: {', '.join(AVAILABLE_CONTROLLERS)})")
+        self.cfg = cfg
+        self.scenario = scenario
+        self.seed = scenario.seed if seed is None else int(seed)
+        self.duration = scenario.duration if duration is None else float(duration)
+        if not self.duration > 0:
+            raise ConfigError(f"--duration: expected a positive number, got {self.duration}")
+        self.time = TimeParams.from_config(cfg)
+        self.robot = load_robot(cfg)
+        self.plant = Plant(PlantParams.from_config(cfg), self.robot, scenario)
+        self.excitation = Excitation(scenario)
+        self.record = Path(record) if record else None
+        self.progress = progress
+        self.joint_names = self.robot.robot.arm_joints
+
+    def _command(self, k: int) -> ActuatorCommand:
+        cmd = ActuatorCommand.zero(self.robot.n_arm, self.plant.k)
+        return self.excitation.apply(k * self.time.tick, cmd)
+
+    def run(self) -> SimResult:
+        writer = None
+        if self.record is not None:
+            from ..bag.writer import BagWriter
+            from ..nodes import convert
+            writer = BagWriter(self.record, {
+                "spacebot.commit": git_commit(), "spacebot.scenario": self.scenario.source,
+                "spacebot.seed": str(self.seed), "spacebot.runner": "sim",
+                "spacebot.duration_s": str(self.duration)})
+        n = self.time.n_ticks(self.duration)
+        trace = Trace()
+        quat_des = self.plant.truth().quat_tb.copy()   # hold the initial attitude (until control lands)
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+            bar = tqdm(total=n, unit="tick", desc=self.scenario.name, leave=False)
+        wall0 = time.perf_counter()
+        try:
+            for k in range(n + 1):
+                t_ns = self.time.tick_time_ns(k)
+                tr = self.plant.truth()
+                c = max(tr.contacts, key=lambda s: float(np.linalg.norm(s.force_world))) if tr.contacts else None
+                trace.add(t_ns * 1e-9, tr.p_tc, tr.quat_tb, quat_des,
+                          contact=(c.link, c.point_world, c.force_world) if c else None)
+                cmd = self._command(k)
+                if writer is not None:
+                    for topic, msg in convert.plant_truth_msgs(tr, self.joint_names, self.plant.k).items():
+                        writer.write(topic, t_ns, msg)
+                    writer.write("/actuators/command", t_ns, convert.actuator_command_msg(t_ns, cmd))
+                if k == n:
+                    break
+                self.plant.step_tick(cmd)
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+            if writer is not None:
+                writer.close()
+        wall = time.perf_counter() - wall0
+        metrics = compute_metrics(trace, self.scenario.name, self.seed, self.duration, wall)
+        return SimResult(metrics, trace, self.plant)
+
+
+def run_sim(scenario_path: str, seed=None, duration=None, record=None, config_dir=None,
+            progress=False) -> SimResult:
+    cfg = Config(config_dir)
+    robot_links = tuple(load_robot(cfg, with_vscmg=False).robot.contact_links)
+    sc = load_scenario(scenario_path, link_names=robot_links)
+    return Simulation(cfg, sc, seed, duration, record, progress).run()

@@ -1,0 +1,37 @@
+"""Helpers for tests that use a real ROS 2 graph (scripts/test.sh sets a unique
+ROS_DOMAIN_ID per run and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config"
+PARAM_FILES = ["robot.yaml", "actuators.yaml", "sim.yaml", "sensors.yaml", "control.yaml",
+               "observer.yaml"]
+
+
+def dds_env() -> dict:
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
+    return env
+
+
+def node_cmd(name: str, params: dict) -> list[str]:
+    cmd = [str(Path(sys.executable).parent / "spacebot"), "node", name, "--ros-args"]
+    for f in PARAM_FILES:
+        if (CONFIG / f).exists():
+            cmd += ["--params-file", str(CONFIG / f)]
+    cmd += ["-p", f"config_dir:={CONFIG}"]
+    for k, v in params.items():
+        cmd += ["-p", f"{k}:={v}"]
+    return cmd
+
+
+def start_node(name: str, params: dict, log_path: Path) -> subprocess.Popen:
+    log = open(log_path, "w")
+    return subprocess.Popen(node_cmd(name, params), stdout=log, stderr=subprocess.STDOUT,
+                            env=dds_env())

@@ -1,0 +1,82 @@
+"""``spacebot sim --record`` writes a rosbag2/MCAP bag that rosbags and the mcap library
+read back; the free-floating run's /plant/com drifts less than 1e-9 m (issue 2)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from spacebot.bag.reader import custom_data, read_messages, topic_counts
+
+from conftest import REPO
+
+SPACEBOT = str(Path(sys.executable).parent / "spacebot")
+
+
+@pytest.fixture(scope="module")
+def free_floating_bag(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ff")
+    bag, metrics = out / "bag", out / "metrics.json"
+    r = subprocess.run([SPACEBOT, "sim", "--scenario", str(REPO / "config/scenarios/free_floating.yaml"),
+                        "--record", str(bag), "--metrics", str(metrics), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return bag, json.loads(metrics.read_text())
+
+
+def test_com_drift_from_bag(free_floating_bag):
+    bag, metrics = free_floating_bag
+    com = np.array([[m.point.x, m.point.y, m.point.z]
+                    for _, _, m in read_messages(bag, ["/plant/com"])])
+    assert com.shape == (4001, 3)                        # 20 s at 200 Hz, t = 0 .. 20 s
+    assert np.linalg.norm(com - com[0], axis=1).max() < 1e-9
+    np.testing.assert_allclose(metrics["com_displacement_m"], com[-1] - com[0], atol=1e-15)
+
+
+def test_bag_is_complete_and_self_describing(free_floating_bag):
+    bag, _ = free_floating_bag
+    counts = topic_counts(bag)
+    for topic in ("/clock", "/plant/base_odometry", "/plant/joint_states", "/plant/contact_truth",
+                  "/actuators/command"):
+        assert counts[topic] == 4001, topic
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["storage_identifier"] == "mcap"
+    qos = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+           for t in meta["topics_with_message_count"]}
+    assert qos["/plant/joint_states"][0]["reliability"] == "best_effort"
+    assert qos["/actuators/command"][0]["reliability"] == "reliable"
+    cd = custom_data(bag)
+    assert cd["spacebot.scenario"].endswith("free_floating.yaml") and cd["spacebot.seed"] == "1"
+
+
+def test_mcap_library_decodes_custom_types(free_floating_bag):
+    """The schemas embedded in the MCAP let an independent reader (mcap-ros2-support,
+    as Foxglove does) decode spacebot_msgs without our message package."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    bag, _ = free_floating_bag
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        n = 0
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+                topics=["/actuators/command"]):
+            assert schema.name == "spacebot_msgs/msg/ActuatorCommand"
+            assert len(decoded.joint_torque) == 7
+            n += 1
+        assert n == 4001
+
+
+def test_cli_errors_are_one_line(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("duration: 1.0\ncolour: red\n")
+    for args, needle in ((["--scenario", str(bad)], "colour: unknown key"),
+                         (["--scenario", str(tmp_path / "missing.yaml")], "not found")):
+        r = subprocess.run([SPACEBOT, "sim", *args, "--quiet"], capture_output=True, text=True)
+        assert r.returncode != 0
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and needle in lines[0], r.stderr
