@@ -1,0 +1,32 @@
+# Controllers, mode switcher and allocation (paper sections V, VI.A). ROS 2 params file.
+/**:
+  ros__parameters:
+    control:
+      # Reaction / hold law, eqs. (35a)-(37), section VI.A gains.
+      k_c: 100.0                # CoM stiffness [N/m]
+      d_c: 250.0                # CoM damping [N s/m]
+      k_att: 750.0              # attitude stiffness K_eps [N m/rad]
+      d_att: 300.0              # attitude damping D_omega [N m s/rad]
+      k_q: [70.0, 70.0, 70.0, 70.0, 1.0, 1.0, 0.2]     # joint stiffness [N m/rad]
+      d_q: [10.5, 10.5, 10.5, 10.5, 0.7, 0.7, 0.04]    # joint damping [N m s/rad]
+      bounce_com: 0.60          # Delta_p_tc of eq. (59) [m]
+      bounce_joints: 0.26       # Delta_q of eq. (60) [rad]
+      # Nominal coordinated controller (ee_trapezoid task, section V.D / ref. [29]).
+      ik_gain: 5.0              # end-effector position/orientation error feedback [1/s]
+      ik_damping: 1.0e-3        # damped least squares on the circumcentroidal Jacobian [-]
+      nominal_k_q: [300.0, 300.0, 200.0, 200.0, 10.0, 10.0, 2.0]   # joint tracking stiffness [N m/rad]
+      nominal_d_q: [30.0, 30.0, 20.0, 20.0, 1.0, 1.0, 0.2]         # joint tracking damping [N m s/rad]
+      # Bumpless switching: the commanded joint torque and base wrench change by at most
+      # this rate [N m/s, N/s]; a mode switch therefore never jumps.
+      joint_torque_rate_limit: 200.0
+      base_force_rate_limit: 400.0
+      base_torque_rate_limit: 400.0
+      # Non-finite estimate or setpoint: hold the last command this many ticks, then
+      # command zero base force and hold the attitude.
+      bad_input_hold_ticks: 1
+    allocation:
+      thruster_torque_weight: 1.0   # weight of the zero-torque-about-B rows in the thruster LSQ [1/m]
+      sr_lambda0: 0.01              # singularity-robust inverse: lambda = l0 exp(-mu det(G G^T))
+      sr_mu: 10.0
+      wheel_speed_gain: 0.5         # null motion pulling wheel speeds to nominal [1/s]
+      gimbal_null_gain: 0.05        # null motion climbing the CMG manipulability [rad/s]
