@@ -35,11 +35,14 @@
         # transverse (t) and gimbal (g) axes [kg m^2]; the gimbal frame alone carries g* - w*.
         wheel_inertia_stg: [0.042, 0.024, 0.024]
         gimbal_wheel_inertia_stg: [0.093, 0.054, 0.054]
-        nominal_wheel_speed: 300.0       # [rad/s] (about 2900 rpm; h = 12.6 N m s per wheel)
+        # Sized for the task (the paper gives no VSCMG momentum): a 12 N contact on the arm
+        # makes ~14 N m about C; at 500 rad/s (h = 21 N m s) and 2 rad/s the pyramid gives
+        # ~48 N m about x or y, ~85 N m about z.
+        nominal_wheel_speed: 500.0       # [rad/s] (about 4800 rpm; h = 21 N m s per wheel)
         # Inner servo loops (ours; the paper gives none): gimbal-rate loop, proportional
         # with this bandwidth; wheel torque = I_ws * commanded acceleration (feed-forward).
         gimbal_rate_bandwidth: 100.0     # [rad/s]
         gimbal_torque_limit: 5.0         # [N m]
         wheel_torque_limit: 0.5          # [N m]
-        gimbal_rate_limit: 1.0           # [rad/s]
-        wheel_speed_limits: [100.0, 500.0]  # [rad/s]
+        gimbal_rate_limit: 2.0           # [rad/s]
+        wheel_speed_limits: [200.0, 800.0]  # [rad/s]

@@ -77,7 +77,9 @@ def compute_metrics(tr: Trace, scenario: str, seed: int, duration: float,
     contacts = _runs(active)
     alarms = _runs(alarm)
     m: dict = {"scenario": scenario, "seed": int(seed), "duration_s": float(duration)}
-    first_contact = t[contacts[0][0]] if contacts else None
+    # a truth sample reports the contact of the interval ending at its stamp, so an
+    # episode starts one sample before its first active sample
+    first_contact = (t[contacts[0][0]] - dt) if contacts else None
     # detection: the first alarm activation (rising edge) while a contact is active
     onsets = [a[0] for a in alarms if active[a[0]]]
     det_time = float(t[onsets[0]]) if onsets else None

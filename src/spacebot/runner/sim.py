@@ -19,11 +19,11 @@ import numpy as np
 from ..bag.metrics import Trace, compute_metrics
 from ..config import Config, ConfigError
 from ..model.robot import load_robot
-from ..plant.plant import ActuatorCommand, Plant, PlantParams
+from ..plant.plant import Plant, PlantParams
+from .pipeline import Pipeline
 from ..scenario import Scenario, load_scenario
 from ..timing import TimeParams
 
-AVAILABLE_CONTROLLERS = ("none",)
 
 
 def git_commit() -> str:
@@ -41,32 +41,12 @@ class SimResult:
     plant: Plant
 
 
-class Excitation:
-    """Scenario ``excitation``: sinusoidal commands added to the allocator's output."""
-
-    def __init__(self, scenario: Scenario):
-        self.e = scenario.excitation
-
-    def apply(self, t: float, cmd: ActuatorCommand) -> ActuatorCommand:
-        if self.e is None:
-            return cmd
-        w = 2.0 * np.pi * self.e.frequency * t
-        n, k = self.e.joint_torque.size, self.e.gimbal_rate.size
-        cmd.joint_torque = cmd.joint_torque + self.e.joint_torque * np.sin(w + np.arange(n))
-        cmd.gimbal_rate = cmd.gimbal_rate + self.e.gimbal_rate * np.sin(w + 0.5 + np.arange(k))
-        cmd.wheel_accel = cmd.wheel_accel + self.e.wheel_accel * np.cos(w + np.arange(k))
-        return cmd
-
-
 class Simulation:
     """One closed-loop run. ``Simulation(cfg, scenario, seed).run()``."""
 
     def __init__(self, cfg: Config, scenario: Scenario, seed: int | None = None,
                  duration: float | None = None, record: str | Path | None = None,
                  progress: bool = False):
-        if scenario.controller not in AVAILABLE_CONTROLLERS:
-            raise ConfigError(f"{scenario.source}: controller: '{scenario.controller}' is not "
-                              f"available in this build (available: {', '.join(AVAILABLE_CONTROLLERS)})")
         self.cfg = cfg
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else int(seed)
@@ -76,14 +56,12 @@ class Simulation:
         self.time = TimeParams.from_config(cfg)
         self.robot = load_robot(cfg)
         self.plant = Plant(PlantParams.from_config(cfg), self.robot, scenario)
-        self.excitation = Excitation(scenario)
+        # the cores of the node graph use their own model (the plant's Data stays private)
+        self.pipeline = Pipeline(cfg, load_robot(cfg), scenario, self.seed)
         self.record = Path(record) if record else None
         self.progress = progress
+        self.keep_outputs = False
         self.joint_names = self.robot.robot.arm_joints
-
-    def _command(self, k: int) -> ActuatorCommand:
-        cmd = ActuatorCommand.zero(self.robot.n_arm, self.plant.k)
-        return self.excitation.apply(k * self.time.tick, cmd)
 
     def run(self) -> SimResult:
         writer = None
@@ -96,7 +74,8 @@ class Simulation:
                 "spacebot.duration_s": str(self.duration)})
         n = self.time.n_ticks(self.duration)
         trace = Trace()
-        quat_des = self.plant.truth().quat_tb.copy()   # hold the initial attitude (until control lands)
+        quat_des = self.plant.truth().quat_tb.copy()   # attitude kept: the initial one
+        self.outputs = []
         bar = None
         if self.progress:
             from tqdm import tqdm
@@ -107,9 +86,16 @@ class Simulation:
                 t_ns = self.time.tick_time_ns(k)
                 tr = self.plant.truth()
                 c = max(tr.contacts, key=lambda s: float(np.linalg.norm(s.force_world))) if tr.contacts else None
+                out = self.pipeline.tick(k, tr)
+                cmd = out.command
+                est = out.contact
                 trace.add(t_ns * 1e-9, tr.p_tc, tr.quat_tb, quat_des,
-                          contact=(c.link, c.point_world, c.force_world) if c else None)
-                cmd = self._command(k)
+                          contact=(c.link, c.point_world, c.force_world) if c else None,
+                          alarm=out.residual.alarm_active,
+                          estimate=(est.link, est.point_world, est.force_world) if est.valid else None,
+                          mode=out.mode.mode)
+                if self.keep_outputs:
+                    self.outputs.append((tr, out))
                 if writer is not None:
                     for topic, msg in convert.plant_truth_msgs(tr, self.joint_names, self.plant.k).items():
                         writer.write(topic, t_ns, msg)

@@ -1,0 +1,1 @@
+"""Allocation: base force to thruster on-times, base torque to VSCMG commands."""

@@ -1,0 +1,163 @@
+"""Thruster and VSCMG allocation (paper sections V.E, VI.A).
+
+Thrusters. The base force f_b (B frame) is distributed over the N thrusters by bounded
+least squares (scipy ``lsq_linear``): minimise ``|A u - [f_b; 0]|`` with
+``0 <= u <= f_max``, where A stacks the unit forces and their moments about B (so the
+allocation asks for no torque about B; the VSCMGs make the torque). If f_b is beyond
+the thrusters' capacity, a linear program (scipy ``linprog``) finds the largest
+``alpha <= 1`` with ``alpha [f_b; 0]`` feasible: the force is clipped along its own
+direction, never rotated. Each thruster's impulse for the PWM period, ``u T_pwm``, plus
+the remainder carried from earlier periods, becomes an on-time ``impulse / f_max``; an
+on-time below ``min_on_time`` is not fired but carried to the next period, so small
+forces are delivered on average instead of lost in the dead zone.
+
+VSCMGs. Eqs. (67)-(71): ``[gamma_dot; omega_w_dot] = -G^# (m_b + [omega_b]^ U_s I_ws
+omega_w)`` with ``G = [C D]``, using the singularity-robust inverse
+``G^# = G^T (G G^T + lambda E)^-1``, ``lambda = l0 exp(-mu det(G G^T))`` (Wie), plus a
+null-space motion ``(E - G^# G) z`` that pulls the wheel speeds to nominal and climbs
+the gradient of the CMG manipulability ``det(C C^T)`` (away from singular sets).
+Gimbal rates and wheel accelerations are clipped at the limits of config/actuators.yaml.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog, lsq_linear
+
+from ..config import Config
+from ..model.robot import skew
+from ..model.vscmg import VscmgParams
+from ..plant.thrusters import ThrusterParams
+
+
+@dataclass(frozen=True)
+class AllocationParams:
+    thruster_torque_weight: float
+    sr_lambda0: float
+    sr_mu: float
+    wheel_speed_gain: float
+    gimbal_null_gain: float
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> "AllocationParams":
+        s = cfg.section("allocation")
+        return cls(thruster_torque_weight=s.float("thruster_torque_weight", positive=True),
+                   sr_lambda0=s.float("sr_lambda0", nonneg=True), sr_mu=s.float("sr_mu", nonneg=True),
+                   wheel_speed_gain=s.float("wheel_speed_gain", nonneg=True),
+                   gimbal_null_gain=s.float("gimbal_null_gain", nonneg=True))
+
+
+@dataclass
+class ThrusterAllocation:
+    on_time: np.ndarray        # [s] per thruster, for the PWM period starting now
+    force_b: np.ndarray        # mean base force these on-times deliver (ideal valves) [N]
+    torque_b: np.ndarray       # mean torque about B [N m]
+    clipped: bool              # the request exceeded capacity and was scaled down
+    scale: float               # alpha of the clipping (1 when feasible)
+
+
+class ThrusterAllocator:
+    """Base force -> on-times per PWM period; carries sub-minimum remainders."""
+
+    def __init__(self, tp: ThrusterParams, ap: AllocationParams):
+        self.tp = tp
+        A = tp.wrench_matrix()
+        self.A = A
+        self.weights = np.r_[np.ones(3), np.full(3, ap.thruster_torque_weight)]
+        self.Aw = A * self.weights[:, None]
+        self.carry = np.zeros(tp.count)         # impulse not yet fired [N s]
+
+    def _solve(self, f_b: np.ndarray) -> tuple[np.ndarray, float]:
+        target = np.r_[f_b, np.zeros(3)]
+        res = lsq_linear(self.Aw, target * self.weights, bounds=(0.0, self.tp.f_max), method="bvls")
+        u = res.x
+        err = np.linalg.norm(self.A @ u - target)
+        if err <= 1e-6 * max(1.0, np.linalg.norm(f_b)):
+            return u, 1.0
+        # infeasible: largest alpha in [0, 1] with A u = alpha target, 0 <= u <= f_max
+        n = self.tp.count
+        c = np.r_[np.zeros(n), -1.0]
+        A_eq = np.hstack([self.A, -target[:, None]])
+        bounds = [(0.0, self.tp.f_max)] * n + [(0.0, 1.0)]
+        lp = linprog(c, A_eq=A_eq, b_eq=np.zeros(6), bounds=bounds, method="highs")
+        if lp.status != 0:
+            return np.zeros(n), 0.0
+        return lp.x[:n], float(lp.x[n])
+
+    def allocate(self, f_b: np.ndarray) -> ThrusterAllocation:
+        f_b = np.asarray(f_b, float)
+        if f_b.shape != (3,) or not np.all(np.isfinite(f_b)):
+            raise ValueError(f"base force must be 3 finite numbers, got {f_b!r}")
+        u, alpha = self._solve(f_b)
+        T, fmax = self.tp.pwm_period, self.tp.f_max
+        impulse = u * T + self.carry
+        t_on = np.minimum(impulse / fmax, T)
+        fire = t_on >= self.tp.min_on_time
+        on = np.where(fire, t_on, 0.0)
+        self.carry = np.minimum(impulse - on * fmax, fmax * T)
+        mean = self.A @ (on * fmax / T)
+        return ThrusterAllocation(on, mean[0:3], mean[3:6], alpha < 1.0 - 1e-9, alpha)
+
+    def nominal_force(self, on_time: np.ndarray) -> np.ndarray:
+        """Mean base force [N] (B) of on-times over one PWM period, ideal valves."""
+        return self.A[0:3] @ (np.asarray(on_time) * self.tp.f_max / self.tp.pwm_period)
+
+
+class VscmgSteering:
+    """Base torque m_b (about B, in B) -> gimbal-rate and wheel-acceleration commands."""
+
+    def __init__(self, vp: VscmgParams, ap: AllocationParams):
+        self.vp = vp
+        self.ap = ap
+        ws, wt, wg = vp.wheel_inertia_stg
+        gs, gt, gg = vp.gimbal_inertia_stg + vp.wheel_inertia_stg
+        self.I_ws = ws                      # wheel alone about spin
+        self.I_cs, self.I_ct, self.I_cg = gs, gt, gg   # gimbal-wheel structure (s, t, g)
+
+    def matrices(self, omega_b, gamma, omega_w):
+        """(G, C, D, U_s) of eqs. (68)-(71)."""
+        U_g, U_s, U_t = self.vp.axes(gamma)
+        d = self.I_cs - self.I_ct
+        W = U_t * (d * (U_s.T @ omega_b)) + U_s * (d * (U_t.T @ omega_b))          # (71)
+        C = W + U_t * (self.I_ws * omega_w) + skew(omega_b) @ U_g * self.I_cg      # (69)
+        D = U_s * self.I_ws                                                        # (70)
+        return np.hstack([C, D]), C, D, U_s
+
+    def manipulability(self, gamma, omega_w) -> float:
+        _, U_s, U_t = self.vp.axes(gamma)
+        C0 = U_t * (self.I_ws * omega_w)
+        return float(np.linalg.det(C0 @ C0.T))
+
+    def command(self, m_b, omega_b, gamma, omega_w):
+        """Eq. (67) with the SR inverse and null motion -> (gamma_dot [rad/s], omega_w_dot [rad/s^2])."""
+        k = self.vp.count
+        G, C, D, U_s = self.matrices(omega_b, gamma, omega_w)
+        rhs = -(np.asarray(m_b, float) + skew(omega_b) @ (U_s @ (self.I_ws * omega_w)))
+        GGt = G @ G.T
+        # normalise the determinant by h^6 so mu is dimensionless
+        h = self.I_ws * self.vp.nominal_wheel_speed
+        lam = self.ap.sr_lambda0 * h ** 2 * np.exp(-self.ap.sr_mu * np.linalg.det(GGt) / h ** 6)
+        Gsr = G.T @ np.linalg.inv(GGt + lam * np.eye(3))
+        x = Gsr @ rhs
+        z = np.zeros(2 * k)
+        if self.ap.wheel_speed_gain > 0:
+            z[k:] = self.ap.wheel_speed_gain * (self.vp.nominal_wheel_speed - omega_w)
+        if self.ap.gimbal_null_gain > 0:
+            m0, eps = self.manipulability(gamma, omega_w), 1e-4
+            grad = np.array([(self.manipulability(gamma + eps * e, omega_w) - m0) / eps
+                             for e in np.eye(k)])
+            nrm = np.linalg.norm(grad)
+            if nrm > 0:
+                z[:k] = self.ap.gimbal_null_gain * grad / nrm
+        x = x + (np.eye(2 * k) - Gsr @ G) @ z
+        gdot = np.clip(x[:k], -self.vp.gimbal_rate_limit, self.vp.gimbal_rate_limit)
+        wlim = self.vp.wheel_torque_limit / self.I_ws
+        wdot = np.clip(x[k:], -wlim, wlim)
+        return gdot, wdot
+
+    def torque(self, gamma_dot, omega_w_dot, omega_b, gamma, omega_w) -> np.ndarray:
+        """Base torque the commands produce, eq. (66) with the gimbal-acceleration term
+        neglected (the inverse of ``command`` up to the SR damping) [N m]."""
+        G, _, _, U_s = self.matrices(omega_b, gamma, omega_w)
+        return -(G @ np.r_[gamma_dot, omega_w_dot]) - skew(omega_b) @ (U_s @ (self.I_ws * omega_w))

@@ -1,0 +1,78 @@
+"""Allocator core: controller wrench -> ActuatorCommand for the tick.
+
+Base force -> thruster on-times at each PWM period start (allocation.ThrusterAllocator),
+base torque -> gimbal-rate and wheel-acceleration commands every tick
+(allocation.VscmgSteering), joint torques passed through with saturation at
+``actuators.joints.torque_limit``. Also :class:`CommandedThrust`, the ideal (commanded)
+thruster force profile that the observer integrates: f_max on each thruster during
+[t0, t0 + t_on) of every period, i.e. the valve command, without the valve delay, dead
+zone and lag that only the plant knows.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..model.vscmg import VscmgParams
+from ..plant.plant import ActuatorCommand
+from ..plant.thrusters import ThrusterParams
+from ..timing import TimeParams
+from .allocation import AllocationParams, ThrusterAllocator, VscmgSteering
+
+
+class CommandedThrust:
+    """Commanded (ideal-valve) thruster force profile; mean base force/torque over intervals."""
+
+    def __init__(self, tp: ThrusterParams):
+        self.tp = tp
+        self.A = tp.wrench_matrix()
+        self.periods: list[tuple[float, np.ndarray]] = []    # (t0 [s], on-times [s])
+
+    def command(self, t0: float, on_time) -> None:
+        on = np.asarray(on_time, float)
+        self.periods.append((t0, on))
+        self.periods = self.periods[-3:]
+
+    def mean_wrench(self, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndarray]:
+        """Mean (force, torque about B) in B over [t_a, t_b] [N, N m]."""
+        dt = t_b - t_a
+        u = np.zeros(self.tp.count)
+        for t0, on in self.periods:
+            lo, hi = np.maximum(t0, t_a), np.minimum(t0 + on, t_b)
+            u += np.clip(hi - lo, 0.0, None)
+        w = self.A @ (u * self.tp.f_max / dt)
+        return w[0:3], w[3:6]
+
+
+@dataclass
+class AllocatorOutput:
+    command: ActuatorCommand
+    clipped: bool          # thruster force request beyond capacity (scaled along itself)
+
+
+class Allocator:
+    def __init__(self, cfg: Config, time: TimeParams, n_arm: int):
+        self.time = time
+        self.tp = ThrusterParams.from_config(cfg)
+        self.vp = VscmgParams.from_config(cfg)
+        self.ap = AllocationParams.from_config(cfg)
+        self.thrusters = ThrusterAllocator(self.tp, self.ap)
+        self.steering = VscmgSteering(self.vp, self.ap)
+        self.tau_limit = cfg.section("actuators").section("joints").vector("torque_limit", n_arm,
+                                                                           positive=True)
+        self.n_pwm = int(round(self.tp.pwm_period * time.control_rate))
+        self.last_f = np.zeros(3)
+
+    def step(self, k: int, f_b, m_b, tau, omega_b, gamma, omega_w) -> AllocatorOutput:
+        on = None
+        clipped = False
+        if k % self.n_pwm == 0:
+            a = self.thrusters.allocate(f_b)
+            on, clipped = a.on_time, a.clipped
+        gdot, wdot = self.steering.command(m_b, omega_b, gamma, omega_w)
+        tau = np.clip(np.asarray(tau, float), -self.tau_limit, self.tau_limit)
+        cmd = ActuatorCommand(tau, gdot, wdot, on, np.asarray(f_b, float).copy(),
+                              np.asarray(m_b, float).copy())
+        return AllocatorOutput(cmd, clipped)

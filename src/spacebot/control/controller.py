@@ -1,0 +1,107 @@
+"""Controller core: mode -> setpoint -> law -> base wrench and joint torques.
+
+Modes: HOLD regulates the CoM, attitude and joints of the start (reaction law, zero
+bounce: the section VI.C.1 set-up); NOMINAL runs the nominal coordinated controller
+(CoM free, thrusters idle); REACTION runs the reaction law with the setpoints of eqs.
+(59)-(61). Outputs are rate limited (documented limits in config/control.yaml), so a
+mode switch never makes the commanded torque jump. A non-finite estimate or setpoint
+holds the last command for ``bad_input_hold_ticks`` ticks, then commands zero base
+force and attitude hold with the last valid attitude and zero joint torque.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.robot import RobotModel
+from .law import (ControlParams, NominalController, RobotState, Setpoint, kinematics,
+                  quaternion_error, reaction_law, reaction_setpoint, to_actuator_space)
+from .mode import HOLD, NOMINAL, REACTION, ModeState
+
+
+@dataclass
+class ControlOutput:
+    f_b: np.ndarray          # base force, B [N]
+    m_b: np.ndarray          # base torque about B, B [N m]
+    tau: np.ndarray          # arm joint torques [N m]
+    quat_d: np.ndarray       # desired attitude (x y z w)
+    setpoint: Setpoint | None
+    fault: str = ""          # non-empty when an input was rejected this tick
+
+
+class Controller:
+    def __init__(self, p: ControlParams, robot: RobotModel, scenario, dt: float):
+        self.p = p
+        self.robot = robot
+        self.dt = dt
+        self.scenario = scenario
+        self.nominal = (NominalController(p, robot, scenario.nominal_task, dt)
+                        if scenario.nominal_task is not None else None)
+        self.hold_sp: Setpoint | None = None
+        self.reaction_sp: Setpoint | None = None
+        self.quat_d: np.ndarray | None = None
+        self.last = None                # last (f_b, m_b, tau)
+        self.bad_ticks = 0
+        self._latch_id = None
+
+    def _rate_limit(self, f_b, m_b, tau):
+        if self.last is None:
+            return f_b, m_b, tau
+        lf, lm, lt = self.last
+        def lim(x, prev, rate):
+            d = rate * self.dt
+            return prev + np.clip(x - prev, -d, d)
+        return (lim(f_b, lf, self.p.base_force_rate_limit), lim(m_b, lm, self.p.base_torque_rate_limit),
+                lim(tau, lt, self.p.joint_torque_rate_limit))
+
+    def _fallback(self, reason: str) -> ControlOutput:
+        self.bad_ticks += 1
+        n = self.robot.n_arm
+        if self.last is not None and self.bad_ticks <= self.p.bad_input_hold_ticks:
+            f_b, m_b, tau = self.last
+        else:   # zero base force and joint torque; attitude hold needs a valid state: none now
+            f_b, m_b, tau = np.zeros(3), np.zeros(3), np.zeros(n)
+            self.last = (f_b, m_b, tau)
+        return ControlOutput(f_b.copy(), m_b.copy(), tau.copy(),
+                             self.quat_d if self.quat_d is not None else np.r_[0, 0, 0, 1.0], None, reason)
+
+    def step(self, t: float, s: RobotState, mode: ModeState) -> ControlOutput:
+        if not s.finite():
+            return self._fallback("non-finite state estimate")
+        kin = kinematics(self.robot, s)
+        if self.quat_d is None:      # attitude kept or moved to: the initial one
+            self.quat_d = s.quat_tb / np.linalg.norm(s.quat_tb)
+            self.hold_sp = Setpoint(kin.c.p_tc.copy(), self.quat_d.copy(), s.q.copy(),
+                                    np.zeros(self.robot.n_arm), "reaction")
+        if mode.mode == HOLD:
+            sp = self.hold_sp
+        elif mode.mode == REACTION:
+            latch = mode.latch
+            key = (id(latch), latch.f_hat_t is not None) if latch else None
+            if self.reaction_sp is None or key != self._latch_id:
+                p_td = latch.p_tc if latch is not None and latch.p_tc is not None else kin.c.p_tc
+                q_td = latch.q if latch is not None and latch.q is not None else s.q
+                self.reaction_sp = reaction_setpoint(
+                    self.p, kin, p_td, q_td, self.quat_d, latch.f_hat_t if latch else None,
+                    latch.tau_hat_star if latch else None)
+                self._latch_id = key
+            sp = self.reaction_sp
+        else:
+            if self.nominal is None:
+                sp = Setpoint(None, self.quat_d, self.hold_sp.q_d, np.zeros(self.robot.n_arm))
+            else:
+                sp = self.nominal.setpoint(t, kin, s, self.quat_d)
+        if not (np.all(np.isfinite(sp.q_d)) and np.all(np.isfinite(sp.quat_d))
+                and (sp.p_tc_d is None or np.all(np.isfinite(sp.p_tc_d)))):
+            return self._fallback("non-finite setpoint")
+        f_t, m_c, tau_star = reaction_law(self.p, kin, s, sp)
+        f_b, m_b, tau = to_actuator_space(kin, f_t, m_c, tau_star)
+        f_b, m_b, tau = self._rate_limit(f_b, m_b, tau)
+        self.last = (f_b, m_b, tau)
+        self.bad_ticks = 0
+        return ControlOutput(f_b, m_b, tau, self.quat_d, sp)
+
+    def attitude_error(self, quat_tb) -> float:
+        eps, eta = quaternion_error(quat_tb, self.quat_d)
+        return 2.0 * float(np.arctan2(np.linalg.norm(eps), eta))

@@ -1,0 +1,264 @@
+"""Control laws in the decoupled coordinates of paper section III.
+
+The reaction (and hold) law, eqs. (35a)-(37), regulates the system CoM (f_t), the
+spacecraft attitude by the quaternion error (m_c) and the joint positions (tau*); the
+commands are mapped back to base force, base torque and joint torques by eq. (11),
+``[f_b; m_b; tau] = Gamma^T [f_t; m_c; tau*]``.
+
+The nominal coordinated controller (section V.D, in the spirit of ref. [29]) moves the
+end effector around the system CoM along the scenario's ``ee_trapezoid`` task: the
+task velocity is resolved into joint rates through the circumcentroidal Jacobian
+``J_plus = [R_tb (J_v,e - Jv_bar); R_tb J_w,e]`` (eq. 62 with the base attitude held),
+by damped least squares with position/orientation error feedback; the joints track the
+integrated reference with a PD law, the attitude is held with the same law as (35b),
+and the CoM is left free (f_t = 0): the thrusters stay idle while nothing touches the
+robot. Ref. [29] does the task-space control with a passivity-based law; ours is its
+kinematic (resolved-rate) counterpart -- same coordinates, same free-CoM property.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..config import Config
+from ..model.robot import Centroidal, RobotModel, skew
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Gains of section VI.A and the nominal controller (config/control.yaml)."""
+
+    k_c: float
+    d_c: float
+    k_att: float
+    d_att: float
+    k_q: np.ndarray
+    d_q: np.ndarray
+    bounce_com: float
+    bounce_joints: float
+    ik_gain: float
+    ik_damping: float
+    nominal_k_q: np.ndarray
+    nominal_d_q: np.ndarray
+    joint_torque_rate_limit: float
+    base_force_rate_limit: float
+    base_torque_rate_limit: float
+    bad_input_hold_ticks: int
+
+    @classmethod
+    def from_config(cls, cfg: Config, n_arm: int) -> "ControlParams":
+        s = cfg.section("control")
+        return cls(k_c=s.float("k_c", positive=True), d_c=s.float("d_c", positive=True),
+                   k_att=s.float("k_att", positive=True), d_att=s.float("d_att", positive=True),
+                   k_q=s.vector("k_q", n_arm, positive=True), d_q=s.vector("d_q", n_arm, positive=True),
+                   bounce_com=s.float("bounce_com", nonneg=True),
+                   bounce_joints=s.float("bounce_joints", nonneg=True),
+                   ik_gain=s.float("ik_gain", positive=True),
+                   ik_damping=s.float("ik_damping", positive=True),
+                   nominal_k_q=s.vector("nominal_k_q", n_arm, positive=True),
+                   nominal_d_q=s.vector("nominal_d_q", n_arm, positive=True),
+                   joint_torque_rate_limit=s.float("joint_torque_rate_limit", positive=True),
+                   base_force_rate_limit=s.float("base_force_rate_limit", positive=True),
+                   base_torque_rate_limit=s.float("base_torque_rate_limit", positive=True),
+                   bad_input_hold_ticks=s.int("bad_input_hold_ticks", positive=True))
+
+
+@dataclass
+class RobotState:
+    """The controller's view of the robot at one tick (estimates and encoders only).
+
+    p_tb : base position in T [m] (from the camera/velocity filter); quat_tb : R_tb
+    (x y z w, attitude filter); v_b, omega_b : base velocities in B (velocity filter,
+    bias-corrected gyro); q, qdot : arm encoders; gamma, gamma_dot, omega_w : VSCMG sensing.
+    """
+
+    p_tb: np.ndarray
+    quat_tb: np.ndarray
+    v_b: np.ndarray
+    omega_b: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    gamma: np.ndarray
+    gamma_dot: np.ndarray
+    omega_w: np.ndarray
+
+    def finite(self) -> bool:
+        return all(np.all(np.isfinite(a)) for a in (self.p_tb, self.quat_tb, self.v_b, self.omega_b,
+                                                    self.q, self.qdot, self.gamma, self.gamma_dot,
+                                                    self.omega_w))
+
+
+@dataclass
+class Setpoint:
+    """p_tc_d [m] in T (None: CoM left free, f_t = 0); quat_d (x y z w) of R_tbd;
+    q_d [rad], qdot_d [rad/s]; gains 'reaction' or 'nominal' for the joints."""
+
+    p_tc_d: np.ndarray | None
+    quat_d: np.ndarray
+    q_d: np.ndarray
+    qdot_d: np.ndarray
+    joint_gains: str = "reaction"
+
+
+@dataclass
+class Kinematics:
+    """What the laws need at the current configuration (one crba per tick)."""
+
+    c: Centroidal
+    q_full: np.ndarray
+    nu: np.ndarray
+    arm_cols: np.ndarray      # arm columns among the internal DoF
+
+    @property
+    def Jv_bar_arm(self) -> np.ndarray:
+        return self.c.Jv_bar[:, self.arm_cols]
+
+    @property
+    def v_c(self) -> np.ndarray:
+        """System CoM velocity in T, eq. (9) [m/s]."""
+        return (self.c.Gamma[0:3, :] @ self.nu)
+
+
+def kinematics(robot: RobotModel, s: RobotState) -> Kinematics:
+    q = robot.configuration(s.p_tb, s.quat_tb, s.q, s.gamma if robot.idx_q_gimbal.size else None)
+    nu = robot.velocity(s.v_b, s.omega_b, s.qdot, s.gamma_dot if robot.idx_v_gimbal.size else None,
+                        s.omega_w if robot.idx_v_wheel.size else None)
+    return Kinematics(robot.centroidal(q), q, nu, robot.idx_v_arm - 6)
+
+
+def quaternion_error(quat_tb: np.ndarray, quat_d: np.ndarray) -> tuple[np.ndarray, float]:
+    """(eps, eta) of R_bdb = R_tbd^T R_tb (vector part, scalar part >= 0), eq. (35b)."""
+    qd = pin.Quaternion(np.asarray(quat_d, float)).normalized()
+    qb = pin.Quaternion(np.asarray(quat_tb, float)).normalized()
+    e = qd.conjugate() * qb
+    coeffs = e.coeffs()            # x y z w
+    if coeffs[3] < 0.0:
+        coeffs = -coeffs
+    return np.array(coeffs[0:3]), float(coeffs[3])
+
+
+def reaction_law(p: ControlParams, kin: Kinematics, s: RobotState, sp: Setpoint):
+    """Eqs. (35a)-(35b): returns (f_t [N] in T, m_c [N m] in C, tau* [N m])."""
+    c = kin.c
+    if sp.p_tc_d is None:
+        f_t = np.zeros(3)
+    else:
+        f_t = -p.k_c * (c.p_tc - sp.p_tc_d) - p.d_c * kin.v_c                    # (35a)
+    eps, eta = quaternion_error(s.quat_tb, sp.quat_d)
+    # -(eta E - [eps]^) K_eps 2 eps = -2 K_eps eta eps  (J_phi^T of eq. 37)
+    m_c = -2.0 * p.k_att * eta * eps - p.d_att * s.omega_b                        # (35b)
+    if sp.joint_gains == "nominal":
+        kq, dq = p.nominal_k_q, p.nominal_d_q
+    else:
+        kq, dq = p.k_q, p.d_q
+    tau_star = -kq * (s.q - sp.q_d) - dq * (s.qdot - sp.qdot_d)                 # (35b)
+    return f_t, m_c, tau_star
+
+
+def to_actuator_space(kin: Kinematics, f_t, m_c, tau_star):
+    """Eq. (11): [f_b; m_b; tau] = Gamma^T [f_t; m_c; tau*] (f_b, m_b in B, m_b about B)."""
+    R = kin.c.R_tb
+    f_b = R.T @ f_t
+    m_b = skew(kin.c.p_bc) @ f_b + m_c
+    tau = kin.Jv_bar_arm.T @ f_b + tau_star
+    return f_b, m_b, tau
+
+
+def reaction_setpoint(p: ControlParams, kin: Kinematics, p_tc_td: np.ndarray, q_td: np.ndarray,
+                      quat_d: np.ndarray, f_hat_t: np.ndarray | None,
+                      tau_hat_star: np.ndarray | None) -> Setpoint:
+    """Eqs. (59)-(61) at the detection time: move the CoM by bounce_com along the
+    estimated force and the joints by bounce_joints along tau_hat_ext = tau*_hat +
+    Jv_bar^T R_tb^T f_hat_t (eq. 61). With zero bounce (or no estimate) the robot stops
+    where it is. p_tc_td, q_td: CoM [m] and joints [rad] at the detection time."""
+    p_tc_d = np.asarray(p_tc_td, float).copy()
+    q_d = np.asarray(q_td, float).copy()
+    if f_hat_t is not None and np.linalg.norm(f_hat_t) > 1e-9 and p.bounce_com > 0:
+        p_tc_d = p_tc_d + p.bounce_com * f_hat_t / np.linalg.norm(f_hat_t)           # (59)
+    if tau_hat_star is not None and f_hat_t is not None and p.bounce_joints > 0:
+        tau_hat = tau_hat_star + kin.Jv_bar_arm.T @ kin.c.R_tb.T @ f_hat_t          # (61)
+        if np.linalg.norm(tau_hat) > 1e-9:
+            q_d = q_d + p.bounce_joints * tau_hat / np.linalg.norm(tau_hat)         # (60)
+    return Setpoint(p_tc_d, np.asarray(quat_d, float), q_d, np.zeros_like(q_d), "reaction")
+
+
+class EeTrapezoid:
+    """Trapezoidal velocity profile of the end effector relative to the CoM (task)."""
+
+    def __init__(self, task, p0_ce: np.ndarray, R0_te: np.ndarray):
+        self.task = task
+        self.p0 = p0_ce.copy()
+        self.R0 = R0_te.copy()
+        v, d, ta = task.max_speed, abs(task.distance), task.accel_time
+        if d < v * ta:                     # triangular profile
+            ta = np.sqrt(d / (v / ta)) if d > 0 else 0.0
+            v = d / ta if ta > 0 else 0.0
+        self.v, self.ta = v, ta
+        self.tc = (d - v * ta) / v if v > 0 else 0.0      # cruise time
+        self.sign = np.sign(task.distance) or 1.0
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(p_ce desired in T [m], v_ce desired in T [m/s]) at time t."""
+        tt = t - self.task.start
+        v, ta, tc = self.v, self.ta, self.tc
+        if tt <= 0 or v == 0:
+            s, sd = 0.0, 0.0
+        elif tt < ta:
+            s, sd = 0.5 * v / ta * tt ** 2, v / ta * tt
+        elif tt < ta + tc:
+            s, sd = 0.5 * v * ta + v * (tt - ta), v
+        elif tt < 2 * ta + tc:
+            r = 2 * ta + tc - tt
+            s, sd = abs(self.task.distance) - 0.5 * v / ta * r ** 2, v / ta * r
+        else:
+            s, sd = abs(self.task.distance), 0.0
+        axis = self.task.axis * self.sign
+        return self.p0 + s * axis, sd * axis
+
+
+class NominalController:
+    """Nominal coordinated controller (see module docstring)."""
+
+    def __init__(self, p: ControlParams, robot: RobotModel, task, dt: float):
+        self.p = p
+        self.robot = robot
+        self.task = task
+        self.dt = dt
+        fid = robot.model.getBodyId(robot.robot.ee_link)
+        frame = robot.model.frames[fid]
+        self.ee_joint = frame.parentJoint
+        self.ee_in_joint = frame.placement * pin.SE3(np.eye(3), robot.robot.ee_offset)
+        self.data = robot.model.createData()
+        self.profile: EeTrapezoid | None = None
+        self.q_ref: np.ndarray | None = None
+
+    def ee_pose_rel_com(self, kin: Kinematics):
+        """(p_ce in T [m], R_te, J_plus (6, n_arm)) at the current configuration."""
+        m, d = self.robot.model, self.data
+        pin.computeJointJacobians(m, d, kin.q_full)
+        X = d.oMi[self.ee_joint] * self.ee_in_joint
+        J = pin.getJointJacobian(m, d, self.ee_joint, pin.LOCAL_WORLD_ALIGNED)
+        r = X.translation - d.oMi[self.ee_joint].translation
+        J = np.vstack([J[0:3] - skew(r) @ J[3:6], J[3:6]])      # velocity of the EE point
+        cols = self.robot.idx_v_arm
+        R = kin.c.R_tb
+        J_plus = np.vstack([J[0:3, cols] - R @ kin.Jv_bar_arm, J[3:6, cols]])
+        return X.translation - kin.c.p_tc, X.rotation.copy(), J_plus
+
+    def setpoint(self, t: float, kin: Kinematics, s: RobotState, quat_d: np.ndarray) -> Setpoint:
+        p_ce, R_te, J_plus = self.ee_pose_rel_com(kin)
+        if self.profile is None:
+            self.profile = EeTrapezoid(self.task, p_ce, R_te)
+            self.q_ref = s.q.copy()
+        p_d, v_d = self.profile(t)
+        e_p = p_d - p_ce
+        e_R = pin.log3(self.profile.R0 @ R_te.T)
+        xdot = np.r_[v_d + self.p.ik_gain * e_p, self.p.ik_gain * e_R]
+        lam = self.p.ik_damping
+        qdot_ref = J_plus.T @ np.linalg.solve(J_plus @ J_plus.T + lam * np.eye(6), xdot)
+        self.q_ref = self.q_ref + self.dt * qdot_ref
+        # keep the reference near the measured joints (no wind-up if the arm is blocked)
+        self.q_ref = s.q + np.clip(self.q_ref - s.q, -0.05, 0.05)
+        return Setpoint(None, np.asarray(quat_d, float), self.q_ref.copy(), qdot_ref, "nominal")

@@ -1,0 +1,74 @@
+"""Mode switcher core: NOMINAL -> REACTION on the first alarm, latched.
+
+On the first alarm it records the detection time, the CoM position and joint positions
+at that time, and the escape directions (the isolator's force estimate in T and the
+joint residual tau*_hat) as soon as the isolator provides a valid estimate. It goes back
+to NOMINAL or to HOLD only on request (``request('resume' | 'hold')``) and only while
+no alarm is active; a refused request returns its reason.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+NOMINAL, REACTION, HOLD = 0, 1, 2
+MODE_NAMES = {NOMINAL: "NOMINAL", REACTION: "REACTION", HOLD: "HOLD"}
+
+
+@dataclass
+class ReactionLatch:
+    """What the reaction setpoints (eqs. 59-61) are built from."""
+
+    t_detect: float
+    p_tc: np.ndarray | None = None      # CoM at detection (estimate) [m]
+    q: np.ndarray | None = None         # joints at detection [rad]
+    f_hat_t: np.ndarray | None = None   # estimated contact force in T [N]
+    tau_hat_star: np.ndarray | None = None
+
+
+@dataclass
+class ModeState:
+    mode: int
+    since: float
+    reason: str
+    latch: ReactionLatch | None = None
+    changed: bool = False
+
+
+class ModeSwitcher:
+    """Pure mode logic. ``controller`` is the scenario's controller key."""
+
+    def __init__(self, controller: str):
+        self.controller = controller
+        initial = HOLD if controller == "hold" else NOMINAL
+        self.state = ModeState(initial, 0.0, "start")
+        self.reacts = controller == "nominal_with_reaction"
+        self.alarm_active = False
+
+    def step(self, t: float, alarm_active: bool, detection_time: float | None,
+             estimate_force_t: np.ndarray | None, tau_hat_star: np.ndarray | None,
+             p_tc: np.ndarray, q: np.ndarray) -> ModeState:
+        st = self.state
+        st.changed = False
+        self.alarm_active = alarm_active
+        if self.reacts and alarm_active and st.mode != REACTION:
+            td = t if detection_time is None else detection_time
+            st.mode, st.since, st.reason = REACTION, t, "collision alarm"
+            st.latch = ReactionLatch(td, p_tc.copy(), q.copy())
+            st.changed = True
+        if st.mode == REACTION and st.latch is not None and st.latch.f_hat_t is None \
+                and estimate_force_t is not None and np.all(np.isfinite(estimate_force_t)):
+            st.latch.f_hat_t = np.asarray(estimate_force_t, float).copy()
+            st.latch.tau_hat_star = None if tau_hat_star is None else np.asarray(tau_hat_star).copy()
+            st.changed = True
+        return st
+
+    def request(self, what: str, t: float) -> tuple[bool, str]:
+        target = {"resume": NOMINAL, "hold": HOLD}.get(what)
+        if target is None:
+            return False, f"unknown request {what!r}"
+        if self.alarm_active:
+            return False, "refused: a collision alarm is active"
+        self.state = ModeState(target, t, f"{what} requested", None, True)
+        return True, f"mode {MODE_NAMES[target]}"

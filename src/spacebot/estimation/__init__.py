@@ -1,0 +1,1 @@
+"""State estimation: attitude MEKF and velocity KF (paper section VI.B)."""

@@ -1,0 +1,1 @@
+"""Collision observer: momentum residuals, detection, wrench reconstruction, isolation."""

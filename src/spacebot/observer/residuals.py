@@ -1,0 +1,199 @@
+"""Momentum residuals of paper eqs. (20a), (72)/(73) and (20c), and detection, eq. (22).
+
+Momenta. With the VSCMG rotors as bodies of the model, the generalized momentum at
+nu_bar = [v_bar_b, omega_b, qdot, gamma_dot, omega_w], where v_bar_b is chosen so that
+the system CoM is at rest (v_c = 0 in eq. 9), is ``p_bar = M(q) nu_bar``; its angular
+part is h_c of eq. (73) (base, arm and rotors, about C, in C) and its arm part is h_j
+of eq. (20c). Both depend on omega_b, qdot and the VSCMG sensing only -- never on v_b,
+the quantity the paper warns is hard to measure.
+
+Integrands. Rotational, eq. (72): ``dh_c/dt = m_thr,c - [omega_b]^ h_c + m_ext,c`` with
+m_thr,c the commanded thruster torque about C (the paper's -[p_bc]^ f_b when the
+thrusters make no torque about B). Joints, eq. (20c): ``dh_j/dt = tau* + dT/dq +
+tau*_ext`` with ``tau* = tau - Jv_bar^T f_b`` (eq. 11) and ``dT/dq`` the
+(1/2)(...) terms of eq. (20c), which equal ``(C(q, nu_bar)^T nu_bar)_arm`` (pinocchio's
+Coriolis matrix, Mdot = C + C^T; checked against finite differences of
+1/2 w^T M* w in the tests). Translational, eq. (20a): ``h_t = m v_c`` from the velocity
+estimate, ``dh_t/dt = R_tb f_b + f_ext,t``.
+
+Discretisation. Over each sample interval the residual obeys r' = K (x - r) with x the
+external force; with x held over the interval (its mean, from the momentum change minus
+the integrated model terms) the exact solution is
+``r_k = a r_{k-1} + (1 - a) (Delta h - int beta) / Delta t``, ``a = exp(-K Delta t)``,
+with the real elapsed Delta t (a gap in the stream is integrated as it is). The
+integrals use the trapezoid for -[omega]^ h and dT/dq, the measured torque of the
+interval (zero-order hold), and the exact impulse of the commanded thruster pulse
+train (the thrusters' real force is unknown to the observer: its delay, dead zone and
+lag show in the residual, as in the paper's Fig. 8).
+
+Detection, eq. (22): the alarm activates at the first sample where any component of
+[m_ext_c, tau_ext_star] reaches its threshold, names the triggering components, and
+clears only after every component stays below threshold for ``clear_hold_time``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..config import Config
+from ..model.robot import RobotModel, skew
+from ..plant.thrusters import ThrusterParams
+
+
+@dataclass(frozen=True)
+class ObserverParams:
+    gain_f: float
+    gain_m: float
+    gain_tau: float
+    thresholds: np.ndarray      # (3 + n_arm,) [N m]
+    clear_hold_time: float      # [s]
+
+    @classmethod
+    def from_config(cls, cfg: Config, n_arm: int) -> "ObserverParams":
+        s = cfg.section("observer")
+        return cls(gain_f=s.float("gain_f", positive=True), gain_m=s.float("gain_m", positive=True),
+                   gain_tau=s.float("gain_tau", positive=True),
+                   thresholds=s.vector("thresholds", 3 + n_arm, positive=True),
+                   clear_hold_time=s.float("clear_hold_time", nonneg=True))
+
+
+@dataclass
+class ObserverInput:
+    """One 200 Hz sample of what a real spacecraft has.
+
+    omega_b : bias-corrected gyro [rad/s] (attitude filter); quat_tb : attitude estimate;
+    v_b : velocity-filter estimate [m/s] (used by f_ext_t only); q, qdot : encoders;
+    tau : joint torque sensors [N m] (the torque over the interval ending now);
+    gamma, gamma_dot, omega_w : VSCMG sensing; f_thr_b, m_thr_b : mean commanded thruster
+    force [N] and torque about B [N m] over the interval ending now (B frame).
+    """
+
+    t_ns: int
+    omega_b: np.ndarray
+    quat_tb: np.ndarray
+    v_b: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    tau: np.ndarray
+    gamma: np.ndarray
+    gamma_dot: np.ndarray
+    omega_w: np.ndarray
+    f_thr_b: np.ndarray
+    m_thr_b: np.ndarray
+    wrench_ee_world: np.ndarray | None = None   # measured wrist wrench (f, m) in T, at the EE
+
+
+@dataclass
+class ResidualSample:
+    t_ns: int
+    m_ext_c: np.ndarray          # [N m], C
+    tau_ext_star: np.ndarray     # [N m]
+    f_ext_t: np.ndarray          # [N], T
+    exceeded: np.ndarray         # bool (3 + n)
+    alarm_active: bool
+    alarm_changed: bool
+    detection_time_ns: int | None
+    triggering: list[str] = field(default_factory=list)
+
+
+class MomentumObserver:
+    """Residuals (eqs. 20a, 72, 20c) with the exact first-order discretisation, and the
+    detection logic of eq. (22)."""
+
+    def __init__(self, p: ObserverParams, robot: RobotModel, ee_wrench=None):
+        self.p = p
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.n = robot.n_arm
+        self.arm = robot.idx_v_arm
+        self.int_cols = np.arange(6, robot.nv)
+        self.ee_wrench = ee_wrench     # callable(q_full, kin) -> (3+n) residual-space term, or None
+        self.reset()
+
+    def reset(self) -> None:
+        self.r_m = np.zeros(3)
+        self.r_tau = np.zeros(self.n)
+        self.r_f = np.zeros(3)
+        self.prev = None               # (t_ns, h_c, h_j, h_t, beta_r, beta_j)
+        self.alarm = False
+        self.detection_ns: int | None = None
+        self.below_since_ns: int | None = None
+        self.triggering: list[str] = []
+
+    def momenta(self, u: ObserverInput) -> dict:
+        """Momenta and integrand terms at one sample (see the module docstring).
+
+        Returns h_c (3, C), h_j (n), h_t (3, T), gyro_r = -[omega]^ h_c, dTdq (n), the held
+        terms m_thr_c (3) and tau_star (n) of the interval ending now, f_t = R_tb f_thr_b,
+        and the wrist-wrench term (3 + n) or None.
+        """
+        r = self.robot
+        q = r.configuration(np.zeros(3), u.quat_tb, u.q, u.gamma if r.idx_q_gimbal.size else None)
+        M = r.mass_matrix(q)
+        c = r.centroidal(q, M)
+        nu = r.velocity(u.v_b, u.omega_b, u.qdot,
+                        u.gamma_dot if r.idx_v_gimbal.size else None,
+                        u.omega_w if r.idx_v_wheel.size else None)
+        v_c = c.Gamma[0:3, :] @ nu                       # eq. (9), from the velocity estimate
+        # v_bar_b: the CoM at rest, R (v_b - [p_bc]^ omega_b + Jv_bar qdot) = 0 (eq. 9)
+        nu[0:3] = skew(c.p_bc) @ u.omega_b - c.Jv_bar @ nu[6:]
+        p_bar = M @ nu
+        h_c = p_bar[3:6]
+        Cmat = pin.computeCoriolisMatrix(self.model, self.data, q, nu)
+        Jv_arm = c.Jv_bar[:, self.arm - 6]
+        out = {
+            "h_c": h_c, "h_j": p_bar[self.arm], "h_t": c.m * v_c,
+            "gyro_r": -np.cross(u.omega_b, h_c),
+            "dTdq": (Cmat.T @ nu)[self.arm],
+            "m_thr_c": u.m_thr_b - np.cross(c.p_bc, u.f_thr_b),
+            "tau_star": u.tau - Jv_arm.T @ u.f_thr_b,                  # eq. (11)
+            "f_t": c.R_tb @ u.f_thr_b,
+            "extra": None,
+        }
+        if self.ee_wrench is not None and u.wrench_ee_world is not None:
+            out["extra"] = self.ee_wrench(q, c, u.wrench_ee_world)
+        return out
+
+    def step(self, u: ObserverInput) -> ResidualSample:
+        m = self.momenta(u)
+        if self.prev is not None:
+            t0, m0 = self.prev
+            dt = (u.t_ns - t0) * 1e-9
+            # mean external force over the interval (trapezoid for the state-dependent
+            # terms, the held torque and thrust of the interval), then the exact filter
+            x_m = (m["h_c"] - m0["h_c"]) / dt - 0.5 * (m0["gyro_r"] + m["gyro_r"]) - m["m_thr_c"]
+            x_tau = (m["h_j"] - m0["h_j"]) / dt - 0.5 * (m0["dTdq"] + m["dTdq"]) - m["tau_star"]
+            x_f = (m["h_t"] - m0["h_t"]) / dt - m["f_t"]
+            if m["extra"] is not None:      # planned wrist contact: not an unexpected one
+                x_m, x_tau = x_m - m["extra"][0:3], x_tau - m["extra"][3:]
+            a_m, a_t, a_f = (np.exp(-self.p.gain_m * dt), np.exp(-self.p.gain_tau * dt),
+                             np.exp(-self.p.gain_f * dt))
+            self.r_m = a_m * self.r_m + (1.0 - a_m) * x_m
+            self.r_tau = a_t * self.r_tau + (1.0 - a_t) * x_tau
+            self.r_f = a_f * self.r_f + (1.0 - a_f) * x_f
+        self.prev = (u.t_ns, m)
+        return self._detect(u.t_ns)
+
+    def _detect(self, t_ns: int) -> ResidualSample:
+        r = np.r_[self.r_m, self.r_tau]
+        exceeded = np.abs(r) >= self.p.thresholds
+        changed = False
+        if exceeded.any():
+            self.below_since_ns = None
+            if not self.alarm:
+                self.alarm, changed = True, True
+                self.detection_ns = t_ns
+                names = [f"m_ext_c.{a}" for a in "xyz"] + [f"tau_ext_star.{i + 1}" for i in range(self.n)]
+                self.triggering = [n for n, e in zip(names, exceeded) if e]
+        elif self.alarm:
+            if self.below_since_ns is None:
+                self.below_since_ns = t_ns
+            elif (t_ns - self.below_since_ns) * 1e-9 >= self.p.clear_hold_time:
+                self.alarm, changed = False, True
+                self.triggering = []
+        return ResidualSample(t_ns, self.r_m.copy(), self.r_tau.copy(), self.r_f.copy(), exceeded,
+                              self.alarm, changed, self.detection_ns if self.alarm else None,
+                              list(self.triggering))

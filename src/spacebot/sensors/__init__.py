@@ -1,0 +1,1 @@
+"""Sensor models (paper section VI.B, Table 3)."""

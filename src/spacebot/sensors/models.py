@@ -1,0 +1,201 @@
+"""Sensor models, eqs. (74) and (77), sampled from the plant's truth.
+
+Gyro:  omega_m = omega_b + b_omega + eta_omega,  b_omega' = eta_b   (eq. 74)
+Accel: f_m = a_imu + b_a + eta_a,                b_a' = eta_ba      (eq. 74 form)
+with white eta of density sigma (per-sample sigma / sqrt(dt)) and bias random walks of
+density sigma_b (per-sample step sigma_b * sqrt(dt)); the initial biases have the
+magnitude of Table 3 on each axis with a random sign. a_imu is the specific force at
+the IMU (no gravity in orbit): the classical acceleration of that point, in B.
+Encoders: white Gaussian noise on q and qdot. Torque sensors: uniform noise of standard
+deviation sigma_tau (half-width sigma_tau sqrt(3)). Camera (p_bt in B, target at the
+origin of T) and star tracker (attitude error angles): exponentially correlated noise,
+eq. (77), eps_{k+1} = K eps_k + sqrt(1 - K^2) N(0, sigma), K = exp(-1 / (f_a T)),
+started from its stationary distribution. VSCMG sensing: small white noise.
+
+Every process draws from one ``numpy.random.Generator`` seeded by the run's seed (and a
+fixed stream id per sensor), so a run is reproducible; ``noise: false`` turns all noise
+and biases off.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..config import Config
+from ..plant.plant import PlantTruth
+from ..timing import TimeParams
+
+_STREAMS = {"gyro": 1, "accel": 2, "enc": 3, "tau": 4, "cam": 5, "st": 6, "vscmg": 7, "bias0": 8}
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    imu_position_b: np.ndarray
+    gyro_arw: float
+    gyro_bias_rw: float
+    gyro_bias_0: float
+    accel_vrw: float
+    accel_bias_rw: float
+    accel_bias_0: float
+    sigma_q: float
+    sigma_qdot: float
+    sigma_tau: float
+    cam_sigma: float
+    cam_T: float
+    st_sigma: float
+    st_T: float
+    sigma_gimbal_angle: float
+    sigma_gimbal_rate: float
+    sigma_wheel_speed: float
+
+    @classmethod
+    def from_config(cls, cfg: Config) -> "SensorParams":
+        s = cfg.section("sensors")
+        imu, enc, ts = s.section("imu"), s.section("encoders"), s.section("torque_sensors")
+        cam, st, vs = s.section("camera"), s.section("star_tracker"), s.section("vscmg")
+        return cls(imu_position_b=imu.vector("position_b", 3),
+                   gyro_arw=imu.float("gyro_arw", nonneg=True),
+                   gyro_bias_rw=imu.float("gyro_bias_rw", nonneg=True),
+                   gyro_bias_0=imu.float("gyro_bias_0", nonneg=True),
+                   accel_vrw=imu.float("accel_vrw", nonneg=True),
+                   accel_bias_rw=imu.float("accel_bias_rw", nonneg=True),
+                   accel_bias_0=imu.float("accel_bias_0", nonneg=True),
+                   sigma_q=enc.float("sigma_q", nonneg=True), sigma_qdot=enc.float("sigma_qdot", nonneg=True),
+                   sigma_tau=ts.float("sigma_tau", nonneg=True),
+                   cam_sigma=cam.float("sigma", nonneg=True), cam_T=cam.float("correlation_time", positive=True),
+                   st_sigma=st.float("sigma", nonneg=True), st_T=st.float("correlation_time", positive=True),
+                   sigma_gimbal_angle=vs.float("sigma_gimbal_angle", nonneg=True),
+                   sigma_gimbal_rate=vs.float("sigma_gimbal_rate", nonneg=True),
+                   sigma_wheel_speed=vs.float("sigma_wheel_speed", nonneg=True))
+
+
+class ExpCorrelated:
+    """Exponentially correlated noise of eq. (77), sampled at rate f_a [Hz]."""
+
+    def __init__(self, sigma: float, T: float, f_a: float, dim: int, rng: np.random.Generator):
+        self.K = float(np.exp(-1.0 / (f_a * T)))
+        self.sigma = sigma
+        self.rng = rng
+        self.eps = rng.normal(0.0, sigma, dim)        # stationary start
+
+    def sample(self) -> np.ndarray:
+        self.eps = self.K * self.eps + np.sqrt(1.0 - self.K ** 2) * self.rng.normal(0.0, self.sigma, self.eps.shape)
+        return self.eps.copy()
+
+
+@dataclass
+class ImuSample:
+    t_ns: int
+    omega_m: np.ndarray      # gyro [rad/s], B
+    f_m: np.ndarray          # accelerometer specific force [m/s^2], B
+
+
+@dataclass
+class JointSample:
+    t_ns: int
+    q: np.ndarray
+    qdot: np.ndarray
+    tau: np.ndarray
+
+
+@dataclass
+class VscmgSample:
+    t_ns: int
+    gamma: np.ndarray
+    gamma_dot: np.ndarray
+    omega_w: np.ndarray
+
+
+@dataclass
+class SlowSample:
+    t_ns: int
+    p_bt: np.ndarray | None       # camera [m], B
+    quat_tb: np.ndarray | None    # star tracker (x y z w)
+
+
+@dataclass
+class SensorTruth:
+    """The sensors' true error states (for filter consistency tests only)."""
+
+    gyro_bias: np.ndarray
+    accel_bias: np.ndarray
+    cam_eps: np.ndarray
+    st_eps: np.ndarray
+
+
+class Sensors:
+    """All sensors; ``sample(truth, k)`` returns the measurements due at tick k."""
+
+    def __init__(self, p: SensorParams, time: TimeParams, seed: int, noise: bool):
+        self.p = p
+        self.time = time
+        self.noise = noise
+        ss = np.random.SeedSequence(seed)
+        self.rng = {name: np.random.default_rng(np.random.SeedSequence([seed, sid]))
+                    for name, sid in _STREAMS.items()}
+        del ss
+        dt = time.tick
+        self.dt = dt
+        r0 = self.rng["bias0"]
+        if noise:
+            self.b_g = p.gyro_bias_0 * r0.choice([-1.0, 1.0], 3)
+            self.b_a = p.accel_bias_0 * r0.choice([-1.0, 1.0], 3)
+        else:
+            self.b_g = np.zeros(3)
+            self.b_a = np.zeros(3)
+        self.cam = ExpCorrelated(p.cam_sigma, p.cam_T, time.slow_rate, 3, self.rng["cam"])
+        self.st = ExpCorrelated(p.st_sigma, p.st_T, time.slow_rate, 3, self.rng["st"])
+        if not noise:
+            self.cam.eps[:] = 0.0
+            self.st.eps[:] = 0.0
+
+    def _n(self, stream: str, sigma: float, shape) -> np.ndarray:
+        if not self.noise or sigma == 0.0:
+            return np.zeros(shape)
+        return self.rng[stream].normal(0.0, sigma, shape)
+
+    def imu(self, tr: PlantTruth) -> ImuSample:
+        p, dt = self.p, self.dt
+        if self.noise:
+            self.b_g = self.b_g + self._n("gyro", p.gyro_bias_rw * np.sqrt(dt), 3)
+            self.b_a = self.b_a + self._n("accel", p.accel_bias_rw * np.sqrt(dt), 3)
+        r = p.imu_position_b
+        a_imu = tr.a_b + np.cross(tr.omega_dot_b, r) + np.cross(tr.omega_b, np.cross(tr.omega_b, r))
+        return ImuSample(tr.t_ns, tr.omega_b + self.b_g + self._n("gyro", p.gyro_arw / np.sqrt(dt), 3),
+                         a_imu + self.b_a + self._n("accel", p.accel_vrw / np.sqrt(dt), 3))
+
+    def joints(self, tr: PlantTruth) -> JointSample:
+        p, n = self.p, tr.q.size
+        if self.noise and p.sigma_tau > 0:
+            h = p.sigma_tau * np.sqrt(3.0)
+            tau_noise = self.rng["tau"].uniform(-h, h, n)
+        else:
+            tau_noise = np.zeros(n)
+        return JointSample(tr.t_ns, tr.q + self._n("enc", p.sigma_q, n),
+                           tr.qdot + self._n("enc", p.sigma_qdot, n), tr.tau + tau_noise)
+
+    def vscmg(self, tr: PlantTruth) -> VscmgSample:
+        p, k = self.p, tr.gamma.size
+        return VscmgSample(tr.t_ns, tr.gamma + self._n("vscmg", p.sigma_gimbal_angle, k),
+                           tr.gamma_dot + self._n("vscmg", p.sigma_gimbal_rate, k),
+                           tr.omega_w + self._n("vscmg", p.sigma_wheel_speed, k))
+
+    def slow(self, tr: PlantTruth) -> SlowSample:
+        R = pin.Quaternion(tr.quat_tb).toRotationMatrix()
+        p_bt = -R.T @ tr.p_tb
+        cam = self.cam.sample() if self.noise else np.zeros(3)
+        st = self.st.sample() if self.noise else np.zeros(3)
+        q_true = pin.Quaternion(tr.quat_tb)
+        dq = pin.Quaternion(pin.exp3(st))            # body-frame error rotation
+        q_m = (q_true * dq).normalized().coeffs().copy()
+        return SlowSample(tr.t_ns, p_bt + cam, q_m)
+
+    def sample(self, tr: PlantTruth, k: int):
+        """(imu, joints, vscmg, slow-or-None) for tick k."""
+        slow = self.slow(tr) if self.time.is_slow_sample(k) else None
+        return self.imu(tr), self.joints(tr), self.vscmg(tr), slow
+
+    def truth(self) -> SensorTruth:
+        return SensorTruth(self.b_g.copy(), self.b_a.copy(), self.cam.eps.copy(), self.st.eps.copy())
