@@ -1,7 +1,13 @@
 """Shared fixtures: the repository config and models built once per session."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+# DDS isolation for every test process and the nodes it starts: a unique domain per run
+# (scripts/test.sh picks one; plain `pytest` gets one from the pid) and localhost only.
+os.environ.setdefault("ROS_DOMAIN_ID", str(10 + os.getpid() % 90))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 import numpy as np
 import pytest
