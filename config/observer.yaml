@@ -8,3 +8,11 @@
       # Detection thresholds, eq. (22): [m_ext_c x y z] [N m] then tau_ext_star per joint [N m].
       thresholds: [0.5, 0.5, 0.5, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
       clear_hold_time: 0.5      # all components below threshold this long before the alarm clears [s]
+    isolator:
+      # Expected noise std of each residual component [m_ext_c (3), tau_ext_star (n)]
+      # [N m]; isolation weights every component by its inverse (gyro-based m_ext_c is
+      # much quieter than the torque-sensor-based tau*). `spacebot calibrate` measures it.
+      residual_sigma: [0.006, 0.006, 0.006, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045]
+      refine: true              # least-squares refinement of the point on the surface
+      fuse: true                # fuse the point over time in the link frame (|f|^2 weights)
+      rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient

@@ -26,10 +26,13 @@ class Trace:
     est_link: list = field(default_factory=list)
     est_point_w: list = field(default_factory=list)
     est_force_w: list = field(default_factory=list)
+    est_point_true_kin: list = field(default_factory=list)  # estimated link point placed with true kinematics
     mode: list = field(default_factory=list)               # 0 nominal, 1 reaction, 2 hold
 
-    def add(self, t, p_tc, quat_tb, quat_des, contact=None, alarm=False, estimate=None, mode=0):
-        """contact/estimate: (link, point_w, force_w) or None."""
+    def add(self, t, p_tc, quat_tb, quat_des, contact=None, alarm=False, estimate=None, mode=0,
+            est_point_true_kin=None):
+        """contact/estimate: (link, point_w, force_w) or None; est_point_true_kin: the
+        estimated point (on its link) placed in T with the true kinematics [m]."""
         self.t.append(float(t))
         self.p_tc.append(np.asarray(p_tc, float))
         self.quat_tb.append(np.asarray(quat_tb, float))
@@ -44,6 +47,8 @@ class Trace:
         self.est_point_w.append(np.asarray(estimate[1], float) if estimate else np.full(3, np.nan))
         self.est_force_w.append(np.asarray(estimate[2], float) if estimate else np.full(3, np.nan))
         self.mode.append(int(mode))
+        self.est_point_true_kin.append(np.asarray(est_point_true_kin, float) if est_point_true_kin is not None
+                                       else np.full(3, np.nan))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -68,6 +73,11 @@ def attitude_error_angle(q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
 
 def compute_metrics(tr: Trace, scenario: str, seed: int, duration: float,
                     wall_time: float | None = None, settle: float = 0.25) -> dict:
+    """The contract's metrics. Isolation errors are measured on the robot: the estimated
+    point (in its link's frame) is placed in T with the true kinematics and compared
+    with the true point, so they measure *where on the robot* the contact was found.
+    ``isolation_error_world_max_m`` (an extra key) compares the estimated T-frame point
+    itself, which also carries the base-position navigation error (camera, 5 mm)."""
     t = np.asarray(tr.t)
     active = np.asarray(tr.contact_active, bool)
     alarm = np.asarray(tr.alarm_active, bool)
@@ -103,12 +113,15 @@ def compute_metrics(tr: Trace, scenario: str, seed: int, duration: float,
         c_start, c_end = contacts[0]
         win = (t >= det_time + settle) & (np.arange(t.size) < c_end) & active & est_valid
         if np.any(win):
-            pe = np.asarray(tr.est_point_w)[win] - np.asarray(tr.contact_point_w)[win]
-            d = np.linalg.norm(pe, axis=1)
+            true_p = np.asarray(tr.contact_point_w)[win]
+            d = np.linalg.norm(np.asarray(tr.est_point_true_kin)[win] - true_p, axis=1)
             err_max, err_rms = float(d.max()), float(np.sqrt(np.mean(d ** 2)))
+            dw = np.linalg.norm(np.asarray(tr.est_point_w)[win] - true_p, axis=1)
+            m["isolation_error_world_max_m"] = float(dw.max())
             fe = np.asarray(tr.est_force_w)[win] - force[win]
             rel = np.linalg.norm(fe, axis=1) / np.maximum(fnorm[win], 1e-12)
             f_rel = float(np.sqrt(np.mean(rel ** 2)))
+    m.setdefault("isolation_error_world_max_m", None)
     m["isolation_error_max_m"] = err_max
     m["isolation_error_rms_m"] = err_rms
     m["force_error_rel_rms"] = f_rel

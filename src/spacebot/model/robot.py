@@ -225,6 +225,11 @@ class RobotModel:
                           Jv_bar=Jv_bar, Jw_bar=Jw_bar, Mm_tilde=Mm_tilde, I_c=I_c,
                           M_star=M_star)
 
+    def link_placements(self, q: np.ndarray) -> dict:
+        """Contact link name -> pin.SE3 placement in T at q."""
+        pin.forwardKinematics(self.model, self.data, q)
+        return {l: self.data.oMi[j].copy() for l, j in self.link_joint.items()}
+
     def com(self, q: np.ndarray) -> np.ndarray:
         """System CoM p_tc in T [m] (pinocchio centerOfMass)."""
         return pin.centerOfMass(self.model, self.data, q, False).copy()

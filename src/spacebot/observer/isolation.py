@@ -15,6 +15,14 @@ line misses, the surface point nearest to the line, flagged); and delta of eq. (
 ``|J_tilde*^T(p) [f; 0] - [m_hat; tau_hat*]|``. The candidate of least delta wins; its
 force is then re-estimated with the point known and a pure force (3 unknowns), and
 ``f_hat_ext_t`` (eq. 59) and ``tau_hat_ext`` (eq. 61) follow.
+
+Beyond the paper (config/observer.yaml ``isolator``): every residual component is
+weighted by the inverse of its noise level (``residual_sigma``); the point is refined
+on the candidate surface by least squares, minimising the weighted delta with the
+force re-estimated at each trial point (variable projection); and, since the contact
+point is fixed on the link (the paper's own assumption), the point is fused over time
+in the link frame with weights |f|^2 (its information grows with the force squared),
+restarting when the isolated link changes or the alarm clears.
 """
 from __future__ import annotations
 
@@ -23,7 +31,30 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from scipy.optimize import least_squares
+
+from ..config import Config
 from ..model.robot import RobotModel, skew
+
+
+@dataclass(frozen=True)
+class IsolatorParams:
+    residual_sigma: np.ndarray     # (3 + n,) [N m]
+    refine: bool
+    fuse: bool
+    rank_tol: float
+
+    @classmethod
+    def from_config(cls, cfg: Config, n_arm: int) -> "IsolatorParams":
+        s = cfg.section("isolator")
+        return cls(residual_sigma=s.vector("residual_sigma", 3 + n_arm, positive=True),
+                   refine=s.bool("refine"), fuse=s.bool("fuse"),
+                   rank_tol=s.float("rank_tol", positive=True))
+
+    @classmethod
+    def unweighted(cls, n_arm: int) -> "IsolatorParams":
+        """The paper's plain eqs. (25)-(30): no weights, no refinement, no fusion."""
+        return cls(np.ones(3 + n_arm), False, False, 1e-6)
 
 
 @dataclass
@@ -137,7 +168,10 @@ class ContactEstimate:
 class Isolator:
     """Eqs. (25)-(30) over the candidate links, at the measured configuration."""
 
-    def __init__(self, robot: RobotModel, rank_tol: float = 1e-6):
+    def __init__(self, robot: RobotModel, params: IsolatorParams | None = None):
+        self.p = params or IsolatorParams.unweighted(robot.n_arm)
+        self.w = 1.0 / self.p.residual_sigma
+        rank_tol = self.p.rank_tol
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
@@ -146,6 +180,61 @@ class Isolator:
         self.rank_tol = rank_tol
         self.arm = robot.idx_v_arm
         self.rows = np.r_[3:6, self.arm]      # m_ext_c and tau*_ext rows of Gamma^-T tau
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the fused point (call when the alarm clears)."""
+        self._fused_link = None
+        self._sum_w = 0.0
+        self._sum_wp = np.zeros(3)
+
+    def _force_at(self, A_o: np.ndarray, r_w: np.ndarray, r: np.ndarray):
+        """Weighted pure-force LSQ at offset r_w (world-aligned, from the joint origin):
+        A_f(p) = A_o,f + A_o,m [r_w]^  (a force at p = that force plus r_w x f at o)."""
+        A_f = (A_o[:, 0:3] + A_o[:, 3:6] @ skew(r_w)) * self.w[:, None]
+        f = np.linalg.lstsq(A_f, r * self.w, rcond=None)[0]
+        return f, A_f @ f - r * self.w
+
+    def _refine(self, link: str, X, A_o: np.ndarray, r: np.ndarray, p_l: np.ndarray) -> np.ndarray:
+        """Minimise the weighted delta over points of the link surface near p_l."""
+        geo = self.geoms[link]
+        R, c = X.rotation, geo.center
+        if geo.kind == "cylinder":
+            hl = geo.length / 2.0
+            if abs(p_l[2] - c[2]) >= hl - 1e-9:       # on an end cap: keep the entry point
+                return p_l
+            def point(x):
+                return c + np.array([geo.radius * np.cos(x[0]), geo.radius * np.sin(x[0]),
+                                     np.clip(x[1], -hl, hl)])
+            x0 = np.array([np.arctan2(p_l[1] - c[1], p_l[0] - c[0]), p_l[2] - c[2]])
+        else:
+            rel = (p_l - c) / geo.half
+            ax = int(np.argmax(np.abs(rel)))
+            other = [i for i in range(3) if i != ax]
+            def point(x):
+                p = np.empty(3)
+                p[ax] = np.sign(rel[ax]) * geo.half[ax]
+                p[other] = np.clip(x, -geo.half[other], geo.half[other])
+                return c + p
+            x0 = (p_l - c)[other]
+        sol = least_squares(lambda x: self._force_at(A_o, R @ point(x), r)[1], x0,
+                            method="lm", xtol=1e-10, max_nfev=60)
+        return point(sol.x)
+
+    def _project(self, link: str, p_l: np.ndarray) -> np.ndarray:
+        """Nearest point of the link surface (lateral surface for a cylinder)."""
+        geo = self.geoms[link]
+        c = geo.center
+        if geo.kind == "cylinder":
+            d = p_l - c
+            rad = np.linalg.norm(d[:2])
+            if rad < 1e-12:
+                return p_l
+            return c + np.r_[d[:2] / rad * geo.radius, np.clip(d[2], -geo.length / 2, geo.length / 2)]
+        d = p_l - c
+        ax = int(np.argmax(np.abs(d) / geo.half))
+        d[ax] = np.sign(d[ax]) * geo.half[ax]
+        return c + np.clip(d, -geo.half, geo.half)
 
     def _gamma_inv_T(self, c):
         """Gamma^-T (eq. 9): Gamma^-1 = [[R^T, [p_bc]^, -Jv_bar], [0, E, 0], [0, 0, E]]."""
@@ -180,7 +269,7 @@ class Isolator:
             jid = robot.link_joint[link]
             X = self.data.oMi[jid]
             A_o = self.residual_map(jid, X.translation, GiT)
-            F, rank_ok = self.wrench_at(A_o, r)                  # eq. (27)
+            F, rank_ok = self.wrench_at(A_o * self.w[:, None], r * self.w)   # eq. (27), weighted
             f, m = F[0:3], F[3:6]
             fn = np.linalg.norm(f)
             if fn < 1e-9:
@@ -191,14 +280,31 @@ class Isolator:
             p_l, hit = entry_point(self.geoms[link], o_l, d_l)
             p_w = X.act(p_l)
             A_p = self.residual_map(jid, p_w, GiT)
-            delta = float(np.linalg.norm(A_p[:, 0:3] @ f - r))   # eq. (30)
+            delta = float(np.linalg.norm((A_p[:, 0:3] @ f - r) * self.w))   # eq. (30), weighted
             cands.append(Candidate(link, delta, p_l, p_w, f, hit, rank_ok))
         if not cands:
             return ContactEstimate(False, note="no candidate with a non-zero force")
         best = min(cands, key=lambda k: (not k.hit, k.delta))
         jid = robot.link_joint[best.link]
-        A_p = self.residual_map(jid, best.point_world, GiT)
-        f_best = np.linalg.lstsq(A_p[:, 0:3], r, rcond=None)[0]  # pure force at the point
+        X = self.data.oMi[jid]
+        A_o = self.residual_map(jid, X.translation, GiT)
+        p_l = best.point_link
+        if self.p.refine:
+            p_l = self._refine(best.link, X, A_o, r, p_l)
+        if self.p.fuse:
+            if best.link != self._fused_link:
+                self.reset()
+                self._fused_link = best.link
+            f_now, _ = self._force_at(A_o, X.rotation @ p_l, r)
+            wgt = float(f_now @ f_now)
+            self._sum_w += wgt
+            self._sum_wp += wgt * p_l
+            p_l = self._sum_wp / self._sum_w
+            if self.p.refine:       # the mean of surface points lies inside: back on the surface
+                p_l = self._project(best.link, p_l)
+        f_best, res_w = self._force_at(A_o, X.rotation @ p_l, r)    # pure force at the point
+        best.point_link, best.point_world = p_l, X.act(p_l)
+        best.delta = float(np.linalg.norm(res_w))
         Jv_arm = c.Jv_bar[:, self.arm - 6]
         tau_hat = tau_ext_star + Jv_arm.T @ c.R_tb.T @ f_best     # eq. (61)
         return ContactEstimate(True, best.link, best.point_link, best.point_world, f_best,

@@ -85,8 +85,8 @@ class PlantTruth:
     quat_tb: np.ndarray       # x y z w
     v_b: np.ndarray           # base linear velocity in B [m/s]
     omega_b: np.ndarray       # base angular velocity in B [rad/s]
-    a_b: np.ndarray           # base CoM classical acceleration in B [m/s^2] (mean of the last step)
-    omega_dot_b: np.ndarray   # [rad/s^2] (mean of the last step)
+    a_b: np.ndarray           # base classical acceleration in B, mean over the last tick [m/s^2]
+    omega_dot_b: np.ndarray   # mean over the last tick [rad/s^2]
     q: np.ndarray             # arm joints [rad]
     qdot: np.ndarray          # [rad/s]
     tau: np.ndarray           # applied arm joint torque [N m]
@@ -140,7 +140,7 @@ class Plant:
                             ini["joint_velocities"], np.zeros(self.k) if self.k else None, w0)
         self._nq, self._nv = robot.nq, robot.nv
         self._x = np.concatenate([q0, v0])               # [q, nu]
-        self._x_prev = self._x.copy()
+        self._tick_accel = np.zeros(6)
         self._nx = self._x.shape[0]
         self._work = 0.0
         self.track_work = False   # accumulate the work of the internal torques (tests)
@@ -197,7 +197,6 @@ class Plant:
             # torques are held over the step, so their work is exactly tau . (q1 - q0)
             self._work += float(tau[6:] @ (x[7:self._nq] - x0[7:self._nq]))
         self._x = x
-        self._x_prev = x0
 
     # state views
     @property
@@ -238,6 +237,7 @@ class Plant:
                 rate_cmd = np.clip(rate_cmd, -vs.gimbal_rate_limit, vs.gimbal_rate_limit)
                 tw = np.clip(tw, -vs.wheel_torque_limit, vs.wheel_torque_limit)
         self.tau = tau
+        acc = np.zeros(6)
         has_contacts = self.contacts.has_any
         step_ns = self.p.time.plant_step_ns
         for _ in range(self.substeps):
@@ -257,8 +257,15 @@ class Plant:
                                                                  forces)
                 fext = pin.StdVec_Force()
                 fext.extend(forces)
+            v0 = self._x[self._nq:self._nq + 6].copy()
             self._rk4(tau, fext)
+            v1 = self._x[self._nq:self._nq + 6]
+            # delta-velocity over the step, in B: dv_b + omega x v_b (midpoint) dt
+            acc[0:3] += (v1[0:3] - v0[0:3]) + self.h * np.cross(0.5 * (v0[3:6] + v1[3:6]),
+                                                                 0.5 * (v0[0:3] + v1[0:3]))
+            acc[3:6] += v1[3:6] - v0[3:6]
             self.t_ns += step_ns
+        self._tick_accel = acc / (self.substeps * self.h)
         # renormalise the quaternion once per tick (its RK4 drift is O(h^5) per step)
         self._x[3:7] *= 1.0 / np.sqrt(self._x[3:7] @ self._x[3:7])
 
@@ -266,11 +273,11 @@ class Plant:
     def truth(self) -> PlantTruth:
         r = self.robot
         q, v = self.q, self.v
-        accel = (v - self._x_prev[self._nq:]) / self.h    # mean over the last step
+        accel = self._tick_accel       # mean over the last tick (a delta-velocity IMU's view)
         return PlantTruth(
             t_ns=self.t_ns, p_tb=q[0:3].copy(), quat_tb=q[3:7].copy(), v_b=v[0:3].copy(),
             omega_b=v[3:6].copy(),
-            a_b=accel[0:3] + np.cross(v[3:6], v[0:3]), omega_dot_b=accel[3:6].copy(),
+            a_b=accel[0:3].copy(), omega_dot_b=accel[3:6].copy(),
             q=q[r.idx_q_arm].copy(), qdot=v[r.idx_v_arm].copy(), tau=self.tau[r.idx_v_arm].copy(),
             gamma=q[r.idx_q_gimbal].copy(), gamma_dot=v[r.idx_v_gimbal].copy(),
             omega_w=v[r.idx_v_wheel].copy(), p_tc=r.com(q),

@@ -20,7 +20,7 @@ from ..control.mode import ModeState, ModeSwitcher
 from ..estimation.attitude import AttitudeEstimate, AttitudeFilter, AttitudeFilterParams
 from ..estimation.velocity import VelocityEstimate, VelocityFilter, VelocityFilterParams
 from ..model.robot import RobotModel
-from ..observer.isolation import ContactEstimate, Isolator
+from ..observer.isolation import ContactEstimate, Isolator, IsolatorParams
 from ..observer.residuals import MomentumObserver, ObserverInput, ObserverParams, ResidualSample
 from ..plant.plant import ActuatorCommand, PlantTruth
 from ..plant.thrusters import ThrusterParams
@@ -73,7 +73,7 @@ class Pipeline:
         self.att = AttitudeFilter(AttitudeFilterParams.from_sensors(sp, self.time))
         self.vel = VelocityFilter(VelocityFilterParams.from_sensors(sp, self.time))
         self.observer = MomentumObserver(ObserverParams.from_config(cfg, robot.n_arm), robot)
-        self.isolator = Isolator(robot)
+        self.isolator = Isolator(robot, IsolatorParams.from_config(cfg, robot.n_arm))
         self.modes = ModeSwitcher(scenario.controller)
         self.controller = (Controller(ControlParams.from_config(cfg, robot.n_arm), robot, scenario,
                                       self.time.tick) if scenario.controller != "none" else None)
@@ -108,8 +108,12 @@ class Pipeline:
         R_tb = pin.Quaternion(ae.quat_tb).toRotationMatrix()
         p_tb = -R_tb @ ve.p_bt
         q_full = self.robot.configuration(p_tb, ae.quat_tb, js.q, vs.gamma if self.k_vs else None)
-        est = (self.isolator.isolate(q_full, res.m_ext_c, res.tau_ext_star) if res.alarm_active
-               else ContactEstimate(False))
+        if res.alarm_active:
+            est = self.isolator.isolate(q_full, res.m_ext_c, res.tau_ext_star)
+        else:
+            est = ContactEstimate(False)
+            if res.alarm_changed:
+                self.isolator.reset()
         # mode_switcher
         state = RobotState(p_tb, ae.quat_tb, ve.v_b, omega, js.q, js.qdot, vs.gamma, vs.gamma_dot,
                            vs.omega_w)

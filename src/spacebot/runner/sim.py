@@ -89,11 +89,15 @@ class Simulation:
                 out = self.pipeline.tick(k, tr)
                 cmd = out.command
                 est = out.contact
+                p_true_kin = None
+                if est.valid:     # the estimated link point, placed with the true kinematics
+                    X = self.robot.link_placements(self.plant.q)[est.link]
+                    p_true_kin = X.act(est.point_link)
                 trace.add(t_ns * 1e-9, tr.p_tc, tr.quat_tb, quat_des,
                           contact=(c.link, c.point_world, c.force_world) if c else None,
                           alarm=out.residual.alarm_active,
                           estimate=(est.link, est.point_world, est.force_world) if est.valid else None,
-                          mode=out.mode.mode)
+                          mode=out.mode.mode, est_point_true_kin=p_true_kin)
                 if self.keep_outputs:
                     self.outputs.append((tr, out))
                 if writer is not None:

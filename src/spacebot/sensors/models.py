@@ -5,7 +5,9 @@ Accel: f_m = a_imu + b_a + eta_a,                b_a' = eta_ba      (eq. 74 form
 with white eta of density sigma (per-sample sigma / sqrt(dt)) and bias random walks of
 density sigma_b (per-sample step sigma_b * sqrt(dt)); the initial biases have the
 magnitude of Table 3 on each axis with a random sign. a_imu is the specific force at
-the IMU (no gravity in orbit): the classical acceleration of that point, in B.
+the IMU (no gravity in orbit): the classical acceleration of that point, in B, as its
+mean over the sample interval -- spacecraft IMUs output integrated delta-velocity, which
+keeps the 1.5 ms thruster pulse edges that a point sample at 200 Hz would alias.
 Encoders: white Gaussian noise on q and qdot. Torque sensors: uniform noise of standard
 deviation sigma_tau (half-width sigma_tau sqrt(3)). Camera (p_bt in B, target at the
 origin of T) and star tracker (attitude error angles): exponentially correlated noise,

@@ -1,0 +1,158 @@
+"""Momentum observer and isolation (issue 4): structural properties of the residuals,
+exactness without noise, the paper's scenario VI.C.1 with noise, and bad input."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from spacebot.observer.residuals import MomentumObserver, ObserverInput, ObserverParams
+from spacebot.runner.sim import Simulation
+from spacebot.scenario import load_scenario, parse_scenario
+
+from conftest import REPO
+
+VALIDATION = REPO / "config/scenarios/observer_validation.yaml"
+EXCITE = parse_scenario({"duration": 1, "excitation": {
+    "frequency": 0.5, "joint_torque": [0.5, 0.5, 0.3, 0.3, 0.02, 0.02, 0.005],
+    "gimbal_rate": [0.05] * 4, "wheel_accel": [2.0] * 4}}, "x").excitation
+
+
+def _input(robot, rng, t_ns=0, **kw):
+    n, k = robot.n_arm, robot.vscmg.count
+    d = dict(t_ns=t_ns, omega_b=rng.normal(scale=0.05, size=3), quat_tb=np.r_[0.1, -0.2, 0.3, 0.9],
+             v_b=rng.normal(scale=0.1, size=3), q=rng.uniform(-1, 1, n), qdot=rng.normal(scale=0.3, size=n),
+             tau=rng.normal(size=n), gamma=rng.uniform(-1, 1, k), gamma_dot=rng.normal(scale=0.1, size=k),
+             omega_w=np.full(k, 500.0) + rng.normal(size=k), f_thr_b=rng.normal(size=3),
+             m_thr_b=rng.normal(size=3))
+    d.update(kw)
+    return ObserverInput(**d)
+
+
+def test_dTdq_is_the_paper_term(robot, rng):
+    """(C^T nu_bar)_arm equals dT/dq of T = 1/2 w^T M*(q) w at fixed w (the 1/2(...)
+    terms of eq. 20c), by central finite differences (step 1e-6, tolerance 1e-6)."""
+    obs = MomentumObserver(ObserverParams(20, 20, 20, np.ones(10), 0.5), robot)
+    # slow wheels: at 500 rad/s T is ~2e4 J and central differences lose 1e-6 to round-off
+    u = _input(robot, rng, omega_w=rng.normal(scale=5.0, size=robot.vscmg.count))
+    dTdq = obs.momenta(u)["dTdq"]
+    w = np.r_[u.omega_b, u.qdot, u.gamma_dot, u.omega_w]
+    def T(q_arm):
+        qf = robot.configuration(np.zeros(3), u.quat_tb, q_arm, u.gamma)
+        Ms = robot.centroidal(qf).M_star
+        # reorder w to the model's internal DoF order
+        nu = robot.velocity(np.zeros(3), u.omega_b, u.qdot, u.gamma_dot, u.omega_w)
+        wm = nu[3:]
+        return 0.5 * wm @ Ms @ wm
+    fd = np.array([(T(u.q + 1e-6 * e) - T(u.q - 1e-6 * e)) / 2e-6 for e in np.eye(robot.n_arm)])
+    np.testing.assert_allclose(dTdq, fd, rtol=1e-5, atol=1e-6)
+
+
+def test_residuals_do_not_depend_on_v_b(robot, rng):
+    """m_ext_c and tau_ext_star are the same to the last bit whatever v_b is fed."""
+    outs = []
+    for bias in (0.0, 0.3):
+        obs = MomentumObserver(ObserverParams(20, 20, 20, np.ones(10), 0.5), robot)
+        r = np.random.default_rng(7)
+        for k in range(5):
+            u = _input(robot, r, t_ns=k * 5_000_000)
+            u.v_b = u.v_b + bias * k          # a drifting velocity error
+            s = obs.step(u)
+        outs.append(s)
+    np.testing.assert_array_equal(outs[0].m_ext_c, outs[1].m_ext_c)
+    np.testing.assert_array_equal(outs[0].tau_ext_star, outs[1].tau_ext_star)
+    assert not np.allclose(outs[0].f_ext_t, outs[1].f_ext_t)
+
+
+def test_exact_first_order_discretisation(robot):
+    """A constant external generalized force x: r_k = (1 - exp(-K k dt)) x exactly,
+    including a 3-sample gap (real elapsed time, not 5 ms)."""
+    obs = MomentumObserver(ObserverParams(20, 20, 20, np.full(10, 1e9), 0.5), robot)
+    n = robot.n_arm
+    u0 = ObserverInput(0, np.zeros(3), np.r_[0, 0, 0, 1.0], np.zeros(3), np.zeros(n), np.zeros(n),
+                       np.zeros(n), np.zeros(4), np.zeros(4), np.full(4, 500.0), np.zeros(3), np.zeros(3))
+    # at rest, a held joint torque tau is an external-like input of the joint residual
+    # only through the model: feed a joint-momentum ramp instead by an external torque
+    # equivalent: tau_sensor = -x gives r -> -(-x)... use tau = 0 and no motion: r = 0
+    s = obs.step(u0)
+    times = [5, 10, 15, 30, 35]          # ms, with a gap 15 -> 30
+    x = np.r_[0.0, 0.0, 0.0, 0.7, -0.2, 0.0, 0.1, 0.0, 0.0, 0.0]
+    for t in times:
+        u = dataclasses.replace(u0, t_ns=t * 1_000_000, tau=-x[3:])   # joint torque sensed, no motion
+        s = obs.step(u)
+        expected = (1.0 - np.exp(-20.0 * t * 1e-3)) * (x[3:])
+        np.testing.assert_allclose(s.tau_ext_star, expected, atol=1e-12)
+
+
+def test_bad_input_rejected_by_filters():
+    from spacebot.estimation.attitude import AttitudeFilter, AttitudeFilterParams
+    f = AttitudeFilter(AttitudeFilterParams(3e-7, 3e-10, 5e-7, 1e-4, 0.7))
+    assert f.update(0, [0, 0, 0, 1.0])
+    assert not f.update(1, [0, 0, 0, 0.0])                 # zero-norm quaternion
+    assert not f.predict(5_000_000, [np.nan, 0, 0])        # NaN
+    assert not f.predict(5_000_000, [0, 0])                # wrong size
+    assert f.predict(5_000_000, [0, 0, 0])
+    assert not f.predict(5_000_000, [0, 0, 0])             # stale stamp
+    assert f.rej.total == 4 and np.all(np.isfinite(f.P))
+
+
+@pytest.fixture(scope="module")
+def exact_run(cfg):
+    """Noise and non-idealities off, hold with extra arm and VSCMG motion, 10 s, the
+    paper's constant force on link5 from 1.5 s to 2.5 s."""
+    sc = dataclasses.replace(load_scenario(VALIDATION), noise=False, actuator_nonidealities=False,
+                             excitation=EXCITE, duration=10.0)
+    sim = Simulation(cfg, sc)
+    sim.keep_outputs = True
+    res = sim.run()
+    return sim, res
+
+
+def test_no_contact_residuals_stay_small(cfg):
+    """No contact, hold with extra arm and VSCMG motion, noise and non-idealities off:
+    every residual component (m_ext_c, tau*, f_ext_t) stays below 0.02 over 10 s."""
+    sc = dataclasses.replace(load_scenario(VALIDATION), noise=False, actuator_nonidealities=False,
+                             excitation=EXCITE, duration=10.0, applied_forces=())
+    sim = Simulation(cfg, sc)
+    sim.keep_outputs = True
+    sim.run()
+    r = np.array([np.r_[o.residual.m_ext_c, o.residual.tau_ext_star, o.residual.f_ext_t]
+                  for _, o in sim.outputs])
+    assert np.abs(r).max() < 0.02
+
+
+def test_exactness_with_contact(exact_run):
+    """After 0.25 s of contact, [m_ext_c, tau*] match the true generalized external
+    force (eqs. 3, 12, from the true point and force) within 1 %, the reconstructed
+    force within 1 % and the isolated point within 2 mm."""
+    sim, res = exact_run
+    robot, iso = sim.pipeline.robot, sim.pipeline.isolator
+    for tr, o in sim.outputs:
+        t = tr.t_ns * 1e-9
+        if not (1.75 <= t <= 2.5):
+            continue
+        c = tr.contacts[0]
+        q = robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma)
+        pin.computeJointJacobians(robot.model, iso.data, q)
+        A = iso.residual_map(robot.link_joint[c.link], c.point_world, iso._gamma_inv_T(robot.centroidal(q)))
+        true = A[:, :3] @ c.force_world
+        r = np.r_[o.residual.m_ext_c, o.residual.tau_ext_star]
+        assert np.linalg.norm(r - true) <= 0.01 * np.linalg.norm(true)
+        assert o.contact.link == "link5"
+        assert np.linalg.norm(o.contact.force_world - c.force_world) <= 0.01 * np.linalg.norm(c.force_world)
+        X = robot.link_placements(robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))["link5"]
+        assert np.linalg.norm(X.act(o.contact.point_link) - c.point_world) <= 0.002
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_paper_scenario_vi_c1(cfg, seed):
+    """Section VI.C.1 with noise and actuator non-idealities: detected within 20 ms,
+    isolated on link5 within 1 cm (paper: 1.4 cm), force error RMS <= 5 %."""
+    m = Simulation(cfg, load_scenario(VALIDATION), seed=seed).run().metrics
+    assert m["detected"] and m["false_alarms"] == 0
+    assert m["detection_delay_s"] <= 0.020
+    assert m["isolated_link"] == "link5"
+    assert m["isolation_error_max_m"] <= 0.010
+    assert m["force_error_rel_rms"] <= 0.05
