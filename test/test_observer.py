@@ -128,7 +128,7 @@ def test_exactness_with_contact(exact_run):
     force (eqs. 3, 12, from the true point and force) within 1 %, the reconstructed
     force within 1 % and the isolated point within 2 mm."""
     sim, res = exact_run
-    robot, iso = sim.pipeline.robot, sim.pipeline.isolator
+    robot, iso = sim.pipeline.robot, sim.pipeline.isolator.core
     for tr, o in sim.outputs:
         t = tr.t_ns * 1e-9
         if not (1.75 <= t <= 2.5):

@@ -26,6 +26,25 @@ def cmd_sim(args) -> int:
     return 0
 
 
+def cmd_launch(args) -> int:
+    from .runner.launch import launch
+    return launch(args.scenario, seed=args.seed, record=args.record, metrics=args.metrics,
+                  duration=args.duration, realtime=args.realtime, config_dir=args.config,
+                  run_dir=args.run_dir, quiet=args.quiet)
+
+
+def cmd_analyze(args) -> int:
+    from .bag.analyze import metrics_from_bag
+    from .config import Config
+    m = metrics_from_bag(args.bag, Config(args.config))
+    _write_metrics(m, args.metrics)
+    if args.out:
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        (Path(args.out) / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+    print(json.dumps(m, indent=2))
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .bench import run_bench
     print(json.dumps(run_bench(args.component, config_dir=args.config), indent=2))
@@ -49,6 +68,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, metavar="S", help="simulated seconds")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no metrics on stdout")
     p.set_defaults(func=cmd_sim)
+    p = sub.add_parser("launch", help="every node as its own process on one ROS 2 graph")
+    p.add_argument("--scenario", required=True)
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--record", default=None, metavar="DIR", help="record a rosbag2 (MCAP) directory")
+    p.add_argument("--metrics", default=None, metavar="FILE", help="metrics JSON (records a bag if needed)")
+    p.add_argument("--duration", type=float, default=None, metavar="S")
+    p.add_argument("--realtime", action="store_true", help="pace the plant on the wall clock")
+    p.add_argument("--run-dir", default=None, help="per-node logs (default runs/launch-<time>)")
+    p.add_argument("--quiet", action="store_true", help="do not stream the node logs")
+    p.set_defaults(func=cmd_launch)
+    p = sub.add_parser("analyze", help="metrics (and figures) from a recorded bag")
+    p.add_argument("bag")
+    p.add_argument("--out", default=None, metavar="DIR")
+    p.add_argument("--metrics", default=None, metavar="FILE")
+    p.set_defaults(func=cmd_analyze)
     p = sub.add_parser("bench", help="benchmarks; prints one JSON object")
     p.add_argument("component", nargs="?", default="all")
     p.set_defaults(func=cmd_bench)

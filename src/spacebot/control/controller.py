@@ -78,7 +78,8 @@ class Controller:
             sp = self.hold_sp
         elif mode.mode == REACTION:
             latch = mode.latch
-            key = (id(latch), latch.f_hat_t is not None) if latch else None
+            # keyed by value (a node rebuilds the latch from messages every tick)
+            key = (latch.t_detect, latch.f_hat_t is not None) if latch else None
             if self.reaction_sp is None or key != self._latch_id:
                 p_td = latch.p_tc if latch is not None and latch.p_tc is not None else kin.c.p_tc
                 q_td = latch.q if latch is not None and latch.q is not None else s.q

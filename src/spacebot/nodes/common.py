@@ -61,6 +61,19 @@ class SpacebotNode(Node):
         self.params = params
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.faults: dict[str, int] = {}
+        # readiness for the launcher: latched /spacebot/ready once ready_check() holds
+        from std_msgs.msg import String
+        from rclpy.clock import Clock, ClockType
+        self.ready_check = lambda: True
+        self._ready_pub = self.create_publisher(String, "/spacebot/ready", LATCHED)
+        self._ready_msg = String(data=name)
+        self._ready_timer = self.create_timer(0.1, self._check_ready,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _check_ready(self) -> None:
+        if self.ready_check():
+            self._ready_pub.publish(self._ready_msg)
+            self._ready_timer.cancel()
 
     def param(self, name: str, default):
         return self.params.get(name, default)
@@ -93,6 +106,8 @@ def run(node_cls, args=None) -> int:
     rc = 0
     try:
         node = node_cls()
+        # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
+        # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
         rclpy.spin(node)
         rc = getattr(node, "exit_code", 0)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -75,7 +75,7 @@ def plant_truth_msgs(tr: PlantTruth, joint_names, vscmg_count: int) -> dict:
     th.force = tr.thruster_force.tolist()
     return {"/clock": clock_msg(tr.t_ns), "/plant/base_odometry": odo, "/plant/joint_states": js,
             "/plant/com": com, "/plant/contact_truth": ct, "/plant/vscmg_state": vs,
-            "/plant/thruster_state": th}
+            "/plant/thruster_state": th, "/plant/accel": accel_msg(tr)}
 
 
 def actuator_command_msg(t_ns: int, cmd: ActuatorCommand) -> ActuatorCommandMsg:
@@ -109,3 +109,234 @@ def actuator_command_from_msg(m: ActuatorCommandMsg, n_arm: int, k: int,
             raise ValueError(f"ActuatorCommand.{name}: non-finite value")
     return ActuatorCommand(jt, gr, wa, on if on.size else None,
                            np.asarray(m.base_force_b, float), np.asarray(m.base_torque_b, float))
+
+
+# --- plant truth -> sensors ---------------------------------------------------------
+from geometry_msgs.msg import AccelStamped, QuaternionStamped, TwistStamped, Vector3Stamped  # noqa: E402
+from sensor_msgs.msg import Imu  # noqa: E402
+from spacebot_msgs.msg import (CollisionAlarm, ContactEstimate as ContactEstimateMsg,  # noqa: E402
+                               ControlMode, ControlWrench, EscapeDirections, Residual)
+
+from ..control.controller import ControlOutput  # noqa: E402
+from ..control.mode import ModeState, ReactionLatch  # noqa: E402
+from ..observer.isolation import ContactEstimate  # noqa: E402
+from ..observer.residuals import ResidualSample  # noqa: E402
+from ..sensors.models import ImuSample, JointSample, SlowSample, VscmgSample  # noqa: E402
+
+
+def vec(v) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], float)
+
+
+def quat(q) -> np.ndarray:
+    return np.array([q.x, q.y, q.z, q.w], float)
+
+
+def _quat_msg(m, qv):
+    m.x, m.y, m.z, m.w = (float(x) for x in qv)
+    return m
+
+
+def accel_msg(tr: PlantTruth) -> AccelStamped:
+    m = AccelStamped()
+    m.header.stamp, m.header.frame_id = time_msg(tr.t_ns), BASE_FRAME
+    m.accel.linear, m.accel.angular = _vec3(tr.a_b), _vec3(tr.omega_dot_b)
+    return m
+
+
+def truth_from_msgs(t_ns: int, odo: Odometry, js: JointState, vs: VscmgState, acc: AccelStamped) -> PlantTruth:
+    """The part of PlantTruth the sensors sample (no contact, no CoM)."""
+    p = odo.pose.pose
+    return PlantTruth(t_ns=t_ns, p_tb=vec(p.position), quat_tb=quat(p.orientation),
+                      v_b=vec(odo.twist.twist.linear), omega_b=vec(odo.twist.twist.angular),
+                      a_b=vec(acc.accel.linear), omega_dot_b=vec(acc.accel.angular),
+                      q=np.asarray(js.position, float), qdot=np.asarray(js.velocity, float),
+                      tau=np.asarray(js.effort, float), gamma=np.asarray(vs.gimbal_angle, float),
+                      gamma_dot=np.asarray(vs.gimbal_rate, float), omega_w=np.asarray(vs.wheel_speed, float),
+                      p_tc=np.zeros(3), thruster_force=np.zeros(0), contacts=[])
+
+
+# --- sensors -------------------------------------------------------------------------
+def imu_msg(s: ImuSample) -> Imu:
+    m = Imu()
+    m.header.stamp, m.header.frame_id = time_msg(s.t_ns), BASE_FRAME
+    m.orientation_covariance[0] = -1.0          # no orientation from this IMU
+    m.angular_velocity, m.linear_acceleration = _vec3(s.omega_m), _vec3(s.f_m)
+    return m
+
+
+def imu_from_msg(m: Imu) -> ImuSample:
+    return ImuSample(time_ns(m.header.stamp), vec(m.angular_velocity), vec(m.linear_acceleration))
+
+
+def joints_msg(s: JointSample, names) -> JointState:
+    m = JointState()
+    m.header.stamp = time_msg(s.t_ns)
+    m.name = list(names)
+    m.position, m.velocity, m.effort = s.q.tolist(), s.qdot.tolist(), s.tau.tolist()
+    return m
+
+
+def joints_from_msg(m: JointState, n: int) -> JointSample:
+    q, qd, tau = (np.asarray(x, float) for x in (m.position, m.velocity, m.effort))
+    for name, a in (("position", q), ("velocity", qd), ("effort", tau)):
+        if a.shape != (n,):
+            raise ValueError(f"JointState.{name}: expected {n} values, got {a.size}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"JointState.{name}: non-finite value")
+    return JointSample(time_ns(m.header.stamp), q, qd, tau)
+
+
+def vscmg_msg(s: VscmgSample) -> VscmgState:
+    m = VscmgState()
+    m.header.stamp = time_msg(s.t_ns)
+    m.gimbal_angle, m.gimbal_rate, m.wheel_speed = s.gamma.tolist(), s.gamma_dot.tolist(), s.omega_w.tolist()
+    return m
+
+
+def vscmg_from_msg(m: VscmgState, k: int) -> VscmgSample:
+    a = [np.asarray(x, float) for x in (m.gimbal_angle, m.gimbal_rate, m.wheel_speed)]
+    for arr in a:
+        if arr.shape != (k,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"VscmgState: expected {k} finite values per field")
+    return VscmgSample(time_ns(m.header.stamp), *a)
+
+
+def star_tracker_msg(t_ns: int, q) -> QuaternionStamped:
+    m = QuaternionStamped()
+    m.header.stamp, m.header.frame_id = time_msg(t_ns), WORLD_FRAME
+    _quat_msg(m.quaternion, q)
+    return m
+
+
+def point_msg(t_ns: int, p, frame: str) -> PointStamped:
+    m = PointStamped()
+    m.header.stamp, m.header.frame_id = time_msg(t_ns), frame
+    m.point = _point(p)
+    return m
+
+
+def vector_msg(t_ns: int, v, frame: str) -> Vector3Stamped:
+    m = Vector3Stamped()
+    m.header.stamp, m.header.frame_id = time_msg(t_ns), frame
+    m.vector = _vec3(v)
+    return m
+
+
+def twist_msg(t_ns: int, v_b, omega_b) -> TwistStamped:
+    m = TwistStamped()
+    m.header.stamp, m.header.frame_id = time_msg(t_ns), BASE_FRAME
+    m.twist.linear, m.twist.angular = _vec3(v_b), _vec3(omega_b)
+    return m
+
+
+# --- observer, isolator, mode, controller -------------------------------------------------
+def residual_msg(r: ResidualSample, thresholds) -> Residual:
+    m = Residual()
+    m.header.stamp = time_msg(r.t_ns)
+    m.m_ext_c, m.f_ext_t = np.asarray(r.m_ext_c, float), np.asarray(r.f_ext_t, float)
+    m.tau_ext_star = np.asarray(r.tau_ext_star, float).tolist()
+    m.thresholds = np.asarray(thresholds, float).tolist()
+    m.exceeded = [bool(x) for x in r.exceeded]
+    m.alarm_active, m.alarm_changed = bool(r.alarm_active), bool(r.alarm_changed)
+    if r.detection_time_ns is not None:
+        m.detection_time = time_msg(r.detection_time_ns)
+    return m
+
+
+def residual_from_msg(m: Residual) -> ResidualSample:
+    det = time_ns(m.detection_time) if m.alarm_active else None
+    return ResidualSample(time_ns(m.header.stamp), np.asarray(m.m_ext_c, float),
+                          np.asarray(m.tau_ext_star, float), np.asarray(m.f_ext_t, float),
+                          np.asarray(m.exceeded, bool), bool(m.alarm_active), bool(m.alarm_changed), det)
+
+
+def alarm_msg(r: ResidualSample) -> CollisionAlarm:
+    m = CollisionAlarm()
+    m.header.stamp = time_msg(r.t_ns)
+    m.active = bool(r.alarm_active)
+    if r.detection_time_ns is not None:
+        m.detection_time = time_msg(r.detection_time_ns)
+    m.triggering_components = list(r.triggering)
+    return m
+
+
+def contact_msg(t_ns: int, e: ContactEstimate) -> ContactEstimateMsg:
+    m = ContactEstimateMsg()
+    m.header.stamp, m.header.frame_id = time_msg(t_ns), WORLD_FRAME
+    m.valid = bool(e.valid)
+    if e.valid:
+        m.link = e.link
+        m.point_link, m.point_world = _point(e.point_link), _point(e.point_world)
+        m.force_world = _vec3(e.force_world)
+        m.residual_norm = float(e.residual_norm)
+        m.candidate_links = [c[0] for c in e.candidates]
+        m.candidate_residuals = [float(c[1]) for c in e.candidates]
+    return m
+
+
+def contact_from_msg(m: ContactEstimateMsg) -> ContactEstimate:
+    if not m.valid:
+        return ContactEstimate(False)
+    f = vec(m.force_world)
+    return ContactEstimate(True, m.link, vec(m.point_link), vec(m.point_world), f, m.residual_norm,
+                           list(zip(m.candidate_links, m.candidate_residuals)), f.copy(), None)
+
+
+def mode_msg(t_ns: int, s: ModeState) -> ControlMode:
+    m = ControlMode()
+    m.header.stamp = time_msg(t_ns)
+    m.mode = int(s.mode)
+    m.since = time_msg(int(round(s.since * 1e9)))
+    m.reason = s.reason
+    return m
+
+
+def escape_msg(t_ns: int, s: ModeState) -> EscapeDirections:
+    m = EscapeDirections()
+    m.header.stamp = time_msg(t_ns)
+    m.mode = int(s.mode)
+    L = s.latch
+    if L is not None:
+        m.latched = True
+        m.detection_time = time_msg(int(round(L.t_detect * 1e9)))
+        m.p_tc = _point(L.p_tc)
+        m.q = np.asarray(L.q, float).tolist()
+        if L.f_hat_t is not None:
+            m.valid = True
+            m.f_hat_t = _vec3(L.f_hat_t)
+            m.tau_hat_star = np.asarray(L.tau_hat_star, float).tolist() if L.tau_hat_star is not None else []
+    return m
+
+
+def mode_state_from_msgs(esc: EscapeDirections, reason: str = "", since: float = 0.0) -> ModeState:
+    latch = None
+    if esc.latched:
+        latch = ReactionLatch(time_ns(esc.detection_time) * 1e-9, vec(esc.p_tc), np.asarray(esc.q, float))
+        if esc.valid:
+            latch.f_hat_t = vec(esc.f_hat_t)
+            latch.tau_hat_star = np.asarray(esc.tau_hat_star, float) if len(esc.tau_hat_star) else None
+    return ModeState(int(esc.mode), since, reason, latch)
+
+
+def wrench_msg(t_ns: int, out: ControlOutput | None, n_arm: int) -> ControlWrench:
+    m = ControlWrench()
+    m.header.stamp = time_msg(t_ns)
+    if out is None:
+        m.force_b, m.torque_b = np.zeros(3), np.zeros(3)
+        m.joint_torque = [0.0] * n_arm
+        m.fault = "controller: none"
+        m.attitude_desired.w = 1.0
+        return m
+    m.force_b, m.torque_b = np.asarray(out.f_b, float), np.asarray(out.m_b, float)
+    m.joint_torque = np.asarray(out.tau, float).tolist()
+    _quat_msg(m.attitude_desired, out.quat_d)
+    m.fault = out.fault
+    return m
+
+
+def wrench_from_msg(m: ControlWrench) -> ControlOutput | None:
+    if m.fault == "controller: none":
+        return None
+    return ControlOutput(np.asarray(m.force_b, float), np.asarray(m.torque_b, float),
+                         np.asarray(m.joint_torque, float), quat(m.attitude_desired), None, m.fault)

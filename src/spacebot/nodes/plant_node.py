@@ -45,8 +45,20 @@ class PlantNode(SpacebotNode):
         self._pending: dict[int, ActuatorCommand] = {}
         self.create_subscription(ActuatorCommandMsg, "/actuators/command", self.on_command,
                                  qos_for("/actuators/command"))
-        delay = float(self.param("start_delay", 1.0))
-        self._start_timer = self.create_timer(max(delay, 1e-3), self._start)
+        self.ready_check = lambda: (self.count_publishers("/actuators/command") >= 1
+                                    and self.count_subscribers("/plant/joint_states") >= 1)
+        from std_srvs.srv import Trigger
+        self._started = False
+        self.create_service(Trigger, "~/start", self._on_start)
+        delay = float(self.param("start_delay", 1.0))   # < 0: wait for ~/start (the launcher)
+        self._start_timer = self.create_timer(max(delay, 1e-3), self._start) if delay >= 0 else None
+
+    def _on_start(self, req, resp):
+        resp.success = not self._started
+        resp.message = "started" if resp.success else "already running"
+        if resp.success:
+            self._start()
+        return resp
 
     @staticmethod
     def _msg_class(type_name: str):
@@ -54,7 +66,11 @@ class PlantNode(SpacebotNode):
         return getattr(__import__(f"{pkg}.msg", fromlist=[name]), name)
 
     def _start(self):
-        self._start_timer.cancel()
+        if self._start_timer is not None:
+            self._start_timer.cancel()
+        if self._started:
+            return
+        self._started = True
         self.publish_tick()
         if self.realtime:
             self._rt_timer = self.create_timer(self.time.tick, self._realtime_tick)

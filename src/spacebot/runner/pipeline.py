@@ -10,20 +10,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
-from ..actuation.allocator import Allocator, CommandedThrust
 from ..config import Config
-from ..control.controller import ControlOutput, Controller
-from ..control.law import ControlParams, RobotState
-from ..control.mode import ModeState, ModeSwitcher
-from ..estimation.attitude import AttitudeEstimate, AttitudeFilter, AttitudeFilterParams
-from ..estimation.velocity import VelocityEstimate, VelocityFilter, VelocityFilterParams
 from ..model.robot import RobotModel
-from ..observer.isolation import ContactEstimate, Isolator, IsolatorParams
-from ..observer.residuals import MomentumObserver, ObserverInput, ObserverParams, ResidualSample
+from ..control.controller import ControlOutput
+from ..control.mode import ModeState
+from ..estimation.attitude import AttitudeEstimate
+from ..estimation.velocity import VelocityEstimate
+from ..observer.isolation import ContactEstimate
+from ..observer.residuals import ResidualSample
 from ..plant.plant import ActuatorCommand, PlantTruth
-from ..plant.thrusters import ThrusterParams
 from ..scenario import Scenario
 from ..sensors.models import ImuSample, JointSample, Sensors, SensorParams, SlowSample, VscmgSample
 from ..timing import TimeParams
@@ -63,72 +59,34 @@ class Excitation:
 
 
 class Pipeline:
+    """The stages of the node graph in its order, for one tick (see module docstring)."""
+
     def __init__(self, cfg: Config, robot: RobotModel, scenario: Scenario, seed: int):
+        from . import stages as st
         self.cfg = cfg
         self.robot = robot
         self.scenario = scenario
         self.time = TimeParams.from_config(cfg)
-        sp = SensorParams.from_config(cfg)
-        self.sensors = Sensors(sp, self.time, seed, scenario.noise)
-        self.att = AttitudeFilter(AttitudeFilterParams.from_sensors(sp, self.time))
-        self.vel = VelocityFilter(VelocityFilterParams.from_sensors(sp, self.time))
-        self.observer = MomentumObserver(ObserverParams.from_config(cfg, robot.n_arm), robot)
-        self.isolator = Isolator(robot, IsolatorParams.from_config(cfg, robot.n_arm))
-        self.modes = ModeSwitcher(scenario.controller)
-        self.controller = (Controller(ControlParams.from_config(cfg, robot.n_arm), robot, scenario,
-                                      self.time.tick) if scenario.controller != "none" else None)
-        self.allocator = Allocator(cfg, self.time, robot.n_arm)
-        self.thrust = CommandedThrust(ThrusterParams.from_config(cfg))
-        self.excitation = Excitation(scenario)
-        self.k_vs = robot.vscmg.count if robot.vscmg is not None else 0
+        self.sensors = Sensors(SensorParams.from_config(cfg), self.time, seed, scenario.noise)
+        self.attitude = st.AttitudeStage(cfg, self.time)
+        self.velocity = st.VelocityStage(cfg, self.time)
+        self.observer = st.ObserverStage(cfg, robot, self.time)
+        self.isolator = st.IsolatorStage(cfg, robot)
+        self.modes = st.ModeStage(robot, scenario)
+        self.controller = st.ControllerStage(cfg, robot, scenario, self.time)
+        self.allocator = st.AllocatorStage(cfg, robot, scenario, self.time)
 
     def tick(self, k: int, tr: PlantTruth) -> TickOutputs:
         t_ns = self.time.tick_time_ns(k)
-        t = t_ns * 1e-9
         imu, js, vs, slow = self.sensors.sample(tr, k)
-        # attitude_filter
-        self.att.predict(t_ns, imu.omega_m)
-        if slow is not None:
-            self.att.update(t_ns, slow.quat_tb)
-        ae = self.att.estimate()
-        omega = imu.omega_m - ae.gyro_bias
-        # velocity_filter
-        self.vel.predict(t_ns, omega, imu.f_m)
-        if slow is not None:
-            self.vel.update(t_ns, slow.p_bt)
-        ve = self.vel.estimate()
-        # observer: commanded thrust over the interval ending now
-        if k > 0:
-            f_thr, m_thr = self.thrust.mean_wrench(t - self.time.tick, t)
-        else:
-            f_thr, m_thr = np.zeros(3), np.zeros(3)
-        res = self.observer.step(ObserverInput(t_ns, omega, ae.quat_tb, ve.v_b, js.q, js.qdot, js.tau,
-                                               vs.gamma, vs.gamma_dot, vs.omega_w, f_thr, m_thr))
-        # isolator (while the alarm is active)
-        R_tb = pin.Quaternion(ae.quat_tb).toRotationMatrix()
-        p_tb = -R_tb @ ve.p_bt
-        q_full = self.robot.configuration(p_tb, ae.quat_tb, js.q, vs.gamma if self.k_vs else None)
-        if res.alarm_active:
-            est = self.isolator.isolate(q_full, res.m_ext_c, res.tau_ext_star)
-        else:
-            est = ContactEstimate(False)
-            if res.alarm_changed:
-                self.isolator.reset()
-        # mode_switcher
-        state = RobotState(p_tb, ae.quat_tb, ve.v_b, omega, js.q, js.qdot, vs.gamma, vs.gamma_dot,
-                           vs.omega_w)
-        p_tc = self.robot.centroidal(q_full).p_tc
-        mode = self.modes.step(t, res.alarm_active,
-                               None if res.detection_time_ns is None else res.detection_time_ns * 1e-9,
-                               est.f_hat_t if est.valid else None, res.tau_ext_star, p_tc, js.q)
-        # controller + allocator
-        if self.controller is None:
-            out = None
-            cmd = ActuatorCommand.zero(self.robot.n_arm, self.k_vs)
-        else:
-            out = self.controller.step(t, state, mode)
-            cmd = self.allocator.step(k, out.f_b, out.m_b, out.tau, omega, vs.gamma, vs.omega_w).command
-        cmd = self.excitation.apply(t, cmd)
-        if cmd.thruster_on_time is not None:
-            self.thrust.command(t, cmd.thruster_on_time)
+        ae = self.attitude.step(t_ns, imu.omega_m, slow.quat_tb if slow else None)
+        ve, omega = self.velocity.step(t_ns, imu.omega_m, ae.gyro_bias, imu.f_m,
+                                       slow.p_bt if slow else None)
+        res = self.observer.step(t_ns, omega, ae.quat_tb, ve.v_b, js, vs)
+        est = self.isolator.step(res, ae.quat_tb, ve.p_bt, js.q, vs.gamma)
+        mode = self.modes.step(t_ns, res.alarm_active, res.detection_time_ns, est, res.tau_ext_star,
+                               ae.quat_tb, ve.p_bt, js.q, vs.gamma)
+        out = self.controller.step(t_ns, ae.quat_tb, omega, ve.v_b, ve.p_bt, js, vs, mode)
+        cmd = self.allocator.step(k, out, omega, vs)
+        self.observer.on_command(t_ns, cmd)
         return TickOutputs(imu, js, vs, slow, ae, ve, omega, res, est, mode, out, cmd)

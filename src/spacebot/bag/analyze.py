@@ -1,0 +1,77 @@
+"""``spacebot analyze BAG``: the metrics of interfaces.md section 5 from a bag alone.
+
+The trace is rebuilt from the truth and estimate topics (/plant/*, /observer/residual,
+/isolator/contact, /control/escape) at each tick and fed to the same
+:func:`compute_metrics` as ``spacebot sim``; the estimated contact point is placed with
+the true kinematics (from /plant/base_odometry and /plant/joint_states) as in sim.
+"""
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from ..config import Config
+from ..model.robot import load_robot
+from .metrics import Trace, compute_metrics
+from .reader import custom_data, read_messages
+
+TOPICS = ["/plant/base_odometry", "/plant/joint_states", "/plant/com", "/plant/contact_truth",
+          "/plant/vscmg_state", "/observer/residual", "/isolator/contact", "/control/escape",
+          "/control/wrench"]
+
+
+def _v(m):
+    return np.array([m.x, m.y, m.z], float)
+
+
+def _q(m):
+    return np.array([m.x, m.y, m.z, m.w], float)
+
+
+def ticks_from_bag(bag: str | Path) -> dict[int, dict]:
+    by_t: dict[int, dict] = defaultdict(dict)
+    for topic, t_ns, msg in read_messages(bag, TOPICS):
+        by_t[t_ns][topic] = msg
+    return dict(sorted(by_t.items()))
+
+
+def trace_from_bag(bag: str | Path, cfg: Config) -> Trace:
+    robot = load_robot(cfg)
+    tr = Trace()
+    quat_des = None
+    for t_ns, m in ticks_from_bag(bag).items():
+        odo, com = m.get("/plant/base_odometry"), m.get("/plant/com")
+        if odo is None or com is None:
+            continue
+        quat = _q(odo.pose.pose.orientation)
+        w = m.get("/control/wrench")
+        if w is not None and w.fault != "controller: none":
+            quat_des = _q(w.attitude_desired)
+        qd = quat_des if quat_des is not None else quat
+        ct = m.get("/plant/contact_truth")
+        contact = (ct.link, _v(ct.point_world), _v(ct.force_world)) if ct is not None and ct.active else None
+        res = m.get("/observer/residual")
+        ce = m.get("/isolator/contact")
+        est, p_kin = None, None
+        if ce is not None and ce.valid:
+            est = (ce.link, _v(ce.point_world), _v(ce.force_world))
+            js, vs = m.get("/plant/joint_states"), m.get("/plant/vscmg_state")
+            q = robot.configuration(_v(odo.pose.pose.position), quat, np.asarray(js.position),
+                                    np.asarray(vs.gimbal_angle) if vs is not None else None)
+            p_kin = robot.link_placements(q)[ce.link].act(_v(ce.point_link))
+        esc = m.get("/control/escape")
+        tr.add(t_ns * 1e-9, _v(com.point), quat, qd, contact=contact,
+               alarm=bool(res.alarm_active) if res is not None else False, estimate=est,
+               mode=int(esc.mode) if esc is not None else 0, est_point_true_kin=p_kin)
+    return tr
+
+
+def metrics_from_bag(bag: str | Path, cfg: Config | None = None, wall_time: float | None = None) -> dict:
+    cfg = cfg or Config()
+    meta = custom_data(bag)
+    tr = trace_from_bag(bag, cfg)
+    duration = tr.t[-1] - tr.t[0] if tr.t else 0.0
+    name = Path(meta.get("spacebot.scenario", "unknown")).stem
+    return compute_metrics(tr, name, int(meta.get("spacebot.seed", 0)), duration, wall_time)

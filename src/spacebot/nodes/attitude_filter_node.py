@@ -1,0 +1,42 @@
+"""attitude_filter node: quaternion MEKF (spacebot.estimation.attitude)."""
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import QuaternionStamped, Vector3Stamped
+from sensor_msgs.msg import Imu
+
+from ..runner.stages import AttitudeStage
+from ..timing import TimeParams
+from . import convert
+from .common import SpacebotNode, qos_for, run
+from .ticksync import Input, TickSync
+
+
+class AttitudeFilterNode(SpacebotNode):
+    def __init__(self):
+        super().__init__("attitude_filter")
+        self.time = TimeParams.from_config(self.cfg)
+        self.stage = AttitudeStage(self.cfg, self.time)
+        self.pub_att = self.create_publisher(QuaternionStamped, "/estimation/attitude", qos_for("/estimation/attitude"))
+        self.pub_bias = self.create_publisher(Vector3Stamped, "/estimation/gyro_bias", qos_for("/estimation/gyro_bias"))
+        self.sync = TickSync(self, self.time.tick_ns, [
+            Input("/sensors/imu", Imu),
+            Input("/sensors/star_tracker", QuaternionStamped, due=self.time.is_slow_sample,
+                  optional_after_timeout=True)], self.on_tick)
+        self._rej = 0
+
+    def on_tick(self, k, t_ns, m):
+        imu = convert.imu_from_msg(m["/sensors/imu"])
+        st = m.get("/sensors/star_tracker")
+        est = self.stage.step(t_ns, imu.omega_m, convert.quat(st.quaternion) if st is not None else None)
+        rej = self.stage.core.rej
+        if rej.total != self._rej:
+            self._rej = rej.total
+            self.fault("rejected_input", rej.last, t_ns)
+        self.pub_att.publish(convert.star_tracker_msg(t_ns, est.quat_tb))
+        self.pub_bias.publish(convert.vector_msg(t_ns, est.gyro_bias, convert.BASE_FRAME))
+
+
+def main(args=None):
+    sys.exit(run(AttitudeFilterNode, args))

@@ -1,0 +1,44 @@
+"""controller node: hold / nominal / reaction laws (spacebot.control.controller)."""
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import PointStamped, QuaternionStamped, TwistStamped
+from sensor_msgs.msg import JointState
+from spacebot_msgs.msg import ControlWrench, EscapeDirections, VscmgState
+
+from ..model.robot import load_robot
+from ..runner.stages import ControllerStage
+from ..scenario import load_scenario
+from ..timing import TimeParams
+from . import convert
+from .common import SpacebotNode, qos_for, run
+from .ticksync import Input, TickSync
+
+
+class ControllerNode(SpacebotNode):
+    def __init__(self):
+        super().__init__("controller")
+        self.time = TimeParams.from_config(self.cfg)
+        self.robot = load_robot(self.cfg)
+        self.stage = ControllerStage(self.cfg, self.robot, load_scenario(self.param("scenario", "")), self.time)
+        self.pub = self.create_publisher(ControlWrench, "/control/wrench", qos_for("/control/wrench"))
+        self.sync = TickSync(self, self.time.tick_ns, [
+            Input("/estimation/attitude", QuaternionStamped), Input("/estimation/velocity", TwistStamped),
+            Input("/estimation/target_position", PointStamped), Input("/sensors/joint_states", JointState),
+            Input("/sensors/vscmg", VscmgState), Input("/control/escape", EscapeDirections)], self.on_tick)
+
+    def on_tick(self, k, t_ns, m):
+        js = convert.joints_from_msg(m["/sensors/joint_states"], self.robot.n_arm)
+        vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.robot.vscmg.count)
+        vel = m["/estimation/velocity"].twist
+        out = self.stage.step(t_ns, convert.quat(m["/estimation/attitude"].quaternion), convert.vec(vel.angular),
+                              convert.vec(vel.linear), convert.vec(m["/estimation/target_position"].point),
+                              js, vs, convert.mode_state_from_msgs(m["/control/escape"]))
+        if out is not None and out.fault:
+            self.fault("controller", out.fault, t_ns)
+        self.pub.publish(convert.wrench_msg(t_ns, out, self.robot.n_arm))
+
+
+def main(args=None):
+    sys.exit(run(ControllerNode, args))

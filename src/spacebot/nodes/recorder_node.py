@@ -1,0 +1,61 @@
+"""recorder node: raw (serialized) subscriptions to every topic of the suite, written as
+a rosbag2 directory with MCAP storage (spacebot.bag.writer).
+
+Log time is the header stamp of each message (every recorded type starts with a
+std_msgs/Header or, for /clock, a builtin_interfaces/Time: bytes 4-12 of the CDR), i.e.
+the graph clock of the tick it belongs to. Each topic is subscribed with the QoS its
+publisher offers (best effort for sensor streams), and the per-topic counts are logged
+at the end. On SIGINT/SIGTERM the bag is closed properly; after SIGKILL everything up
+to the last closed chunk (chunks close every ~1 MiB of messages) is readable.
+
+Parameters: ``bag`` (output directory), ``metadata_file`` (JSON object for custom_data).
+"""
+from __future__ import annotations
+
+import json
+import struct
+import sys
+
+from ..bag.writer import BagWriter
+from ..topics import TOPICS
+from .common import SpacebotNode, qos_for, run
+
+
+def _msg_class(type_name: str):
+    pkg, _, name = type_name.split("/")
+    return getattr(__import__(f"{pkg}.msg", fromlist=[name]), name)
+
+
+def stamp_ns(raw: bytes) -> int:
+    """Header stamp of a CDR-serialized message whose first field is a Time."""
+    sec, nsec = struct.unpack_from("<iI", raw, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class RecorderNode(SpacebotNode):
+    def __init__(self):
+        super().__init__("recorder")
+        meta_file = self.param("metadata_file", "")
+        meta = json.loads(open(meta_file).read()) if meta_file else {}
+        self.writer = BagWriter(self.param("bag", "bag"), meta)
+        for t in TOPICS:
+            self.writer.add_topic(t.name, t.type, t.qos)
+            self.create_subscription(_msg_class(t.type), t.name,
+                                     lambda raw, name=t.name: self._on(name, raw), qos_for(t.name), raw=True)
+        self.get_logger().info(f"recording {len(TOPICS)} topics to {self.writer.path}")
+        chain = [t.name for t in TOPICS if t.name not in ("/diagnostics", "/observer/alarm", "/control/mode")]
+        self.ready_check = lambda: all(self.count_publishers(t) >= 1 for t in chain)
+
+    def _on(self, name: str, raw: bytes) -> None:
+        self.writer.write_raw(name, stamp_ns(raw), raw)
+
+    def destroy_node(self):
+        if not self.writer.closed:
+            self.writer.close()
+            counts = ", ".join(f"{k} {v}" for k, v in self.writer.counts.items() if v)
+            print(f"[recorder] bag closed: {self.writer.path} ({counts})", file=sys.stderr)
+        super().destroy_node()
+
+
+def main(args=None):
+    sys.exit(run(RecorderNode, args))

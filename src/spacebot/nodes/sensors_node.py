@@ -1,0 +1,49 @@
+"""sensors node: IMU, star tracker, camera, encoders, torque sensors and VSCMG sensing,
+sampled from the plant's truth at each tick (spacebot.sensors.models)."""
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import AccelStamped, PointStamped, QuaternionStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, JointState
+from spacebot_msgs.msg import VscmgState
+
+from ..scenario import load_scenario
+from ..sensors.models import SensorParams, Sensors
+from ..timing import TimeParams
+from . import convert
+from .common import SpacebotNode, qos_for, run
+from .ticksync import Input, TickSync
+
+
+class SensorsNode(SpacebotNode):
+    def __init__(self):
+        super().__init__("sensors")
+        sc = load_scenario(self.param("scenario", ""))
+        self.time = TimeParams.from_config(self.cfg)
+        seed = int(self.param("seed", -1))
+        self.core = Sensors(SensorParams.from_config(self.cfg), self.time, sc.seed if seed < 0 else seed, sc.noise)
+        self.names = tuple(self.cfg.section("robot").str_list("arm_joints"))
+        self.pub = {t: self.create_publisher(c, t, qos_for(t)) for t, c in (
+            ("/sensors/imu", Imu), ("/sensors/joint_states", JointState), ("/sensors/vscmg", VscmgState),
+            ("/sensors/star_tracker", QuaternionStamped), ("/sensors/camera/target_position", PointStamped))}
+        self.sync = TickSync(self, self.time.tick_ns, [
+            Input("/plant/base_odometry", Odometry), Input("/plant/joint_states", JointState),
+            Input("/plant/vscmg_state", VscmgState), Input("/plant/accel", AccelStamped)], self.on_tick)
+
+    def on_tick(self, k, t_ns, m):
+        tr = convert.truth_from_msgs(t_ns, m["/plant/base_odometry"], m["/plant/joint_states"],
+                                     m["/plant/vscmg_state"], m["/plant/accel"])
+        imu, js, vs, slow = self.core.sample(tr, k)
+        if slow is not None:      # slow samples first: their consumers wait for them
+            self.pub["/sensors/star_tracker"].publish(convert.star_tracker_msg(t_ns, slow.quat_tb))
+            self.pub["/sensors/camera/target_position"].publish(
+                convert.point_msg(t_ns, slow.p_bt, convert.BASE_FRAME))
+        self.pub["/sensors/vscmg"].publish(convert.vscmg_msg(vs))
+        self.pub["/sensors/joint_states"].publish(convert.joints_msg(js, self.names))
+        self.pub["/sensors/imu"].publish(convert.imu_msg(imu))
+
+
+def main(args=None):
+    sys.exit(run(SensorsNode, args))

@@ -1,0 +1,89 @@
+"""TickSync: run a node's stage once per tick, when that tick's inputs have all arrived.
+
+Messages are keyed by their header stamp (simulated time). An input is required at
+tick k when its ``due(k)`` says so (slow sensors: only on their ticks). An input with
+``offset=1`` counts for the tick after its stamp (the observer integrates the command
+of the previous tick). If a required input of the oldest pending tick is still missing
+``timeout`` wall seconds after the tick's other inputs arrived, the tick runs without
+it and the miss is counted (a dropped sensor never stalls the graph).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from rclpy.clock import Clock, ClockType
+
+from .common import qos_for
+from .convert import time_ns
+
+
+@dataclass
+class Input:
+    topic: str
+    msg_type: type
+    due: Callable[[int], bool] = lambda k: True
+    offset: int = 0
+    optional_after_timeout: bool = False
+
+
+class TickSync:
+    def __init__(self, node, tick_ns: int, inputs: list[Input], on_tick, timeout: float = 0.5):
+        self.node = node
+        self.tick_ns = tick_ns
+        self.inputs = inputs
+        self.on_tick = on_tick
+        self.timeout = timeout
+        self.next_k = 0
+        self.buf: dict[int, dict[str, object]] = {}
+        self.first_seen: dict[int, float] = {}
+        self.misses: dict[str, int] = {}
+        self.stale = 0
+        for inp in inputs:
+            node.create_subscription(inp.msg_type, inp.topic,
+                                     lambda msg, inp=inp: self._on(inp, msg), qos_for(inp.topic))
+        # a steady (wall) clock: with use_sim_time a stalled graph would never time out
+        node.create_timer(0.05, self._check_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        node.ready_check = self.matched
+
+    def matched(self) -> bool:
+        """Every input topic has a publisher in this node's own view of the graph (so the
+        first tick's best-effort messages will not be lost to a late match)."""
+        return all(self.node.count_publishers(i.topic) >= 1 for i in self.inputs)
+
+    def _on(self, inp: Input, msg) -> None:
+        k = int(round(time_ns(msg.header.stamp) / self.tick_ns)) + inp.offset
+        if k < self.next_k:
+            self.stale += 1
+            self.node.fault("stale_input", f"{inp.topic}: message for tick {k} after tick {self.next_k}")
+            return
+        self.buf.setdefault(k, {})[inp.topic] = msg
+        self.first_seen.setdefault(k, time.monotonic())
+        self._drain()
+
+    def _missing(self, k: int) -> list[Input]:
+        have = self.buf.get(k, {})
+        return [i for i in self.inputs if i.due(k) and not (i.offset and k < i.offset)
+                and i.topic not in have]
+
+    def _drain(self, force: bool = False) -> None:
+        while self.next_k in self.buf:
+            k = self.next_k
+            missing = self._missing(k)
+            if missing:
+                if not force or not all(i.optional_after_timeout for i in missing):
+                    return
+                for i in missing:
+                    self.misses[i.topic] = self.misses.get(i.topic, 0) + 1
+                    self.node.fault("dropout", f"{i.topic}: no message for tick {k}, running without")
+            msgs = self.buf.pop(k)
+            self.first_seen.pop(k, None)
+            self.next_k += 1
+            self.on_tick(k, k * self.tick_ns, msgs)
+            force = False
+
+    def _check_timeout(self) -> None:
+        k = self.next_k
+        if k in self.first_seen and time.monotonic() - self.first_seen[k] > self.timeout:
+            self._drain(force=True)

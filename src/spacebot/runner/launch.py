@@ -1,0 +1,237 @@
+"""``spacebot launch``: every node of the suite as its own OS process on one ROS 2 graph.
+
+Starts the nodes (parameters from config/*.yaml via --params-file, plus the scenario,
+seed and duration), streams each node's log prefixed with its name and writes it to
+``<run dir>/<node>.log``, waits until every node is up and every topic of the chain is
+matched, then starts simulated time (the plant's ``~/start``). The plant leaves when the
+duration is simulated; the launcher then stops the others with SIGINT (the recorder
+last, so the bag is closed properly). If a node dies, the launcher says which, stops
+the rest, keeps the bag valid and exits non-zero. Ctrl-C stops everything cleanly.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from datetime import datetime
+from pathlib import Path
+
+from ..config import Config, ConfigError
+from ..nodes.registry import GRAPH
+from ..scenario import load_scenario
+from ..timing import TimeParams
+from .sim import git_commit
+
+PARAM_FILES = ("robot.yaml", "actuators.yaml", "sim.yaml", "sensors.yaml", "control.yaml", "observer.yaml")
+
+# who consumes each topic of the lock-step chain (the recorder comes on top when recording)
+CONSUMERS = {
+    "/plant/base_odometry": ["sensors"], "/plant/joint_states": ["sensors"],
+    "/plant/vscmg_state": ["sensors"], "/plant/accel": ["sensors"],
+    "/sensors/imu": ["attitude_filter", "velocity_filter"], "/sensors/star_tracker": ["attitude_filter"],
+    "/sensors/camera/target_position": ["velocity_filter"],
+    "/sensors/joint_states": ["observer", "isolator", "mode_switcher", "controller"],
+    "/sensors/vscmg": ["observer", "isolator", "mode_switcher", "controller", "allocator"],
+    "/estimation/attitude": ["observer", "isolator", "mode_switcher", "controller"],
+    "/estimation/gyro_bias": ["velocity_filter"],
+    "/estimation/velocity": ["observer", "controller", "allocator"],
+    "/estimation/target_position": ["isolator", "mode_switcher", "controller"],
+    "/observer/residual": ["isolator", "mode_switcher"], "/isolator/contact": ["mode_switcher"],
+    "/control/escape": ["controller"], "/control/wrench": ["allocator"],
+    "/actuators/command": ["plant", "observer"],
+}
+
+
+class LaunchError(RuntimeError):
+    pass
+
+
+def _die_with_parent():
+    """preexec: the node gets SIGTERM if the launcher dies (Linux prctl PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+    except Exception:
+        pass
+
+
+def _sigterm_as_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _stream(proc, name, log_path, echo):
+    with open(log_path, "w") as log:
+        for line in iter(proc.stdout.readline, ""):
+            log.write(line)
+            log.flush()
+            if echo:
+                sys.stderr.write(f"[{name}] {line}")
+
+
+def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, realtime=False,
+           config_dir=None, run_dir=None, quiet=False, progress=True) -> int:
+    cfg = Config(config_dir)
+    sc = load_scenario(scenario)
+    time_p = TimeParams.from_config(cfg)
+    dur = float(duration) if duration else sc.duration
+    seed = sc.seed if seed is None else int(seed)
+    run_dir = Path(run_dir) if run_dir else Path("runs") / f"launch-{datetime.now():%Y%m%d-%H%M%S}"
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if metrics and not record:
+        record = str(run_dir / "bag")
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    exe = str(Path(sys.executable).parent / "spacebot")
+    common = []
+    for f in PARAM_FILES:
+        if (cfg.dir / f).exists():
+            common += ["--params-file", str(cfg.dir / f)]
+    common += ["-p", f"config_dir:={cfg.dir.resolve()}", "-p", f"scenario:={Path(scenario).resolve()}",
+               "-p", f"seed:={seed}", "-p", f"duration:={dur}"]
+    names = [n for n in GRAPH if n != "recorder" or record]
+    signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    procs: dict[str, subprocess.Popen] = {}
+    threads = []
+    echo = not quiet
+    for name in names:
+        extra = []
+        if name == "plant":
+            extra = ["-p", "start_delay:=-1.0", "-p", f"realtime:={str(bool(realtime)).lower()}"]
+        else:
+            extra = ["-p", "use_sim_time:=true"]
+        if name == "recorder":
+            meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
+                    "spacebot.seed": str(seed), "spacebot.runner": "launch",
+                    "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime))}
+            meta_file = run_dir / "bag_metadata.json"
+            meta_file.write_text(json.dumps(meta))
+            extra += ["-p", f"bag:={Path(record).resolve()}", "-p", f"metadata_file:={meta_file.resolve()}"]
+        if procs:
+            # staggered: DDS participants started in the same instant can race for the
+            # same participant id / ports and then never discover each other
+            time.sleep(0.3)
+        p = subprocess.Popen([exe, "node", name, "--ros-args", *common, *extra], stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True,
+                             preexec_fn=_die_with_parent)
+        procs[name] = p
+        th = threading.Thread(target=_stream, args=(p, name, run_dir / f"{name}.log", echo), daemon=True)
+        th.start()
+        threads.append(th)
+
+    def stop_all(order):
+        for name in order:
+            p = procs.get(name)
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+
+    others = [n for n in names if n not in ("plant", "recorder")]
+    rc = 0
+    stats: dict = {}
+    wall0 = time.perf_counter()
+    try:
+        _wait_and_start(procs, names, bool(record), time_p, dur, progress and sys.stderr.isatty() and not quiet,
+                        stats)
+        died = [n for n, p in procs.items() if p.poll() not in (None, 0) or (p.poll() == 0 and n != "plant")]
+        if died:
+            raise LaunchError(f"node(s) died during the run: {', '.join(died)} (logs in {run_dir})")
+    except LaunchError as exc:
+        print(f"spacebot launch: error: {exc}", file=sys.stderr)
+        rc = 1
+    except KeyboardInterrupt:
+        print("spacebot launch: interrupted, stopping the nodes", file=sys.stderr)
+        rc = 130
+    finally:
+        stop_all(["plant"] + others)
+        stop_all(["recorder"])
+        for th in threads:
+            th.join(timeout=5)
+    wall = time.perf_counter() - wall0
+    run_wall = stats.get("t_end", 0.0) - stats.get("t_start", 0.0)
+    summary = {"wall_time_s": wall, "exit": rc, "sim_time_s": stats.get("sim_s"),
+               "run_wall_time_s": run_wall if run_wall > 0 else None,
+               "real_time_factor": (stats["sim_s"] / run_wall) if run_wall > 0 and stats.get("sim_s") else None,
+               "nodes": {n: p.returncode for n, p in procs.items()}}
+    (run_dir / "launch.json").write_text(json.dumps(summary, indent=2))
+    if metrics and rc == 0:
+        from ..bag.analyze import metrics_from_bag
+        m = metrics_from_bag(record, cfg, wall_time=run_wall if run_wall > 0 else wall)
+        Path(metrics).write_text(json.dumps(m, indent=2) + "\n")
+        if not quiet:
+            print(json.dumps(m, indent=2))
+    return rc
+
+
+def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float, progress: bool,
+                    stats: dict):
+    import rclpy
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from std_srvs.srv import Trigger
+
+    from ..nodes.convert import time_ns
+
+    from std_msgs.msg import String
+
+    from ..nodes.common import LATCHED
+
+    rclpy.init()
+    node = Node("spacebot_launcher")
+    ready: set[str] = set()
+    node.create_subscription(String, "/spacebot/ready", lambda m: ready.add(m.data), LATCHED)
+    try:
+        deadline = time.monotonic() + 60.0
+        while True:
+            for n, p in procs.items():
+                if p.poll() is not None:
+                    raise LaunchError(f"node '{n}' exited during start-up (code {p.returncode})")
+            ok = set(procs) <= ready and all(
+                node.count_subscribers(t) >= len(c) + (1 if recording else 0) for t, c in CONSUMERS.items())
+            if ok:
+                break
+            if time.monotonic() > deadline:
+                missing = sorted(set(procs) - ready)
+                raise LaunchError(f"the graph did not match within 60 s (not ready: {', '.join(missing) or 'none'}; see the node logs)")
+            rclpy.spin_once(node, timeout_sec=0.1)
+        time.sleep(0.5)           # let the last matches settle
+        cli = node.create_client(Trigger, "/plant/start")
+        if not cli.wait_for_service(timeout_sec=20.0):
+            raise LaunchError("plant's ~/start service not available")
+        fut = cli.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=20.0)
+        stats["t_start"] = time.perf_counter()
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=round(duration, 3), unit="s sim", leave=False, desc="launch")
+        state = {"t": 0.0}
+
+        def on_clock(m):
+            t = time_ns(m.clock) * 1e-9
+            if bar is not None:
+                bar.update(max(0.0, round(t - state["t"], 6)))
+            state["t"] = t
+        node.create_subscription(Clock, "/clock", on_clock, 10)
+        plant = procs["plant"]
+        while plant.poll() is None:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            for n, p in procs.items():
+                if n != "plant" and p.poll() is not None:
+                    raise LaunchError(f"node '{n}' died (code {p.returncode}) at t = {state['t']:.3f} s")
+        stats["t_end"] = time.perf_counter()
+        stats["sim_s"] = state["t"]
+        if bar is not None:
+            bar.close()
+        if plant.returncode != 0:
+            raise LaunchError(f"node 'plant' exited with code {plant.returncode}")
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

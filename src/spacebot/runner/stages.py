@@ -1,0 +1,142 @@
+"""One stage per node of the graph: the glue between a node's inputs and its core.
+
+``Pipeline.tick`` calls these in the graph's order; each node calls exactly its stage
+when the inputs of a tick are complete. Inputs and outputs are core dataclasses, so the
+in-process loop and the DDS suite compute the same numbers from the same values.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..actuation.allocator import Allocator, CommandedThrust
+from ..config import Config
+from ..control.controller import ControlOutput, Controller
+from ..control.law import ControlParams, RobotState
+from ..control.mode import ModeState, ModeSwitcher
+from ..estimation.attitude import AttitudeEstimate, AttitudeFilter, AttitudeFilterParams
+from ..estimation.velocity import VelocityEstimate, VelocityFilter, VelocityFilterParams
+from ..model.robot import RobotModel
+from ..observer.isolation import ContactEstimate, Isolator, IsolatorParams
+from ..observer.residuals import MomentumObserver, ObserverInput, ObserverParams, ResidualSample
+from ..plant.plant import ActuatorCommand
+from ..plant.thrusters import ThrusterParams
+from ..scenario import Scenario
+from ..sensors.models import ImuSample, JointSample, SensorParams, VscmgSample
+from ..timing import TimeParams
+
+
+def base_position(quat_tb: np.ndarray, p_bt: np.ndarray) -> np.ndarray:
+    """p_tb in T from the camera's p_bt in B (target at the origin of T): -R_tb p_bt."""
+    return -pin.Quaternion(np.asarray(quat_tb, float)).toRotationMatrix() @ p_bt
+
+
+class AttitudeStage:
+    def __init__(self, cfg: Config, time: TimeParams):
+        self.core = AttitudeFilter(AttitudeFilterParams.from_sensors(SensorParams.from_config(cfg), time))
+
+    def step(self, t_ns: int, omega_m: np.ndarray, quat_st: np.ndarray | None) -> AttitudeEstimate:
+        self.core.predict(t_ns, omega_m)
+        if quat_st is not None:
+            self.core.update(t_ns, quat_st)
+        return self.core.estimate()
+
+
+class VelocityStage:
+    def __init__(self, cfg: Config, time: TimeParams):
+        self.core = VelocityFilter(VelocityFilterParams.from_sensors(SensorParams.from_config(cfg), time))
+
+    def step(self, t_ns: int, omega_m, gyro_bias, f_m, p_bt_cam) -> tuple[VelocityEstimate, np.ndarray]:
+        """Returns (estimate, bias-corrected omega_b)."""
+        omega = np.asarray(omega_m, float) - np.asarray(gyro_bias, float)
+        self.core.predict(t_ns, omega, f_m)
+        if p_bt_cam is not None:
+            self.core.update(t_ns, p_bt_cam)
+        return self.core.estimate(), omega
+
+
+class ObserverStage:
+    def __init__(self, cfg: Config, robot: RobotModel, time: TimeParams):
+        self.time = time
+        self.core = MomentumObserver(ObserverParams.from_config(cfg, robot.n_arm), robot)
+        self.thrust = CommandedThrust(ThrusterParams.from_config(cfg))
+
+    def on_command(self, t_ns: int, cmd: ActuatorCommand) -> None:
+        """An allocator command (the observer integrates its commanded thrust)."""
+        if cmd.thruster_on_time is not None:
+            self.thrust.command(t_ns * 1e-9, cmd.thruster_on_time)
+
+    def step(self, t_ns: int, omega_b, quat_tb, v_b, js: JointSample, vs: VscmgSample) -> ResidualSample:
+        t = t_ns * 1e-9
+        if self.core.prev is not None:
+            f_thr, m_thr = self.thrust.mean_wrench(self.core.prev[0] * 1e-9, t)
+        else:
+            f_thr, m_thr = np.zeros(3), np.zeros(3)
+        return self.core.step(ObserverInput(t_ns, omega_b, quat_tb, v_b, js.q, js.qdot, js.tau,
+                                            vs.gamma, vs.gamma_dot, vs.omega_w, f_thr, m_thr))
+
+
+class IsolatorStage:
+    def __init__(self, cfg: Config, robot: RobotModel):
+        self.robot = robot
+        self.core = Isolator(robot, IsolatorParams.from_config(cfg, robot.n_arm))
+        self.k_vs = robot.idx_q_gimbal.size
+
+    def configuration(self, quat_tb, p_bt, q, gamma) -> np.ndarray:
+        return self.robot.configuration(base_position(quat_tb, p_bt), quat_tb, q,
+                                        gamma if self.k_vs else None)
+
+    def step(self, res: ResidualSample, quat_tb, p_bt, q, gamma) -> ContactEstimate:
+        if not res.alarm_active:
+            if res.alarm_changed:
+                self.core.reset()
+            return ContactEstimate(False)
+        return self.core.isolate(self.configuration(quat_tb, p_bt, q, gamma), res.m_ext_c,
+                                 res.tau_ext_star)
+
+
+class ModeStage:
+    def __init__(self, robot: RobotModel, scenario: Scenario):
+        self.robot = robot
+        self.core = ModeSwitcher(scenario.controller)
+        self.k_vs = robot.idx_q_gimbal.size
+
+    def step(self, t_ns: int, alarm_active: bool, detection_ns: int | None,
+             est: ContactEstimate, tau_ext_star, quat_tb, p_bt, q, gamma) -> ModeState:
+        q_full = self.robot.configuration(base_position(quat_tb, p_bt), quat_tb, q,
+                                          gamma if self.k_vs else None)
+        p_tc = self.robot.centroidal(q_full).p_tc
+        return self.core.step(t_ns * 1e-9, alarm_active,
+                              None if detection_ns is None else detection_ns * 1e-9,
+                              est.f_hat_t if est.valid else None, tau_ext_star, p_tc, q)
+
+
+class ControllerStage:
+    def __init__(self, cfg: Config, robot: RobotModel, scenario: Scenario, time: TimeParams):
+        self.core = (Controller(ControlParams.from_config(cfg, robot.n_arm), robot, scenario, time.tick)
+                     if scenario.controller != "none" else None)
+
+    def step(self, t_ns: int, quat_tb, omega_b, v_b, p_bt, js: JointSample, vs: VscmgSample,
+             mode: ModeState) -> ControlOutput | None:
+        if self.core is None:
+            return None
+        state = RobotState(base_position(quat_tb, p_bt), quat_tb, v_b, omega_b, js.q, js.qdot,
+                           vs.gamma, vs.gamma_dot, vs.omega_w)
+        return self.core.step(t_ns * 1e-9, state, mode)
+
+
+class AllocatorStage:
+    def __init__(self, cfg: Config, robot: RobotModel, scenario: Scenario, time: TimeParams):
+        from .pipeline import Excitation
+        self.time = time
+        self.n_arm = robot.n_arm
+        self.k_vs = robot.vscmg.count if robot.vscmg is not None else 0
+        self.core = Allocator(cfg, time, robot.n_arm)
+        self.excitation = Excitation(scenario)
+
+    def step(self, k: int, out: ControlOutput | None, omega_b, vs: VscmgSample) -> ActuatorCommand:
+        if out is None:
+            cmd = ActuatorCommand.zero(self.n_arm, self.k_vs)
+        else:
+            cmd = self.core.step(k, out.f_b, out.m_b, out.tau, omega_b, vs.gamma, vs.omega_w).command
+        return self.excitation.apply(self.time.tick_time_ns(k) * 1e-9, cmd)
