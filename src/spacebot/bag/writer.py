@@ -30,6 +30,34 @@ def qos_profile(qos_class: str) -> Qos:
                False)
 
 
+def _to_rosbags(ts, msg, msgtype: str):
+    """rclpy message -> rosbags message object of ``msgtype`` (recursive, by field)."""
+    import numpy as np
+    cls = ts.types[msgtype]
+    fields = ts.fielddefs[msgtype][1]
+    kwargs = {}
+    for fname, fdesc in fields:
+        v = getattr(msg, fname)
+        kind = fdesc[0]
+        if kind == 2:                         # nested message (Nodetype.NAME)
+            kwargs[fname] = _to_rosbags(ts, v, fdesc[1])
+        elif kind in (3, 4):                  # array / sequence
+            sub = fdesc[1][0]
+            if sub[0] == 2:
+                kwargs[fname] = [_to_rosbags(ts, x, sub[1]) for x in v]
+            elif sub[1][0] in ("string", "wstring"):
+                kwargs[fname] = list(v)
+            else:
+                dtype = {"float64": np.float64, "float32": np.float32, "bool": np.bool_,
+                         "uint8": np.uint8, "int8": np.int8, "int32": np.int32, "uint32": np.uint32,
+                         "int64": np.int64, "uint64": np.uint64, "int16": np.int16, "uint16": np.uint16,
+                         "octet": np.uint8, "byte": np.uint8, "char": np.uint8}[sub[1][0]]
+                kwargs[fname] = np.asarray(v, dtype=dtype)
+        else:
+            kwargs[fname] = v
+    return cls(**kwargs)
+
+
 class _FlushingMcap:
     """Wrap rosbags' McapWriter.close_chunk so each finished chunk reaches the disk."""
 
@@ -90,9 +118,16 @@ class BagWriter:
         self.counts[name] += 1
 
     def write(self, name: str, t_ns: int, msg) -> None:
-        """Serialize a ROS message (rclpy's C type support) and write it."""
-        from rclpy.serialization import serialize_message
-        self.write_raw(name, t_ns, serialize_message(msg))
+        """Serialize a ROS message object and write it.
+
+        The CDR is made by rosbags' serializer from a generic conversion of the message:
+        rclpy's ``serialize_message`` pads an empty float64 sequence followed by an
+        8-byte-aligned field differently from what the DDS path puts on the wire (and
+        leaves the padding uninitialised), which strict readers reject."""
+        conn = self._conns.get(name) or self.add_topic(name)
+        obj = _to_rosbags(self._ts, msg, conn.msgtype)
+        self._w.write(conn, int(t_ns), self._ts.serialize_cdr(obj, conn.msgtype))
+        self.counts[name] += 1
 
     def close(self) -> None:
         if not self.closed:

@@ -74,6 +74,14 @@ class SpacebotNode(Node):
         if self.ready_check():
             self._ready_pub.publish(self._ready_msg)
             self._ready_timer.cancel()
+            return
+        self._ready_waits = getattr(self, "_ready_waits", 0) + 1
+        if self._ready_waits % 50 == 0:      # every 5 s: say what is missing
+            sync = getattr(self, "sync", None)
+            missing = [i.topic for i in sync.inputs if self.count_publishers(i.topic) < 1] if sync else []
+            self.get_logger().warning(f"not ready after {self._ready_waits / 10:.0f} s; no publisher "
+                                      f"seen on: {', '.join(missing) or '(custom check)'}; "
+                                      f"nodes seen: {', '.join(sorted(self.get_node_names()))}")
 
     def param(self, name: str, default):
         return self.params.get(name, default)

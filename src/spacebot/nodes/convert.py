@@ -340,3 +340,28 @@ def wrench_from_msg(m: ControlWrench) -> ControlOutput | None:
         return None
     return ControlOutput(np.asarray(m.force_b, float), np.asarray(m.torque_b, float),
                          np.asarray(m.joint_torque, float), quat(m.attitude_desired), None, m.fault)
+
+
+def stage_msgs(k: int, t_ns: int, out, time_p, joint_names, thresholds, n_arm: int) -> dict:
+    """Topic -> message for everything the stage nodes publish at tick k (used by
+    ``spacebot sim --record`` so its bag carries the same topics as a launch bag)."""
+    msgs = {}
+    if out.slow is not None:
+        msgs["/sensors/star_tracker"] = star_tracker_msg(t_ns, out.slow.quat_tb)
+        msgs["/sensors/camera/target_position"] = point_msg(t_ns, out.slow.p_bt, BASE_FRAME)
+    msgs["/sensors/vscmg"] = vscmg_msg(out.vscmg)
+    msgs["/sensors/joint_states"] = joints_msg(out.joints, joint_names)
+    msgs["/sensors/imu"] = imu_msg(out.imu)
+    msgs["/estimation/attitude"] = star_tracker_msg(t_ns, out.attitude.quat_tb)
+    msgs["/estimation/gyro_bias"] = vector_msg(t_ns, out.attitude.gyro_bias, BASE_FRAME)
+    msgs["/estimation/velocity"] = twist_msg(t_ns, out.velocity.v_b, out.omega_b)
+    msgs["/estimation/target_position"] = point_msg(t_ns, out.velocity.p_bt, BASE_FRAME)
+    msgs["/observer/residual"] = residual_msg(out.residual, thresholds)
+    if out.residual.alarm_changed or time_p.every(k, time_p.alarm_rate):
+        msgs["/observer/alarm"] = alarm_msg(out.residual)
+    msgs["/isolator/contact"] = contact_msg(t_ns, out.contact)
+    msgs["/control/escape"] = escape_msg(t_ns, out.mode)
+    if out.mode.changed or time_p.every(k, time_p.alarm_rate):
+        msgs["/control/mode"] = mode_msg(t_ns, out.mode)
+    msgs["/control/wrench"] = wrench_msg(t_ns, out.control, n_arm)
+    return msgs

@@ -26,6 +26,7 @@ from ..scenario import load_scenario
 from ..timing import TimeParams
 from .sim import git_commit
 
+_RUN_DIR = [Path(".")]
 PARAM_FILES = ("robot.yaml", "actuators.yaml", "sim.yaml", "sensors.yaml", "control.yaml", "observer.yaml")
 
 # who consumes each topic of the lock-step chain (the recorder comes on top when recording)
@@ -63,6 +64,27 @@ def _sigterm_as_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="spacebot_{name}" is_default_profile="true">
+    <rtps><participantID>{pid}</participantID></rtps>
+  </participant>
+</profiles>
+"""
+
+
+def dds_profile(run_dir: Path, name: str, participant_id: int) -> dict:
+    """Environment giving one process a fixed Fast DDS participant id. Processes started
+    together otherwise race for the same id (and unicast port) and may then never
+    discover each other under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST."""
+    d = run_dir / "dds"
+    d.mkdir(exist_ok=True)
+    f = d / f"{name}.xml"
+    f.write_text(_PROFILE.format(name=name, pid=participant_id))
+    return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(f.resolve()),
+            "FASTDDS_DEFAULT_PROFILES_FILE": str(f.resolve())}
+
+
 def _stream(proc, name, log_path, echo):
     with open(log_path, "w") as log:
         for line in iter(proc.stdout.readline, ""):
@@ -81,6 +103,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     seed = sc.seed if seed is None else int(seed)
     run_dir = Path(run_dir) if run_dir else Path("runs") / f"launch-{datetime.now():%Y%m%d-%H%M%S}"
     run_dir.mkdir(parents=True, exist_ok=True)
+    _RUN_DIR[0] = run_dir
     if metrics and not record:
         record = str(run_dir / "bag")
     env = dict(os.environ)
@@ -98,6 +121,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     procs: dict[str, subprocess.Popen] = {}
     threads = []
     echo = not quiet
+    spawn_args: dict[str, list] = {}
     for name in names:
         extra = []
         if name == "plant":
@@ -115,13 +139,16 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
             # staggered: DDS participants started in the same instant can race for the
             # same participant id / ports and then never discover each other
             time.sleep(0.3)
-        p = subprocess.Popen([exe, "node", name, "--ros-args", *common, *extra], stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True,
-                             preexec_fn=_die_with_parent)
-        procs[name] = p
-        th = threading.Thread(target=_stream, args=(p, name, run_dir / f"{name}.log", echo), daemon=True)
-        th.start()
-        threads.append(th)
+        node_env = dict(env, **dds_profile(run_dir, name, 1 + len(procs)))
+        spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env)
+        procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads)
+
+    def respawn(name):
+        p = procs[name]
+        if p.poll() is None:
+            p.kill()
+            p.wait(timeout=10)
+        procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads, restart=True)
 
     def stop_all(order):
         for name in order:
@@ -139,7 +166,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     wall0 = time.perf_counter()
     try:
         _wait_and_start(procs, names, bool(record), time_p, dur, progress and sys.stderr.isatty() and not quiet,
-                        stats)
+                        stats, respawn)
         died = [n for n, p in procs.items() if p.poll() not in (None, 0) or (p.poll() == 0 and n != "plant")]
         if died:
             raise LaunchError(f"node(s) died during the run: {', '.join(died)} (logs in {run_dir})")
@@ -170,8 +197,19 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     return rc
 
 
+def _spawn(name, args, run_dir, echo, threads, restart=False):
+    cmd, env = args
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                         start_new_session=True, preexec_fn=_die_with_parent)
+    log = run_dir / (f"{name}.restart.log" if restart else f"{name}.log")
+    th = threading.Thread(target=_stream, args=(p, name, log, echo), daemon=True)
+    th.start()
+    threads.append(th)
+    return p
+
+
 def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float, progress: bool,
-                    stats: dict):
+                    stats: dict, respawn):
     import rclpy
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
@@ -183,12 +221,14 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
 
     from ..nodes.common import LATCHED
 
+    os.environ.update(dds_profile(_RUN_DIR[0], "launcher", 0))
     rclpy.init()
     node = Node("spacebot_launcher")
     ready: set[str] = set()
     node.create_subscription(String, "/spacebot/ready", lambda m: ready.add(m.data), LATCHED)
     try:
         deadline = time.monotonic() + 60.0
+        retry_at, restarts = time.monotonic() + 12.0, 0
         while True:
             for n, p in procs.items():
                 if p.poll() is not None:
@@ -197,6 +237,18 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 node.count_subscribers(t) >= len(c) + (1 if recording else 0) for t, c in CONSUMERS.items())
             if ok:
                 break
+            if time.monotonic() > retry_at and restarts < 3:
+                # Known issue (README): with LOCALHOST discovery a freshly started process
+                # occasionally never matches its endpoints; restarting it is what fixes it
+                # by hand.
+                lost = [n for n in procs if n not in ready]
+                for n in lost:
+                    print(f"spacebot launch: node '{n}' not matched after 12 s, restarting it",
+                          file=sys.stderr)
+                    respawn(n)
+                restarts += 1
+                retry_at = time.monotonic() + 12.0
+                deadline = max(deadline, retry_at + 5.0)
             if time.monotonic() > deadline:
                 missing = sorted(set(procs) - ready)
                 raise LaunchError(f"the graph did not match within 60 s (not ready: {', '.join(missing) or 'none'}; see the node logs)")

@@ -73,6 +73,7 @@ class Simulation:
                 "spacebot.seed": str(self.seed), "spacebot.runner": "sim",
                 "spacebot.duration_s": str(self.duration)})
         n = self.time.n_ticks(self.duration)
+        thresholds = self.pipeline.observer.core.p.thresholds
         trace = Trace()
         quat_des = self.plant.truth().quat_tb.copy()   # attitude kept: the initial one
         self.outputs = []
@@ -102,6 +103,9 @@ class Simulation:
                     self.outputs.append((tr, out))
                 if writer is not None:
                     for topic, msg in convert.plant_truth_msgs(tr, self.joint_names, self.plant.k).items():
+                        writer.write(topic, t_ns, msg)
+                    for topic, msg in convert.stage_msgs(k, t_ns, out, self.time, self.joint_names,
+                                                         thresholds, self.robot.n_arm).items():
                         writer.write(topic, t_ns, msg)
                     writer.write("/actuators/command", t_ns, convert.actuator_command_msg(t_ns, cmd))
                 if k == n:

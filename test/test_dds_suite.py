@@ -1,0 +1,83 @@
+"""The whole node suite over DDS (``spacebot launch``, 10 processes, lock-step) against
+the in-process runner (``spacebot sim``) on the paper's scenario VI.C.1 through the
+contact onset and the detection: every numeric field of every message on every topic
+both record is identical (same cores, same inputs, deterministic lock-step), and the
+launch bag's metrics (``spacebot analyze``) show the detection and isolation."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spacebot.bag.reader import read_messages, topic_counts
+
+from conftest import REPO
+
+pytestmark = pytest.mark.dds
+SPACEBOT = str(Path(sys.executable).parent / "spacebot")
+SCENARIO = str(REPO / "config/scenarios/observer_validation.yaml")
+
+
+def _flatten(msg, out):
+    if isinstance(msg, (int, float, bool, np.integer, np.floating)):
+        out.append(float(msg))
+    elif isinstance(msg, str):
+        out.append(float(hash(msg) % 1000003))
+    elif isinstance(msg, np.ndarray):
+        out.extend(np.asarray(msg, float).ravel().tolist())
+    elif isinstance(msg, (list, tuple)):
+        for x in msg:
+            _flatten(x, out)
+    elif hasattr(msg, "__dataclass_fields__"):
+        for f in msg.__dataclass_fields__:
+            if f != "__msgtype__":
+                _flatten(getattr(msg, f), out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory):
+    d = tmp_path_factory.mktemp("suite")
+    env = dict(os.environ)
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "1.8", "--record",
+                        str(d / "launch"), "--run-dir", str(d / "run"), "--quiet"],
+                       capture_output=True, text=True, timeout=400, env=env)
+    logs = "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in (d / "run").glob("*.log"))
+    assert r.returncode == 0, r.stderr[-3000:] + logs
+    r = subprocess.run([SPACEBOT, "sim", "--scenario", SCENARIO, "--duration", "1.8", "--record",
+                        str(d / "sim"), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return d / "launch", d / "sim", d
+
+
+def test_same_topics_and_counts(bags):
+    launch, sim, _ = bags
+    a, b = topic_counts(launch), topic_counts(sim)
+    a.pop("/diagnostics", None)
+    assert a == b
+    assert a["/observer/residual"] == 361 and a["/sensors/star_tracker"] == 7
+
+
+def test_launch_equals_sim(bags):
+    launch, sim, _ = bags
+    topics = sorted(set(topic_counts(sim)))
+    A = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(launch, topics)}
+    B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics)}
+    assert A.keys() == B.keys()
+    worst = max((np.abs(np.asarray(A[k]) - np.asarray(B[k])).max(), k) for k in A if A[k])
+    assert worst[0] == 0.0, worst
+
+
+def test_launch_bag_metrics(bags):
+    launch, _, d = bags
+    r = subprocess.run([SPACEBOT, "analyze", str(launch), "--metrics", str(d / "m.json")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((d / "m.json").read_text())
+    assert m["detected"] and m["isolated_link"] == "link5" and m["detection_delay_s"] <= 0.02
+    assert m["false_alarms"] == 0
