@@ -1,20 +1,39 @@
 #!/usr/bin/env bash
-# `make demo`: run the main scenario, record a bag, print a short summary.
+# `make demo`: the collision-handling scenario (paper VI.C.2) with the full node suite
+# (spacebot launch, one process per node, lock-step over DDS), recorded and analysed;
+# the same scenario without reaction in-process (spacebot sim) for comparison.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 run=runs/demo-$(date +%Y%m%d-%H%M%S)
 mkdir -p "$run"
-scenario=${DEMO_SCENARIO:-config/scenarios/free_floating.yaml}
-echo "[demo] spacebot sim --scenario $scenario --record $run/bag --metrics $run/metrics.json"
-.venv/bin/spacebot sim --scenario "$scenario" --record "$run/bag" --metrics "$run/metrics.json" --quiet
-.venv/bin/python - "$run/metrics.json" <<'PY'
+export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 90) + 10 ))}
+SB=.venv/bin/spacebot
+echo "[demo] 1/3 spacebot launch --scenario config/scenarios/collision_handling.yaml (10 nodes, lock-step)"
+$SB launch --scenario config/scenarios/collision_handling.yaml --record "$run/bag_reaction" \
+    --metrics "$run/metrics_reaction.json" --run-dir "$run/launch" --quiet > "$run/launch.out"
+echo "[demo] 2/3 spacebot sim --scenario config/scenarios/collision_handling_no_reaction.yaml"
+$SB sim --scenario config/scenarios/collision_handling_no_reaction.yaml --record "$run/bag_no_reaction" \
+    --metrics "$run/metrics_no_reaction.json" --quiet
+echo "[demo] 3/3 spacebot analyze"
+$SB analyze "$run/bag_reaction" --out "$run/analysis" > /dev/null
+.venv/bin/python - "$run" <<'PY'
 import json, sys
-m = json.load(open(sys.argv[1]))
-d = m["com_displacement_m"]
-print(f"[demo] {m['scenario']}: {m['duration_s']:.1f} s simulated in {m['wall_time_s']:.1f} s "
-      f"({m['real_time_factor']:.1f}x real time)")
-print(f"[demo] system CoM displacement over the run: {max(abs(x) for x in d):.2e} m "
-      "(no external force: must stay below 1e-9 m)")
-print(f"[demo] contact episodes: {m['contact_episodes']}, detected: {m['detected']}")
+run = sys.argv[1]
+r = json.load(open(f"{run}/metrics_reaction.json"))
+n = json.load(open(f"{run}/metrics_no_reaction.json"))
+L = json.load(open(f"{run}/launch/launch.json"))
+def f(x, fmt="{:.3f}"):
+    return "n/a" if x is None else fmt.format(x)
+print(f"[demo] detected: {r['detected']} after {f(r['detection_delay_s'] and r['detection_delay_s'] * 1e3, '{:.0f}')} ms;"
+      f" isolated link: {r['isolated_link']} (true: {r['true_link']}); mode REACTION at {f(r['mode_switch_time_s'])} s")
+print(f"[demo] contact with reaction:    {r['contact_episodes']} episode(s), peak {r['peak_contact_force_N']:.1f} N,"
+      f" impulse {r['contact_impulse_Ns']:.3f} N s")
+print(f"[demo] contact without reaction: {n['contact_episodes']} episode(s), peak {n['peak_contact_force_N']:.1f} N,"
+      f" impulse {n['contact_impulse_Ns']:.3f} N s")
+d = r["com_displacement_m"]
+print(f"[demo] CoM moved {sum(x*x for x in d) ** 0.5:.3f} m away; max attitude error {r['max_attitude_error_rad']:.2e} rad;"
+      f" false alarms {r['false_alarms']}")
+print(f"[demo] node suite: {L['sim_time_s']:.1f} s simulated in {L['run_wall_time_s']:.1f} s (lock-step)")
 PY
-echo "[demo] bag and metrics in $run/"
+echo "[demo] bags, metrics, per-node logs in $run/"

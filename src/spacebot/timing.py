@@ -82,8 +82,8 @@ class TimeParams:
         c, s = self.control_rate, self.slow_rate
         if k == 0:
             return True
-        # number of slow instants j/s in (t_{k-1}, t_k]: ceil(k s / c) - ceil((k-1) s / c)
-        return -(-k * s // c) != -(-(k - 1) * s // c)
+        # a slow instant j/s lies in (t_{k-1}, t_k]  <=>  floor(k s / c) > floor((k-1) s / c)
+        return (k * s) // c != ((k - 1) * s) // c
 
     def every(self, k: int, rate: int) -> bool:
         """True on ticks that are a multiple of control_rate / rate."""

@@ -37,7 +37,7 @@ class AllocatorNode(SpacebotNode):
         except ValueError as exc:
             self.fault("allocation", str(exc), t_ns)
             cmd = self.stage.step(k, None, convert.vec(m["/estimation/velocity"].twist.angular), vs)
-        self.pub.publish(convert.actuator_command_msg(t_ns, cmd))
+        self.emit(self.pub, convert.actuator_command_msg(t_ns, cmd))
 
 
 def main(args=None):

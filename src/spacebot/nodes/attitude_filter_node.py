@@ -34,8 +34,8 @@ class AttitudeFilterNode(SpacebotNode):
         if rej.total != self._rej:
             self._rej = rej.total
             self.fault("rejected_input", rej.last, t_ns)
-        self.pub_att.publish(convert.star_tracker_msg(t_ns, est.quat_tb))
-        self.pub_bias.publish(convert.vector_msg(t_ns, est.gyro_bias, convert.BASE_FRAME))
+        self.emit(self.pub_att, convert.star_tracker_msg(t_ns, est.quat_tb))
+        self.emit(self.pub_bias, convert.vector_msg(t_ns, est.gyro_bias, convert.BASE_FRAME))
 
 
 def main(args=None):

@@ -70,6 +70,19 @@ class SpacebotNode(Node):
         self._ready_timer = self.create_timer(0.1, self._check_ready,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+    # lock-step self-healing: the last tick's outputs, re-sent when a duplicate arrives
+    def emit(self, pub, msg) -> None:
+        """Publish and remember for :meth:`republish` (lost best-effort messages)."""
+        self._last_out.append((pub, msg))
+        pub.publish(msg)
+
+    def begin_tick(self) -> None:
+        self._last_out = []
+
+    def republish(self) -> None:
+        for pub, msg in getattr(self, "_last_out", []):
+            pub.publish(msg)
+
     def _check_ready(self) -> None:
         if self.ready_check():
             self._ready_pub.publish(self._ready_msg)

@@ -37,7 +37,7 @@ class ControllerNode(SpacebotNode):
                               js, vs, convert.mode_state_from_msgs(m["/control/escape"]))
         if out is not None and out.fault:
             self.fault("controller", out.fault, t_ns)
-        self.pub.publish(convert.wrench_msg(t_ns, out, self.robot.n_arm))
+        self.emit(self.pub, convert.wrench_msg(t_ns, out, self.robot.n_arm))
 
 
 def main(args=None):

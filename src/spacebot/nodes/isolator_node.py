@@ -37,7 +37,7 @@ class IsolatorNode(SpacebotNode):
         res = convert.residual_from_msg(m["/observer/residual"])
         est = self.stage.step(res, convert.quat(m["/estimation/attitude"].quaternion),
                               convert.vec(m["/estimation/target_position"].point), js.q, vs.gamma)
-        self.pub.publish(convert.contact_msg(t_ns, est))
+        self.emit(self.pub, convert.contact_msg(t_ns, est))
 
 
 def main(args=None):

@@ -51,9 +51,9 @@ class ModeSwitcherNode(SpacebotNode):
                              convert.contact_from_msg(m["/isolator/contact"]), res.tau_ext_star,
                              convert.quat(m["/estimation/attitude"].quaternion),
                              convert.vec(m["/estimation/target_position"].point), js.q, vs.gamma)
-        self.pub_esc.publish(convert.escape_msg(t_ns, st))
+        self.emit(self.pub_esc, convert.escape_msg(t_ns, st))
         if st.changed or self.time.every(k, self.time.alarm_rate):
-            self.pub_mode.publish(convert.mode_msg(t_ns, st))
+            self.emit(self.pub_mode, convert.mode_msg(t_ns, st))
         if st.changed:
             self.get_logger().warning(f"t={t_ns * 1e-9:.3f} s: mode {MODE_NAMES[st.mode]} ({st.reason})")
 

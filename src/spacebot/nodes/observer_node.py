@@ -62,9 +62,9 @@ class ObserverNode(SpacebotNode):
         vel = m["/estimation/velocity"].twist
         res = self.stage.step(t_ns, convert.vec(vel.angular), convert.quat(m["/estimation/attitude"].quaternion),
                               convert.vec(vel.linear), js, vs)
-        self.pub_res.publish(convert.residual_msg(res, self.stage.core.p.thresholds))
+        self.emit(self.pub_res, convert.residual_msg(res, self.stage.core.p.thresholds))
         if res.alarm_changed or self.time.every(k, self.time.alarm_rate):
-            self.pub_alarm.publish(convert.alarm_msg(res))
+            self.emit(self.pub_alarm, convert.alarm_msg(res))
         if res.alarm_changed:
             self.get_logger().warning(
                 f"t={t_ns * 1e-9:.3f} s: collision alarm {'ACTIVE' if res.alarm_active else 'cleared'}"

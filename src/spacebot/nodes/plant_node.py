@@ -47,8 +47,12 @@ class PlantNode(SpacebotNode):
                                  qos_for("/actuators/command"))
         self.ready_check = lambda: (self.count_publishers("/actuators/command") >= 1
                                     and self.count_subscribers("/plant/joint_states") >= 1)
+        from rclpy.clock import Clock, ClockType
         from std_srvs.srv import Trigger
         self._started = False
+        self._last_publish = time.monotonic()
+        self.retransmits = 0
+        self.create_timer(0.25, self._retransmit, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(Trigger, "~/start", self._on_start)
         delay = float(self.param("start_delay", 1.0))   # < 0: wait for ~/start (the launcher)
         self._start_timer = self.create_timer(max(delay, 1e-3), self._start) if delay >= 0 else None
@@ -65,6 +69,15 @@ class PlantNode(SpacebotNode):
         pkg, _, name = type_name.split("/")
         return getattr(__import__(f"{pkg}.msg", fromlist=[name]), name)
 
+    def _retransmit(self):
+        """Lock-step self-healing: the command of this tick is late, re-send its truth."""
+        if self._started and not self.realtime and self.k < self.n_ticks \
+                and time.monotonic() - self._last_publish > 1.0:
+            self.retransmits += 1
+            self.get_logger().warning(f"tick {self.k}: no command for 1 s, re-sending the truth "
+                                      f"({self.retransmits} so far)")
+            self.publish_tick()
+
     def _start(self):
         if self._start_timer is not None:
             self._start_timer.cancel()
@@ -76,6 +89,7 @@ class PlantNode(SpacebotNode):
             self._rt_timer = self.create_timer(self.time.tick, self._realtime_tick)
 
     def publish_tick(self):
+        self._last_publish = time.monotonic()
         t_ns = self.time.tick_time_ns(self.k)
         tr = self.core.truth()
         for topic, msg in convert.plant_truth_msgs(tr, self.robot.robot.arm_joints, self.core.k).items():

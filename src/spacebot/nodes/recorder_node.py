@@ -35,6 +35,8 @@ def stamp_ns(raw: bytes) -> int:
 class RecorderNode(SpacebotNode):
     def __init__(self):
         super().__init__("recorder")
+        self._last: dict[str, int] = {}
+        self.duplicates = 0
         meta_file = self.param("metadata_file", "")
         meta = json.loads(open(meta_file).read()) if meta_file else {}
         self.writer = BagWriter(self.param("bag", "bag"), meta)
@@ -47,7 +49,12 @@ class RecorderNode(SpacebotNode):
         self.ready_check = lambda: all(self.count_publishers(t) >= 1 for t in chain)
 
     def _on(self, name: str, raw: bytes) -> None:
-        self.writer.write_raw(name, stamp_ns(raw), raw)
+        t = stamp_ns(raw)
+        if t <= self._last.get(name, -1) and name not in ("/diagnostics",):
+            self.duplicates += 1          # a lock-step re-send: already recorded
+            return
+        self._last[name] = t
+        self.writer.write_raw(name, t, raw)
 
     def destroy_node(self):
         if not self.writer.closed:

@@ -37,12 +37,12 @@ class SensorsNode(SpacebotNode):
                                      m["/plant/vscmg_state"], m["/plant/accel"])
         imu, js, vs, slow = self.core.sample(tr, k)
         if slow is not None:      # slow samples first: their consumers wait for them
-            self.pub["/sensors/star_tracker"].publish(convert.star_tracker_msg(t_ns, slow.quat_tb))
-            self.pub["/sensors/camera/target_position"].publish(
+            self.emit(self.pub["/sensors/star_tracker"], convert.star_tracker_msg(t_ns, slow.quat_tb))
+            self.emit(self.pub["/sensors/camera/target_position"], 
                 convert.point_msg(t_ns, slow.p_bt, convert.BASE_FRAME))
-        self.pub["/sensors/vscmg"].publish(convert.vscmg_msg(vs))
-        self.pub["/sensors/joint_states"].publish(convert.joints_msg(js, self.names))
-        self.pub["/sensors/imu"].publish(convert.imu_msg(imu))
+        self.emit(self.pub["/sensors/vscmg"], convert.vscmg_msg(vs))
+        self.emit(self.pub["/sensors/joint_states"], convert.joints_msg(js, self.names))
+        self.emit(self.pub["/sensors/imu"], convert.imu_msg(imu))
 
 
 def main(args=None):

@@ -40,6 +40,7 @@ class TickSync:
         self.first_seen: dict[int, float] = {}
         self.misses: dict[str, int] = {}
         self.stale = 0
+        self._last_republish = 0.0
         for inp in inputs:
             node.create_subscription(inp.msg_type, inp.topic,
                                      lambda msg, inp=inp: self._on(inp, msg), qos_for(inp.topic))
@@ -55,6 +56,13 @@ class TickSync:
     def _on(self, inp: Input, msg) -> None:
         k = int(round(time_ns(msg.header.stamp) / self.tick_ns)) + inp.offset
         if k < self.next_k:
+            if k == self.next_k - 1:
+                # a re-sent input of the tick just done: someone downstream lost our output
+                now = time.monotonic()
+                if now - self._last_republish > 0.2:
+                    self._last_republish = now
+                    self.node.republish()
+                return
             self.stale += 1
             self.node.fault("stale_input", f"{inp.topic}: message for tick {k} after tick {self.next_k}")
             return
@@ -80,6 +88,7 @@ class TickSync:
             msgs = self.buf.pop(k)
             self.first_seen.pop(k, None)
             self.next_k += 1
+            self.node.begin_tick()
             self.on_tick(k, k * self.tick_ns, msgs)
             force = False
 

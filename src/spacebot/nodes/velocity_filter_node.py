@@ -36,8 +36,8 @@ class VelocityFilterNode(SpacebotNode):
         if rej.total != self._rej:
             self._rej = rej.total
             self.fault("rejected_input", rej.last, t_ns)
-        self.pub_vel.publish(convert.twist_msg(t_ns, est.v_b, omega))
-        self.pub_pos.publish(convert.point_msg(t_ns, est.p_bt, convert.BASE_FRAME))
+        self.emit(self.pub_vel, convert.twist_msg(t_ns, est.v_b, omega))
+        self.emit(self.pub_pos, convert.point_msg(t_ns, est.p_bt, convert.BASE_FRAME))
 
 
 def main(args=None):

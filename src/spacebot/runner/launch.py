@@ -273,8 +273,13 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
             state["t"] = t
         node.create_subscription(Clock, "/clock", on_clock, 10)
         plant = procs["plant"]
+        last_t, last_change = -1.0, time.monotonic()
         while plant.poll() is None:
             rclpy.spin_once(node, timeout_sec=0.1)
+            if state["t"] != last_t:
+                last_t, last_change = state["t"], time.monotonic()
+            elif time.monotonic() - last_change > 30.0:
+                raise LaunchError(f"lock-step stalled at t = {state['t']:.3f} s for 30 s (see the node logs)")
             for n, p in procs.items():
                 if n != "plant" and p.poll() is not None:
                     raise LaunchError(f"node '{n}' died (code {p.returncode}) at t = {state['t']:.3f} s")

@@ -1,0 +1,111 @@
+"""Sensor models (issue 3): sample statistics of each process against Table 3."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spacebot.plant.plant import PlantTruth
+from spacebot.sensors.models import ExpCorrelated, SensorParams, Sensors
+from spacebot.timing import TimeParams
+
+N = 100_000
+
+
+def _truth(t_ns=0):
+    z3 = np.zeros(3)
+    return PlantTruth(t_ns, z3, np.r_[0, 0, 0, 1.0], z3, z3, z3, z3, np.zeros(7), np.zeros(7),
+                      np.zeros(7), np.zeros(4), np.zeros(4), np.full(4, 500.0), z3, np.zeros(12), [])
+
+
+@pytest.fixture(scope="module")
+def samples(cfg):
+    p = SensorParams.from_config(cfg)
+    tp = TimeParams.from_config(cfg)
+    s = Sensors(p, tp, seed=3, noise=True)
+    tr = _truth()
+    gyro, bias, acc, ab, q, qd, tau = [], [], [], [], [], [], []
+    for _ in range(N):
+        imu = s.imu(tr)
+        js = s.joints(tr)
+        gyro.append(imu.omega_m)
+        bias.append(s.b_g.copy())
+        acc.append(imu.f_m)
+        ab.append(s.b_a.copy())
+        q.append(js.q)
+        qd.append(js.qdot)
+        tau.append(js.tau)
+    return p, tp, {k: np.array(v) for k, v in dict(gyro=gyro, bias=bias, acc=acc, ab=ab, q=q, qd=qd,
+                                                     tau=tau).items()}
+
+
+def test_white_processes(samples):
+    """Each white process: sample sigma within 3 % of its (discretised) sigma."""
+    p, tp, d = samples
+    dt = tp.tick
+    np.testing.assert_allclose(d["q"].std(axis=0), p.sigma_q, rtol=0.03)
+    np.testing.assert_allclose(d["qd"].std(axis=0), p.sigma_qdot, rtol=0.03)
+    np.testing.assert_allclose(d["tau"].std(axis=0), p.sigma_tau, rtol=0.03)
+    assert np.abs(d["tau"]).max() <= p.sigma_tau * np.sqrt(3.0)          # uniform half-width
+    np.testing.assert_allclose((d["gyro"] - d["bias"]).std(axis=0), p.gyro_arw / np.sqrt(dt), rtol=0.03)
+    np.testing.assert_allclose((d["acc"] - d["ab"]).std(axis=0), p.accel_vrw / np.sqrt(dt), rtol=0.03)
+
+
+def test_bias_random_walks(samples):
+    """Bias increments have sigma_b sqrt(dt) (eq. 74), and start at the Table 3 magnitude."""
+    p, tp, d = samples
+    dt = tp.tick
+    np.testing.assert_allclose(np.diff(d["bias"], axis=0).std(axis=0), p.gyro_bias_rw * np.sqrt(dt), rtol=0.03)
+    np.testing.assert_allclose(np.diff(d["ab"], axis=0).std(axis=0), p.accel_bias_rw * np.sqrt(dt), rtol=0.03)
+    np.testing.assert_allclose(np.abs(d["bias"][0]), p.gyro_bias_0, rtol=1e-3)
+
+
+def _adev(x, m):
+    """Overlapping Allan deviation of rate samples x at cluster size m."""
+    c = np.cumsum(np.r_[0.0, x])
+    avg = (c[m:] - c[:-m]) / m
+    d = avg[m:] - avg[:-m]
+    return np.sqrt(0.5 * np.mean(d ** 2))
+
+
+def test_gyro_allan_deviation(samples):
+    """Short averaging times: slope -1/2 and ADEV(tau) sqrt(tau) = sigma_omega (ARW) within 10 %."""
+    p, tp, d = samples
+    x = d["gyro"][:, 0] - d["gyro"][0, 0]
+    taus = np.array([2, 4, 8, 16, 32, 64, 128]) * tp.tick
+    ad = np.array([_adev(x, int(round(t / tp.tick))) for t in taus])
+    slope = np.polyfit(np.log(taus), np.log(ad), 1)[0]
+    assert slope == pytest.approx(-0.5, abs=0.05)
+    np.testing.assert_allclose(ad * np.sqrt(taus), p.gyro_arw, rtol=0.10)
+
+
+def test_exponentially_correlated_eq77():
+    """Eq. (77): lag-one autocorrelation K within 2 %, stationary sigma within 5 %."""
+    rng = np.random.default_rng(5)
+    e = ExpCorrelated(0.005, 1.0, 3.0, 1, rng)
+    x = np.array([e.sample()[0] for _ in range(N)])
+    K = np.exp(-1.0 / 3.0)
+    r1 = np.corrcoef(x[:-1], x[1:])[0, 1]
+    assert r1 == pytest.approx(K, rel=0.02)
+    assert x.std() == pytest.approx(0.005, rel=0.05)
+
+
+def test_noise_off_is_exact(cfg):
+    s = Sensors(SensorParams.from_config(cfg), TimeParams.from_config(cfg), seed=1, noise=False)
+    imu, js, vs, slow = s.sample(_truth(), 0)
+    assert np.all(imu.omega_m == 0) and np.all(js.q == 0) and np.all(slow.p_bt == 0)
+
+
+def test_reproducible(cfg):
+    a = Sensors(SensorParams.from_config(cfg), TimeParams.from_config(cfg), seed=9, noise=True)
+    b = Sensors(SensorParams.from_config(cfg), TimeParams.from_config(cfg), seed=9, noise=True)
+    for k in range(5):
+        np.testing.assert_array_equal(a.sample(_truth(k * 5_000_000), k)[0].omega_m,
+                                      b.sample(_truth(k * 5_000_000), k)[0].omega_m)
+
+
+def test_slow_rate_counts(cfg):
+    """3 Hz samples: exactly 3 per simulated second, spacing 66/67 ticks."""
+    tp = TimeParams.from_config(cfg)
+    ticks = [k for k in range(4000) if tp.is_slow_sample(k)]
+    assert len(ticks) == 60
+    assert set(np.diff(ticks)) <= {66, 67}
