@@ -60,7 +60,7 @@ def test_same_topics_and_counts(bags):
     a, b = topic_counts(launch), topic_counts(sim)
     a.pop("/diagnostics", None)
     assert a == b
-    assert a["/observer/residual"] == 361 and a["/sensors/star_tracker"] == 7
+    assert a["/observer/residual"] == 361 and a["/sensors/star_tracker"] == 6   # t = 0, 1/3, ..., 5/3 s
 
 
 def test_launch_equals_sim(bags):
