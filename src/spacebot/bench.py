@@ -55,7 +55,60 @@ def bench_plant(cfg: Config, seconds: float = 2.0, repeats: int = 3) -> dict:
     return out
 
 
-BENCHES = {"plant": bench_plant}
+def bench_components(cfg: Config, seconds: float = 4.0) -> dict:
+    """Per-200-Hz-tick cost of each stage, measured inside ``spacebot sim`` on
+    observer_validation.yaml (contact from 1.5 s: the isolator runs while the alarm is
+    active), median and 99th percentile over the ticks where the stage ran [ms]."""
+    from pathlib import Path
+
+    from .runner import stages as st
+    from .runner.sim import Simulation
+    from .scenario import load_scenario
+    sc = load_scenario(Path(cfg.dir) / "scenarios" / "observer_validation.yaml")
+    sim = Simulation(cfg, sc, duration=seconds)
+    pipe = sim.pipeline
+    timings: dict[str, list] = {}
+
+    def wrap(obj, name, attr="step"):
+        f = getattr(obj, attr)
+
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            r = f(*a, **k)
+            timings.setdefault(name, []).append(time.perf_counter() - t0)
+            return r
+        setattr(obj, attr, timed)
+    wrap(pipe.attitude, "attitude_filter")
+    wrap(pipe.velocity, "velocity_filter")
+    wrap(pipe.observer, "observer")
+    wrap(pipe.isolator.core, "isolator", "isolate")
+    wrap(pipe.controller, "controller")
+    wrap(pipe.allocator, "allocator")
+    wrap(sim.plant, "plant_tick", "step_tick")
+    t0 = time.perf_counter()
+    sim.run()
+    wall = time.perf_counter() - t0
+    out = {k: {"median_ms": 1e3 * float(np.median(v)), "p99_ms": 1e3 * float(np.percentile(v, 99)),
+               "ticks": len(v)} for k, v in timings.items()}
+    out["sim_real_time_factor"] = seconds / wall
+    return out
+
+
+def bench_sim(cfg: Config) -> dict:
+    """``spacebot sim`` real-time factor on the 12 s collision-handling scenario (no recording)."""
+    from pathlib import Path
+
+    from .runner.sim import Simulation
+    from .scenario import load_scenario
+    sc = load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
+    t0 = time.perf_counter()
+    m = Simulation(cfg, sc).run().metrics
+    wall = time.perf_counter() - t0
+    return {"simulated_s": sc.duration, "wall_s": wall, "real_time_factor": sc.duration / wall,
+            "detected": m["detected"]}
+
+
+BENCHES = {"plant": bench_plant, "components": bench_components, "sim": bench_sim}
 
 
 def run_bench(component: str = "all", config_dir=None) -> dict:

@@ -5,8 +5,8 @@ State (12), all in B: [p_bt, v_b, b_a, eps_cam]. Prediction at 200 Hz from the g
 
     p_bt' = -[w]^ p_bt - v_b,   v_b' = -[w]^ v_b + f_m - b_a - eta_a,   b_a' = eta_ba,
 
-discretised exactly for the linear part given w (matrix exponential, Van Loan for
-Q_d from the densities sigma_a, sigma_ba). We add the accelerometer-bias states
+discretised for the linear part given w by the matrix-exponential series to 4th order
+(|A| dt ~ 5e-3), with Q_d from the densities sigma_a, sigma_ba to 3rd order in dt. We add the accelerometer-bias states
 because Table 3's b_a0 = 3 mm/s^2 would otherwise integrate to 3 mm/s of velocity
 error per second. Update at 3 Hz from the camera, eq. (76), z = p_bt + eps_cam, with
 the exponentially correlated camera noise (eq. 77) as a state propagated by K per
@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from ..model.robot import skew
 from ..sensors.models import SensorParams
@@ -97,19 +96,20 @@ class VelocityFilter:
         A[3:6, 3:6], A[3:6, 6:9] = -W, -np.eye(3)
         B = np.zeros(12)
         B[3:6] = fa
-        # Van Loan: [[-A, G Qc G^T], [0, A^T]] dt -> Phi, Q_d ; plus the input term
+        # |A| dt ~ 5e-3: the series to 4th order is exact to ~1e-10 (Van Loan's expm would
+        # cost 0.3 ms per tick for nothing)
         Qc = np.zeros((12, 12))
         Qc[3:6, 3:6] = self.p.sigma_a ** 2 * np.eye(3)
         Qc[6:9, 6:9] = self.p.sigma_ba ** 2 * np.eye(3)
-        M = np.zeros((24, 24))
-        M[:12, :12], M[:12, 12:], M[12:, 12:] = -A * dt, Qc * dt, A.T * dt
-        E = expm(M)
-        Phi = E[12:, 12:].T
-        Qd = Phi @ E[:12, 12:]
-        Aug = np.zeros((13, 13))
-        Aug[:12, :12], Aug[:12, 12] = A * dt, B * dt
-        Ea = expm(Aug)
-        self.x = Ea[:12, :12] @ self.x + Ea[:12, 12]
+        Ad = A * dt
+        Ad2 = Ad @ Ad
+        Ad3 = Ad2 @ Ad
+        Phi = np.eye(12) + Ad + Ad2 / 2.0 + Ad3 / 6.0 + Ad3 @ Ad / 24.0
+        Gam = dt * (np.eye(12) + Ad / 2.0 + Ad2 / 6.0 + Ad3 / 24.0)     # int_0^dt e^{As} ds
+        AQ = A @ Qc
+        Qd = (Qc * dt + (AQ + AQ.T) * dt ** 2 / 2.0
+              + (A @ AQ + 2.0 * AQ @ A.T + (A @ AQ).T) * dt ** 3 / 6.0)
+        self.x = Phi @ self.x + Gam @ B
         self.P = Phi @ self.P @ Phi.T + 0.5 * (Qd + Qd.T)
         self.t_ns, self._u_prev = t_ns, (w, f)
         return True
