@@ -24,16 +24,12 @@ class AttitudeFilterNode(SpacebotNode):
             Input("/sensors/imu", Imu),
             Input("/sensors/star_tracker", QuaternionStamped, due=self.time.is_slow_sample,
                   optional_after_timeout=True)], self.on_tick)
-        self._rej = 0
 
     def on_tick(self, k, t_ns, m):
         imu = convert.imu_from_msg(m["/sensors/imu"])
         st = m.get("/sensors/star_tracker")
         est = self.stage.step(t_ns, imu.omega_m, convert.quat(st.quaternion) if st is not None else None)
-        rej = self.stage.core.rej
-        if rej.total != self._rej:
-            self._rej = rej.total
-            self.fault("rejected_input", rej.last, t_ns)
+        self.report_rejections(self.stage.core.rej, t_ns)
         self.emit(self.pub_att, convert.star_tracker_msg(t_ns, est.quat_tb))
         self.emit(self.pub_bias, convert.vector_msg(t_ns, est.gyro_bias, convert.BASE_FRAME))
 

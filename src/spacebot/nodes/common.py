@@ -107,6 +107,12 @@ class SpacebotNode(Node):
             self.get_logger().warning(f"{key}: {message} (further ones counted on /diagnostics)")
         self.publish_diagnostics(t_ns, level=DiagnosticStatus.WARN, message=message)
 
+    def report_rejections(self, rej, t_ns: int) -> None:
+        """Report new rejections of a core's Rejections counter (filters)."""
+        if rej.total != getattr(self, "_rejected_seen", 0):
+            self._rejected_seen = rej.total
+            self.fault("rejected_input", rej.last, t_ns)
+
     def publish_diagnostics(self, t_ns: int, level=DiagnosticStatus.OK, message="ok",
                             values: dict | None = None) -> None:
         arr = DiagnosticArray()

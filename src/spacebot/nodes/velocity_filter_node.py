@@ -25,17 +25,13 @@ class VelocityFilterNode(SpacebotNode):
             Input("/sensors/imu", Imu), Input("/estimation/gyro_bias", Vector3Stamped),
             Input("/sensors/camera/target_position", PointStamped, due=self.time.is_slow_sample,
                   optional_after_timeout=True)], self.on_tick)
-        self._rej = 0
 
     def on_tick(self, k, t_ns, m):
         imu = convert.imu_from_msg(m["/sensors/imu"])
         cam = m.get("/sensors/camera/target_position")
         est, omega = self.stage.step(t_ns, imu.omega_m, convert.vec(m["/estimation/gyro_bias"].vector), imu.f_m,
                                      convert.vec(cam.point) if cam is not None else None)
-        rej = self.stage.core.rej
-        if rej.total != self._rej:
-            self._rej = rej.total
-            self.fault("rejected_input", rej.last, t_ns)
+        self.report_rejections(self.stage.core.rej, t_ns)
         self.emit(self.pub_vel, convert.twist_msg(t_ns, est.v_b, omega))
         self.emit(self.pub_pos, convert.point_msg(t_ns, est.p_bt, convert.BASE_FRAME))
 
