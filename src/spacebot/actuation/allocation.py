@@ -9,7 +9,8 @@ the thrusters' capacity, a linear program (scipy ``linprog``) finds the largest
 direction, never rotated. Each thruster's impulse for the PWM period, ``u T_pwm``, plus
 the remainder carried from earlier periods, becomes an on-time ``impulse / f_max``; an
 on-time below ``min_on_time`` is not fired but carried to the next period, so small
-forces are delivered on average instead of lost in the dead zone.
+forces are delivered on average instead of lost in the dead zone. On-times invert the
+valve's pulse-impulse function (rise and fall lag), so each pulse delivers its impulse.
 
 VSCMGs. Eqs. (67)-(71): ``[gamma_dot; omega_w_dot] = -G^# (m_b + [omega_b]^ U_s I_ws
 omega_w)`` with ``G = [C D]``, using the singularity-robust inverse
@@ -51,7 +52,7 @@ class AllocationParams:
 @dataclass
 class ThrusterAllocation:
     on_time: np.ndarray        # [s] per thruster, for the PWM period starting now
-    force_b: np.ndarray        # mean base force these on-times deliver (ideal valves) [N]
+    force_b: np.ndarray        # mean base force these pulses deliver (valve lag included) [N]
     torque_b: np.ndarray       # mean torque about B [N m]
     clipped: bool              # the request exceeded capacity and was scaled down
     scale: float               # alpha of the clipping (1 when feasible)
@@ -92,11 +93,13 @@ class ThrusterAllocator:
         u, alpha = self._solve(f_b)
         T, fmax = self.tp.pwm_period, self.tp.f_max
         impulse = u * T + self.carry
-        t_on = np.minimum(impulse / fmax, T)
+        # the on-time whose pulse (with the valve's rise/fall lag) delivers the impulse
+        t_on = self.tp.on_time_for_impulse(impulse)
         fire = t_on >= self.tp.min_on_time
         on = np.where(fire, t_on, 0.0)
-        self.carry = np.minimum(impulse - on * fmax, fmax * T)
-        mean = self.A @ (on * fmax / T)
+        delivered = np.where(fire, np.array([self.tp.pulse_impulse(x) if x > 0 else 0.0 for x in on]), 0.0)
+        self.carry = np.minimum(impulse - delivered, fmax * T)
+        mean = self.A @ (delivered / T)          # what the pulses deliver, lag included
         return ThrusterAllocation(on, mean[0:3], mean[3:6], alpha < 1.0 - 1e-9, alpha)
 
     def nominal_force(self, on_time: np.ndarray) -> np.ndarray:

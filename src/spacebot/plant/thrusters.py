@@ -87,6 +87,20 @@ class ThrusterParams:
         return self.f_max * t - self.f_max * self.tau_rise * (1.0 - e) + f_end * self.tau_fall
 
 
+    def on_time_for_impulse(self, impulse: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`pulse_impulse` (vectorised Newton on a monotonic function):
+        the on-time whose pulse, with the valve's rise and fall lag, delivers ``impulse``
+        [N s]. Impulses beyond one full period are clipped to the period."""
+        J = np.asarray(impulse, float)
+        t = J / self.f_max
+        for _ in range(8):
+            e = np.exp(-np.maximum(t, 0.0) / self.tau_rise)
+            g = self.f_max * (t - self.tau_rise * (1 - e) + (1 - e) * self.tau_fall) - J
+            dg = self.f_max * (1 - e + e * self.tau_fall / self.tau_rise)
+            t = t - g / np.maximum(dg, 1e-12)
+        return np.clip(t, 0.0, self.pwm_period)
+
+
 class ThrusterBank:
     """Mutable thruster state: force per thruster [N] and the scheduled valve windows."""
 

@@ -1,0 +1,155 @@
+"""Control and actuation (issue 5): input-to-state behaviour, allocation accuracy,
+collision handling with and without reaction, bad input."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from spacebot.actuation.allocation import AllocationParams, ThrusterAllocator, VscmgSteering
+from spacebot.control.controller import Controller
+from spacebot.control.law import ControlParams, RobotState
+from spacebot.control.mode import HOLD, ModeState, ModeSwitcher, REACTION
+from spacebot.model.vscmg import VscmgParams
+from spacebot.plant.plant import ActuatorCommand, make_plant
+from spacebot.plant.thrusters import ThrusterParams
+from spacebot.runner.sim import Simulation
+from spacebot.scenario import load_scenario, parse_scenario
+
+from conftest import REPO
+
+LINKS = ("base_link",) + tuple(f"link{i}" for i in range(1, 8))
+
+
+def _angle(qa, qb):
+    return np.linalg.norm(pin.log3((pin.Quaternion(qa).conjugate() * pin.Quaternion(qb)).toRotationMatrix()))
+
+
+def test_iss_hold(cfg):
+    """Hold, noise off: a bounded constant disturbance for 2 s keeps CoM, attitude and
+    joint errors bounded; 20 s after it ends they are below 1 mm, 1e-4 rad, 1e-3 rad.
+    Before it, the loop stays at rest."""
+    doc = {"duration": 23.0, "noise": False, "actuator_nonidealities": False, "controller": "hold",
+           "contacts": [{"type": "applied_force", "link": "link5", "point": [0.0222398, 0.0332474, 0.095],
+                         "force": [-4, -10, -6], "start": 1.0, "duration": 2.0}]}
+    sim = Simulation(cfg, parse_scenario(doc, "iss", link_names=LINKS))
+    sim.keep_outputs = True
+    sim.run()
+    robot = sim.robot
+    tr0 = sim.outputs[0][0]
+    c0 = robot.com(robot.configuration(tr0.p_tb, tr0.quat_tb, tr0.q, tr0.gamma))
+
+    def err(i):
+        tr = sim.outputs[i][0]
+        return (np.linalg.norm(robot.com(robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma)) - c0),
+                _angle(tr0.quat_tb, tr.quat_tb), np.abs(tr.q - tr0.q).max())
+    rest = err(199)
+    assert max(rest) < 1e-9
+    during = np.array([err(i) for i in range(200, 600, 10)])
+    assert during[:, 0].max() < 0.2 and during[:, 1].max() < 0.1 and during[:, 2].max() < 0.1
+    e = err(len(sim.outputs) - 1)
+    assert e[0] < 1e-3 and e[1] < 1e-4 and e[2] < 1e-3
+
+
+@pytest.mark.parametrize("f", [[2.0, 0.0, 0.0], [1.0, -3.0, 0.5], [0.3, 0.2, -6.0]])
+def test_thruster_allocation_delivers_the_command(cfg, f):
+    """Feasible force: the plant's thrusters (delay, rise/fall lag on) deliver the
+    commanded mean force over the PWM periods within 2 %."""
+    plant = make_plant(cfg, parse_scenario({"duration": 1, "controller": "none"}, "x"))
+    alloc = ThrusterAllocator(ThrusterParams.from_config(cfg), AllocationParams.from_config(cfg))
+    p0 = plant.momentum_world()[0]
+    cmd = ActuatorCommand.zero(7, 4)
+    periods = 4
+    for k in range(periods * 10 + 10):
+        cmd.thruster_on_time = alloc.allocate(np.asarray(f)).on_time if (k % 10 == 0 and k < periods * 10) else None
+        plant.step_tick(cmd)
+    R = pin.Quaternion(plant.q[3:7]).toRotationMatrix()
+    delivered = R.T @ (plant.momentum_world()[0] - p0) / (periods * 0.05)
+    np.testing.assert_allclose(delivered, f, atol=0.02 * np.linalg.norm(f))
+
+
+def test_infeasible_force_is_clipped_along_itself(cfg):
+    alloc = ThrusterAllocator(ThrusterParams.from_config(cfg), AllocationParams.from_config(cfg))
+    f = np.array([30.0, 10.0, 0.0])
+    a = alloc.allocate(f)
+    assert a.clipped and 0 < a.scale < 1
+    np.testing.assert_allclose(np.cross(a.force_b, f), 0.0, atol=1e-6 * 30)
+    assert a.force_b @ f > 0
+
+
+def test_vscmg_torque_within_1_percent(cfg):
+    """Away from singularity the steering law's commands produce the commanded torque
+    (eq. 66) within 1 %."""
+    vp, ap = VscmgParams.from_config(cfg), AllocationParams.from_config(cfg)
+    st = VscmgSteering(vp, dataclasses.replace(ap, wheel_speed_gain=0.0, gimbal_null_gain=0.0))
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        m_b = rng.normal(scale=5.0, size=3)
+        w = rng.normal(scale=0.01, size=3)
+        gamma = rng.uniform(-0.5, 0.5, 4)
+        ww = np.full(4, vp.nominal_wheel_speed)
+        gd, wd = st.command(m_b, w, gamma, ww)
+        np.testing.assert_allclose(st.torque(gd, wd, w, gamma, ww), m_b, atol=0.01 * np.linalg.norm(m_b))
+
+
+def test_non_finite_estimate_holds_then_zeroes(cfg, robot):
+    sc = load_scenario(REPO / "config/scenarios/observer_validation.yaml")
+    ctl = Controller(ControlParams.from_config(cfg, 7), robot, sc, 0.005)
+    z3 = np.zeros(3)
+    good = RobotState(z3, np.r_[0, 0, 0, 1.0], z3, np.r_[0.01, 0, 0], np.r_[0, .6, 0, -1.2, 0, .6, 0],
+                      np.zeros(7), np.zeros(4), np.zeros(4), np.full(4, 500.0))
+    mode = ModeState(HOLD, 0.0, "start")
+    out = ctl.step(0.0, good, mode)
+    bad = dataclasses.replace(good, omega_b=np.r_[np.nan, 0, 0])
+    held = ctl.step(0.005, bad, mode)
+    np.testing.assert_array_equal(held.m_b, out.m_b)
+    assert held.fault
+    zero = ctl.step(0.010, bad, mode)
+    assert np.all(zero.f_b == 0) and np.all(zero.tau == 0)
+
+
+def test_mode_switcher_latch_and_requests():
+    m = ModeSwitcher("nominal_with_reaction")
+    s = m.step(1.0, True, 0.995, np.r_[0, -5.0, 0], np.zeros(7), np.zeros(3), np.zeros(7))
+    assert s.mode == REACTION and s.latch.t_detect == 0.995
+    ok, why = m.request("resume", 1.1)
+    assert not ok and "alarm" in why
+    m.step(2.0, False, None, None, None, np.zeros(3), np.zeros(7))
+    assert m.state.mode == REACTION                      # latched
+    ok, _ = m.request("hold", 2.1)
+    assert ok and m.state.mode == HOLD
+
+
+@pytest.fixture(scope="module")
+def handling(cfg):
+    out = {}
+    for name in ("collision_handling", "collision_handling_no_reaction"):
+        sim = Simulation(cfg, load_scenario(REPO / f"config/scenarios/{name}.yaml"))
+        sim.keep_outputs = True
+        out[name] = (sim, sim.run().metrics)
+    return out
+
+
+def test_collision_handling_with_and_without_reaction(handling):
+    """Paper VI.C.2: with reaction one contact episode, impulse at least 50 % smaller and
+    peak no higher than without; the CoM moves ~bounce (0.60 m) along the estimated force;
+    the attitude error stays bounded and is below 1e-3 rad 10 s after separation."""
+    sim, r = handling["collision_handling"]
+    _, n = handling["collision_handling_no_reaction"]
+    assert r["detected"] and r["isolated_link"] == "link5" and r["false_alarms"] == 0
+    assert r["contact_episodes"] == 1
+    assert r["contact_impulse_Ns"] <= 0.5 * n["contact_impulse_Ns"]
+    assert r["peak_contact_force_N"] <= n["peak_contact_force_N"]
+    assert np.linalg.norm(r["com_displacement_m"]) == pytest.approx(0.60, abs=0.1)
+    latch = sim.pipeline.modes.core.state.latch
+    d = np.asarray(r["com_displacement_m"])
+    assert d @ latch.f_hat_t / (np.linalg.norm(d) * np.linalg.norm(latch.f_hat_t)) > 0.9
+    assert r["max_attitude_error_rad"] < 0.02
+    q0 = sim.outputs[0][0].quat_tb
+    t_sep = max(tr.t_ns for tr, _ in sim.outputs if tr.contacts) * 1e-9
+    after = [_angle(q0, tr.quat_tb) for tr, _ in sim.outputs if tr.t_ns * 1e-9 >= min(t_sep + 10, 12.0)]
+    assert max(after) < 1e-3
+    # without reaction the robot keeps pushing: the force builds up
+    assert n["peak_contact_force_N"] > 4 * r["peak_contact_force_N"]
