@@ -110,6 +110,23 @@ def test_non_finite_estimate_holds_then_zeroes(cfg, robot):
     assert np.all(zero.f_b == 0) and np.all(zero.tau == 0)
 
 
+def test_non_finite_setpoint_zero_force_attitude_held(cfg, robot):
+    sc = load_scenario(REPO / "config/scenarios/observer_validation.yaml")
+    ctl = Controller(ControlParams.from_config(cfg, 7), robot, sc, 0.005)
+    z3 = np.zeros(3)
+    s = RobotState(z3, np.r_[0, 0, 0, 1.0], z3, z3, np.r_[0, .6, 0, -1.2, 0, .6, 0],
+                   np.zeros(7), np.zeros(4), np.zeros(4), np.full(4, 500.0))
+    mode = ModeState(HOLD, 0.0, "start")
+    ctl.step(0.0, s, mode)
+    ctl.hold_sp.q_d = ctl.hold_sp.q_d * np.nan            # a corrupted setpoint
+    tilted = dataclasses.replace(s, quat_tb=np.r_[0.01, 0, 0, 1.0] / np.linalg.norm([0.01, 0, 0, 1.0]))
+    ctl.step(0.005, tilted, mode)                         # holds the last command one tick
+    out = ctl.step(0.010, tilted, mode)
+    assert "attitude held" in out.fault
+    np.testing.assert_allclose(out.f_b, 0.0, atol=1e-12)
+    assert out.m_b[0] < 0                                 # restoring torque about x
+
+
 def test_mode_switcher_latch_and_requests():
     m = ModeSwitcher("nominal_with_reaction")
     s = m.step(1.0, True, 0.995, np.r_[0, -5.0, 0], np.zeros(7), np.zeros(3), np.zeros(7))
@@ -151,5 +168,12 @@ def test_collision_handling_with_and_without_reaction(handling):
     t_sep = max(tr.t_ns for tr, _ in sim.outputs if tr.contacts) * 1e-9
     after = [_angle(q0, tr.quat_tb) for tr, _ in sim.outputs if tr.t_ns * 1e-9 >= min(t_sep + 10, 12.0)]
     assert max(after) < 1e-3
+    # thrusters idle in nominal mode while nothing touches the robot
+    t_det = r["mode_switch_time_s"]
+    assert all(np.all(tr.thruster_force == 0) for tr, _ in sim.outputs if tr.t_ns * 1e-9 < t_det)
+    # bumpless: the commanded joint torque never changes faster than the documented limit
+    p = sim.pipeline.controller.core.p
+    tau = np.array([o.control.tau for _, o in sim.outputs])
+    assert np.abs(np.diff(tau, axis=0)).max() <= p.joint_torque_rate_limit * 0.005 + 1e-9
     # without reaction the robot keeps pushing: the force builds up
     assert n["peak_contact_force_N"] > 4 * r["peak_contact_force_N"]

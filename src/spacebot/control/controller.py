@@ -6,7 +6,9 @@ bounce: the section VI.C.1 set-up); NOMINAL runs the nominal coordinated control
 (59)-(61). Outputs are rate limited (documented limits in config/control.yaml), so a
 mode switch never makes the commanded torque jump. A non-finite estimate or setpoint
 holds the last command for ``bad_input_hold_ticks`` ticks, then commands zero base
-force and attitude hold with the last valid attitude and zero joint torque.
+force, the attitude held at the last valid desired attitude, and the joints damped in
+place (non-finite setpoint); with a non-finite *state* estimate no feedback can be
+computed, so after the hold the base force, base torque and joint torques are zero.
 """
 from __future__ import annotations
 
@@ -95,7 +97,18 @@ class Controller:
                 sp = self.nominal.setpoint(t, kin, s, self.quat_d)
         if not (np.all(np.isfinite(sp.q_d)) and np.all(np.isfinite(sp.quat_d))
                 and (sp.p_tc_d is None or np.all(np.isfinite(sp.p_tc_d)))):
-            return self._fallback("non-finite setpoint")
+            self.bad_ticks += 1
+            if self.last is not None and self.bad_ticks <= self.p.bad_input_hold_ticks:
+                f_b, m_b, tau = self.last
+                return ControlOutput(f_b.copy(), m_b.copy(), tau.copy(), self.quat_d, None,
+                                     "non-finite setpoint: holding the last command")
+            # zero base force, hold the attitude (last valid quat_d), joints damped in place
+            sp = Setpoint(None, self.quat_d, s.q.copy(), np.zeros(self.robot.n_arm))
+            f_t, m_c, tau_star = reaction_law(self.p, kin, s, sp)
+            f_b, m_b, tau = self._rate_limit(*to_actuator_space(kin, f_t, m_c, tau_star))
+            self.last = (f_b, m_b, tau)
+            return ControlOutput(f_b, m_b, tau, self.quat_d, sp,
+                                 "non-finite setpoint: zero base force, attitude held")
         f_t, m_c, tau_star = reaction_law(self.p, kin, s, sp)
         f_b, m_b, tau = to_actuator_space(kin, f_t, m_c, tau_star)
         f_b, m_b, tau = self._rate_limit(f_b, m_b, tau)
