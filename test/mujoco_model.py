@@ -45,7 +45,6 @@ def mjcf_from_urdf(urdf_path, vscmg=None, timestep=1e-3) -> str:
             extra += R @ np.diag(vscmg.wheel_inertia_stg + vscmg.gimbal_inertia_stg) @ R.T
 
     def body(name, depth):
-        ind = "  " * depth
         out = [inertial(links[name], extra if name == base else None)]
         j = children.get(name)
         if j is not None:

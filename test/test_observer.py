@@ -38,7 +38,6 @@ def test_dTdq_is_the_paper_term(robot, rng):
     # slow wheels: at 500 rad/s T is ~2e4 J and central differences lose 1e-6 to round-off
     u = _input(robot, rng, omega_w=rng.normal(scale=5.0, size=robot.vscmg.count))
     dTdq = obs.momenta(u)["dTdq"]
-    w = np.r_[u.omega_b, u.qdot, u.gamma_dot, u.omega_w]
     def T(q_arm):
         qf = robot.configuration(np.zeros(3), u.quat_tb, q_arm, u.gamma)
         Ms = robot.centroidal(qf).M_star

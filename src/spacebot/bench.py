@@ -61,7 +61,6 @@ def bench_components(cfg: Config, seconds: float = 4.0) -> dict:
     active), median and 99th percentile over the ticks where the stage ran [ms]."""
     from pathlib import Path
 
-    from .runner import stages as st
     from .runner.sim import Simulation
     from .scenario import load_scenario
     sc = load_scenario(Path(cfg.dir) / "scenarios" / "observer_validation.yaml")

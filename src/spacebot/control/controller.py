@@ -19,7 +19,7 @@ import numpy as np
 from ..model.robot import RobotModel
 from .law import (ControlParams, NominalController, RobotState, Setpoint, kinematics,
                   quaternion_error, reaction_law, reaction_setpoint, to_actuator_space)
-from .mode import HOLD, NOMINAL, REACTION, ModeState
+from .mode import HOLD, REACTION, ModeState
 
 
 @dataclass

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..model.robot import skew
 from ..sensors.models import SensorParams
 from ..timing import TimeParams
 from .common import Rejections, check_vector

@@ -121,7 +121,7 @@ from ..control.controller import ControlOutput  # noqa: E402
 from ..control.mode import ModeState, ReactionLatch  # noqa: E402
 from ..observer.isolation import ContactEstimate  # noqa: E402
 from ..observer.residuals import ResidualSample  # noqa: E402
-from ..sensors.models import ImuSample, JointSample, SlowSample, VscmgSample  # noqa: E402
+from ..sensors.models import ImuSample, JointSample, VscmgSample  # noqa: E402
 
 
 def vec(v) -> np.ndarray:

@@ -39,7 +39,6 @@ import pinocchio as pin
 
 from ..config import Config
 from ..model.robot import RobotModel, skew
-from ..plant.thrusters import ThrusterParams
 
 
 @dataclass(frozen=True)

@@ -132,7 +132,6 @@ class Plant:
         self.substeps = params.time.plant_steps_per_tick
         ini = dict(params.initial)
         ini.update(scenario.initial)
-        n = robot.n_arm
         q0 = robot.configuration(ini["base_position"], ini["attitude"], ini["joint_positions"],
                                  ini["gimbal_angles"][: self.k] if self.k else None)
         w0 = np.full(self.k, vs.nominal_wheel_speed) if self.k else None
@@ -149,10 +148,6 @@ class Plant:
         self.tau = np.zeros(self.model.nv)
         self._last_contacts: list[ContactSample] = []
         self._fext_zero = [pin.Force.Zero() for _ in range(self.model.njoints)]
-        self._fext = pin.StdVec_Force()
-        for f in self._fext_zero:
-            self._fext.append(f)
-        self._n = n
         if self.k:
             ig_total = vs.gimbal_inertia_stg[2] + vs.wheel_inertia_stg[2]
             self._gimbal_gain = ig_total * vs.gimbal_rate_bandwidth

@@ -20,7 +20,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from ..config import Config, ConfigError
+from ..config import Config
 from ..nodes.registry import GRAPH
 from ..scenario import load_scenario
 from ..timing import TimeParams

@@ -9,7 +9,6 @@ for t_k drives the plant to t_{k+1}. With ``--record`` the same topics and types
 from __future__ import annotations
 
 import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path

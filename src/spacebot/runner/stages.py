@@ -22,7 +22,7 @@ from ..observer.residuals import MomentumObserver, ObserverInput, ObserverParams
 from ..plant.plant import ActuatorCommand
 from ..plant.thrusters import ThrusterParams
 from ..scenario import Scenario
-from ..sensors.models import ImuSample, JointSample, SensorParams, VscmgSample
+from ..sensors.models import JointSample, SensorParams, VscmgSample
 from ..timing import TimeParams
 
 
