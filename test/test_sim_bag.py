@@ -80,3 +80,17 @@ def test_cli_errors_are_one_line(tmp_path):
         assert r.returncode != 0
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and needle in lines[0], r.stderr
+
+
+def test_analyze_writes_figures(free_floating_bag, tmp_path):
+    """``spacebot analyze BAG --out DIR`` writes the metrics and the PNG figures."""
+    bag, metrics = free_floating_bag
+    r = subprocess.run([SPACEBOT, "analyze", str(bag), "--out", str(tmp_path)], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    for name in ("fig4_contact_force.png", "fig7_residuals.png", "fig9_com.png",
+                 "fig10_attitude_error.png", "fig11_joints.png"):
+        p = tmp_path / name
+        assert p.stat().st_size > 10_000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    np.testing.assert_allclose(m["com_displacement_m"], metrics["com_displacement_m"], atol=1e-15)

@@ -39,8 +39,11 @@ def cmd_analyze(args) -> int:
     m = metrics_from_bag(args.bag, Config(args.config))
     _write_metrics(m, args.metrics)
     if args.out:
+        from .bag.figures import write_figures
         Path(args.out).mkdir(parents=True, exist_ok=True)
         (Path(args.out) / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+        files = write_figures(args.bag, args.out, args.compare)
+        print(f"figures: {', '.join(str(f) for f in files)}", file=sys.stderr)
     print(json.dumps(m, indent=2))
     return 0
 
@@ -80,7 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_launch)
     p = sub.add_parser("analyze", help="metrics (and figures) from a recorded bag")
     p.add_argument("bag")
-    p.add_argument("--out", default=None, metavar="DIR")
+    p.add_argument("--out", default=None, metavar="DIR", help="metrics.json and PNG figures")
+    p.add_argument("--compare", default=None, metavar="BAG", help="a second bag (e.g. without reaction) for Fig. 6")
     p.add_argument("--metrics", default=None, metavar="FILE")
     p.set_defaults(func=cmd_analyze)
     p = sub.add_parser("bench", help="benchmarks; prints one JSON object")
