@@ -5,12 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .analyze import ticks_from_bag
+from .analyze import _v, ticks_from_bag
 from .metrics import attitude_error_angle
-
-
-def _v(m):
-    return np.array([m.x, m.y, m.z], float)
 
 
 def _series(bag):

@@ -57,15 +57,23 @@ class Controller:
         return (lim(f_b, lf, self.p.base_force_rate_limit), lim(m_b, lm, self.p.base_torque_rate_limit),
                 lim(tau, lt, self.p.joint_torque_rate_limit))
 
-    def _fallback(self, reason: str) -> ControlOutput:
+    def _held(self, reason: str) -> ControlOutput | None:
+        """Count a bad tick; the last command while within ``bad_input_hold_ticks``."""
         self.bad_ticks += 1
-        n = self.robot.n_arm
         if self.last is not None and self.bad_ticks <= self.p.bad_input_hold_ticks:
             f_b, m_b, tau = self.last
-        else:   # zero base force and joint torque; attitude hold needs a valid state: none now
-            f_b, m_b, tau = np.zeros(3), np.zeros(3), np.zeros(n)
-            self.last = (f_b, m_b, tau)
-        return ControlOutput(f_b.copy(), m_b.copy(), tau.copy(),
+            return ControlOutput(f_b.copy(), m_b.copy(), tau.copy(),
+                                 self.quat_d if self.quat_d is not None else np.r_[0, 0, 0, 1.0], None, reason)
+        return None
+
+    def _fallback(self, reason: str) -> ControlOutput:
+        held = self._held(reason)
+        if held is not None:
+            return held
+        # zero base force and joint torque; attitude hold needs a valid state: none now
+        n = self.robot.n_arm
+        self.last = (np.zeros(3), np.zeros(3), np.zeros(n))
+        return ControlOutput(np.zeros(3), np.zeros(3), np.zeros(n),
                              self.quat_d if self.quat_d is not None else np.r_[0, 0, 0, 1.0], None, reason)
 
     def step(self, t: float, s: RobotState, mode: ModeState) -> ControlOutput:
@@ -97,11 +105,9 @@ class Controller:
                 sp = self.nominal.setpoint(t, kin, s, self.quat_d)
         if not (np.all(np.isfinite(sp.q_d)) and np.all(np.isfinite(sp.quat_d))
                 and (sp.p_tc_d is None or np.all(np.isfinite(sp.p_tc_d)))):
-            self.bad_ticks += 1
-            if self.last is not None and self.bad_ticks <= self.p.bad_input_hold_ticks:
-                f_b, m_b, tau = self.last
-                return ControlOutput(f_b.copy(), m_b.copy(), tau.copy(), self.quat_d, None,
-                                     "non-finite setpoint: holding the last command")
+            held = self._held("non-finite setpoint: holding the last command")
+            if held is not None:
+                return held
             # zero base force, hold the attitude (last valid quat_d), joints damped in place
             sp = Setpoint(None, self.quat_d, s.q.copy(), np.zeros(self.robot.n_arm))
             f_t, m_c, tau_star = reaction_law(self.p, kin, s, sp)

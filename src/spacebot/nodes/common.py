@@ -27,6 +27,12 @@ def qos_for(topic: str) -> QoSProfile:
     return {"sensor": qos_profile_sensor_data, "latched": LATCHED, "reliable": RELIABLE}[cls]
 
 
+def msg_class(type_name: str):
+    """The ROS message class of a "pkg/msg/Name" type string."""
+    pkg, _, name = type_name.split("/")
+    return getattr(__import__(f"{pkg}.msg", fromlist=[name]), name)
+
+
 def nested_parameters(node: Node) -> dict:
     """All parameters of ``node`` as a nested dict ("a.b.c" -> {"a": {"b": {"c": ..}}})."""
     out: dict = {}

@@ -21,7 +21,7 @@ from ..plant.plant import ActuatorCommand, Plant, PlantParams
 from ..scenario import load_scenario
 from ..timing import TimeParams
 from . import convert
-from .common import SpacebotNode, qos_for, run
+from .common import SpacebotNode, msg_class, qos_for, run
 from ..topics import TOPICS
 
 
@@ -39,7 +39,7 @@ class PlantNode(SpacebotNode):
         self.k = 0
         self.exit_code = 0
         self.deadline_misses = 0
-        self.pubs = {t.name: self.create_publisher(self._msg_class(t.type), t.name, qos_for(t.name))
+        self.pubs = {t.name: self.create_publisher(msg_class(t.type), t.name, qos_for(t.name))
                      for t in TOPICS if t.publisher == "plant"}
         self.cmd = ActuatorCommand.zero(robot.n_arm, self.core.k)
         self._pending: dict[int, ActuatorCommand] = {}
@@ -63,11 +63,6 @@ class PlantNode(SpacebotNode):
         if resp.success:
             self._start()
         return resp
-
-    @staticmethod
-    def _msg_class(type_name: str):
-        pkg, _, name = type_name.split("/")
-        return getattr(__import__(f"{pkg}.msg", fromlist=[name]), name)
 
     def _retransmit(self):
         """Lock-step self-healing: the command of this tick is late, re-send its truth."""

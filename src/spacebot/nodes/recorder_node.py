@@ -18,12 +18,7 @@ import sys
 
 from ..bag.writer import BagWriter
 from ..topics import TOPICS
-from .common import SpacebotNode, qos_for, run
-
-
-def _msg_class(type_name: str):
-    pkg, _, name = type_name.split("/")
-    return getattr(__import__(f"{pkg}.msg", fromlist=[name]), name)
+from .common import SpacebotNode, msg_class, qos_for, run
 
 
 def stamp_ns(raw: bytes) -> int:
@@ -42,7 +37,7 @@ class RecorderNode(SpacebotNode):
         self.writer = BagWriter(self.param("bag", "bag"), meta)
         for t in TOPICS:
             self.writer.add_topic(t.name, t.type, t.qos)
-            self.create_subscription(_msg_class(t.type), t.name,
+            self.create_subscription(msg_class(t.type), t.name,
                                      lambda raw, name=t.name: self._on(name, raw), qos_for(t.name), raw=True)
         self.get_logger().info(f"recording {len(TOPICS)} topics to {self.writer.path}")
         chain = [t.name for t in TOPICS if t.name not in ("/diagnostics", "/observer/alarm", "/control/mode")]

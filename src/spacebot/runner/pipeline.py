@@ -41,23 +41,6 @@ class TickOutputs:
     command: ActuatorCommand
 
 
-class Excitation:
-    """Scenario ``excitation``: sinusoidal commands added to the allocator's output."""
-
-    def __init__(self, scenario: Scenario):
-        self.e = scenario.excitation
-
-    def apply(self, t: float, cmd: ActuatorCommand) -> ActuatorCommand:
-        if self.e is None:
-            return cmd
-        w = 2.0 * np.pi * self.e.frequency * t
-        n, k = self.e.joint_torque.size, self.e.gimbal_rate.size
-        cmd.joint_torque = cmd.joint_torque + self.e.joint_torque * np.sin(w + np.arange(n))
-        cmd.gimbal_rate = cmd.gimbal_rate + self.e.gimbal_rate * np.sin(w + 0.5 + np.arange(k))
-        cmd.wheel_accel = cmd.wheel_accel + self.e.wheel_accel * np.cos(w + np.arange(k))
-        return cmd
-
-
 class Pipeline:
     """The stages of the node graph in its order, for one tick (see module docstring)."""
 

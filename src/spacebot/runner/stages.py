@@ -105,7 +105,7 @@ class ModeStage:
              est: ContactEstimate, tau_ext_star, quat_tb, p_bt, q, gamma) -> ModeState:
         q_full = self.robot.configuration(base_position(quat_tb, p_bt), quat_tb, q,
                                           gamma if self.k_vs else None)
-        p_tc = self.robot.centroidal(q_full).p_tc
+        p_tc = self.robot.com(q_full)
         return self.core.step(t_ns * 1e-9, alarm_active,
                               None if detection_ns is None else detection_ns * 1e-9,
                               est.f_hat_t if est.valid else None, tau_ext_star, p_tc, q)
@@ -125,9 +125,25 @@ class ControllerStage:
         return self.core.step(t_ns * 1e-9, state, mode)
 
 
+class Excitation:
+    """Scenario ``excitation``: sinusoidal commands added to the allocator's output."""
+
+    def __init__(self, scenario: Scenario):
+        self.e = scenario.excitation
+
+    def apply(self, t: float, cmd: ActuatorCommand) -> ActuatorCommand:
+        if self.e is None:
+            return cmd
+        w = 2.0 * np.pi * self.e.frequency * t
+        n, k = self.e.joint_torque.size, self.e.gimbal_rate.size
+        cmd.joint_torque = cmd.joint_torque + self.e.joint_torque * np.sin(w + np.arange(n))
+        cmd.gimbal_rate = cmd.gimbal_rate + self.e.gimbal_rate * np.sin(w + 0.5 + np.arange(k))
+        cmd.wheel_accel = cmd.wheel_accel + self.e.wheel_accel * np.cos(w + np.arange(k))
+        return cmd
+
+
 class AllocatorStage:
     def __init__(self, cfg: Config, robot: RobotModel, scenario: Scenario, time: TimeParams):
-        from .pipeline import Excitation
         self.time = time
         self.n_arm = robot.n_arm
         self.k_vs = robot.vscmg.count if robot.vscmg is not None else 0
