@@ -1,6 +1,8 @@
 """Sensor models (issue 3): sample statistics of each process against Table 3."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -76,6 +78,30 @@ def test_gyro_allan_deviation(samples):
     slope = np.polyfit(np.log(taus), np.log(ad), 1)[0]
     assert slope == pytest.approx(-0.5, abs=0.05)
     np.testing.assert_allclose(ad * np.sqrt(taus), p.gyro_arw, rtol=0.10)
+
+
+def test_gyro_allan_rate_random_walk(cfg):
+    """Long averaging times: the bias random walk makes ADEV rise again, as
+    ADEV^2(tau) = sigma_w^2 / tau + sigma_b^2 tau / 3 (IEEE Std 952: ARW + rate random
+    walk; the crossover is at sqrt(3) sigma_w / sigma_b ~ 1700 s), i.e. consistent with
+    sigma_b_omega. The same Sensors code sampled at 1 Hz (its discretisation takes the
+    sample time as a parameter) reaches tau = 1e4 s with 1e5 samples; the three axes are
+    pooled (few clusters that long: the single-axis estimate scatters by ~30 %)."""
+    p = SensorParams.from_config(cfg)
+    tp = dataclasses.replace(TimeParams.from_config(cfg), plant_rate=1, control_rate=1,
+                             slow_rate=1, alarm_rate=1, diagnostics_rate=1)
+    s = Sensors(p, tp, seed=11, noise=True)
+    tr = _truth()
+    X = np.array([s.imu(tr).omega_m for _ in range(N)])
+
+    def pooled(tau):
+        return np.sqrt(np.mean([_adev(X[:, i], int(tau)) ** 2 for i in range(3)]))
+
+    def model(tau):
+        return np.sqrt(p.gyro_arw ** 2 / tau + p.gyro_bias_rw ** 2 * tau / 3.0)
+    assert pooled(1e4) / pooled(1e3) > 1.0        # rises; ARW alone would give 0.32
+    for tau in (1e3, 3e3, 1e4):
+        assert pooled(tau) == pytest.approx(model(tau), rel=0.3), tau
 
 
 def test_exponentially_correlated_eq77():

@@ -54,6 +54,22 @@ def test_bag_is_complete_and_self_describing(free_floating_bag):
     assert cd["spacebot.scenario"].endswith("free_floating.yaml") and cd["spacebot.seed"] == "1"
 
 
+def test_sensor_rates_in_bag(free_floating_bag):
+    """200 Hz and 3 Hz sensor streams within 1 % of their nominal counts over 20 s, and
+    stamped at their nominal spacing (5 ms; 1/3 s to within one 5 ms tick)."""
+    bag, _ = free_floating_bag
+    counts = topic_counts(bag)
+    for topic in ("/sensors/imu", "/sensors/joint_states", "/sensors/vscmg",
+                  "/estimation/attitude", "/estimation/velocity"):
+        assert abs(counts[topic] - 20.0 * 200) <= 0.01 * 20.0 * 200, topic
+    for topic in ("/sensors/star_tracker", "/sensors/camera/target_position"):
+        assert abs(counts[topic] - 20.0 * 3) <= 0.01 * 20.0 * 3 + 1, topic     # t = 0 counts too
+        t = np.array([ts for _, ts, _ in read_messages(bag, [topic])]) * 1e-9
+        assert np.all(np.abs(np.diff(t) - 1.0 / 3.0) <= 0.005 + 1e-9), topic
+    t = np.array([ts for _, ts, _ in read_messages(bag, ["/sensors/imu"])]) * 1e-9
+    np.testing.assert_allclose(np.diff(t), 0.005, atol=1e-9)
+
+
 def test_mcap_library_decodes_custom_types(free_floating_bag):
     """The schemas embedded in the MCAP let an independent reader (mcap-ros2-support,
     as Foxglove does) decode spacebot_msgs without our message package."""

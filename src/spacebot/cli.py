@@ -54,6 +54,28 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def _seeds(text: str) -> list[int]:
+    """'20' -> 1..20; '3-7' -> 3..7; '1,4,9' -> those."""
+    try:
+        if "," in text:
+            return [int(x) for x in text.split(",")]
+        if "-" in text:
+            a, b = (int(x) for x in text.split("-"))
+            return list(range(a, b + 1))
+        return list(range(1, int(text) + 1))
+    except ValueError:
+        raise ValueError(f"--seeds: expected N, A-B or a comma list, got {text!r}") from None
+
+
+def cmd_filters(args) -> int:
+    from .runner.filters import monte_carlo
+    res = monte_carlo(args.scenario, _seeds(args.seeds), duration=args.duration, skip_s=args.skip,
+                      config_dir=args.config, jobs=args.jobs, progress=sys.stderr.isatty())
+    _write_metrics(res, args.out)
+    print(json.dumps({k: v for k, v in res.items() if k != "per_seed"}, indent=2))
+    return 0
+
+
 def cmd_node(args) -> int:
     from .nodes import registry
     return registry.run_node(args.name, args.ros_args)
@@ -90,6 +112,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks; prints one JSON object")
     p.add_argument("component", nargs="?", default="all")
     p.set_defaults(func=cmd_bench)
+    p = sub.add_parser("filters", help="attitude/velocity filter accuracy and Monte Carlo NEES")
+    p.add_argument("--scenario", default="config/scenarios/free_floating.yaml")
+    p.add_argument("--seeds", default="20", help="N (1..N), A-B, or a comma list (default 20)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="simulated seconds per run")
+    p.add_argument("--skip", type=float, default=5.0, metavar="S", help="transient left out of the statistics")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
+    p.add_argument("--out", default=None, metavar="FILE", help="full JSON incl. per-seed results")
+    p.set_defaults(func=cmd_filters)
     p = sub.add_parser("node", help="run one node of the suite")
     p.add_argument("name")
     p.add_argument("ros_args", nargs=argparse.REMAINDER)

@@ -11,6 +11,12 @@ plant and the observer with arm and VSCMG motion::
       joint_torque: [0.5, ...]        # amplitude per arm joint [N m]
       gimbal_rate: [0.05, ...]        # amplitude per VSCMG [rad/s]
       wheel_accel: [2.0, ...]         # amplitude per VSCMG [rad/s^2]
+
+``sensor_dropouts``: a slow sensor (camera or star_tracker) delivers nothing for a while
+(its noise process keeps evolving); the filters must coast and recover::
+
+    sensor_dropouts:
+      - {sensor: camera, start: 6.0, duration: 4.0}   # [s]
 """
 from __future__ import annotations
 
@@ -24,9 +30,22 @@ from .config import ConfigError, Section
 
 CONTROLLERS = ("none", "hold", "nominal", "nominal_with_reaction")
 _TOP_KEYS = ["name", "duration", "seed", "noise", "actuator_nonidealities", "controller",
-             "initial", "nominal_task", "contacts", "excitation"]
+             "initial", "nominal_task", "contacts", "excitation", "sensor_dropouts"]
+DROPOUT_SENSORS = ("camera", "star_tracker")
 _INITIAL_KEYS = ["joint_positions", "attitude", "joint_velocities", "base_angular_velocity",
                  "base_linear_velocity", "base_position", "gimbal_angles"]
+
+
+@dataclass(frozen=True)
+class SensorDropout:
+    """A slow sensor delivers nothing in [start, start + duration) (its noise still evolves)."""
+
+    sensor: str             # camera | star_tracker
+    start: float            # [s]
+    duration: float         # [s]
+
+    def active(self, t: float) -> bool:
+        return self.start <= t < self.start + self.duration
 
 
 @dataclass(frozen=True)
@@ -87,6 +106,7 @@ class Scenario:
     applied_forces: tuple[AppliedForce, ...] = ()
     obstacles: tuple[Obstacle, ...] = ()
     excitation: Excitation | None = None
+    sensor_dropouts: tuple[SensorDropout, ...] = ()
     source: str = ""
 
     @property
@@ -171,9 +191,19 @@ def parse_scenario(doc, source: str, n_arm: int = 7, n_vscmg: int = 4,
                          joint_torque=e.vector("joint_torque", n_arm, np.zeros(n_arm)),
                          gimbal_rate=e.vector("gimbal_rate", n_vscmg, np.zeros(n_vscmg)),
                          wheel_accel=e.vector("wheel_accel", n_vscmg, np.zeros(n_vscmg)))
+    dropouts = []
+    raw_dropouts = s.raw("sensor_dropouts", []) or []
+    if not isinstance(raw_dropouts, list):
+        raise s.error("sensor_dropouts", "expected a list")
+    for i, d in enumerate(raw_dropouts):
+        c = Section(d, source, f"sensor_dropouts[{i}]")
+        c.check_keys(["sensor", "start", "duration"])
+        dropouts.append(SensorDropout(c.str("sensor", choices=list(DROPOUT_SENSORS)),
+                                      c.float("start", nonneg=True), c.float("duration", positive=True)))
     return Scenario(name=s.str("name", Path(source).stem), duration=s.float("duration", positive=True),
                     seed=s.int("seed", 0), noise=s.bool("noise", True),
                     actuator_nonidealities=s.bool("actuator_nonidealities", True),
                     controller=s.str("controller", "hold", choices=list(CONTROLLERS)),
                     initial=initial, nominal_task=task, applied_forces=tuple(forces),
-                    obstacles=tuple(obstacles), excitation=exc, source=source)
+                    obstacles=tuple(obstacles), excitation=exc,
+                    sensor_dropouts=tuple(dropouts), source=source)

@@ -346,8 +346,9 @@ def stage_msgs(k: int, t_ns: int, out, time_p, joint_names, thresholds, n_arm: i
     """Topic -> message for everything the stage nodes publish at tick k (used by
     ``spacebot sim --record`` so its bag carries the same topics as a launch bag)."""
     msgs = {}
-    if out.slow is not None:
+    if out.slow is not None and out.slow.quat_tb is not None:
         msgs["/sensors/star_tracker"] = star_tracker_msg(t_ns, out.slow.quat_tb)
+    if out.slow is not None and out.slow.p_bt is not None:
         msgs["/sensors/camera/target_position"] = point_msg(t_ns, out.slow.p_bt, BASE_FRAME)
     msgs["/sensors/vscmg"] = vscmg_msg(out.vscmg)
     msgs["/sensors/joint_states"] = joints_msg(out.joints, joint_names)

@@ -23,7 +23,8 @@ class SensorsNode(SpacebotNode):
         sc = load_scenario(self.param("scenario", ""))
         self.time = TimeParams.from_config(self.cfg)
         seed = int(self.param("seed", -1))
-        self.core = Sensors(SensorParams.from_config(self.cfg), self.time, sc.seed if seed < 0 else seed, sc.noise)
+        self.core = Sensors(SensorParams.from_config(self.cfg), self.time, sc.seed if seed < 0 else seed, sc.noise,
+                            sc.sensor_dropouts)
         self.names = tuple(self.cfg.section("robot").str_list("arm_joints"))
         self.pub = {t: self.create_publisher(c, t, qos_for(t)) for t, c in (
             ("/sensors/imu", Imu), ("/sensors/joint_states", JointState), ("/sensors/vscmg", VscmgState),
@@ -36,10 +37,13 @@ class SensorsNode(SpacebotNode):
         tr = convert.truth_from_msgs(t_ns, m["/plant/base_odometry"], m["/plant/joint_states"],
                                      m["/plant/vscmg_state"], m["/plant/accel"])
         imu, js, vs, slow = self.core.sample(tr, k)
-        if slow is not None:      # slow samples first: their consumers wait for them
+        # slow samples first: their consumers wait for them (a dropped-out sensor sends
+        # nothing; the filters go on after TickSync's slow-input timeout)
+        if slow is not None and slow.quat_tb is not None:
             self.emit(self.pub["/sensors/star_tracker"], convert.star_tracker_msg(t_ns, slow.quat_tb))
-            self.emit(self.pub["/sensors/camera/target_position"], 
-                convert.point_msg(t_ns, slow.p_bt, convert.BASE_FRAME))
+        if slow is not None and slow.p_bt is not None:
+            self.emit(self.pub["/sensors/camera/target_position"],
+                      convert.point_msg(t_ns, slow.p_bt, convert.BASE_FRAME))
         self.emit(self.pub["/sensors/vscmg"], convert.vscmg_msg(vs))
         self.emit(self.pub["/sensors/joint_states"], convert.joints_msg(js, self.names))
         self.emit(self.pub["/sensors/imu"], convert.imu_msg(imu))

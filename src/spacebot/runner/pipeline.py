@@ -50,7 +50,8 @@ class Pipeline:
         self.robot = robot
         self.scenario = scenario
         self.time = TimeParams.from_config(cfg)
-        self.sensors = Sensors(SensorParams.from_config(cfg), self.time, seed, scenario.noise)
+        self.sensors = Sensors(SensorParams.from_config(cfg), self.time, seed, scenario.noise,
+                               scenario.sensor_dropouts)
         self.attitude = st.AttitudeStage(cfg, self.time)
         self.velocity = st.VelocityStage(cfg, self.time)
         self.observer = st.ObserverStage(cfg, robot, self.time)

@@ -130,14 +130,13 @@ class SensorTruth:
 class Sensors:
     """All sensors; ``sample(truth, k)`` returns the measurements due at tick k."""
 
-    def __init__(self, p: SensorParams, time: TimeParams, seed: int, noise: bool):
+    def __init__(self, p: SensorParams, time: TimeParams, seed: int, noise: bool, dropouts=()):
         self.p = p
         self.time = time
         self.noise = noise
-        ss = np.random.SeedSequence(seed)
+        self.dropouts = tuple(dropouts)      # scenario.SensorDropout: camera / star_tracker silent
         self.rng = {name: np.random.default_rng(np.random.SeedSequence([seed, sid]))
                     for name, sid in _STREAMS.items()}
-        del ss
         dt = time.tick
         self.dt = dt
         r0 = self.rng["bias0"]
@@ -192,10 +191,14 @@ class Sensors:
         q_true = pin.Quaternion(tr.quat_tb)
         dq = pin.Quaternion(pin.exp3(st))            # body-frame error rotation
         q_m = (q_true * dq).normalized().coeffs().copy()
-        return SlowSample(tr.t_ns, p_bt + cam, q_m)
+        t = tr.t_ns * 1e-9
+        off = {d.sensor for d in self.dropouts if d.active(t)}
+        return SlowSample(tr.t_ns, None if "camera" in off else p_bt + cam,
+                          None if "star_tracker" in off else q_m)
 
     def sample(self, tr: PlantTruth, k: int):
-        """(imu, joints, vscmg, slow-or-None) for tick k."""
+        """(imu, joints, vscmg, slow-or-None) for tick k; a slow sample's field is None
+        while that sensor is in a scenario dropout."""
         slow = self.slow(tr) if self.time.is_slow_sample(k) else None
         return self.imu(tr), self.joints(tr), self.vscmg(tr), slow
 
