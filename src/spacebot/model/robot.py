@@ -25,6 +25,11 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (np.cross costs ~15 us of argument handling per call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 @dataclass(frozen=True)
 class RobotParams:
     """Frozen robot description (config/robot.yaml)."""
@@ -110,6 +115,7 @@ class RobotModel:
         self.wheel_joint_ids = [model.getJointId(f"wheel_{i + 1}") for i in range(k)]
         self.model = model
         self.data = model.createData()
+        self._lower = np.tril_indices(model.nv, -1)
         self.geom = pin.buildGeomFromUrdf(model, str(robot.urdf), pin.COLLISION)
         self.n_arm = len(self.arm_joint_ids)
         self.idx_v_arm = np.array([model.joints[j].idx_v for j in self.arm_joint_ids])
@@ -192,21 +198,26 @@ class RobotModel:
     # Centroidal quantities -------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) of eq. (2), symmetric (pinocchio crba)."""
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        M = np.array(pin.crba(self.model, self.data, q))     # upper triangle filled; own copy
+        M[self._lower] = M.T[self._lower]
+        return M
+
+    def com_terms(self, q: np.ndarray, M: np.ndarray):
+        """(m, p_bc, R_tb, Jv_bar) from M(q): the part of :meth:`centroidal` that eq. (9)
+        needs (v_c = R_tb (v_b - [p_bc]^ omega_b + Jv_bar qdot))."""
+        m = M[0, 0]
+        M_tr = M[0:3, 3:6]           # -m [p_bc]^  (linear momentum m (v_b + omega_b x p_bc) in B)
+        p_bc = -np.array([M_tr[2, 1], M_tr[0, 2], M_tr[1, 0]]) / m
+        R = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
+        return m, p_bc, R, M[0:3, 6:] / m                     # Jv_bar: eq. (10)
 
     def centroidal(self, q: np.ndarray, M: np.ndarray | None = None) -> Centroidal:
         """Quantities of eqs. (9)-(15) and (33) at q (M from crba unless given)."""
         if M is None:
             M = self.mass_matrix(q)
-        m = M[0, 0]
-        R = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
-        # M_tr = -m [p_bc]^  (linear momentum m (v_b + omega_b x p_bc) in B)
-        M_tr = M[0:3, 3:6]
-        p_bc = -np.array([M_tr[2, 1], M_tr[0, 2], M_tr[1, 0]]) / m
-        M_tm = M[0:3, 6:]
+        m, p_bc, R, Jv_bar = self.com_terms(q, M)
+        M_tr, M_tm = M[0:3, 3:6], M[0:3, 6:]
         M_r, M_rm, M_m = M[3:6, 3:6], M[3:6, 6:], M[6:, 6:]
-        Jv_bar = M_tm / m                                     # eq. (10)
         I_c = M_r - M_tr.T @ M_tr / m                         # inertia about C, in C
         Jw_bar = np.linalg.solve(I_c, M_rm - M_tr.T @ M_tm / m)   # eq. (14)
         Mm_tilde = M_m - M_tm.T @ M_tm / m                    # eq. (15)

@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from scipy.optimize import least_squares
+from scipy.optimize import leastsq
 
 from ..config import Config
-from ..model.robot import RobotModel, skew
+from ..model.robot import RobotModel, cross, skew
 
 
 @dataclass(frozen=True)
@@ -185,29 +185,47 @@ class Isolator:
     def reset(self) -> None:
         """Forget the fused point (call when the alarm clears)."""
         self._fused_link = None
+        self._warm = None              # (link, last refined point in the link frame)
         self._sum_w = 0.0
         self._sum_wp = np.zeros(3)
 
     def _force_at(self, A_o: np.ndarray, r_w: np.ndarray, r: np.ndarray):
         """Weighted pure-force LSQ at offset r_w (world-aligned, from the joint origin):
         A_f(p) = A_o,f + A_o,m [r_w]^  (a force at p = that force plus r_w x f at o)."""
-        A_f = (A_o[:, 0:3] + A_o[:, 3:6] @ skew(r_w)) * self.w[:, None]
-        f = np.linalg.lstsq(A_f, r * self.w, rcond=None)[0]
-        return f, A_f @ f - r * self.w
+        return self._force_at_w(A_o[:, 0:3] * self.w[:, None], A_o[:, 3:6] * self.w[:, None],
+                                r * self.w, r_w)
 
-    def _refine(self, link: str, X, A_o: np.ndarray, r: np.ndarray, p_l: np.ndarray) -> np.ndarray:
-        """Minimise the weighted delta over points of the link surface near p_l."""
+    @staticmethod
+    def _force_at_w(Af_w: np.ndarray, Am_w: np.ndarray, b_w: np.ndarray, r_w: np.ndarray):
+        """:meth:`_force_at` on pre-weighted blocks (the refinement's inner loop)."""
+        A_f = Af_w + Am_w @ skew(r_w)
+        # normal equations of the 3-unknown LSQ (A_f is (3 + n) x 3, well conditioned in
+        # the weighted units; 5x cheaper than lstsq's SVD on the hot path of the refinement)
+        f = np.linalg.solve(A_f.T @ A_f, A_f.T @ b_w)
+        return f, A_f @ f - b_w
+
+    def _refine(self, link: str, X, A_o: np.ndarray, r: np.ndarray, p_l: np.ndarray,
+                p_start: np.ndarray | None = None) -> np.ndarray:
+        """Minimise the weighted delta over points of the link surface near p_l, starting
+        from p_start (the last refined point of this link: warm start) when given."""
         geo = self.geoms[link]
         R, c = X.rotation, geo.center
         if geo.kind == "cylinder":
             hl = geo.length / 2.0
             if abs(p_l[2] - c[2]) >= hl - 1e-9:       # on an end cap: keep the entry point
                 return p_l
+            if p_start is not None and abs(p_start[2] - c[2]) < hl - 1e-9:
+                p_l = p_start
             def point(x):
                 return c + np.array([geo.radius * np.cos(x[0]), geo.radius * np.sin(x[0]),
-                                     np.clip(x[1], -hl, hl)])
+                                     min(max(float(x[1]), -hl), hl)])
             x0 = np.array([np.arctan2(p_l[1] - c[1], p_l[0] - c[0]), p_l[2] - c[2]])
         else:
+            if p_start is not None:
+                rel_s, rel_e = (p_start - c) / geo.half, (p_l - c) / geo.half
+                a_s, a_e = int(np.argmax(np.abs(rel_s))), int(np.argmax(np.abs(rel_e)))
+                if a_s == a_e and np.sign(rel_s[a_s]) == np.sign(rel_e[a_e]):   # same face
+                    p_l = p_start
             rel = (p_l - c) / geo.half
             ax = int(np.argmax(np.abs(rel)))
             other = [i for i in range(3) if i != ax]
@@ -217,9 +235,14 @@ class Isolator:
                 p[other] = np.clip(x, -geo.half[other], geo.half[other])
                 return c + p
             x0 = (p_l - c)[other]
-        sol = least_squares(lambda x: self._force_at(A_o, R @ point(x), r)[1], x0,
-                            method="lm", xtol=1e-10, max_nfev=60)
-        return point(sol.x)
+        # MINPACK's lmdif through scipy.optimize.leastsq: the same Levenberg-Marquardt as
+        # least_squares(method="lm") with ~0.1 ms instead of ~0.8 ms of per-call overhead
+        # (full_output: an iteration cap reached is not an error here -- the best point so
+        # far is still a surface point no worse than the start)
+        Af_w, Am_w, b_w = A_o[:, 0:3] * self.w[:, None], A_o[:, 3:6] * self.w[:, None], r * self.w
+        x = leastsq(lambda x: self._force_at_w(Af_w, Am_w, b_w, R @ point(x))[1], x0, xtol=1e-8,
+                    maxfev=100, full_output=True)[0]
+        return point(np.atleast_1d(x))
 
     def _project(self, link: str, p_l: np.ndarray) -> np.ndarray:
         """Nearest point of the link surface (lateral surface for a cylinder)."""
@@ -237,12 +260,14 @@ class Isolator:
         return c + np.clip(d, -geo.half, geo.half)
 
     def _gamma_inv_T(self, c):
-        """Gamma^-T (eq. 9): Gamma^-1 = [[R^T, [p_bc]^, -Jv_bar], [0, E, 0], [0, 0, E]]."""
-        nv = c.M.shape[0]
+        """Gamma^-T (eq. 9): Gamma^-1 = [[R^T, [p_bc]^, -Jv_bar], [0, E, 0], [0, 0, E]].
+        ``c``: a Centroidal, or the (m, p_bc, R_tb, Jv_bar) of RobotModel.com_terms."""
+        _, p_bc, R_tb, Jv_bar = (c.m, c.p_bc, c.R_tb, c.Jv_bar) if hasattr(c, "Jv_bar") else c
+        nv = Jv_bar.shape[1] + 6
         Gi = np.eye(nv)
-        Gi[0:3, 0:3] = c.R_tb.T
-        Gi[0:3, 3:6] = skew(c.p_bc)
-        Gi[0:3, 6:] = -c.Jv_bar
+        Gi[0:3, 0:3] = R_tb.T
+        Gi[0:3, 3:6] = skew(p_bc)
+        Gi[0:3, 6:] = -Jv_bar
         return Gi.T
 
     def residual_map(self, jid: int, p_world: np.ndarray, GiT: np.ndarray) -> np.ndarray:
@@ -253,44 +278,55 @@ class Isolator:
         return (GiT @ Jp.T)[self.rows]
 
     def wrench_at(self, A: np.ndarray, r: np.ndarray):
-        """Eq. (25): least-squares wrench; (wrench, rank_ok)."""
-        sv = np.linalg.svd(A, compute_uv=False)
-        ok = sv[-1] > self.rank_tol * sv[0]
-        return np.linalg.lstsq(A, r, rcond=None)[0], bool(ok)
+        """Eq. (25): least-squares wrench; (wrench, rank_ok). A may be a stack (k, 3+n, 6)
+        (one batched SVD); the solution is the minimum-norm one on the rank kept (singular
+        values above ``rank_tol`` times the largest), and rank_ok says whether all were."""
+        U, sv, Vt = np.linalg.svd(A, full_matrices=False)
+        keep = sv > self.rank_tol * sv[..., :1]
+        inv = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
+        F = np.einsum("...ji,...j->...i", Vt, inv * np.einsum("...ji,j->...i", U, r))
+        return F, keep.all(axis=-1)
 
     def isolate(self, q_full: np.ndarray, m_ext_c: np.ndarray, tau_ext_star: np.ndarray) -> ContactEstimate:
         robot = self.robot
         pin.computeJointJacobians(self.model, self.data, q_full)
-        c = robot.centroidal(q_full)
-        GiT = self._gamma_inv_T(c)
-        r = np.r_[m_ext_c, tau_ext_star]
+        ct = robot.com_terms(q_full, robot.mass_matrix(q_full))
+        GiT = self._gamma_inv_T(ct)
+        r = np.concatenate((m_ext_c, tau_ext_star))
         cands: list[Candidate] = []
-        for link in self.links:
-            jid = robot.link_joint[link]
+        jids = [robot.link_joint[link] for link in self.links]
+        # J_tilde*^T at each joint origin (eq. 24 with r = 0), one stacked product
+        Js = np.stack([pin.getJointJacobian(self.model, self.data, jid, pin.LOCAL_WORLD_ALIGNED)
+                       for jid in jids])
+        A_os = list(GiT[self.rows] @ Js.transpose(0, 2, 1))
+        # eq. (27) for all candidates at once: one batched SVD of the weighted maps
+        Fs, oks = self.wrench_at(np.stack(A_os) * self.w[None, :, None], r * self.w)
+        for link, jid, A_o, F, rank_ok in zip(self.links, jids, A_os, Fs, oks):
             X = self.data.oMi[jid]
-            A_o = self.residual_map(jid, X.translation, GiT)
-            F, rank_ok = self.wrench_at(A_o * self.w[:, None], r * self.w)   # eq. (27), weighted
             f, m = F[0:3], F[3:6]
             fn = np.linalg.norm(f)
             if fn < 1e-9:
                 continue
-            s_perp = np.cross(f, m) / fn ** 2                    # eq. (29), world-aligned
-            o_l = X.rotation.T @ s_perp
-            d_l = X.rotation.T @ (f / fn)
-            p_l, hit = entry_point(self.geoms[link], o_l, d_l)
-            p_w = X.act(p_l)
-            A_p = self.residual_map(jid, p_w, GiT)
-            delta = float(np.linalg.norm((A_p[:, 0:3] @ f - r) * self.w))   # eq. (30), weighted
-            cands.append(Candidate(link, delta, p_l, p_w, f, hit, rank_ok))
+            R_l, o_w = X.rotation, X.translation
+            s_perp = cross(f, m) / fn ** 2                       # eq. (29), world-aligned
+            p_l, hit = entry_point(self.geoms[link], R_l.T @ s_perp, R_l.T @ (f / fn))
+            r_l = R_l @ p_l
+            p_w = o_w + r_l
+            # eq. (30), weighted: the force f at p_w is f plus (p_w - o) x f at the origin
+            pred = A_o[:, 0:3] @ f + A_o[:, 3:6] @ cross(r_l, f)
+            delta = float(np.linalg.norm((pred - r) * self.w))
+            cands.append(Candidate(link, delta, p_l, p_w, f, hit, bool(rank_ok)))
         if not cands:
             return ContactEstimate(False, note="no candidate with a non-zero force")
         best = min(cands, key=lambda k: (not k.hit, k.delta))
         jid = robot.link_joint[best.link]
         X = self.data.oMi[jid]
-        A_o = self.residual_map(jid, X.translation, GiT)
+        A_o = A_os[self.links.index(best.link)]
         p_l = best.point_link
         if self.p.refine:
-            p_l = self._refine(best.link, X, A_o, r, p_l)
+            warm = self._warm[1] if self._warm is not None and self._warm[0] == best.link else None
+            p_l = self._refine(best.link, X, A_o, r, p_l, warm)
+            self._warm = (best.link, p_l)
         if self.p.fuse:
             if best.link != self._fused_link:
                 self.reset()
@@ -305,8 +341,9 @@ class Isolator:
         f_best, res_w = self._force_at(A_o, X.rotation @ p_l, r)    # pure force at the point
         best.point_link, best.point_world = p_l, X.act(p_l)
         best.delta = float(np.linalg.norm(res_w))
-        Jv_arm = c.Jv_bar[:, self.arm - 6]
-        tau_hat = tau_ext_star + Jv_arm.T @ c.R_tb.T @ f_best     # eq. (61)
+        _, _, R_tb, Jv_bar = ct
+        Jv_arm = Jv_bar[:, self.arm - 6]
+        tau_hat = tau_ext_star + Jv_arm.T @ R_tb.T @ f_best       # eq. (61)
         return ContactEstimate(True, best.link, best.point_link, best.point_world, f_best,
                                best.delta, [(k.link, k.delta) for k in cands], f_best.copy(),
                                tau_hat, "" if best.rank_ok else "rank-deficient map at the chosen link")

@@ -38,7 +38,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config
-from ..model.robot import RobotModel, skew
+from ..estimation.common import Rejections, check_vector
+from ..model.robot import RobotModel, cross
 
 
 @dataclass(frozen=True)
@@ -110,6 +111,7 @@ class MomentumObserver:
         self.arm = robot.idx_v_arm
         self.int_cols = np.arange(6, robot.nv)
         self.ee_wrench = ee_wrench     # callable(q_full, kin) -> (3+n) residual-space term, or None
+        self.rej = Rejections()
         self.reset()
 
     def reset(self) -> None:
@@ -132,31 +134,61 @@ class MomentumObserver:
         r = self.robot
         q = r.configuration(np.zeros(3), u.quat_tb, u.q, u.gamma if r.idx_q_gimbal.size else None)
         M = r.mass_matrix(q)
-        c = r.centroidal(q, M)
+        m_tot, p_bc, R_tb, Jv_bar = r.com_terms(q, M)
         nu = r.velocity(u.v_b, u.omega_b, u.qdot,
                         u.gamma_dot if r.idx_v_gimbal.size else None,
                         u.omega_w if r.idx_v_wheel.size else None)
-        v_c = c.Gamma[0:3, :] @ nu                       # eq. (9), from the velocity estimate
+        # eq. (9), from the velocity estimate: v_c = R (v_b - [p_bc]^ omega_b + Jv_bar qdot)
+        v_c = R_tb @ (u.v_b + cross(u.omega_b, p_bc) + Jv_bar @ nu[6:])
         # v_bar_b: the CoM at rest, R (v_b - [p_bc]^ omega_b + Jv_bar qdot) = 0 (eq. 9)
-        nu[0:3] = skew(c.p_bc) @ u.omega_b - c.Jv_bar @ nu[6:]
+        nu[0:3] = cross(p_bc, u.omega_b) - Jv_bar @ nu[6:]
         p_bar = M @ nu
         h_c = p_bar[3:6]
         Cmat = pin.computeCoriolisMatrix(self.model, self.data, q, nu)
-        Jv_arm = c.Jv_bar[:, self.arm - 6]
+        Jv_arm = Jv_bar[:, self.arm - 6]
         out = {
-            "h_c": h_c, "h_j": p_bar[self.arm], "h_t": c.m * v_c,
-            "gyro_r": -np.cross(u.omega_b, h_c),
-            "dTdq": (Cmat.T @ nu)[self.arm],
-            "m_thr_c": u.m_thr_b - np.cross(c.p_bc, u.f_thr_b),
+            "h_c": h_c, "h_j": p_bar[self.arm], "h_t": m_tot * v_c,
+            "gyro_r": -cross(u.omega_b, h_c),
+            "dTdq": nu @ Cmat[:, self.arm],                             # (C^T nu)_arm
+            "m_thr_c": u.m_thr_b - cross(p_bc, u.f_thr_b),
             "tau_star": u.tau - Jv_arm.T @ u.f_thr_b,                  # eq. (11)
-            "f_t": c.R_tb @ u.f_thr_b,
+            "f_t": R_tb @ u.f_thr_b,
             "extra": None,
         }
         if self.ee_wrench is not None and u.wrench_ee_world is not None:
-            out["extra"] = self.ee_wrench(q, c, u.wrench_ee_world)
+            out["extra"] = self.ee_wrench(q, r.centroidal(q, M), u.wrench_ee_world)
         return out
 
+    def _valid(self, u: ObserverInput) -> bool:
+        """Sizes and finiteness of every input, and a stamp newer than the last one;
+        a rejected sample is counted in ``self.rej`` and leaves the state untouched."""
+        n, k = self.n, self.robot.idx_v_gimbal.size
+        checks = [("omega_b", u.omega_b, 3), ("quat_tb", u.quat_tb, 4), ("v_b", u.v_b, 3),
+                  ("q", u.q, n), ("qdot", u.qdot, n), ("tau", u.tau, n), ("f_thr_b", u.f_thr_b, 3),
+                  ("m_thr_b", u.m_thr_b, 3)]
+        if k:
+            checks += [("gamma", u.gamma, k), ("gamma_dot", u.gamma_dot, k), ("omega_w", u.omega_w, k)]
+        try:      # fast path: one size check per field, one isfinite over all of them
+            ok = all(np.ndim(v) == 1 and len(v) == size for _, v, size in checks)
+            ok = ok and bool(np.isfinite(np.concatenate([v for _, v, _ in checks])).all())
+        except TypeError:
+            ok = False
+        if not ok:       # slow path names the offending field
+            for name, v, size in checks:
+                if check_vector(self.rej, name, v, size) is None:
+                    return False
+        if np.linalg.norm(u.quat_tb) < 1e-6:
+            return self.rej.reject("zero_quaternion: attitude quaternion of zero norm")
+        if self.prev is not None and u.t_ns <= self.prev[0]:
+            return self.rej.reject(f"stale_stamp: sample stamp {u.t_ns} <= {self.prev[0]}")
+        return True
+
     def step(self, u: ObserverInput) -> ResidualSample:
+        """One sample. The interval is the real elapsed time since the last accepted
+        sample (a gap of dropped samples is integrated exactly, eq. 21 with its dt).
+        A rejected sample returns the current residuals unchanged."""
+        if not self._valid(u):
+            return self._detect(self.prev[0] if self.prev is not None else u.t_ns)
         m = self.momenta(u)
         if self.prev is not None:
             t0, m0 = self.prev
@@ -177,7 +209,7 @@ class MomentumObserver:
         return self._detect(u.t_ns)
 
     def _detect(self, t_ns: int) -> ResidualSample:
-        r = np.r_[self.r_m, self.r_tau]
+        r = np.concatenate((self.r_m, self.r_tau))
         exceeded = np.abs(r) >= self.p.thresholds
         changed = False
         if exceeded.any():
