@@ -72,9 +72,8 @@ def test_exact_first_order_discretisation(robot):
     n = robot.n_arm
     u0 = ObserverInput(0, np.zeros(3), np.r_[0, 0, 0, 1.0], np.zeros(3), np.zeros(n), np.zeros(n),
                        np.zeros(n), np.zeros(4), np.zeros(4), np.full(4, 500.0), np.zeros(3), np.zeros(3))
-    # at rest, a held joint torque tau is an external-like input of the joint residual
-    # only through the model: feed a joint-momentum ramp instead by an external torque
-    # equivalent: tau_sensor = -x gives r -> -(-x)... use tau = 0 and no motion: r = 0
+    # at rest with no motion, a sensed joint torque tau is balanced in eq. (20c) by an
+    # external torque -tau: a constant x = -tau is the residual's input
     s = obs.step(u0)
     times = [5, 10, 15, 30, 35]          # ms, with a gap 15 -> 30
     x = np.r_[0.0, 0.0, 0.0, 0.7, -0.2, 0.0, 0.1, 0.0, 0.0, 0.0]
@@ -83,6 +82,36 @@ def test_exact_first_order_discretisation(robot):
         s = obs.step(u)
         expected = (1.0 - np.exp(-20.0 * t * 1e-3)) * (x[3:])
         np.testing.assert_allclose(s.tau_ext_star, expected, atol=1e-12)
+
+
+def test_observer_rejects_bad_samples_and_resets(robot, rng):
+    """NaN/Inf, wrong sizes, zero quaternion and stale stamps are counted and leave the
+    integrator untouched (the next good sample integrates over the real elapsed time);
+    reset() zeroes residuals and alarm."""
+    p = ObserverParams(20, 20, 20, np.full(10, 0.01), 0.5)
+    obs = MomentumObserver(p, robot)
+    ref = MomentumObserver(p, robot)
+    good = [_input(robot, rng, t_ns=k * 5_000_000) for k in range(4)]
+    for u in good[:2]:
+        obs.step(u), ref.step(u)
+    bad = [dataclasses.replace(good[2], v_b=np.array([np.nan, 0, 0])),
+           dataclasses.replace(good[2], tau=np.ones(6)),
+           dataclasses.replace(good[2], omega_w=np.array([np.inf, 0, 0, 0])),
+           dataclasses.replace(good[2], quat_tb=np.zeros(4)),
+           dataclasses.replace(good[2], t_ns=good[1].t_ns)]
+    for u in bad:
+        s = obs.step(u)
+        assert np.all(np.isfinite(s.m_ext_c)) and np.all(np.isfinite(s.tau_ext_star))
+    assert obs.rej.total == len(bad)
+    assert set(obs.rej.counts) == {"non_finite", "wrong_size", "zero_quaternion", "stale_stamp"}
+    for u in good[2:]:
+        a, b = obs.step(u), ref.step(u)
+        np.testing.assert_array_equal(a.tau_ext_star, b.tau_ext_star)
+        np.testing.assert_array_equal(a.m_ext_c, b.m_ext_c)
+    assert a.alarm_active          # random motion against a 0.01 threshold
+    obs.reset()
+    s = obs.step(dataclasses.replace(good[3], t_ns=good[3].t_ns + 5_000_000))
+    assert not s.alarm_active and np.all(s.m_ext_c == 0) and np.all(s.tau_ext_star == 0)
 
 
 def test_bad_input_rejected_by_filters():

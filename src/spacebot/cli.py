@@ -76,6 +76,37 @@ def cmd_filters(args) -> int:
     return 0
 
 
+def cmd_calibrate(args) -> int:
+    from .bag.calibrate import calibrate
+    from .config import Config
+    from .observer.calibration import CalibrationRule
+    rep = calibrate(args.bags, args.out, Config(args.config),
+                    CalibrationRule(margin=args.margin, n_sigma=args.n_sigma, skip_s=args.skip), link=args.link)
+    print(json.dumps(rep, indent=2))
+    print(f"thresholds written to {args.out}", file=sys.stderr)
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .runner import sweeps
+    prog = sys.stderr.isatty()
+    if args.kind == "false-alarms":
+        res = sweeps.false_alarm_sweep(args.scenarios or sweeps.default_scenarios(args.config), _seeds(args.seeds),
+                                       args.duration, args.config, args.jobs, prog)
+        print(sweeps.table(res["runs"], ["scenario", "seed", "duration_s", "alarms", "peak_ratio", "peak_component"]))
+        print(f"total alarm activations: {res['total_alarms']} in {res['simulated_s']:.0f} s of contact-free "
+              f"motion; largest |r|/threshold: {res['max_peak_ratio']:.3f}")
+    else:
+        res = sweeps.isolation_sweep(args.contacts, args.seed, args.config, args.jobs, prog)
+        print(sweeps.table(res["rows"], ["i", "link", "force_N", "isolated_link", "detection_delay_s",
+                                         "isolation_error_max_m", "isolation_error_rms_m", "force_error_rel_rms"]))
+        print(f"right link: {100 * res['right_link_fraction']:.0f} %, detected: {100 * res['detected_fraction']:.0f} %, "
+              f"median isolation error (max over the settled window): {1e3 * res['median_isolation_error_max_m']:.2f} mm "
+              f"(RMS: {1e3 * res['median_isolation_error_rms_m']:.2f} mm), median force error {100 * res['median_force_error_rel_rms']:.1f} %")
+    _write_metrics(res, args.out)
+    return 0
+
+
 def cmd_node(args) -> int:
     from .nodes import registry
     return registry.run_node(args.name, args.ros_args)
@@ -120,6 +151,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
     p.add_argument("--out", default=None, metavar="FILE", help="full JSON incl. per-seed results")
     p.set_defaults(func=cmd_filters)
+    p = sub.add_parser("calibrate", help="detection thresholds from contact-free bags")
+    p.add_argument("bags", nargs="+", metavar="BAG")
+    p.add_argument("--out", required=True, metavar="FILE", help="ROS 2 params file (observer.yaml overlay)")
+    p.add_argument("--margin", type=float, default=1.5, help="threshold >= margin * max|r| (default 1.5)")
+    p.add_argument("--n-sigma", type=float, default=6.0, help="threshold >= n_sigma * std (default 6)")
+    p.add_argument("--skip", type=float, default=0.5, metavar="S", help="start-up transient left out [s]")
+    p.add_argument("--link", default="link5", help="link for the smallest detectable force (default link5)")
+    p.set_defaults(func=cmd_calibrate)
+    p = sub.add_parser("sweep", help="long observer checks: false-alarms | isolation")
+    p.add_argument("kind", choices=["false-alarms", "isolation"])
+    p.add_argument("--scenarios", nargs="*", default=None, help="false-alarms: contact-free scenarios "
+                   "(default contact_free_motion and contact_free_hold)")
+    p.add_argument("--seeds", default="10", help="false-alarms: N, A-B or a comma list (default 10)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="false-alarms: seconds per run")
+    p.add_argument("--contacts", type=int, default=50, help="isolation: number of random contacts")
+    p.add_argument("--seed", type=int, default=0, help="isolation: seed of the contact draw")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
+    p.add_argument("--out", default=None, metavar="FILE", help="full JSON results")
+    p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("node", help="run one node of the suite")
     p.add_argument("name")
     p.add_argument("ros_args", nargs=argparse.REMAINDER)

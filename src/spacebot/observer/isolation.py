@@ -22,7 +22,8 @@ on the candidate surface by least squares, minimising the weighted delta with th
 force re-estimated at each trial point (variable projection); and, since the contact
 point is fixed on the link (the paper's own assumption), the point is fused over time
 in the link frame with weights |f|^2 (its information grows with the force squared),
-restarting when the isolated link changes or the alarm clears.
+restarting when the isolated link changes or the alarm clears. The link itself is chosen
+on the evidence accumulated since the alarm began (``link_memory``, see ``_choose``).
 """
 from __future__ import annotations
 
@@ -43,18 +44,23 @@ class IsolatorParams:
     refine: bool
     fuse: bool
     rank_tol: float
+    link_memory: float = 0.0       # [s] time constant of the per-link delta^2 evidence (0: per sample)
+    track: bool = False            # per-link recursive point estimate (see Isolator._track)
+    delta_cap: float = np.inf      # per-sample cap of a link's weighted delta in its evidence
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "IsolatorParams":
         s = cfg.section("isolator")
         return cls(residual_sigma=s.vector("residual_sigma", 3 + n_arm, positive=True),
                    refine=s.bool("refine"), fuse=s.bool("fuse"),
-                   rank_tol=s.float("rank_tol", positive=True))
+                   rank_tol=s.float("rank_tol", positive=True),
+                   link_memory=s.float("link_memory", nonneg=True), track=s.bool("track"),
+                   delta_cap=s.float("delta_cap", positive=True))
 
     @classmethod
     def unweighted(cls, n_arm: int) -> "IsolatorParams":
         """The paper's plain eqs. (25)-(30): no weights, no refinement, no fusion."""
-        return cls(np.ones(3 + n_arm), False, False, 1e-6)
+        return cls(np.ones(3 + n_arm), False, False, 1e-6, 0.0, False)
 
 
 @dataclass
@@ -184,8 +190,13 @@ class Isolator:
 
     def reset(self) -> None:
         """Forget the fused point (call when the alarm clears)."""
-        self._fused_link = None
-        self._warm = None              # (link, last refined point in the link frame)
+        self._evidence: dict[str, float] = {}     # per-link discounted sum of delta^2
+        self._tracked: dict[str, np.ndarray] = {}   # per-link tracked point (link frame)
+        self._t_ns: int | None = None
+        self._restart_fusion(None)
+
+    def _restart_fusion(self, link: str | None) -> None:
+        self._fused_link = link
         self._sum_w = 0.0
         self._sum_wp = np.zeros(3)
 
@@ -204,45 +215,80 @@ class Isolator:
         f = np.linalg.solve(A_f.T @ A_f, A_f.T @ b_w)
         return f, A_f @ f - b_w
 
-    def _refine(self, link: str, X, A_o: np.ndarray, r: np.ndarray, p_l: np.ndarray,
-                p_start: np.ndarray | None = None) -> np.ndarray:
-        """Minimise the weighted delta over points of the link surface near p_l, starting
-        from p_start (the last refined point of this link: warm start) when given."""
+    def _surface_param(self, link: str, p_l: np.ndarray):
+        """(point(x), x0): a 2-parameter chart of the link surface around p_l (cylinder:
+        angle and height on the lateral surface; box: the two in-face coordinates of
+        p_l's face), or None when p_l is on a cylinder's end cap (kept as is)."""
         geo = self.geoms[link]
-        R, c = X.rotation, geo.center
+        c = geo.center
         if geo.kind == "cylinder":
-            hl = geo.length / 2.0
-            if abs(p_l[2] - c[2]) >= hl - 1e-9:       # on an end cap: keep the entry point
-                return p_l
-            if p_start is not None and abs(p_start[2] - c[2]) < hl - 1e-9:
-                p_l = p_start
+            hl, rad = geo.length / 2.0, geo.radius
+            if abs(p_l[2] - c[2]) >= hl - 1e-9:
+                return None
+
             def point(x):
-                return c + np.array([geo.radius * np.cos(x[0]), geo.radius * np.sin(x[0]),
-                                     min(max(float(x[1]), -hl), hl)])
-            x0 = np.array([np.arctan2(p_l[1] - c[1], p_l[0] - c[0]), p_l[2] - c[2]])
-        else:
-            if p_start is not None:
-                rel_s, rel_e = (p_start - c) / geo.half, (p_l - c) / geo.half
-                a_s, a_e = int(np.argmax(np.abs(rel_s))), int(np.argmax(np.abs(rel_e)))
-                if a_s == a_e and np.sign(rel_s[a_s]) == np.sign(rel_e[a_e]):   # same face
-                    p_l = p_start
-            rel = (p_l - c) / geo.half
-            ax = int(np.argmax(np.abs(rel)))
-            other = [i for i in range(3) if i != ax]
-            def point(x):
-                p = np.empty(3)
-                p[ax] = np.sign(rel[ax]) * geo.half[ax]
-                p[other] = np.clip(x, -geo.half[other], geo.half[other])
-                return c + p
-            x0 = (p_l - c)[other]
+                return c + np.array([rad * np.cos(x[0]), rad * np.sin(x[0]), min(max(float(x[1]), -hl), hl)])
+            return point, np.array([np.arctan2(p_l[1] - c[1], p_l[0] - c[0]), p_l[2] - c[2]])
+        rel = (p_l - c) / geo.half
+        ax = int(np.argmax(np.abs(rel)))
+        other = [i for i in range(3) if i != ax]
+        face = np.sign(rel[ax]) * geo.half[ax]
+        lo, hi = -geo.half[other], geo.half[other]
+
+        def point(x):
+            p = np.empty(3)
+            p[ax] = face
+            p[other] = np.clip(x, lo, hi)
+            return c + p
+        return point, (p_l - c)[other]
+
+    def _refine(self, link: str, X, A_o: np.ndarray, r: np.ndarray, p_l: np.ndarray) -> np.ndarray:
+        """Minimise the weighted delta (force re-estimated at each trial point: variable
+        projection) over the link surface near p_l."""
+        chart = self._surface_param(link, p_l)
+        if chart is None:
+            return p_l
+        point, x0 = chart
+        R = X.rotation
+        Af_w, Am_w, b_w = A_o[:, 0:3] * self.w[:, None], A_o[:, 3:6] * self.w[:, None], r * self.w
         # MINPACK's lmdif through scipy.optimize.leastsq: the same Levenberg-Marquardt as
         # least_squares(method="lm") with ~0.1 ms instead of ~0.8 ms of per-call overhead
         # (full_output: an iteration cap reached is not an error here -- the best point so
         # far is still a surface point no worse than the start)
-        Af_w, Am_w, b_w = A_o[:, 0:3] * self.w[:, None], A_o[:, 3:6] * self.w[:, None], r * self.w
         x = leastsq(lambda x: self._force_at_w(Af_w, Am_w, b_w, R @ point(x))[1], x0, xtol=1e-8,
                     maxfev=100, full_output=True)[0]
         return point(np.atleast_1d(x))
+
+    def _track(self, link: str, X, A_o: np.ndarray, r: np.ndarray, p_entry: np.ndarray,
+               delta_entry: float) -> tuple[np.ndarray, float]:
+        """Per-link recursive point estimate: from the better of this sample's entry point
+        and the link's tracked point, one damped Gauss-Newton step of the weighted
+        variable-projection delta on the surface chart. Returns (point, delta)."""
+        R = X.rotation
+        Af_w, Am_w, b_w = A_o[:, 0:3] * self.w[:, None], A_o[:, 3:6] * self.w[:, None], r * self.w
+
+        def err(p):
+            return self._force_at_w(Af_w, Am_w, b_w, R @ p)[1]
+        p0, d0 = p_entry, delta_entry
+        prev = self._tracked.get(link)
+        if prev is not None:
+            e_prev = float(np.linalg.norm(err(prev)))
+            if e_prev < d0:
+                p0, d0 = prev, e_prev
+        chart = self._surface_param(link, p0)
+        if chart is not None:
+            point, x0 = chart
+            e0 = err(point(x0))
+            h = 1e-4                                  # [rad] or [m]
+            J = np.column_stack([(err(point(x0 + h * np.eye(2)[i])) - e0) / h for i in range(2)])
+            JtJ = J.T @ J
+            step = -np.linalg.solve(JtJ + 1e-9 * np.trace(JtJ) * np.eye(2) + 1e-300 * np.eye(2), J.T @ e0)
+            p1 = point(x0 + step)
+            d1 = float(np.linalg.norm(err(p1)))
+            d_chart = float(np.linalg.norm(e0))
+            p0, d0 = (p1, d1) if d1 < d_chart else (point(x0), d_chart)
+        self._tracked[link] = p0
+        return p0, d0
 
     def _project(self, link: str, p_l: np.ndarray) -> np.ndarray:
         """Nearest point of the link surface (lateral surface for a cylinder)."""
@@ -270,6 +316,15 @@ class Isolator:
         Gi[0:3, 6:] = -Jv_bar
         return Gi.T
 
+    def force_map(self, q_full: np.ndarray, link: str, p_link: np.ndarray) -> np.ndarray:
+        """Force columns (3 + n, 3) of J_tilde_p*^T (eq. 24) at a point of ``link`` given in
+        its frame: the steady residual [m_ext_c; tau_ext_star] of a force f (in T) there
+        is force_map @ f."""
+        pin.computeJointJacobians(self.model, self.data, q_full)
+        GiT = self._gamma_inv_T(self.robot.com_terms(q_full, self.robot.mass_matrix(q_full)))
+        jid = self.robot.link_joint[link]
+        return self.residual_map(jid, self.data.oMi[jid].act(np.asarray(p_link, float)), GiT)[:, 0:3]
+
     def residual_map(self, jid: int, p_world: np.ndarray, GiT: np.ndarray) -> np.ndarray:
         """J_tilde_p*^T (eq. 24): (3 + n) x 6 map of a world-aligned wrench at p_world."""
         J = pin.getJointJacobian(self.model, self.data, jid, pin.LOCAL_WORLD_ALIGNED)
@@ -287,7 +342,28 @@ class Isolator:
         F = np.einsum("...ji,...j->...i", Vt, inv * np.einsum("...ji,j->...i", U, r))
         return F, keep.all(axis=-1)
 
-    def isolate(self, q_full: np.ndarray, m_ext_c: np.ndarray, tau_ext_star: np.ndarray) -> ContactEstimate:
+    def _choose(self, cands: list, r_w_norm: float, t_ns: int | None):
+        """The candidate of eq. (30). With ``link_memory`` > 0 (and sample times), the
+        link is the one of least discounted sum of delta^2 since the alarm began --
+        the contact stays on one link (the paper's assumption), so the evidence adds up
+        and one noisy sample (thrusters firing with unknown non-idealities) cannot flip
+        the choice; a link without a candidate this sample scores the whole residual,
+        and each sample's delta is capped at ``delta_cap`` (a truncated quadratic, robust
+        to the wild line-of-action samples of the first ticks)."""
+        if self.p.link_memory <= 0.0 or t_ns is None:
+            return min(cands, key=lambda k: k.delta)
+        lam = 0.0 if self._t_ns is None else float(np.exp(-(t_ns - self._t_ns) * 1e-9 / self.p.link_memory))
+        self._t_ns = t_ns
+        by_link = {k.link: k for k in cands}
+        for link in self.links:
+            d = by_link[link].delta if link in by_link else r_w_norm
+            d = min(d, self.p.delta_cap)         # truncated quadratic: one wild sample is bounded
+            self._evidence[link] = lam * self._evidence.get(link, 0.0) + d * d
+        best_link = min((l for l in self.links if l in by_link), key=lambda l: self._evidence[l])
+        return by_link[best_link]
+
+    def isolate(self, q_full: np.ndarray, m_ext_c: np.ndarray, tau_ext_star: np.ndarray,
+                t_ns: int | None = None) -> ContactEstimate:
         robot = self.robot
         pin.computeJointJacobians(self.model, self.data, q_full)
         ct = robot.com_terms(q_full, robot.mass_matrix(q_full))
@@ -315,22 +391,25 @@ class Isolator:
             # eq. (30), weighted: the force f at p_w is f plus (p_w - o) x f at the origin
             pred = A_o[:, 0:3] @ f + A_o[:, 3:6] @ cross(r_l, f)
             delta = float(np.linalg.norm((pred - r) * self.w))
+            if self.p.track:
+                p_l, delta = self._track(link, X, A_o, r, p_l, delta)
+                p_w = X.act(p_l)
             cands.append(Candidate(link, delta, p_l, p_w, f, hit, bool(rank_ok)))
         if not cands:
             return ContactEstimate(False, note="no candidate with a non-zero force")
-        best = min(cands, key=lambda k: (not k.hit, k.delta))
+        # eq. (30); a miss is scored at its nearest surface point
+        best = self._choose(cands, float(np.linalg.norm(r * self.w)), t_ns)
         jid = robot.link_joint[best.link]
         X = self.data.oMi[jid]
         A_o = A_os[self.links.index(best.link)]
         p_l = best.point_link
         if self.p.refine:
-            warm = self._warm[1] if self._warm is not None and self._warm[0] == best.link else None
-            p_l = self._refine(best.link, X, A_o, r, p_l, warm)
-            self._warm = (best.link, p_l)
+            p_l = self._refine(best.link, X, A_o, r, p_l)
+            if self.p.track:
+                self._tracked[best.link] = p_l
+        if self.p.fuse and best.link != self._fused_link:
+            self._restart_fusion(best.link)
         if self.p.fuse:
-            if best.link != self._fused_link:
-                self.reset()
-                self._fused_link = best.link
             f_now, _ = self._force_at(A_o, X.rotation @ p_l, r)
             wgt = float(f_now @ f_now)
             self._sum_w += wgt

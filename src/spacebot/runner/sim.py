@@ -60,6 +60,7 @@ class Simulation:
         self.record = Path(record) if record else None
         self.progress = progress
         self.keep_outputs = False
+        self.on_tick = None        # optional callable(truth, TickOutputs), e.g. for sweeps
         self.joint_names = self.robot.robot.arm_joints
 
     def run(self) -> SimResult:
@@ -100,6 +101,8 @@ class Simulation:
                           mode=out.mode.mode, est_point_true_kin=p_true_kin)
                 if self.keep_outputs:
                     self.outputs.append((tr, out))
+                if self.on_tick is not None:
+                    self.on_tick(tr, out)
                 if writer is not None:
                     for topic, msg in convert.plant_truth_msgs(tr, self.joint_names, self.plant.k).items():
                         writer.write(topic, t_ns, msg)

@@ -92,7 +92,7 @@ class IsolatorStage:
                 self.core.reset()
             return ContactEstimate(False)
         return self.core.isolate(self.configuration(quat_tb, p_bt, q, gamma), res.m_ext_c,
-                                 res.tau_ext_star)
+                                 res.tau_ext_star, res.t_ns)
 
 
 class ModeStage:

@@ -1,0 +1,170 @@
+"""``spacebot sweep false-alarms|isolation``: the long observer checks of issue 4.
+
+Both run ``spacebot sim`` (the very cores of the node graph) in worker processes.
+
+false-alarms
+    Contact-free scenarios (default: contact_free_motion and contact_free_hold, 60 s),
+    several seeds, noise and actuator non-idealities on, the committed thresholds. Per
+    run: alarm activations (every one is false) and the largest |r_i| / threshold_i seen
+    (how close the run came to a false alarm).
+
+isolation
+    N random single contacts (seeded): a link among base_link and link1..link6, a point
+    uniform on its collision surface, a force of 5-20 N along the inward normal plus a
+    random tangential part of up to 0.5 times the normal magnitude, starting at a random
+    time in [1, 2] s for 1 s, under the hold controller with noise on. Per contact: the
+    isolated link and the metrics of interfaces.md section 5 (isolation error over the
+    settled window, detection + 0.25 s to contact end; force error).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..config import Config
+from ..model.robot import load_robot
+from ..scenario import load_scenario, parse_scenario
+
+SWEEP_LINKS = ("base_link", "link1", "link2", "link3", "link4", "link5", "link6")
+
+
+def _pool(fn, work, jobs, progress, desc):
+    from concurrent.futures import ProcessPoolExecutor
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(work)))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(work), unit="run", desc=desc, leave=False)
+    out = []
+    with ProcessPoolExecutor(jobs) as ex:
+        for r in ex.map(fn, work):
+            out.append(r)
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    return out
+
+
+def _false_alarm_run(args):
+    from .sim import Simulation
+    config_dir, path, seed, duration = args
+    cfg = Config(config_dir)
+    sc = load_scenario(path, link_names=tuple(load_robot(cfg, with_vscmg=False).robot.contact_links))
+    sim = Simulation(cfg, sc, seed=seed, duration=duration)
+    thr = sim.pipeline.observer.core.p.thresholds
+    peak = np.zeros(thr.size)
+    skip_ns = int(0.5e9)        # observer start-up (residuals start from zero, no transient expected)
+
+    def watch(tr, out):
+        if tr.t_ns >= skip_ns:
+            np.maximum(peak, np.abs(np.r_[out.residual.m_ext_c, out.residual.tau_ext_star]) / thr, out=peak)
+    sim.on_tick = watch
+    m = sim.run().metrics
+    return {"scenario": sc.name, "seed": seed, "duration_s": sim.duration, "alarms": m["false_alarms"],
+            "peak_ratio": float(peak.max()), "peak_component": int(np.argmax(peak)),
+            "wall_s": m["wall_time_s"]}
+
+
+def false_alarm_sweep(scenarios: list[str], seeds: list[int], duration: float | None = None,
+                      config_dir=None, jobs=None, progress=False) -> dict:
+    from ..observer.calibration import component_names
+    work = [(config_dir, s, seed, duration) for s in scenarios for seed in seeds]
+    rows = _pool(_false_alarm_run, work, jobs, progress, "false alarms")
+    names = component_names(7)
+    for r in rows:
+        r["peak_component"] = names[r["peak_component"]]
+    return {"runs": rows, "total_alarms": int(sum(r["alarms"] for r in rows)),
+            "simulated_s": float(sum(r["duration_s"] for r in rows)),
+            "max_peak_ratio": float(max(r["peak_ratio"] for r in rows))}
+
+
+def random_contacts(n: int, seed: int, cfg: Config) -> list[dict]:
+    """The sweep's contacts (module docstring), as scenario contact entries (link frame
+    points, world-frame forces at the initial configuration of config/sim.yaml)."""
+    from ..observer.calibration import surface_samples
+    from ..observer.isolation import link_geometries
+    from ..plant.plant import PlantParams
+    robot = load_robot(cfg)
+    rng = np.random.default_rng(seed)
+    geoms = link_geometries(robot)
+    ini = PlantParams.from_config(cfg).initial
+    k = robot.idx_q_gimbal.size
+    q0 = robot.configuration(ini["base_position"], ini["attitude"], ini["joint_positions"],
+                             ini["gimbal_angles"][:k] if k else None)
+    X = robot.link_placements(q0)
+    out = []
+    for _ in range(n):
+        link = SWEEP_LINKS[rng.integers(len(SWEEP_LINKS))]
+        (p_l, n_in), = surface_samples(geoms[link], 1, rng)
+        t1 = np.cross(n_in, rng.normal(size=3))
+        t1 /= np.linalg.norm(t1)
+        mag = rng.uniform(5.0, 20.0)
+        f_l = mag * (n_in + rng.uniform(0.0, 0.5) * t1)
+        out.append({"type": "applied_force", "link": link, "point": [float(x) for x in p_l],
+                    "force": [float(x) for x in X[link].rotation @ f_l], "frame": "world",
+                    "start": float(rng.uniform(1.0, 2.0)), "duration": 1.0})
+    return out
+
+
+def _isolation_run(args):
+    from .sim import Simulation
+    config_dir, i, contact = args
+    cfg = Config(config_dir)
+    links = tuple(load_robot(cfg, with_vscmg=False).robot.contact_links)
+    doc = {"name": f"isolation_sweep_{i}", "duration": contact["start"] + contact["duration"] + 0.2,
+           "seed": 1000 + i, "noise": True, "actuator_nonidealities": True, "controller": "hold",
+           "contacts": [contact]}
+    sc = parse_scenario(doc, f"isolation_sweep[{i}]", link_names=links)
+    m = Simulation(cfg, sc).run().metrics
+    return {"i": i, "link": contact["link"], "force_N": float(np.linalg.norm(contact["force"])),
+            "isolated_link": m["isolated_link"], "detected": m["detected"],
+            "detection_delay_s": m["detection_delay_s"], "isolation_error_max_m": m["isolation_error_max_m"],
+            "isolation_error_rms_m": m["isolation_error_rms_m"], "force_error_rel_rms": m["force_error_rel_rms"]}
+
+
+def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, progress=False) -> dict:
+    cfg = Config(config_dir)
+    contacts = random_contacts(n, seed, cfg)
+    rows = _pool(_isolation_run, [(config_dir, i, c) for i, c in enumerate(contacts)], jobs, progress,
+                 "isolation")
+    right = [r["isolated_link"] == r["link"] for r in rows]
+    err = np.array([r["isolation_error_max_m"] if r["isolation_error_max_m"] is not None else np.inf
+                    for r in rows])
+    rms = np.array([r["isolation_error_rms_m"] if r["isolation_error_rms_m"] is not None else np.inf
+                    for r in rows])
+    per_link = {}
+    for link in SWEEP_LINKS:
+        sel = [k for k, r in enumerate(rows) if r["link"] == link]
+        if sel:
+            per_link[link] = {"contacts": len(sel), "right_link": int(sum(right[k] for k in sel)),
+                              "median_error_max_m": float(np.median(err[sel]))}
+    return {"contacts": n, "seed": seed, "rows": rows,
+            "right_link_fraction": float(np.mean(right)), "detected_fraction": float(np.mean([r["detected"] for r in rows])),
+            "median_isolation_error_max_m": float(np.median(err)),
+            "median_isolation_error_rms_m": float(np.median(rms)),
+            "median_force_error_rel_rms": float(np.median([r["force_error_rel_rms"] if r["force_error_rel_rms"] is not None else np.inf for r in rows])),
+            "per_link": per_link}
+
+
+def table(rows: list[dict], cols: list[str]) -> str:
+    """A plain-text table of sweep rows (for the terminal and the closing note)."""
+    def fmt(v):
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return "-" if v is None else str(v)
+    cells = [[fmt(r.get(c)) for c in cols] for r in rows]
+    w = [max(len(c), *(len(x[i]) for x in cells)) for i, c in enumerate(cols)]
+    lines = ["  ".join(c.ljust(w[i]) for i, c in enumerate(cols))]
+    lines += ["  ".join(x[i].ljust(w[i]) for i in range(len(cols))) for x in cells]
+    return "\n".join(lines)
+
+
+DEFAULT_FA_SCENARIOS = ("config/scenarios/contact_free_motion.yaml", "config/scenarios/contact_free_hold.yaml")
+
+
+def default_scenarios(config_dir=None) -> list[str]:
+    base = Path(Config(config_dir).dir)
+    return [str(base / "scenarios" / Path(s).name) for s in DEFAULT_FA_SCENARIOS]
