@@ -97,7 +97,7 @@ def cmd_sweep(args) -> int:
         print(f"total alarm activations: {res['total_alarms']} in {res['simulated_s']:.0f} s of contact-free "
               f"motion; largest |r|/threshold: {res['max_peak_ratio']:.3f}")
     else:
-        res = sweeps.isolation_sweep(args.contacts, args.seed, args.config, args.jobs, prog)
+        res = sweeps.isolation_sweep(args.contacts, args.seed, args.config, args.jobs, prog, noise=not args.no_noise)
         print(sweeps.table(res["rows"], ["i", "link", "force_N", "isolated_link", "detection_delay_s",
                                          "isolation_error_max_m", "isolation_error_rms_m", "force_error_rel_rms"]))
         print(f"right link: {100 * res['right_link_fraction']:.0f} %, detected: {100 * res['detected_fraction']:.0f} %, "
@@ -167,6 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, metavar="S", help="false-alarms: seconds per run")
     p.add_argument("--contacts", type=int, default=50, help="isolation: number of random contacts")
     p.add_argument("--seed", type=int, default=0, help="isolation: seed of the contact draw")
+    p.add_argument("--no-noise", action="store_true", help="isolation: sensor noise off (diagnosis)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
     p.add_argument("--out", default=None, metavar="FILE", help="full JSON results")
     p.set_defaults(func=cmd_sweep)

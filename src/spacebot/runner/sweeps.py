@@ -111,11 +111,11 @@ def random_contacts(n: int, seed: int, cfg: Config) -> list[dict]:
 
 def _isolation_run(args):
     from .sim import Simulation
-    config_dir, i, contact = args
+    config_dir, i, contact, noise = args
     cfg = Config(config_dir)
     links = tuple(load_robot(cfg, with_vscmg=False).robot.contact_links)
     doc = {"name": f"isolation_sweep_{i}", "duration": contact["start"] + contact["duration"] + 0.2,
-           "seed": 1000 + i, "noise": True, "actuator_nonidealities": True, "controller": "hold",
+           "seed": 1000 + i, "noise": noise, "actuator_nonidealities": True, "controller": "hold",
            "contacts": [contact]}
     sc = parse_scenario(doc, f"isolation_sweep[{i}]", link_names=links)
     m = Simulation(cfg, sc).run().metrics
@@ -125,10 +125,11 @@ def _isolation_run(args):
             "isolation_error_rms_m": m["isolation_error_rms_m"], "force_error_rel_rms": m["force_error_rel_rms"]}
 
 
-def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, progress=False) -> dict:
+def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, progress=False,
+                    noise: bool = True) -> dict:
     cfg = Config(config_dir)
     contacts = random_contacts(n, seed, cfg)
-    rows = _pool(_isolation_run, [(config_dir, i, c) for i, c in enumerate(contacts)], jobs, progress,
+    rows = _pool(_isolation_run, [(config_dir, i, c, noise) for i, c in enumerate(contacts)], jobs, progress,
                  "isolation")
     right = [r["isolated_link"] == r["link"] for r in rows]
     err = np.array([r["isolation_error_max_m"] if r["isolation_error_max_m"] is not None else np.inf
@@ -141,7 +142,7 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
         if sel:
             per_link[link] = {"contacts": len(sel), "right_link": int(sum(right[k] for k in sel)),
                               "median_error_max_m": float(np.median(err[sel]))}
-    return {"contacts": n, "seed": seed, "rows": rows,
+    return {"contacts": n, "seed": seed, "noise": noise, "rows": rows,
             "right_link_fraction": float(np.mean(right)), "detected_fraction": float(np.mean([r["detected"] for r in rows])),
             "median_isolation_error_max_m": float(np.median(err)),
             "median_isolation_error_rms_m": float(np.median(rms)),
