@@ -107,6 +107,13 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_replay(args) -> int:
+    from .nodes.replay import replay
+    counts = replay(args.bag, args.topics, args.rate, args.clock, args.wait, progress=sys.stderr.isatty())
+    print(json.dumps({"published": counts}, indent=2))
+    return 0
+
+
 def cmd_node(args) -> int:
     from .nodes import registry
     return registry.run_node(args.name, args.ros_args)
@@ -171,6 +178,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
     p.add_argument("--out", default=None, metavar="FILE", help="full JSON results")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("replay", help="re-publish recorded topics on the graph")
+    p.add_argument("bag")
+    p.add_argument("--topics", nargs="+", default=None, metavar="T", help="topics to replay (default: all)")
+    p.add_argument("--rate", type=float, default=1.0, help="speed factor of bag time (0: as fast as possible)")
+    p.add_argument("--clock", action="store_true", help="also publish /clock from bag time")
+    p.add_argument("--wait", type=float, default=5.0, metavar="S", help="wait this long for subscribers first")
+    p.set_defaults(func=cmd_replay)
     p = sub.add_parser("node", help="run one node of the suite")
     p.add_argument("name")
     p.add_argument("ros_args", nargs=argparse.REMAINDER)

@@ -5,7 +5,10 @@ tick k when its ``due(k)`` says so (slow sensors: only on their ticks). An input
 ``offset=1`` counts for the tick after its stamp (the observer integrates the command
 of the previous tick). If a required input of the oldest pending tick is still missing
 ``timeout`` wall seconds after the tick's other inputs arrived, the tick runs without
-it and the miss is counted (a dropped sensor never stalls the graph).
+it and the miss is counted (a dropped sensor never stalls the graph). A tick whose
+required input is still missing after the timeout while a later tick is complete is
+skipped and counted (the message was lost, not late: only a free-running stream such as
+``spacebot replay`` can run ahead of a node; in lock-step nothing does).
 """
 from __future__ import annotations
 
@@ -96,3 +99,14 @@ class TickSync:
         k = self.next_k
         if k in self.first_seen and time.monotonic() - self.first_seen[k] > self.timeout:
             self._drain(force=True)
+            if self.next_k == k and any(j > k and not self._missing(j) for j in self.buf):
+                # a later tick is complete, so this one's missing input is lost, not late
+                # (a free-running stream such as a replay; in lock-step nothing runs ahead).
+                # Skip it: the stage integrates the gap with the real elapsed time.
+                missing = [i.topic for i in self._missing(k)]
+                self.misses["tick"] = self.misses.get("tick", 0) + 1
+                self.node.fault("dropped_tick", f"tick {k} skipped: no {', '.join(missing)}")
+                self.buf.pop(k, None)
+                self.first_seen.pop(k, None)
+                self.next_k = min(j for j in self.buf if j > k) if self.buf else k + 1
+                self._drain()

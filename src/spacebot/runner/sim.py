@@ -68,10 +68,15 @@ class Simulation:
         if self.record is not None:
             from ..bag.writer import BagWriter
             from ..nodes import convert
-            writer = BagWriter(self.record, {
-                "spacebot.commit": git_commit(), "spacebot.scenario": self.scenario.source,
-                "spacebot.seed": str(self.seed), "spacebot.runner": "sim",
-                "spacebot.duration_s": str(self.duration)})
+            meta = {"spacebot.commit": git_commit(), "spacebot.scenario": self.scenario.source,
+                    "spacebot.seed": str(self.seed), "spacebot.runner": "sim",
+                    "spacebot.duration_s": str(self.duration)}
+            # the parameters of the run: every config file and the scenario, verbatim
+            for f in sorted(Path(self.cfg.dir).glob("*.yaml")):
+                meta[f"spacebot.config.{f.name}"] = f.read_text()
+            if self.scenario.source and Path(self.scenario.source).exists():
+                meta["spacebot.scenario_text"] = Path(self.scenario.source).read_text()
+            writer = BagWriter(self.record, meta)
         n = self.time.n_ticks(self.duration)
         thresholds = self.pipeline.observer.core.p.thresholds
         trace = Trace()

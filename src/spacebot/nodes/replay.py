@@ -1,0 +1,110 @@
+"""``spacebot replay BAG [--topics T ...] [--rate R] [--clock]``: re-publish a recording.
+
+The serialized messages of the bag go out as they are (rclpy publishes raw CDR bytes),
+with each topic's QoS from spacebot/topics.py (reliable depth 10 for a topic the suite
+does not know). Pacing follows the bag's log time divided by ``rate`` (0: as fast as
+possible); with ``--clock`` a rosgraph_msgs/Clock carrying the bag time is published
+before the messages of each instant, so nodes with use_sim_time follow the recording.
+Before the first message the replay waits (``--wait`` seconds at most) until every topic
+has a subscriber, so a node started just before is not missed.
+
+Typical use: run the observer and isolator nodes on recorded sensor streams::
+
+    spacebot node observer --ros-args --params-file config/observer.yaml ... &
+    spacebot node isolator --ros-args ... &
+    spacebot replay BAG --topics /estimation/attitude /estimation/velocity \\
+        /estimation/target_position /sensors/joint_states /sensors/vscmg /actuators/command
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+REPLAY_QOS_DEPTH = 1000      # reliable topics: keep-last depth of the replay's publishers
+
+
+def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, clock: bool = False,
+           wait_s: float = 5.0, progress: bool = False) -> dict[str, int]:
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosbags.highlevel import AnyReader
+    from rosgraph_msgs.msg import Clock
+
+    from ..bag.typestore import typestore
+    from ..topics import BY_NAME
+    from .common import msg_class, qos_for
+    from .convert import time_msg
+
+    bag = Path(bag)
+    if not bag.exists():
+        raise FileNotFoundError(f"{bag}: no such bag")
+    if rate < 0:
+        raise ValueError(f"--rate: expected >= 0, got {rate}")
+    rclpy.init()
+    node = rclpy.create_node("spacebot_replay")
+    counts: dict[str, int] = {}
+    try:
+        with AnyReader([bag], default_typestore=typestore()) as reader:
+            conns = [c for c in reader.connections if topics is None or c.topic in topics]
+            if topics:
+                missing = sorted(set(topics) - {c.topic for c in conns})
+                if missing:
+                    raise ValueError(f"{bag}: no topic {', '.join(missing)} in the bag")
+            pubs = {}
+            for c in conns:
+                if c.topic in pubs:
+                    continue
+                qos = qos_for(c.topic) if c.topic in BY_NAME else QoSProfile(depth=10)
+                if qos.reliability == ReliabilityPolicy.RELIABLE:
+                    qos = QoSProfile(depth=max(qos.depth, REPLAY_QOS_DEPTH), reliability=qos.reliability,
+                                     durability=qos.durability, history=qos.history)
+                pubs[c.topic] = node.create_publisher(msg_class(c.msgtype), c.topic, qos)
+                counts[c.topic] = 0
+            clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
+            deadline = time.monotonic() + wait_s
+            while time.monotonic() < deadline and any(p.get_subscription_count() == 0 for p in pubs.values()):
+                rclpy.spin_once(node, timeout_sec=0.05)
+            total = sum(c.msgcount for c in conns)
+            bar = None
+            if progress:
+                from tqdm import tqdm
+                bar = tqdm(total=total, unit="msg", desc=f"replay {bag.name}", leave=False)
+            t_bag0, t_wall0, last_t = None, time.monotonic(), None
+            for conn, t_ns, raw in reader.messages(connections=conns):
+                if t_bag0 is None:
+                    t_bag0 = t_ns
+                if rate > 0:
+                    due = t_wall0 + (t_ns - t_bag0) * 1e-9 / rate
+                    while (dt := due - time.monotonic()) > 0:
+                        time.sleep(min(dt, 0.01))
+                if clock_pub is not None and t_ns != last_t:
+                    clock_pub.publish(Clock(clock=time_msg(t_ns)))
+                last_t = t_ns
+                pubs[conn.topic].publish(bytes(raw))
+                counts[conn.topic] += 1
+                if bar is not None:
+                    bar.update(1)
+                rclpy.spin_once(node, timeout_sec=0.0)
+            if bar is not None:
+                bar.close()
+            # let reliable publishers hand their queues to the subscribers before exit
+            t_end = time.monotonic() + 1.0
+            while time.monotonic() < t_end:
+                rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return counts
+
+
+def main(argv=None) -> int:
+    import argparse
+    ap = argparse.ArgumentParser(prog="spacebot-replay", description=__doc__.splitlines()[0])
+    ap.add_argument("bag")
+    ap.add_argument("--topics", nargs="*", default=None)
+    ap.add_argument("--rate", type=float, default=1.0)
+    ap.add_argument("--clock", action="store_true")
+    a = ap.parse_args(argv)
+    print(replay(a.bag, a.topics, a.rate, a.clock, progress=sys.stderr.isatty()))
+    return 0
