@@ -13,9 +13,9 @@
       # [N m]; isolation weights every component by its inverse (gyro-based m_ext_c is
       # much quieter than the torque-sensor-based tau*). `spacebot calibrate` measures it.
       residual_sigma: [0.006, 0.006, 0.006, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045]
-      refine: false             # leastsq refinement of the chosen point on the surface (track already refines every link each sample)
+      refine: true              # leastsq refinement of the chosen point on the surface
       fuse: true                # fuse the point over time in the link frame (|f|^2 weights)
-      track: true               # every candidate link keeps a point estimate refined each sample (Gauss-Newton)
+      track: false              # every candidate link keeps a point refined each sample (Gauss-Newton); off: it breaks collision_handling (see README)
       delta_cap: 10.0           # cap of one sample's weighted delta in that evidence (in residual_sigma units)
       link_memory: 0.5          # time constant of the per-link delta^2 evidence for the link choice [s] (0: per sample, as the paper)
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient

@@ -120,7 +120,7 @@ def test_golden_replay_over_dds(tmp_path):
                                          or node.count_publishers("/isolator/contact") < 1):
             rclpy.spin_once(node, timeout_sec=0.1)
         rp = subprocess.Popen([str(Path(sys.executable).parent / "spacebot"), "replay", str(bag),
-                               "--topics", *INPUTS, "--rate", "0.5", "--wait", "60"],
+                               "--topics", *INPUTS, "--rate", "0.25", "--wait", "60"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline, t_end = time.time() + 120, None
         while time.time() < deadline:

@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: fbfd62341cf1957223d54474fc27b78d30c2df29
+    spacebot.commit: 4b2706dc7dab186f2346247a3393d78f0b47dd2c
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -83,12 +83,12 @@ rosbag2_bagfile_information:
       (n)]\n      # [N m]; isolation weights every component by its inverse (gyro-based
       m_ext_c is\n      # much quieter than the torque-sensor-based tau*). `spacebot
       calibrate` measures it.\n      residual_sigma: [0.006, 0.006, 0.006, 0.045,
-      0.045, 0.045, 0.045, 0.045, 0.045, 0.045]\n      refine: false             #
-      leastsq refinement of the chosen point on the surface (track already refines
-      every link each sample)\n      fuse: true                # fuse the point over
-      time in the link frame (|f|^2 weights)\n      track: true               # every
-      candidate link keeps a point estimate refined each sample (Gauss-Newton)\n \
-      \     delta_cap: 10.0           # cap of one sample's weighted delta in that
+      0.045, 0.045, 0.045, 0.045, 0.045, 0.045]\n      refine: true              #
+      leastsq refinement of the chosen point on the surface\n      fuse: true    \
+      \            # fuse the point over time in the link frame (|f|^2 weights)\n\
+      \      track: false              # every candidate link keeps a point refined
+      each sample (Gauss-Newton); off: it breaks collision_handling (see README)\n\
+      \      delta_cap: 10.0           # cap of one sample's weighted delta in that
       evidence (in residual_sigma units)\n      link_memory: 0.5          # time constant
       of the per-link delta^2 evidence for the link choice [s] (0: per sample, as
       the paper)\n      rank_tol: 1.0e-6          # relative singular value below
