@@ -24,6 +24,8 @@
       # Non-finite estimate or setpoint: hold the last command this many ticks, then
       # command zero base force and hold the attitude.
       bad_input_hold_ticks: 1
+    mode_switcher:
+      escape_settle_time: 0.02      # latch the escape force estimate this long after detection [s] (0: first sample)
     allocation:
       thruster_torque_weight: 1.0   # weight of the zero-torque-about-B rows in the thruster LSQ [1/m]
       sr_lambda0: 0.01              # singularity-robust inverse: lambda = l0 exp(-mu det(G G^T))

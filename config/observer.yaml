@@ -15,7 +15,8 @@
       residual_sigma: [0.006, 0.006, 0.006, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045]
       refine: true              # leastsq refinement of the chosen point on the surface
       fuse: true                # fuse the point over time in the link frame (|f|^2 weights)
-      track: false              # every candidate link keeps a point refined each sample (Gauss-Newton); off: it breaks collision_handling (see README)
+      track: false              # every candidate keeps a point refined each sample (Gauss-Newton) for its evidence; off: the base's big box then wins collision_handling (see README)
       delta_cap: 10.0           # cap of one sample's weighted delta in that evidence (in residual_sigma units)
+      thrust_sigma: 1.0         # per-axis std of the thrusters' force deviation from command [N] (0: ignore)
       link_memory: 0.5          # time constant of the per-link delta^2 evidence for the link choice [s] (0: per sample, as the paper)
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient

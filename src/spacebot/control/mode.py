@@ -2,7 +2,10 @@
 
 On the first alarm it records the detection time, the CoM position and joint positions
 at that time, and the escape directions (the isolator's force estimate in T and the
-joint residual tau*_hat) as soon as the isolator provides a valid estimate. It goes back
+joint residual tau*_hat) from the first valid isolator estimate at least
+``escape_settle_time`` after detection (the estimate of the very first alarm samples,
+with a residual just over threshold, can point anywhere: a few samples later it has
+settled; 0 takes the first one, as the paper). It goes back
 to NOMINAL or to HOLD only on request (``request('resume' | 'hold')``) and only while
 no alarm is active; a refused request returns its reason.
 """
@@ -39,8 +42,9 @@ class ModeState:
 class ModeSwitcher:
     """Pure mode logic. ``controller`` is the scenario's controller key."""
 
-    def __init__(self, controller: str):
+    def __init__(self, controller: str, escape_settle_time: float = 0.0):
         self.controller = controller
+        self.escape_settle_time = float(escape_settle_time)     # [s]
         initial = HOLD if controller == "hold" else NOMINAL
         self.state = ModeState(initial, 0.0, "start")
         self.reacts = controller == "nominal_with_reaction"
@@ -58,6 +62,7 @@ class ModeSwitcher:
             st.latch = ReactionLatch(td, p_tc.copy(), q.copy())
             st.changed = True
         if st.mode == REACTION and st.latch is not None and st.latch.f_hat_t is None \
+                and t >= st.latch.t_detect + self.escape_settle_time - 1e-9 \
                 and estimate_force_t is not None and np.all(np.isfinite(estimate_force_t)):
             st.latch.f_hat_t = np.asarray(estimate_force_t, float).copy()
             st.latch.tau_hat_star = None if tau_hat_star is None else np.asarray(tau_hat_star).copy()

@@ -25,7 +25,7 @@ class ModeSwitcherNode(SpacebotNode):
         super().__init__("mode_switcher")
         self.time = TimeParams.from_config(self.cfg)
         self.robot = load_robot(self.cfg)
-        self.stage = ModeStage(self.robot, load_scenario(self.param("scenario", "")))
+        self.stage = ModeStage(self.cfg, self.robot, load_scenario(self.param("scenario", "")))
         self.pub_mode = self.create_publisher(ControlMode, "/control/mode", qos_for("/control/mode"))
         self.pub_esc = self.create_publisher(EscapeDirections, "/control/escape", qos_for("/control/escape"))
         self.create_service(Trigger, "~/resume", lambda rq, rs: self.on_request("resume", rs))

@@ -91,13 +91,15 @@ def min_detectable_force(A_f: np.ndarray, u: np.ndarray, thresholds: np.ndarray)
     return float(1.0 / ratio.max()) if ratio.max() > 0 else float("inf")
 
 
-def surface_samples(geo, n: int, rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray]]:
+def surface_samples(geo, n: int, rng: np.random.Generator, caps: bool = True) -> list[tuple[np.ndarray, np.ndarray]]:
     """n points of a link's collision surface (uniform in area) with inward normals, link frame.
-    ``geo``: observer.isolation.Geometry (cylinder along z or box)."""
+    ``geo``: observer.isolation.Geometry (cylinder along z or box). ``caps=False`` keeps
+    a cylinder's lateral surface only (an arm link's end caps are the joints it shares
+    with its neighbours: no outside object can touch them)."""
     out = []
     if geo.kind == "cylinder":
         r, L = geo.radius, geo.length
-        a_side, a_cap = 2 * np.pi * r * L, np.pi * r * r
+        a_side, a_cap = 2 * np.pi * r * L, (np.pi * r * r if caps else 0.0)
         for _ in range(n):
             x = rng.uniform(0.0, a_side + 2 * a_cap)
             if x < a_side:

@@ -47,6 +47,7 @@ class IsolatorParams:
     link_memory: float = 0.0       # [s] time constant of the per-link delta^2 evidence (0: per sample)
     track: bool = False            # per-link recursive point estimate (see Isolator._track)
     delta_cap: float = np.inf      # per-sample cap of a link's weighted delta in its evidence
+    thrust_sigma: float = 0.0      # [N] per-axis std of the thrusters' deviation from command
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "IsolatorParams":
@@ -55,7 +56,8 @@ class IsolatorParams:
                    refine=s.bool("refine"), fuse=s.bool("fuse"),
                    rank_tol=s.float("rank_tol", positive=True),
                    link_memory=s.float("link_memory", nonneg=True), track=s.bool("track"),
-                   delta_cap=s.float("delta_cap", positive=True))
+                   delta_cap=s.float("delta_cap", positive=True),
+                   thrust_sigma=s.float("thrust_sigma", nonneg=True))
 
     @classmethod
     def unweighted(cls, n_arm: int) -> "IsolatorParams":
@@ -155,6 +157,7 @@ class Candidate:
     force_world: np.ndarray       # from eq. (27)
     hit: bool
     rank_ok: bool
+    evidence_delta: float | None = None   # delta at the link's tracked point (track: true)
 
 
 @dataclass
@@ -177,6 +180,7 @@ class Isolator:
     def __init__(self, robot: RobotModel, params: IsolatorParams | None = None):
         self.p = params or IsolatorParams.unweighted(robot.n_arm)
         self.w = 1.0 / self.p.residual_sigma
+        self.W = np.diag(self.w)       # whitening of the residual, set per sample (_whitening)
         rank_tol = self.p.rank_tol
         self.robot = robot
         self.model = robot.model
@@ -203,8 +207,8 @@ class Isolator:
     def _force_at(self, A_o: np.ndarray, r_w: np.ndarray, r: np.ndarray):
         """Weighted pure-force LSQ at offset r_w (world-aligned, from the joint origin):
         A_f(p) = A_o,f + A_o,m [r_w]^  (a force at p = that force plus r_w x f at o)."""
-        return self._force_at_w(A_o[:, 0:3] * self.w[:, None], A_o[:, 3:6] * self.w[:, None],
-                                r * self.w, r_w)
+        W = self.W
+        return self._force_at_w(W @ A_o[:, 0:3], W @ A_o[:, 3:6], W @ r, r_w)
 
     @staticmethod
     def _force_at_w(Af_w: np.ndarray, Am_w: np.ndarray, b_w: np.ndarray, r_w: np.ndarray):
@@ -250,7 +254,8 @@ class Isolator:
             return p_l
         point, x0 = chart
         R = X.rotation
-        Af_w, Am_w, b_w = A_o[:, 0:3] * self.w[:, None], A_o[:, 3:6] * self.w[:, None], r * self.w
+        W = self.W
+        Af_w, Am_w, b_w = W @ A_o[:, 0:3], W @ A_o[:, 3:6], W @ r
         # MINPACK's lmdif through scipy.optimize.leastsq: the same Levenberg-Marquardt as
         # least_squares(method="lm") with ~0.1 ms instead of ~0.8 ms of per-call overhead
         # (full_output: an iteration cap reached is not an error here -- the best point so
@@ -265,7 +270,8 @@ class Isolator:
         and the link's tracked point, one damped Gauss-Newton step of the weighted
         variable-projection delta on the surface chart. Returns (point, delta)."""
         R = X.rotation
-        Af_w, Am_w, b_w = A_o[:, 0:3] * self.w[:, None], A_o[:, 3:6] * self.w[:, None], r * self.w
+        W = self.W
+        Af_w, Am_w, b_w = W @ A_o[:, 0:3], W @ A_o[:, 3:6], W @ r
 
         def err(p):
             return self._force_at_w(Af_w, Am_w, b_w, R @ p)[1]
@@ -342,6 +348,20 @@ class Isolator:
         F = np.einsum("...ji,...j->...i", Vt, inv * np.einsum("...ji,j->...i", U, r))
         return F, keep.all(axis=-1)
 
+    def _whitening(self, ct) -> np.ndarray:
+        """W with W Sigma W^T = E for the residual covariance
+        Sigma = diag(residual_sigma^2) + thrust_sigma^2 G G^T, G = -[[p_bc]^; Jv_arm^T]:
+        the thrusters' unknown deviation df_b from their commanded force (delay, lag, dead
+        zone; the observer integrates the command, Fig. 8) enters m_ext_c as -p_bc x df_b
+        and tau*_ext as -Jv_arm^T df_b (eqs. 11, 72), a 3-dimensional subspace that the
+        isolation should not trust."""
+        if self.p.thrust_sigma <= 0.0:
+            return np.diag(self.w)
+        _, p_bc, _, Jv_bar = ct
+        G = -np.vstack([skew(p_bc), Jv_bar[:, self.arm - 6].T])
+        Sigma = np.diag(self.p.residual_sigma ** 2) + self.p.thrust_sigma ** 2 * (G @ G.T)
+        return np.linalg.inv(np.linalg.cholesky(Sigma))
+
     def _choose(self, cands: list, r_w_norm: float, t_ns: int | None):
         """The candidate of eq. (30). With ``link_memory`` > 0 (and sample times), the
         link is the one of least discounted sum of delta^2 since the alarm began --
@@ -356,7 +376,8 @@ class Isolator:
         self._t_ns = t_ns
         by_link = {k.link: k for k in cands}
         for link in self.links:
-            d = by_link[link].delta if link in by_link else r_w_norm
+            k = by_link.get(link)
+            d = r_w_norm if k is None else (k.delta if k.evidence_delta is None else min(k.delta, k.evidence_delta))
             d = min(d, self.p.delta_cap)         # truncated quadratic: one wild sample is bounded
             self._evidence[link] = lam * self._evidence.get(link, 0.0) + d * d
         best_link = min((l for l in self.links if l in by_link), key=lambda l: self._evidence[l])
@@ -376,7 +397,8 @@ class Isolator:
                        for jid in jids])
         A_os = list(GiT[self.rows] @ Js.transpose(0, 2, 1))
         # eq. (27) for all candidates at once: one batched SVD of the weighted maps
-        Fs, oks = self.wrench_at(np.stack(A_os) * self.w[None, :, None], r * self.w)
+        W = self.W = self._whitening(ct)
+        Fs, oks = self.wrench_at(W @ np.stack(A_os), W @ r)
         for link, jid, A_o, F, rank_ok in zip(self.links, jids, A_os, Fs, oks):
             X = self.data.oMi[jid]
             f, m = F[0:3], F[3:6]
@@ -390,23 +412,21 @@ class Isolator:
             p_w = o_w + r_l
             # eq. (30), weighted: the force f at p_w is f plus (p_w - o) x f at the origin
             pred = A_o[:, 0:3] @ f + A_o[:, 3:6] @ cross(r_l, f)
-            delta = float(np.linalg.norm((pred - r) * self.w))
-            if self.p.track:
-                p_l, delta = self._track(link, X, A_o, r, p_l, delta)
-                p_w = X.act(p_l)
-            cands.append(Candidate(link, delta, p_l, p_w, f, hit, bool(rank_ok)))
+            delta = float(np.linalg.norm(W @ (pred - r)))
+            cand = Candidate(link, delta, p_l, p_w, f, hit, bool(rank_ok))
+            if self.p.track:        # the link's evidence also sees its tracked point
+                cand.evidence_delta = self._track(link, X, A_o, r, p_l, delta)[1]
+            cands.append(cand)
         if not cands:
             return ContactEstimate(False, note="no candidate with a non-zero force")
         # eq. (30); a miss is scored at its nearest surface point
-        best = self._choose(cands, float(np.linalg.norm(r * self.w)), t_ns)
+        best = self._choose(cands, float(np.linalg.norm(W @ r)), t_ns)
         jid = robot.link_joint[best.link]
         X = self.data.oMi[jid]
         A_o = A_os[self.links.index(best.link)]
         p_l = best.point_link
         if self.p.refine:
             p_l = self._refine(best.link, X, A_o, r, p_l)
-            if self.p.track:
-                self._tracked[best.link] = p_l
         if self.p.fuse and best.link != self._fused_link:
             self._restart_fusion(best.link)
         if self.p.fuse:

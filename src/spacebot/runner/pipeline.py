@@ -56,7 +56,7 @@ class Pipeline:
         self.velocity = st.VelocityStage(cfg, self.time)
         self.observer = st.ObserverStage(cfg, robot, self.time)
         self.isolator = st.IsolatorStage(cfg, robot)
-        self.modes = st.ModeStage(robot, scenario)
+        self.modes = st.ModeStage(cfg, robot, scenario)
         self.controller = st.ControllerStage(cfg, robot, scenario, self.time)
         self.allocator = st.AllocatorStage(cfg, robot, scenario, self.time)
 

@@ -96,9 +96,10 @@ class IsolatorStage:
 
 
 class ModeStage:
-    def __init__(self, robot: RobotModel, scenario: Scenario):
+    def __init__(self, cfg: Config, robot: RobotModel, scenario: Scenario):
         self.robot = robot
-        self.core = ModeSwitcher(scenario.controller)
+        self.core = ModeSwitcher(scenario.controller, cfg.section("mode_switcher").float(
+            "escape_settle_time", nonneg=True))
         self.k_vs = robot.idx_q_gimbal.size
 
     def step(self, t_ns: int, alarm_active: bool, detection_ns: int | None,

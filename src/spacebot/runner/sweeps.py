@@ -10,7 +10,8 @@ false-alarms
 
 isolation
     N random single contacts (seeded): a link among base_link and link1..link6, a point
-    uniform on its collision surface, a force of 5-20 N along the inward normal plus a
+    uniform on its collision surface (the lateral surface of an arm link: its end caps
+    are the joints shared with the neighbouring links, out of reach), a force of 5-20 N along the inward normal plus a
     random tangential part of up to 0.5 times the normal magnitude, starting at a random
     time in [1, 2] s for 1 s, under the hold controller with noise on. Per contact: the
     isolated link and the metrics of interfaces.md section 5 (isolation error over the
@@ -98,7 +99,7 @@ def random_contacts(n: int, seed: int, cfg: Config) -> list[dict]:
     out = []
     for _ in range(n):
         link = SWEEP_LINKS[rng.integers(len(SWEEP_LINKS))]
-        (p_l, n_in), = surface_samples(geoms[link], 1, rng)
+        (p_l, n_in), = surface_samples(geoms[link], 1, rng, caps=False)
         t1 = np.cross(n_in, rng.normal(size=3))
         t1 /= np.linalg.norm(t1)
         mag = rng.uniform(5.0, 20.0)

@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: 4b2706dc7dab186f2346247a3393d78f0b47dd2c
+    spacebot.commit: cf0d100fe17e8398bcb00f5391f645d22f1af2e4
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -65,11 +65,13 @@ rosbag2_bagfile_information:
       jumps.\n      joint_torque_rate_limit: 200.0\n      base_force_rate_limit: 400.0\n\
       \      base_torque_rate_limit: 400.0\n      # Non-finite estimate or setpoint:
       hold the last command this many ticks, then\n      # command zero base force
-      and hold the attitude.\n      bad_input_hold_ticks: 1\n    allocation:\n   \
-      \   thruster_torque_weight: 1.0   # weight of the zero-torque-about-B rows in
-      the thruster LSQ [1/m]\n      sr_lambda0: 0.01              # singularity-robust
-      inverse: lambda = l0 exp(-mu det(G G^T))\n      sr_mu: 10.0\n      wheel_speed_gain:
-      0.5         # null motion pulling wheel speeds to nominal [1/s]\n      gimbal_null_gain:
+      and hold the attitude.\n      bad_input_hold_ticks: 1\n    mode_switcher:\n\
+      \      escape_settle_time: 0.02      # latch the escape force estimate this
+      long after detection [s] (0: first sample)\n    allocation:\n      thruster_torque_weight:
+      1.0   # weight of the zero-torque-about-B rows in the thruster LSQ [1/m]\n \
+      \     sr_lambda0: 0.01              # singularity-robust inverse: lambda = l0
+      exp(-mu det(G G^T))\n      sr_mu: 10.0\n      wheel_speed_gain: 0.5        \
+      \ # null motion pulling wheel speeds to nominal [1/s]\n      gimbal_null_gain:
       0.05        # null motion climbing the CMG manipulability [rad/s]\n"
     spacebot.config.observer.yaml: "# Momentum observer and isolator (paper section
       IV, eqs. 20-31, 72-73). ROS 2 params file.\n/**:\n  ros__parameters:\n    observer:\n\
@@ -86,13 +88,14 @@ rosbag2_bagfile_information:
       0.045, 0.045, 0.045, 0.045, 0.045, 0.045]\n      refine: true              #
       leastsq refinement of the chosen point on the surface\n      fuse: true    \
       \            # fuse the point over time in the link frame (|f|^2 weights)\n\
-      \      track: false              # every candidate link keeps a point refined
-      each sample (Gauss-Newton); off: it breaks collision_handling (see README)\n\
-      \      delta_cap: 10.0           # cap of one sample's weighted delta in that
-      evidence (in residual_sigma units)\n      link_memory: 0.5          # time constant
-      of the per-link delta^2 evidence for the link choice [s] (0: per sample, as
-      the paper)\n      rank_tol: 1.0e-6          # relative singular value below
-      which eq. (25) is rank deficient\n"
+      \      track: false              # every candidate keeps a point refined each
+      sample (Gauss-Newton) for its evidence; off: the base's big box then wins collision_handling
+      (see README)\n      delta_cap: 10.0           # cap of one sample's weighted
+      delta in that evidence (in residual_sigma units)\n      thrust_sigma: 1.0  \
+      \       # per-axis std of the thrusters' force deviation from command [N] (0:
+      ignore)\n      link_memory: 0.5          # time constant of the per-link delta^2
+      evidence for the link choice [s] (0: per sample, as the paper)\n      rank_tol:
+      1.0e-6          # relative singular value below which eq. (25) is rank deficient\n"
     spacebot.config.robot.yaml: "# Robot model used by every node (ROS 2 params file;
       the cores read the same file).\n/**:\n  ros__parameters:\n    robot:\n     \
       \ urdf: robot.urdf              # relative to this file's directory\n      base_link:
