@@ -114,6 +114,12 @@ def cmd_replay(args) -> int:
     return 0
 
 
+def cmd_recover(args) -> int:
+    from .bag.recover import recover
+    print(json.dumps(recover(args.bag, args.out), indent=2))
+    return 0
+
+
 def cmd_node(args) -> int:
     from .nodes import registry
     return registry.run_node(args.name, args.ros_args)
@@ -185,6 +191,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clock", action="store_true", help="also publish /clock from bag time")
     p.add_argument("--wait", type=float, default=5.0, metavar="S", help="wait this long for subscribers first")
     p.set_defaults(func=cmd_replay)
+    p = sub.add_parser("recover", help="rebuild a bag whose recorder was killed (SIGKILL)")
+    p.add_argument("bag")
+    p.add_argument("--out", default=None, metavar="DIR", help="default: BAG_recovered")
+    p.set_defaults(func=cmd_recover)
     p = sub.add_parser("node", help="run one node of the suite")
     p.add_argument("name")
     p.add_argument("ros_args", nargs=argparse.REMAINDER)

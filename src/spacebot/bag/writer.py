@@ -129,6 +129,12 @@ class BagWriter:
         self._w.write(conn, int(t_ns), self._ts.serialize_cdr(obj, conn.msgtype))
         self.counts[name] += 1
 
+    def close_chunk(self) -> None:
+        """Close the open chunk now (written and flushed): bounds what a SIGKILL loses."""
+        st = self._w.storage
+        if not self.closed and st.chunk.bio.tell():
+            st.close_chunk()
+
     def close(self) -> None:
         if not self.closed:
             self._w.close()

@@ -5,16 +5,21 @@ Log time is the header stamp of each message (every recorded type starts with a
 std_msgs/Header or, for /clock, a builtin_interfaces/Time: bytes 4-12 of the CDR), i.e.
 the graph clock of the tick it belongs to. Each topic is subscribed with the QoS its
 publisher offers (best effort for sensor streams), and the per-topic counts are logged
-at the end. On SIGINT/SIGTERM the bag is closed properly; after SIGKILL everything up
-to the last closed chunk (chunks close every ~1 MiB of messages) is readable.
+at the end. On SIGINT/SIGTERM the bag is closed properly. After SIGKILL the MCAP file
+has no summary and there is no metadata.yaml; ``spacebot recover BAG`` rebuilds a
+complete bag from every chunk closed before the kill -- chunks close at ~1 MiB of
+messages or every ``chunk_period`` seconds, so at most the last ``chunk_period`` is lost.
 
-Parameters: ``bag`` (output directory), ``metadata_file`` (JSON object for custom_data).
+Parameters: ``bag`` (output directory), ``metadata_file`` (JSON object for custom_data),
+``chunk_period`` (wall seconds between forced chunk closes, default 1.0; 0: size only).
 """
 from __future__ import annotations
 
 import json
 import struct
 import sys
+
+from rclpy.clock import Clock, ClockType
 
 from ..bag.writer import BagWriter
 from ..topics import TOPICS
@@ -39,6 +44,12 @@ class RecorderNode(SpacebotNode):
             self.writer.add_topic(t.name, t.type, t.qos)
             self.create_subscription(msg_class(t.type), t.name,
                                      lambda raw, name=t.name: self._on(name, raw), qos_for(t.name), raw=True)
+        # a chunk closes at ~1 MiB of messages or after chunk_period wall seconds,
+        # whichever comes first: after SIGKILL at most the last chunk_period is lost
+        period = float(self.param("chunk_period", 1.0))
+        if period > 0:
+            self.create_timer(period, self.writer.close_chunk,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording {len(TOPICS)} topics to {self.writer.path}")
         chain = [t.name for t in TOPICS if t.name not in ("/diagnostics", "/observer/alarm", "/control/mode")]
         self.ready_check = lambda: all(self.count_publishers(t) >= 1 for t in chain)

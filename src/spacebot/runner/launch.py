@@ -186,7 +186,14 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     summary = {"wall_time_s": wall, "exit": rc, "sim_time_s": stats.get("sim_s"),
                "run_wall_time_s": run_wall if run_wall > 0 else None,
                "real_time_factor": (stats["sim_s"] / run_wall) if run_wall > 0 and stats.get("sim_s") else None,
-               "nodes": {n: p.returncode for n, p in procs.items()}}
+               "nodes": {n: p.returncode for n, p in procs.items()},
+               # CPU of each node over the run (user + system) / run wall time; the plant
+               # has exited at the end, so its figure may be missing
+               "cpu_fraction_of_one_core": {
+                   n: (stats["cpu_end"][n] - stats["cpu_start"][n]) / run_wall
+                   for n in stats.get("cpu_end", {})
+                   if run_wall > 0 and stats["cpu_end"][n] is not None
+                   and stats["cpu_start"].get(n) is not None}}
     (run_dir / "launch.json").write_text(json.dumps(summary, indent=2))
     if metrics and rc == 0:
         from ..bag.analyze import metrics_from_bag
@@ -195,6 +202,15 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         if not quiet:
             print(json.dumps(m, indent=2))
     return rc
+
+
+def _cpu_s(pid: int) -> float | None:
+    """User + system CPU seconds of a process (Linux /proc), None if it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def _spawn(name, args, run_dir, echo, threads, restart=False):
@@ -260,6 +276,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
         fut = cli.call_async(Trigger.Request())
         rclpy.spin_until_future_complete(node, fut, timeout_sec=20.0)
         stats["t_start"] = time.perf_counter()
+        stats["cpu_start"] = {n: _cpu_s(p.pid) for n, p in procs.items()}
         bar = None
         if progress:
             from tqdm import tqdm
@@ -284,6 +301,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 if n != "plant" and p.poll() is not None:
                     raise LaunchError(f"node '{n}' died (code {p.returncode}) at t = {state['t']:.3f} s")
         stats["t_end"] = time.perf_counter()
+        stats["cpu_end"] = {n: _cpu_s(p.pid) for n, p in procs.items()}
         stats["sim_s"] = state["t"]
         if bar is not None:
             bar.close()
