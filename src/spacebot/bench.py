@@ -107,7 +107,29 @@ def bench_sim(cfg: Config) -> dict:
             "detected": m["detected"]}
 
 
-BENCHES = {"plant": bench_plant, "components": bench_components, "sim": bench_sim}
+def bench_launch(cfg: Config) -> dict:
+    """``spacebot launch`` on the 12 s collision-handling scenario: lock-step real-time
+    factor (simulated time / wall time of the run, start-up excluded), then ``--realtime``:
+    the fraction of plant ticks whose command arrived in time, and each node's late ticks."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from .runner.launch import launch
+    sc = str(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
+    out = {}
+    for label, rt in (("lockstep", False), ("realtime", True)):
+        with tempfile.TemporaryDirectory() as d:
+            rc = launch(sc, realtime=rt, config_dir=cfg.dir, run_dir=d, quiet=True, progress=False)
+            s = json.loads((Path(d) / "launch.json").read_text())
+        out[label] = {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],
+                      "on_time_fraction": s.get("on_time_fraction"),
+                      "late_ticks": {n: d.get("late_ticks", d.get("deadline_misses")) for n, d in s["deadlines"].items()},
+                      "cpu_fraction_of_one_core": s.get("cpu_fraction_of_one_core")}
+    return out
+
+
+BENCHES = {"plant": bench_plant, "components": bench_components, "sim": bench_sim, "launch": bench_launch}
 
 
 def run_bench(component: str = "all", config_dir=None) -> dict:

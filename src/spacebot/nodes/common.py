@@ -67,6 +67,9 @@ class SpacebotNode(Node):
         self.params = params
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.faults: dict[str, int] = {}
+        from ..timing import TimeParams
+        tp = TimeParams.from_config(self.cfg)
+        self.report_every = tp.control_rate // tp.diagnostics_rate     # ticks between /diagnostics
         # readiness for the launcher: latched /spacebot/ready once ready_check() holds
         from std_msgs.msg import String
         from rclpy.clock import Clock, ClockType

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from rclpy.clock import Clock, ClockType
+from rclpy.qos import QoSProfile
 
 from .common import qos_for
 from .convert import time_ns
@@ -43,10 +44,19 @@ class TickSync:
         self.first_seen: dict[int, float] = {}
         self.misses: dict[str, int] = {}
         self.stale = 0
+        self.late = 0                  # ticks done more than one tick period after their first input
+        self.max_latency = 0.0         # [s]
+        self.done = 0
         self._last_republish = 0.0
+        # --realtime: the plant does not wait, so a node serves the newest complete tick
+        # and skips older incomplete ones at once (counted) instead of waiting for them
+        self.realtime = bool(getattr(node, "param", lambda n, d: d)("realtime", False))
         for inp in inputs:
+            q = qos_for(inp.topic)             # (a shared profile: copied, not changed)
+            qos = QoSProfile(history=q.history, depth=max(q.depth, 50), reliability=q.reliability,
+                             durability=q.durability)      # room for a burst while the stage runs
             node.create_subscription(inp.msg_type, inp.topic,
-                                     lambda msg, inp=inp: self._on(inp, msg), qos_for(inp.topic))
+                                     lambda msg, inp=inp: self._on(inp, msg), qos)
         # a steady (wall) clock: with use_sim_time a stalled graph would never time out
         node.create_timer(0.05, self._check_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
         node.ready_check = self.matched
@@ -78,7 +88,26 @@ class TickSync:
         return [i for i in self.inputs if i.due(k) and not (i.offset and k < i.offset)
                 and i.topic not in have]
 
+    def _skip_to_complete(self) -> bool:
+        """Skip the pending incomplete ticks before the oldest complete later one."""
+        k = self.next_k
+        later = [j for j in self.buf if j > k and not self._missing(j)]
+        if not later:
+            return False
+        j = min(later)
+        for i in [i for i in self.buf if i < j]:
+            self.buf.pop(i, None)
+            self.first_seen.pop(i, None)
+        skipped = j - k
+        self.misses["tick"] = self.misses.get("tick", 0) + skipped
+        self.node.fault("dropped_tick", f"ticks {k}..{j - 1} skipped: a later tick was complete")
+        self.next_k = j
+        return True
+
     def _drain(self, force: bool = False) -> None:
+        if self.realtime and self.next_k not in self.buf or (
+                self.realtime and self._missing(self.next_k)):
+            self._skip_to_complete()
         while self.next_k in self.buf:
             k = self.next_k
             missing = self._missing(k)
@@ -89,24 +118,35 @@ class TickSync:
                     self.misses[i.topic] = self.misses.get(i.topic, 0) + 1
                     self.node.fault("dropout", f"{i.topic}: no message for tick {k}, running without")
             msgs = self.buf.pop(k)
-            self.first_seen.pop(k, None)
+            t_first = self.first_seen.pop(k, None)
             self.next_k += 1
             self.node.begin_tick()
             self.on_tick(k, k * self.tick_ns, msgs)
+            self._account(k, t_first)
             force = False
+
+    def _account(self, k: int, t_first: float | None) -> None:
+        """Deadline bookkeeping: latency from the tick's first input to its output. In
+        ``--realtime`` runs a tick later than one tick period is a deadline miss of this
+        node; the figures go out on /diagnostics (lock-step runs have no deadline)."""
+        self.done += 1
+        if t_first is not None:
+            lat = time.monotonic() - t_first
+            self.max_latency = max(self.max_latency, lat)
+            if lat > self.tick_ns * 1e-9:
+                self.late += 1
+        report = getattr(self.node, "report_every", 0)
+        if report and k % report == 0:
+            self.node.publish_diagnostics(k * self.tick_ns, values={
+                "tick": k, "ticks_done": self.done, "late_ticks": self.late,
+                "dropped_ticks": self.misses.get("tick", 0), "max_latency_ms": round(1e3 * self.max_latency, 3)})
 
     def _check_timeout(self) -> None:
         k = self.next_k
         if k in self.first_seen and time.monotonic() - self.first_seen[k] > self.timeout:
             self._drain(force=True)
-            if self.next_k == k and any(j > k and not self._missing(j) for j in self.buf):
-                # a later tick is complete, so this one's missing input is lost, not late
-                # (a free-running stream such as a replay; in lock-step nothing runs ahead).
-                # Skip it: the stage integrates the gap with the real elapsed time.
-                missing = [i.topic for i in self._missing(k)]
-                self.misses["tick"] = self.misses.get("tick", 0) + 1
-                self.node.fault("dropped_tick", f"tick {k} skipped: no {', '.join(missing)}")
-                self.buf.pop(k, None)
-                self.first_seen.pop(k, None)
-                self.next_k = min(j for j in self.buf if j > k) if self.buf else k + 1
+            # a later tick is complete, so this one's missing input is lost, not late
+            # (a free-running stream such as a replay; in lock-step nothing runs ahead).
+            # Skip it: the stage integrates the gap with the real elapsed time.
+            if self.next_k == k and self._skip_to_complete():
                 self._drain()

@@ -127,7 +127,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         if name == "plant":
             extra = ["-p", "start_delay:=-1.0", "-p", f"realtime:={str(bool(realtime)).lower()}"]
         else:
-            extra = ["-p", "use_sim_time:=true"]
+            extra = ["-p", "use_sim_time:=true", "-p", f"realtime:={str(bool(realtime)).lower()}"]
         if name == "recorder":
             meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
                     "spacebot.seed": str(seed), "spacebot.runner": "launch",
@@ -187,6 +187,13 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                "run_wall_time_s": run_wall if run_wall > 0 else None,
                "real_time_factor": (stats["sim_s"] / run_wall) if run_wall > 0 and stats.get("sim_s") else None,
                "nodes": {n: p.returncode for n, p in procs.items()},
+               "realtime": bool(realtime),
+               # per node, from its last /diagnostics: ticks done more than one tick period
+               # after their first input (late_ticks; a deadline miss when --realtime),
+               # ticks skipped (dropped_ticks), worst latency; the plant's deadline_misses
+               # are ticks whose command had not arrived when the wall clock moved on
+               "deadlines": stats.get("deadlines", {}),
+               "on_time_fraction": _on_time(stats, time_p) if realtime else None,
                # CPU of each node over the run (user + system) / run wall time; the plant
                # has exited at the end, so its figure may be missing
                "cpu_fraction_of_one_core": {
@@ -195,6 +202,13 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                    if run_wall > 0 and stats["cpu_end"][n] is not None
                    and stats["cpu_start"].get(n) is not None}}
     (run_dir / "launch.json").write_text(json.dumps(summary, indent=2))
+    if realtime and summary["deadlines"]:
+        late = ", ".join(f"{n} {int(d.get('late_ticks', d.get('deadline_misses', 0)))}"
+                         for n, d in sorted(summary["deadlines"].items()))
+        frac = summary["on_time_fraction"]
+        print(f"spacebot launch: realtime: {100 * frac:.1f} % of plant ticks had their command in time; "
+              f"late ticks per node: {late}" if frac is not None else f"late ticks per node: {late}",
+              file=sys.stderr)
     if metrics and rc == 0:
         from ..bag.analyze import metrics_from_bag
         m = metrics_from_bag(record, cfg, wall_time=run_wall if run_wall > 0 else wall)
@@ -202,6 +216,14 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         if not quiet:
             print(json.dumps(m, indent=2))
     return rc
+
+
+def _on_time(stats: dict, time_p) -> float | None:
+    d = stats.get("deadlines", {}).get("plant")
+    if not d or not stats.get("sim_s"):
+        return None
+    ticks = stats["sim_s"] * time_p.control_rate
+    return max(0.0, 1.0 - d.get("deadline_misses", 0.0) / ticks) if ticks else None
 
 
 def _cpu_s(pid: int) -> float | None:
@@ -289,6 +311,17 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 bar.update(max(0.0, round(t - state["t"], 6)))
             state["t"] = t
         node.create_subscription(Clock, "/clock", on_clock, 10)
+        from diagnostic_msgs.msg import DiagnosticArray
+        deadlines = stats.setdefault("deadlines", {})
+
+        def on_diag(m):
+            for st in m.status:
+                kv = {v.key: v.value for v in st.values}
+                if "late_ticks" in kv or "deadline_misses" in kv:
+                    deadlines[st.name] = {k: float(v) for k, v in kv.items()
+                                          if k in ("tick", "ticks_done", "late_ticks", "dropped_ticks",
+                                                   "max_latency_ms", "deadline_misses")}
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
         plant = procs["plant"]
         last_t, last_change = -1.0, time.monotonic()
         while plant.poll() is None:
