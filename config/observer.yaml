@@ -8,6 +8,7 @@
       # Detection thresholds, eq. (22): [m_ext_c x y z] [N m] then tau_ext_star per joint [N m].
       thresholds: [0.5, 0.5, 0.5, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
       clear_hold_time: 0.5      # all components below threshold this long before the alarm clears [s]
+      use_wrist_wrench: false   # subtract the measured wrist F/T wrench (planned EE contact, section VII; needs sensors.wrist_ft)
     isolator:
       # Expected noise std of each residual component [m_ext_c (3), tau_ext_star (n)]
       # [N m]; isolation weights every component by its inverse (gyro-based m_ext_c is

@@ -27,3 +27,7 @@
         sigma_gimbal_angle: 2.0e-5      # [rad]
         sigma_gimbal_rate: 1.0e-4       # [rad/s]
         sigma_wheel_speed: 1.0e-3       # [rad/s]
+      wrist_ft:                         # optional wrist force/torque sensor at the EE link origin (section VII)
+        enabled: false
+        sigma_force: 0.05               # white, per sample [N]
+        sigma_torque: 0.005             # white, per sample [N m]

@@ -236,6 +236,19 @@ class RobotModel:
                           Jv_bar=Jv_bar, Jw_bar=Jw_bar, Mm_tilde=Mm_tilde, I_c=I_c,
                           M_star=M_star)
 
+    @staticmethod
+    def gamma_inv_T(com_terms) -> np.ndarray:
+        """Gamma^-T (eq. 9) from (m, p_bc, R_tb, Jv_bar) of :meth:`com_terms` (or a
+        Centroidal): Gamma^-1 = [[R^T, [p_bc]^, -Jv_bar], [0, E, 0], [0, 0, E]]. It maps a
+        generalized force of pinocchio's coordinates to [f_t (T); m_c; tau*] (eq. 12)."""
+        c = com_terms
+        _, p_bc, R_tb, Jv_bar = (c.m, c.p_bc, c.R_tb, c.Jv_bar) if hasattr(c, "Jv_bar") else c
+        Gi = np.eye(Jv_bar.shape[1] + 6)
+        Gi[0:3, 0:3] = R_tb.T
+        Gi[0:3, 3:6] = skew(p_bc)
+        Gi[0:3, 6:] = -Jv_bar
+        return Gi.T
+
     def link_placements(self, q: np.ndarray) -> dict:
         """Contact link name -> pin.SE3 placement in T at q."""
         pin.forwardKinematics(self.model, self.data, q)

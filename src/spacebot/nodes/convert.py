@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, PointStamped, Vector3
+from geometry_msgs.msg import Point, PointStamped, Vector3, WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -75,7 +75,24 @@ def plant_truth_msgs(tr: PlantTruth, joint_names, vscmg_count: int) -> dict:
     th.force = tr.thruster_force.tolist()
     return {"/clock": clock_msg(tr.t_ns), "/plant/base_odometry": odo, "/plant/joint_states": js,
             "/plant/com": com, "/plant/contact_truth": ct, "/plant/vscmg_state": vs,
-            "/plant/thruster_state": th, "/plant/accel": accel_msg(tr)}
+            "/plant/thruster_state": th, "/plant/accel": accel_msg(tr),
+            "/plant/wrist_wrench": ee_wrench_msg(tr.t_ns, tr.wrist_wrench if tr.wrist_wrench is not None
+                                              else np.zeros(6))}
+
+
+EE_FRAME = "ee"
+
+
+def ee_wrench_msg(t_ns: int, w) -> WrenchStamped:
+    """(f, m) -> WrenchStamped in the EE link frame."""
+    m = WrenchStamped()
+    m.header.stamp, m.header.frame_id = time_msg(t_ns), EE_FRAME
+    m.wrench.force, m.wrench.torque = _vec3(w[0:3]), _vec3(w[3:6])
+    return m
+
+
+def ee_wrench_from_msg(m) -> np.ndarray:
+    return np.r_[vec(m.wrench.force), vec(m.wrench.torque)]
 
 
 def actuator_command_msg(t_ns: int, cmd: ActuatorCommand) -> ActuatorCommandMsg:
@@ -144,7 +161,8 @@ def accel_msg(tr: PlantTruth) -> AccelStamped:
     return m
 
 
-def truth_from_msgs(t_ns: int, odo: Odometry, js: JointState, vs: VscmgState, acc: AccelStamped) -> PlantTruth:
+def truth_from_msgs(t_ns: int, odo: Odometry, js: JointState, vs: VscmgState, acc: AccelStamped,
+                    wrist=None) -> PlantTruth:
     """The part of PlantTruth the sensors sample (no contact, no CoM)."""
     p = odo.pose.pose
     return PlantTruth(t_ns=t_ns, p_tb=vec(p.position), quat_tb=quat(p.orientation),
@@ -153,7 +171,8 @@ def truth_from_msgs(t_ns: int, odo: Odometry, js: JointState, vs: VscmgState, ac
                       q=np.asarray(js.position, float), qdot=np.asarray(js.velocity, float),
                       tau=np.asarray(js.effort, float), gamma=np.asarray(vs.gimbal_angle, float),
                       gamma_dot=np.asarray(vs.gimbal_rate, float), omega_w=np.asarray(vs.wheel_speed, float),
-                      p_tc=np.zeros(3), thruster_force=np.zeros(0), contacts=[])
+                      p_tc=np.zeros(3), thruster_force=np.zeros(0), contacts=[],
+                      wrist_wrench=None if wrist is None else ee_wrench_from_msg(wrist))
 
 
 # --- sensors -------------------------------------------------------------------------
@@ -353,6 +372,8 @@ def stage_msgs(k: int, t_ns: int, out, time_p, joint_names, thresholds, n_arm: i
     msgs["/sensors/vscmg"] = vscmg_msg(out.vscmg)
     msgs["/sensors/joint_states"] = joints_msg(out.joints, joint_names)
     msgs["/sensors/imu"] = imu_msg(out.imu)
+    if out.wrist is not None:
+        msgs["/sensors/wrist_wrench"] = ee_wrench_msg(t_ns, out.wrist)
     msgs["/estimation/attitude"] = star_tracker_msg(t_ns, out.attitude.quat_tb)
     msgs["/estimation/gyro_bias"] = vector_msg(t_ns, out.attitude.gyro_bias, BASE_FRAME)
     msgs["/estimation/velocity"] = twist_msg(t_ns, out.velocity.v_b, out.omega_b)

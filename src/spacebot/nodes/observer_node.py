@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from geometry_msgs.msg import QuaternionStamped, TwistStamped
+from geometry_msgs.msg import QuaternionStamped, TwistStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 from spacebot_msgs.msg import ActuatorCommand as ActuatorCommandMsg
 from spacebot_msgs.msg import CollisionAlarm, Residual, VscmgState
@@ -36,7 +36,9 @@ class ObserverNode(SpacebotNode):
         self.sync = TickSync(self, self.time.tick_ns, [
             Input("/estimation/attitude", QuaternionStamped), Input("/estimation/velocity", TwistStamped),
             Input("/sensors/joint_states", JointState), Input("/sensors/vscmg", VscmgState),
-            Input("/actuators/command", ActuatorCommandMsg, offset=1)], self.on_tick)
+            Input("/actuators/command", ActuatorCommandMsg, offset=1)]
+            + ([Input("/sensors/wrist_wrench", WrenchStamped)] if self.stage.core.p.use_wrist_wrench else []),
+            self.on_tick)
         self.last = None
 
     def on_reset(self, req, resp):
@@ -60,8 +62,10 @@ class ObserverNode(SpacebotNode):
             self.fault("bad_input", str(exc), t_ns)
             return
         vel = m["/estimation/velocity"].twist
+        wr = m.get("/sensors/wrist_wrench")
         res = self.stage.step(t_ns, convert.vec(vel.angular), convert.quat(m["/estimation/attitude"].quaternion),
-                              convert.vec(vel.linear), js, vs)
+                              convert.vec(vel.linear), js, vs,
+                              convert.ee_wrench_from_msg(wr) if wr is not None else None)
         self.emit(self.pub_res, convert.residual_msg(res, self.stage.core.p.thresholds))
         if res.alarm_changed or self.time.every(k, self.time.alarm_rate):
             self.emit(self.pub_alarm, convert.alarm_msg(res))

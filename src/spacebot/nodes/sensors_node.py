@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from geometry_msgs.msg import AccelStamped, PointStamped, QuaternionStamped
+from geometry_msgs.msg import AccelStamped, PointStamped, QuaternionStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 from spacebot_msgs.msg import VscmgState
@@ -28,14 +28,17 @@ class SensorsNode(SpacebotNode):
         self.names = tuple(self.cfg.section("robot").str_list("arm_joints"))
         self.pub = {t: self.create_publisher(c, t, qos_for(t)) for t, c in (
             ("/sensors/imu", Imu), ("/sensors/joint_states", JointState), ("/sensors/vscmg", VscmgState),
-            ("/sensors/star_tracker", QuaternionStamped), ("/sensors/camera/target_position", PointStamped))}
+            ("/sensors/star_tracker", QuaternionStamped), ("/sensors/camera/target_position", PointStamped),
+            ("/sensors/wrist_wrench", WrenchStamped))}
+        self.wrist = self.core.p.wrist_enabled
         self.sync = TickSync(self, self.time.tick_ns, [
             Input("/plant/base_odometry", Odometry), Input("/plant/joint_states", JointState),
-            Input("/plant/vscmg_state", VscmgState), Input("/plant/accel", AccelStamped)], self.on_tick)
+            Input("/plant/vscmg_state", VscmgState), Input("/plant/accel", AccelStamped)]
+            + ([Input("/plant/wrist_wrench", WrenchStamped)] if self.wrist else []), self.on_tick)
 
     def on_tick(self, k, t_ns, m):
         tr = convert.truth_from_msgs(t_ns, m["/plant/base_odometry"], m["/plant/joint_states"],
-                                     m["/plant/vscmg_state"], m["/plant/accel"])
+                                     m["/plant/vscmg_state"], m["/plant/accel"], m.get("/plant/wrist_wrench"))
         imu, js, vs, slow = self.core.sample(tr, k)
         # slow samples first: their consumers wait for them (a dropped-out sensor sends
         # nothing; the filters go on after TickSync's slow-input timeout)
@@ -46,6 +49,8 @@ class SensorsNode(SpacebotNode):
                       convert.point_msg(t_ns, slow.p_bt, convert.BASE_FRAME))
         self.emit(self.pub["/sensors/vscmg"], convert.vscmg_msg(vs))
         self.emit(self.pub["/sensors/joint_states"], convert.joints_msg(js, self.names))
+        if self.wrist:
+            self.emit(self.pub["/sensors/wrist_wrench"], convert.ee_wrench_msg(t_ns, self.core.wrist(tr)))
         self.emit(self.pub["/sensors/imu"], convert.imu_msg(imu))
 
 

@@ -312,15 +312,7 @@ class Isolator:
         return c + np.clip(d, -geo.half, geo.half)
 
     def _gamma_inv_T(self, c):
-        """Gamma^-T (eq. 9): Gamma^-1 = [[R^T, [p_bc]^, -Jv_bar], [0, E, 0], [0, 0, E]].
-        ``c``: a Centroidal, or the (m, p_bc, R_tb, Jv_bar) of RobotModel.com_terms."""
-        _, p_bc, R_tb, Jv_bar = (c.m, c.p_bc, c.R_tb, c.Jv_bar) if hasattr(c, "Jv_bar") else c
-        nv = Jv_bar.shape[1] + 6
-        Gi = np.eye(nv)
-        Gi[0:3, 0:3] = R_tb.T
-        Gi[0:3, 3:6] = skew(p_bc)
-        Gi[0:3, 6:] = -Jv_bar
-        return Gi.T
+        return self.robot.gamma_inv_T(c)
 
     def force_map(self, q_full: np.ndarray, link: str, p_link: np.ndarray) -> np.ndarray:
         """Force columns (3 + n, 3) of J_tilde_p*^T (eq. 24) at a point of ``link`` given in

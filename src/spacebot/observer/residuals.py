@@ -49,6 +49,7 @@ class ObserverParams:
     gain_tau: float
     thresholds: np.ndarray      # (3 + n_arm,) [N m]
     clear_hold_time: float      # [s]
+    use_wrist_wrench: bool = False   # subtract a measured wrist wrench (planned EE contact, section VII)
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "ObserverParams":
@@ -56,7 +57,8 @@ class ObserverParams:
         return cls(gain_f=s.float("gain_f", positive=True), gain_m=s.float("gain_m", positive=True),
                    gain_tau=s.float("gain_tau", positive=True),
                    thresholds=s.vector("thresholds", 3 + n_arm, positive=True),
-                   clear_hold_time=s.float("clear_hold_time", nonneg=True))
+                   clear_hold_time=s.float("clear_hold_time", nonneg=True),
+                   use_wrist_wrench=s.bool("use_wrist_wrench", False))
 
 
 @dataclass
@@ -82,7 +84,7 @@ class ObserverInput:
     omega_w: np.ndarray
     f_thr_b: np.ndarray
     m_thr_b: np.ndarray
-    wrench_ee_world: np.ndarray | None = None   # measured wrist wrench (f, m) in T, at the EE
+    wrench_ee: np.ndarray | None = None   # wrist F/T (f [N], m [N m]) about the EE link origin, EE frame
 
 
 @dataclass
@@ -102,7 +104,7 @@ class MomentumObserver:
     """Residuals (eqs. 20a, 72, 20c) with the exact first-order discretisation, and the
     detection logic of eq. (22)."""
 
-    def __init__(self, p: ObserverParams, robot: RobotModel, ee_wrench=None):
+    def __init__(self, p: ObserverParams, robot: RobotModel):
         self.p = p
         self.robot = robot
         self.model = robot.model
@@ -110,7 +112,7 @@ class MomentumObserver:
         self.n = robot.n_arm
         self.arm = robot.idx_v_arm
         self.int_cols = np.arange(6, robot.nv)
-        self.ee_wrench = ee_wrench     # callable(q_full, kin) -> (3+n) residual-space term, or None
+        self.ee_joint = robot.link_joint.get(robot.robot.ee_link)
         self.rej = Rejections()
         self.reset()
 
@@ -129,7 +131,7 @@ class MomentumObserver:
 
         Returns h_c (3, C), h_j (n), h_t (3, T), gyro_r = -[omega]^ h_c, dTdq (n), the held
         terms m_thr_c (3) and tau_star (n) of the interval ending now, f_t = R_tb f_thr_b,
-        and the wrist-wrench term (3 + n) or None.
+        and the wrist-wrench term (f_t, m_c, tau*) or None.
         """
         r = self.robot
         q = r.configuration(np.zeros(3), u.quat_tb, u.q, u.gamma if r.idx_q_gimbal.size else None)
@@ -155,8 +157,13 @@ class MomentumObserver:
             "f_t": R_tb @ u.f_thr_b,
             "extra": None,
         }
-        if self.ee_wrench is not None and u.wrench_ee_world is not None:
-            out["extra"] = self.ee_wrench(q, r.centroidal(q, M), u.wrench_ee_world)
+        if self.p.use_wrist_wrench and u.wrench_ee is not None:
+            # the measured wrench's generalized force J_ee^T w (LOCAL frame of the EE link,
+            # eq. 3) in the residuals' coordinates (Gamma^-T, eq. 12): [f_t; m_c; tau*]
+            pin.computeJointJacobians(self.model, self.data, q)
+            J = pin.getJointJacobian(self.model, self.data, self.ee_joint, pin.LOCAL)
+            z = r.gamma_inv_T((m_tot, p_bc, R_tb, Jv_bar)) @ (J.T @ np.asarray(u.wrench_ee, float))
+            out["extra"] = (z[0:3], z[3:6], z[self.arm])
         return out
 
     def _valid(self, u: ObserverInput) -> bool:
@@ -168,6 +175,8 @@ class MomentumObserver:
                   ("m_thr_b", u.m_thr_b, 3)]
         if k:
             checks += [("gamma", u.gamma, k), ("gamma_dot", u.gamma_dot, k), ("omega_w", u.omega_w, k)]
+        if self.p.use_wrist_wrench and u.wrench_ee is not None:
+            checks.append(("wrench_ee", u.wrench_ee, 6))
         try:      # fast path: one size check per field, one isfinite over all of them
             ok = all(np.ndim(v) == 1 and len(v) == size for _, v, size in checks)
             ok = ok and bool(np.isfinite(np.concatenate([v for _, v, _ in checks])).all())
@@ -199,7 +208,7 @@ class MomentumObserver:
             x_tau = (m["h_j"] - m0["h_j"]) / dt - 0.5 * (m0["dTdq"] + m["dTdq"]) - m["tau_star"]
             x_f = (m["h_t"] - m0["h_t"]) / dt - m["f_t"]
             if m["extra"] is not None:      # planned wrist contact: not an unexpected one
-                x_m, x_tau = x_m - m["extra"][0:3], x_tau - m["extra"][3:]
+                x_f, x_m, x_tau = x_f - m["extra"][0], x_m - m["extra"][1], x_tau - m["extra"][2]
             a_m, a_t, a_f = (np.exp(-self.p.gain_m * dt), np.exp(-self.p.gain_tau * dt),
                              np.exp(-self.p.gain_f * dt))
             self.r_m = a_m * self.r_m + (1.0 - a_m) * x_m

@@ -96,6 +96,7 @@ class PlantTruth:
     p_tc: np.ndarray          # system CoM in T [m]
     thruster_force: np.ndarray  # [N] per thruster, at t
     contacts: list            # list[ContactSample] active during the last step
+    wrist_wrench: np.ndarray | None = None   # contacts on the EE link: (f, m about its origin) in its frame
 
 
 def quat_rotate(qx, qy, qz, qw, vx, vy, vz):
@@ -276,7 +277,22 @@ class Plant:
             q=q[r.idx_q_arm].copy(), qdot=v[r.idx_v_arm].copy(), tau=self.tau[r.idx_v_arm].copy(),
             gamma=q[r.idx_q_gimbal].copy(), gamma_dot=v[r.idx_v_gimbal].copy(),
             omega_w=v[r.idx_v_wheel].copy(), p_tc=r.com(q),
-            thruster_force=self.thrusters.force.copy(), contacts=list(self._last_contacts))
+            thruster_force=self.thrusters.force.copy(), contacts=list(self._last_contacts),
+            wrist_wrench=self._wrist_wrench(q))
+
+    def _wrist_wrench(self, q: np.ndarray) -> np.ndarray:
+        """What a wrist force/torque sensor at the EE link's origin feels: the contact
+        forces on the EE link and their moments about its origin, in the EE link frame."""
+        w = np.zeros(6)
+        ee = self.robot.robot.ee_link
+        on_ee = [c for c in self._last_contacts if c.link == ee]
+        if on_ee:
+            R = self.robot.link_placements(q)[ee].rotation
+            for c in on_ee:
+                f_l = R.T @ c.force_world
+                w[0:3] += f_l
+                w[3:6] += np.cross(c.point_link, f_l)
+        return w
 
     def kinetic_energy(self) -> float:
         return self.robot.kinetic_energy(self.q, self.v)

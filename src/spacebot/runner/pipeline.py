@@ -39,6 +39,7 @@ class TickOutputs:
     mode: ModeState
     control: ControlOutput | None
     command: ActuatorCommand
+    wrist: np.ndarray | None = None      # wrist F/T sample (sensors.wrist_ft.enabled)
 
 
 class Pipeline:
@@ -66,11 +67,12 @@ class Pipeline:
         ae = self.attitude.step(t_ns, imu.omega_m, slow.quat_tb if slow else None)
         ve, omega = self.velocity.step(t_ns, imu.omega_m, ae.gyro_bias, imu.f_m,
                                        slow.p_bt if slow else None)
-        res = self.observer.step(t_ns, omega, ae.quat_tb, ve.v_b, js, vs)
+        wrist = self.sensors.wrist(tr)
+        res = self.observer.step(t_ns, omega, ae.quat_tb, ve.v_b, js, vs, wrist)
         est = self.isolator.step(res, ae.quat_tb, ve.p_bt, js.q, vs.gamma)
         mode = self.modes.step(t_ns, res.alarm_active, res.detection_time_ns, est, res.tau_ext_star,
                                ae.quat_tb, ve.p_bt, js.q, vs.gamma)
         out = self.controller.step(t_ns, ae.quat_tb, omega, ve.v_b, ve.p_bt, js, vs, mode)
         cmd = self.allocator.step(k, out, omega, vs)
         self.observer.on_command(t_ns, cmd)
-        return TickOutputs(imu, js, vs, slow, ae, ve, omega, res, est, mode, out, cmd)
+        return TickOutputs(imu, js, vs, slow, ae, ve, omega, res, est, mode, out, cmd, wrist)

@@ -77,6 +77,10 @@ class Simulation:
             if self.scenario.source and Path(self.scenario.source).exists():
                 meta["spacebot.scenario_text"] = Path(self.scenario.source).read_text()
             writer = BagWriter(self.record, meta)
+            from ..topics import TOPICS
+            for t in TOPICS:          # every topic the loop has, as the recorder node does
+                if t.name != "/diagnostics":           # (node health: no nodes here)
+                    writer.add_topic(t.name, t.type, t.qos)
         n = self.time.n_ticks(self.duration)
         thresholds = self.pipeline.observer.core.p.thresholds
         trace = Trace()

@@ -66,14 +66,16 @@ class ObserverStage:
         if cmd.thruster_on_time is not None:
             self.thrust.command(t_ns * 1e-9, cmd.thruster_on_time)
 
-    def step(self, t_ns: int, omega_b, quat_tb, v_b, js: JointSample, vs: VscmgSample) -> ResidualSample:
+    def step(self, t_ns: int, omega_b, quat_tb, v_b, js: JointSample, vs: VscmgSample,
+             wrench_ee=None) -> ResidualSample:
+        """``wrench_ee``: the wrist F/T sample (used when observer.use_wrist_wrench)."""
         t = t_ns * 1e-9
         if self.core.prev is not None:
             f_thr, m_thr = self.thrust.mean_wrench(self.core.prev[0] * 1e-9, t)
         else:
             f_thr, m_thr = np.zeros(3), np.zeros(3)
         return self.core.step(ObserverInput(t_ns, omega_b, quat_tb, v_b, js.q, js.qdot, js.tau,
-                                            vs.gamma, vs.gamma_dot, vs.omega_w, f_thr, m_thr))
+                                            vs.gamma, vs.gamma_dot, vs.omega_w, f_thr, m_thr, wrench_ee))
 
 
 class IsolatorStage:

@@ -29,7 +29,8 @@ from ..config import Config
 from ..plant.plant import PlantTruth
 from ..timing import TimeParams
 
-_STREAMS = {"gyro": 1, "accel": 2, "enc": 3, "tau": 4, "cam": 5, "st": 6, "vscmg": 7, "bias0": 8}
+_STREAMS = {"gyro": 1, "accel": 2, "enc": 3, "tau": 4, "cam": 5, "st": 6, "vscmg": 7, "bias0": 8,
+            "wrist": 9}
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,9 @@ class SensorParams:
     sigma_gimbal_angle: float
     sigma_gimbal_rate: float
     sigma_wheel_speed: float
+    wrist_enabled: bool = False       # optional wrist force/torque sensor (section VII)
+    wrist_sigma_force: float = 0.0    # white, per sample [N]
+    wrist_sigma_torque: float = 0.0   # white, per sample [N m]
 
     @classmethod
     def from_config(cls, cfg: Config) -> "SensorParams":
@@ -70,7 +74,16 @@ class SensorParams:
                    st_sigma=st.float("sigma", nonneg=True), st_T=st.float("correlation_time", positive=True),
                    sigma_gimbal_angle=vs.float("sigma_gimbal_angle", nonneg=True),
                    sigma_gimbal_rate=vs.float("sigma_gimbal_rate", nonneg=True),
-                   sigma_wheel_speed=vs.float("sigma_wheel_speed", nonneg=True))
+                   sigma_wheel_speed=vs.float("sigma_wheel_speed", nonneg=True),
+                   **cls._wrist(s))
+
+    @staticmethod
+    def _wrist(s) -> dict:
+        if not s.has("wrist_ft"):
+            return {}
+        w = s.section("wrist_ft")
+        return dict(wrist_enabled=w.bool("enabled"), wrist_sigma_force=w.float("sigma_force", nonneg=True),
+                    wrist_sigma_torque=w.float("sigma_torque", nonneg=True))
 
 
 class ExpCorrelated:
@@ -201,6 +214,15 @@ class Sensors:
         while that sensor is in a scenario dropout."""
         slow = self.slow(tr) if self.time.is_slow_sample(k) else None
         return self.imu(tr), self.joints(tr), self.vscmg(tr), slow
+
+    def wrist(self, tr: PlantTruth) -> np.ndarray | None:
+        """Wrist F/T sample (f [N], m [N m] about the EE link origin, EE frame), or None
+        when the sensor is not fitted."""
+        p = self.p
+        if not p.wrist_enabled:
+            return None
+        w = np.zeros(6) if tr.wrist_wrench is None else np.asarray(tr.wrist_wrench, float)
+        return w + np.r_[self._n("wrist", p.wrist_sigma_force, 3), self._n("wrist", p.wrist_sigma_torque, 3)]
 
     def truth(self) -> SensorTruth:
         return SensorTruth(self.b_g.copy(), self.b_a.copy(), self.cam.eps.copy(), self.st.eps.copy())

@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: cf0d100fe17e8398bcb00f5391f645d22f1af2e4
+    spacebot.commit: ef37b966ca02049cadc75f687e4932dd6cc9ab8a
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -80,22 +80,24 @@ rosbag2_bagfile_information:
       of eq. (20c) [1/s]\n      # Detection thresholds, eq. (22): [m_ext_c x y z]
       [N m] then tau_ext_star per joint [N m].\n      thresholds: [0.5, 0.5, 0.5,
       0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]\n      clear_hold_time: 0.5      # all components
-      below threshold this long before the alarm clears [s]\n    isolator:\n     \
-      \ # Expected noise std of each residual component [m_ext_c (3), tau_ext_star
-      (n)]\n      # [N m]; isolation weights every component by its inverse (gyro-based
-      m_ext_c is\n      # much quieter than the torque-sensor-based tau*). `spacebot
-      calibrate` measures it.\n      residual_sigma: [0.006, 0.006, 0.006, 0.045,
-      0.045, 0.045, 0.045, 0.045, 0.045, 0.045]\n      refine: true              #
-      leastsq refinement of the chosen point on the surface\n      fuse: true    \
-      \            # fuse the point over time in the link frame (|f|^2 weights)\n\
-      \      track: false              # every candidate keeps a point refined each
-      sample (Gauss-Newton) for its evidence; off: the base's big box then wins collision_handling
-      (see README)\n      delta_cap: 10.0           # cap of one sample's weighted
-      delta in that evidence (in residual_sigma units)\n      thrust_sigma: 1.0  \
-      \       # per-axis std of the thrusters' force deviation from command [N] (0:
-      ignore)\n      link_memory: 0.5          # time constant of the per-link delta^2
-      evidence for the link choice [s] (0: per sample, as the paper)\n      rank_tol:
-      1.0e-6          # relative singular value below which eq. (25) is rank deficient\n"
+      below threshold this long before the alarm clears [s]\n      use_wrist_wrench:
+      false   # subtract the measured wrist F/T wrench (planned EE contact, section
+      VII; needs sensors.wrist_ft)\n    isolator:\n      # Expected noise std of each
+      residual component [m_ext_c (3), tau_ext_star (n)]\n      # [N m]; isolation
+      weights every component by its inverse (gyro-based m_ext_c is\n      # much
+      quieter than the torque-sensor-based tau*). `spacebot calibrate` measures it.\n\
+      \      residual_sigma: [0.006, 0.006, 0.006, 0.045, 0.045, 0.045, 0.045, 0.045,
+      0.045, 0.045]\n      refine: true              # leastsq refinement of the chosen
+      point on the surface\n      fuse: true                # fuse the point over
+      time in the link frame (|f|^2 weights)\n      track: false              # every
+      candidate keeps a point refined each sample (Gauss-Newton) for its evidence;
+      off: the base's big box then wins collision_handling (see README)\n      delta_cap:
+      10.0           # cap of one sample's weighted delta in that evidence (in residual_sigma
+      units)\n      thrust_sigma: 1.0         # per-axis std of the thrusters' force
+      deviation from command [N] (0: ignore)\n      link_memory: 0.5          # time
+      constant of the per-link delta^2 evidence for the link choice [s] (0: per sample,
+      as the paper)\n      rank_tol: 1.0e-6          # relative singular value below
+      which eq. (25) is rank deficient\n"
     spacebot.config.robot.yaml: "# Robot model used by every node (ROS 2 params file;
       the cores read the same file).\n/**:\n  ros__parameters:\n    robot:\n     \
       \ urdf: robot.urdf              # relative to this file's directory\n      base_link:
@@ -154,7 +156,11 @@ rosbag2_bagfile_information:
       [rad]\n        correlation_time: 1.0           # [s]\n      vscmg:         \
       \                   # ours: small white noise per sample\n        sigma_gimbal_angle:
       2.0e-5      # [rad]\n        sigma_gimbal_rate: 1.0e-4       # [rad/s]\n   \
-      \     sigma_wheel_speed: 1.0e-3       # [rad/s]\n"
+      \     sigma_wheel_speed: 1.0e-3       # [rad/s]\n      wrist_ft:           \
+      \              # optional wrist force/torque sensor at the EE link origin (section
+      VII)\n        enabled: false\n        sigma_force: 0.05               # white,
+      per sample [N]\n        sigma_torque: 0.005             # white, per sample
+      [N m]\n"
     spacebot.config.sim.yaml: "# Time scheme and plant (ROS 2 params file). See README
       \"How time works\".\n/**:\n  ros__parameters:\n    time:\n      plant_rate:
       1000          # plant integration steps per second [Hz] (RK4)\n      control_rate:
@@ -188,11 +194,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 4000000000
-    message_count: 16128
+    message_count: 16929
     path: golden_contact_free.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 16128
+  message_count: 16929
   relative_file_paths:
   - golden_contact_free.mcap
   ros_distro: rosbags
@@ -384,6 +390,75 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/AccelStamped
       type_description_hash: 
         RIHS01_ef1df9eabae0a708cc049a061ebcddc4e2a5f745730100ba680e086a9698b165
+  - message_count: 801
+    topic_metadata:
+      name: /plant/wrist_wrench
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: best_effort
+      serialization_format: cdr
+      type: geometry_msgs/msg/WrenchStamped
+      type_description_hash: 
+        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
+  - message_count: 801
+    topic_metadata:
+      name: /sensors/imu
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: best_effort
+      serialization_format: cdr
+      type: sensor_msgs/msg/Imu
+      type_description_hash: 
+        RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
+  - message_count: 0
+    topic_metadata:
+      name: /sensors/wrist_wrench
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: best_effort
+      serialization_format: cdr
+      type: geometry_msgs/msg/WrenchStamped
+      type_description_hash: 
+        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
   - message_count: 13
     topic_metadata:
       name: /sensors/star_tracker
@@ -432,29 +507,6 @@ rosbag2_bagfile_information:
         RIHS01_4c0296af86e01e562e9e0405d138a01537247580076c58ea38d7923ac1045897
   - message_count: 801
     topic_metadata:
-      name: /sensors/vscmg
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 10
-        durability: volatile
-        history: keep_last
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: best_effort
-      serialization_format: cdr
-      type: spacebot_msgs/msg/VscmgState
-      type_description_hash: 
-        RIHS01_17b733d69deeecb6be51de62e9a2a1fc4d832e77c6069df42c2f8fcca32d4d72
-  - message_count: 801
-    topic_metadata:
       name: /sensors/joint_states
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -478,7 +530,7 @@ rosbag2_bagfile_information:
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
   - message_count: 801
     topic_metadata:
-      name: /sensors/imu
+      name: /sensors/vscmg
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
@@ -496,9 +548,9 @@ rosbag2_bagfile_information:
           sec: 9223372036
         reliability: best_effort
       serialization_format: cdr
-      type: sensor_msgs/msg/Imu
+      type: spacebot_msgs/msg/VscmgState
       type_description_hash: 
-        RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
+        RIHS01_17b733d69deeecb6be51de62e9a2a1fc4d832e77c6069df42c2f8fcca32d4d72
   - message_count: 801
     topic_metadata:
       name: /estimation/attitude
@@ -660,29 +712,6 @@ rosbag2_bagfile_information:
       type: spacebot_msgs/msg/ContactEstimate
       type_description_hash: 
         RIHS01_1e9d5e9f1888da6882f9012834fa5a2643cbebc6acc801aa714270c40fabcc55
-  - message_count: 801
-    topic_metadata:
-      name: /control/escape
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 10
-        durability: volatile
-        history: keep_last
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: best_effort
-      serialization_format: cdr
-      type: spacebot_msgs/msg/EscapeDirections
-      type_description_hash: 
-        RIHS01_85092d679503f2646a44734170bd453773f3b4cc418f728169a713264a48f445
   - message_count: 41
     topic_metadata:
       name: /control/mode
@@ -706,6 +735,29 @@ rosbag2_bagfile_information:
       type: spacebot_msgs/msg/ControlMode
       type_description_hash: 
         RIHS01_48ad38668d5014df350e29a528e8a5243ea14bc1aaba4235ec219abbb7a3a8f2
+  - message_count: 801
+    topic_metadata:
+      name: /control/escape
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: best_effort
+      serialization_format: cdr
+      type: spacebot_msgs/msg/EscapeDirections
+      type_description_hash: 
+        RIHS01_85092d679503f2646a44734170bd453773f3b4cc418f728169a713264a48f445
   - message_count: 801
     topic_metadata:
       name: /control/wrench
