@@ -66,6 +66,7 @@ class ObserverNode(SpacebotNode):
         res = self.stage.step(t_ns, convert.vec(vel.angular), convert.quat(m["/estimation/attitude"].quaternion),
                               convert.vec(vel.linear), js, vs,
                               convert.ee_wrench_from_msg(wr) if wr is not None else None)
+        self.report_rejections(self.stage.core.rej, t_ns)
         self.emit(self.pub_res, convert.residual_msg(res, self.stage.core.p.thresholds))
         if res.alarm_changed or self.time.every(k, self.time.alarm_rate):
             self.emit(self.pub_alarm, convert.alarm_msg(res))

@@ -148,6 +148,10 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         if p.poll() is None:
             p.kill()
             p.wait(timeout=10)
+        if name == "recorder" and record and Path(record).exists():
+            # the killed recorder's bag holds no data yet (time has not started): a fresh one
+            import shutil
+            shutil.rmtree(record)
         procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads, restart=True)
 
     def stop_all(order):
