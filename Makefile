@@ -4,7 +4,7 @@ PY     := $(VENV)/bin/python
 SB     := $(VENV)/bin/spacebot
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup demo test test-fast bench sweep clean urdf
+.PHONY: setup demo test test-fast bench sweep clean urdf filters calibrate sweeps golden
 
 setup:            ## create .venv, install pinned wheels, build spacebot_msgs (idempotent)
 	@bash scripts/setup.sh
@@ -17,6 +17,22 @@ test: setup       ## the whole test suite (what CI runs)
 
 bench: setup      ## benchmarks, one JSON object
 	@$(SB) bench
+
+filters: setup    ## 20-seed Monte Carlo of both filters (accuracy, NEES), about 1 min
+	@$(SB) filters --seeds 20 --out runs/filters_mc20.json
+
+calibrate: setup  ## record 4 contact-free bags (30 s) and calibrate thresholds from them
+	@for s in 101 102; do for sc in contact_free_motion contact_free_hold; do \
+	  rm -rf runs/calib/$$sc-$$s; $(SB) sim --scenario config/scenarios/$$sc.yaml --seed $$s --duration 30 \
+	  --record runs/calib/$$sc-$$s --quiet; done; done
+	@$(SB) calibrate runs/calib/* --out runs/calib/observer_calibrated.yaml
+
+sweeps: setup     ## the long observer checks: 20 x 60 s false alarms, 50-contact isolation sweep
+	@$(SB) sweep false-alarms --seeds 10 --out runs/false_alarms.json
+	@$(SB) sweep isolation --contacts 50 --out runs/isolation_sweep.json
+
+golden: setup     ## regenerate test/data golden bags (commit them with the change that needs it)
+	@bash scripts/make_golden.sh
 
 urdf: setup       ## regenerate config/robot.urdf from config/robot_description.yaml
 	@$(PY) -m spacebot.model.urdf_gen
