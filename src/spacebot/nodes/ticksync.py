@@ -105,9 +105,13 @@ class TickSync:
         return True
 
     def _drain(self, force: bool = False) -> None:
-        if self.realtime and self.next_k not in self.buf or (
-                self.realtime and self._missing(self.next_k)):
-            self._skip_to_complete()
+        if self.realtime and (self.next_k not in self.buf or self._missing(self.next_k)):
+            missing = self._missing(self.next_k) if self.next_k in self.buf else None
+            later_done = any(j > self.next_k and not self._missing(j) for j in self.buf)
+            if missing and later_done and all(i.optional_after_timeout for i in missing):
+                force = True               # run it without its late slow sample
+            else:
+                self._skip_to_complete()
         while self.next_k in self.buf:
             k = self.next_k
             missing = self._missing(k)
