@@ -164,7 +164,7 @@ def test_exactness_with_contact(exact_run):
         c = tr.contacts[0]
         q = robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma)
         pin.computeJointJacobians(robot.model, iso.data, q)
-        A = iso.residual_map(robot.link_joint[c.link], c.point_world, iso._gamma_inv_T(robot.centroidal(q)))
+        A = iso.residual_map(robot.link_joint[c.link], c.point_world, robot.gamma_inv_T(robot.centroidal(q)))
         true = A[:, :3] @ c.force_world
         r = np.r_[o.residual.m_ext_c, o.residual.tau_ext_star]
         assert np.linalg.norm(r - true) <= 0.01 * np.linalg.norm(true)

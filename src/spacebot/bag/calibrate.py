@@ -18,7 +18,7 @@ import yaml
 from ..config import Config
 from ..model.robot import load_robot
 from ..observer import calibration as cal
-from ..observer.isolation import Isolator, IsolatorParams, link_geometries
+from ..observer.isolation import Isolator, IsolatorParams
 from ..observer.residuals import ObserverParams
 from ..scenario import load_scenario
 from ..timing import TimeParams

@@ -311,15 +311,12 @@ class Isolator:
         d[ax] = np.sign(d[ax]) * geo.half[ax]
         return c + np.clip(d, -geo.half, geo.half)
 
-    def _gamma_inv_T(self, c):
-        return self.robot.gamma_inv_T(c)
-
     def force_map(self, q_full: np.ndarray, link: str, p_link: np.ndarray) -> np.ndarray:
         """Force columns (3 + n, 3) of J_tilde_p*^T (eq. 24) at a point of ``link`` given in
         its frame: the steady residual [m_ext_c; tau_ext_star] of a force f (in T) there
         is force_map @ f."""
         pin.computeJointJacobians(self.model, self.data, q_full)
-        GiT = self._gamma_inv_T(self.robot.com_terms(q_full, self.robot.mass_matrix(q_full)))
+        GiT = self.robot.gamma_inv_T(self.robot.com_terms(q_full, self.robot.mass_matrix(q_full)))
         jid = self.robot.link_joint[link]
         return self.residual_map(jid, self.data.oMi[jid].act(np.asarray(p_link, float)), GiT)[:, 0:3]
 
@@ -380,7 +377,7 @@ class Isolator:
         robot = self.robot
         pin.computeJointJacobians(self.model, self.data, q_full)
         ct = robot.com_terms(q_full, robot.mass_matrix(q_full))
-        GiT = self._gamma_inv_T(ct)
+        GiT = self.robot.gamma_inv_T(ct)
         r = np.concatenate((m_ext_c, tau_ext_star))
         cands: list[Candidate] = []
         jids = [robot.link_joint[link] for link in self.links]

@@ -24,7 +24,6 @@ Accuracy numbers (per run, window after ``skip_s``):
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,10 +32,12 @@ import pinocchio as pin
 from ..config import Config
 from ..model.robot import load_robot
 from ..plant.plant import Plant, PlantParams
-from ..scenario import Scenario, load_scenario
+from ..scenario import Scenario
 from ..sensors.models import SensorParams
 from ..timing import TimeParams
 from .pipeline import Pipeline
+from .pool import run_parallel
+from .sim import load_run_scenario
 
 
 @dataclass
@@ -86,12 +87,10 @@ def run_filters(cfg: Config, scenario: Scenario, seed: int, duration: float | No
         if ae.initialised and ve.initialised:
             e_th = _rot_err(ae.quat_tb, tr.quat_tb)
             e_b = st.gyro_bias - ae.gyro_bias
-            ea = np.r_[e_th, e_b]
             p_bt = -pin.Quaternion(tr.quat_tb).toRotationMatrix().T @ tr.p_tb
-            ev = np.r_[p_bt - ve.p_bt, tr.v_b - ve.v_b, st.accel_bias - ve.accel_bias]
             rows.append((t_ns * 1e-9, e_th, e_b, np.sqrt(np.diag(ae.P)[3:6]),
-                         float(ea @ np.linalg.solve(ae.P[0:6, 0:6], ea)), tr.v_b - ve.v_b,
-                         float(ev @ np.linalg.solve(ve.P[0:9, 0:9], ev)),
+                         pipe.attitude.core.nees(tr.quat_tb, st.gyro_bias), tr.v_b - ve.v_b,
+                         pipe.velocity.core.nees(p_bt, tr.v_b, st.accel_bias),
                          float(np.sqrt(np.trace(ve.P[3:6, 3:6]))), float(np.sqrt(np.trace(ae.P[0:3, 0:3])))))
         if k < n:
             plant.step_tick(cmd)
@@ -121,32 +120,17 @@ def run_summary(r: FilterRun, skip_s: float) -> dict:
 def _one(args):
     config_dir, scenario_path, seed, duration = args
     cfg = Config(config_dir)
-    sc = load_scenario(scenario_path, link_names=tuple(load_robot(cfg, with_vscmg=False).robot.contact_links))
-    return seed, run_filters(cfg, sc, seed, duration)
+    return seed, run_filters(cfg, load_run_scenario(cfg, scenario_path), seed, duration)
 
 
 def monte_carlo(scenario_path: str, seeds: list[int], duration: float | None = None, skip_s: float = 5.0,
                 config_dir=None, jobs: int | None = None, progress: bool = False) -> dict:
     """Runs every seed (``jobs`` processes), returns per-seed summaries and the NEES test."""
-    from concurrent.futures import ProcessPoolExecutor
-
     from scipy.stats import chi2
     cfg = Config(config_dir)
     sigma_st = SensorParams.from_config(cfg).st_sigma
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(seeds)))
     work = [(config_dir, scenario_path, s, duration) for s in seeds]
-    runs: dict[int, FilterRun] = {}
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(seeds), unit="seed", desc="filters", leave=False)
-    with ProcessPoolExecutor(jobs) as ex:
-        for seed, r in ex.map(_one, work):
-            runs[seed] = r
-            if bar is not None:
-                bar.update(1)
-    if bar is not None:
-        bar.close()
+    runs: dict[int, FilterRun] = dict(run_parallel(_one, work, jobs, progress, "filters", "seed"))
     per_seed = {s: run_summary(runs[s], skip_s) for s in seeds}
     n_t = min(len(r.t) for r in runs.values())
     t = runs[seeds[0]].t[:n_t]

@@ -134,9 +134,17 @@ class Simulation:
         return SimResult(metrics, trace, self.plant)
 
 
+def contact_link_names(cfg: Config) -> tuple[str, ...]:
+    """The robot's contact links (what a scenario's contact may name)."""
+    return tuple(load_robot(cfg, with_vscmg=False).robot.contact_links)
+
+
+def load_run_scenario(cfg: Config, path) -> Scenario:
+    """A scenario file validated against this robot's links."""
+    return load_scenario(path, link_names=contact_link_names(cfg))
+
+
 def run_sim(scenario_path: str, seed=None, duration=None, record=None, config_dir=None,
             progress=False) -> SimResult:
     cfg = Config(config_dir)
-    robot_links = tuple(load_robot(cfg, with_vscmg=False).robot.contact_links)
-    sc = load_scenario(scenario_path, link_names=robot_links)
-    return Simulation(cfg, sc, seed, duration, record, progress).run()
+    return Simulation(cfg, load_run_scenario(cfg, scenario_path), seed, duration, record, progress).run()

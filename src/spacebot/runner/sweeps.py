@@ -19,41 +19,24 @@ isolation
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from ..config import Config
 from ..model.robot import load_robot
-from ..scenario import load_scenario, parse_scenario
+from ..scenario import parse_scenario
+from .pool import run_parallel
+from .sim import contact_link_names, load_run_scenario
 
 SWEEP_LINKS = ("base_link", "link1", "link2", "link3", "link4", "link5", "link6")
-
-
-def _pool(fn, work, jobs, progress, desc):
-    from concurrent.futures import ProcessPoolExecutor
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(work)))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(work), unit="run", desc=desc, leave=False)
-    out = []
-    with ProcessPoolExecutor(jobs) as ex:
-        for r in ex.map(fn, work):
-            out.append(r)
-            if bar is not None:
-                bar.update(1)
-    if bar is not None:
-        bar.close()
-    return out
 
 
 def _false_alarm_run(args):
     from .sim import Simulation
     config_dir, path, seed, duration = args
     cfg = Config(config_dir)
-    sc = load_scenario(path, link_names=tuple(load_robot(cfg, with_vscmg=False).robot.contact_links))
+    sc = load_run_scenario(cfg, path)
     sim = Simulation(cfg, sc, seed=seed, duration=duration)
     thr = sim.pipeline.observer.core.p.thresholds
     peak = np.zeros(thr.size)
@@ -73,7 +56,7 @@ def false_alarm_sweep(scenarios: list[str], seeds: list[int], duration: float | 
                       config_dir=None, jobs=None, progress=False) -> dict:
     from ..observer.calibration import component_names
     work = [(config_dir, s, seed, duration) for s in scenarios for seed in seeds]
-    rows = _pool(_false_alarm_run, work, jobs, progress, "false alarms")
+    rows = run_parallel(_false_alarm_run, work, jobs, progress, "false alarms")
     names = component_names(7)
     for r in rows:
         r["peak_component"] = names[r["peak_component"]]
@@ -114,7 +97,7 @@ def _isolation_run(args):
     from .sim import Simulation
     config_dir, i, contact, noise = args
     cfg = Config(config_dir)
-    links = tuple(load_robot(cfg, with_vscmg=False).robot.contact_links)
+    links = contact_link_names(cfg)
     doc = {"name": f"isolation_sweep_{i}", "duration": contact["start"] + contact["duration"] + 0.2,
            "seed": 1000 + i, "noise": noise, "actuator_nonidealities": True, "controller": "hold",
            "contacts": [contact]}
@@ -130,8 +113,8 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
                     noise: bool = True) -> dict:
     cfg = Config(config_dir)
     contacts = random_contacts(n, seed, cfg)
-    rows = _pool(_isolation_run, [(config_dir, i, c, noise) for i, c in enumerate(contacts)], jobs, progress,
-                 "isolation")
+    rows = run_parallel(_isolation_run, [(config_dir, i, c, noise) for i, c in enumerate(contacts)], jobs,
+                        progress, "isolation")
     right = [r["isolated_link"] == r["link"] for r in rows]
     err = np.array([r["isolation_error_max_m"] if r["isolation_error_max_m"] is not None else np.inf
                     for r in rows])
