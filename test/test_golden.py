@@ -95,7 +95,8 @@ def test_golden_replay_in_process(name):
 
 @pytest.mark.dds
 def test_golden_replay_over_dds(tmp_path):
-    """spacebot replay -> observer and isolator nodes -> the recorded outputs."""
+    """spacebot replay (lock-step on /isolator/contact: lossless) -> observer and
+    isolator nodes -> the recorded outputs, every tick."""
     pytest.importorskip("rclpy")
     import rclpy
     from spacebot_msgs.msg import ContactEstimate, Residual
@@ -120,7 +121,8 @@ def test_golden_replay_over_dds(tmp_path):
                                          or node.count_publishers("/isolator/contact") < 1):
             rclpy.spin_once(node, timeout_sec=0.1)
         rp = subprocess.Popen([str(Path(sys.executable).parent / "spacebot"), "replay", str(bag),
-                               "--topics", *INPUTS, "--rate", "0.25", "--wait", "60"],
+                               "--topics", *INPUTS, "--rate", "0", "--wait", "60",
+                               "--sync", "/isolator/contact"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline, t_end = time.time() + 120, None
         while time.time() < deadline:

@@ -109,7 +109,8 @@ def cmd_sweep(args) -> int:
 
 def cmd_replay(args) -> int:
     from .nodes.replay import replay
-    counts = replay(args.bag, args.topics, args.rate, args.clock, args.wait, progress=sys.stderr.isatty())
+    counts = replay(args.bag, args.topics, args.rate, args.clock, args.wait, progress=sys.stderr.isatty(),
+                    sync=args.sync)
     print(json.dumps({"published": counts}, indent=2))
     return 0
 
@@ -190,6 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1.0, help="speed factor of bag time (0: as fast as possible)")
     p.add_argument("--clock", action="store_true", help="also publish /clock from bag time")
     p.add_argument("--wait", type=float, default=5.0, metavar="S", help="wait this long for subscribers first")
+    p.add_argument("--sync", default=None, metavar="TOPIC", help="lock-step: wait for TOPIC stamped at each "
+                   "instant before the next, re-sending until it comes (lossless replay into the nodes)")
     p.set_defaults(func=cmd_replay)
     p = sub.add_parser("recover", help="rebuild a bag whose recorder was killed (SIGKILL)")
     p.add_argument("bag")
@@ -206,7 +209,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, FileNotFoundError, FileExistsError, ValueError) as exc:
+    except (ConfigError, FileNotFoundError, FileExistsError, ValueError, TimeoutError) as exc:
         print(f"spacebot {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -25,7 +25,14 @@ REPLAY_QOS_DEPTH = 1000      # reliable topics: keep-last depth of the replay's 
 
 
 def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, clock: bool = False,
-           wait_s: float = 5.0, progress: bool = False) -> dict[str, int]:
+           wait_s: float = 5.0, progress: bool = False, sync: str | None = None,
+           sync_timeout: float = 0.5) -> dict[str, int]:
+    """Re-publish ``bag`` (module docstring). With ``sync`` (a topic the replayed nodes
+    publish, e.g. /isolator/contact) the replay is lock-step like the plant: after the
+    messages of one instant it waits for ``sync`` stamped at that instant, and re-sends
+    them every ``sync_timeout`` s until it comes (the nodes' TickSync fills a lost input,
+    or re-publishes the outputs of a tick already done), so nothing is lost to best-effort
+    delivery. Returns the messages published per topic (re-sends not counted)."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
@@ -35,6 +42,7 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
     from ..topics import BY_NAME
     from .common import msg_class, qos_for
     from .convert import time_msg
+    from .recorder_node import stamp_ns
 
     bag = Path(bag)
     if not bag.exists():
@@ -62,6 +70,13 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
                 pubs[c.topic] = node.create_publisher(msg_class(c.msgtype), c.topic, qos)
                 counts[c.topic] = 0
             clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
+            synced = {"t": -1}
+            if sync:
+                if sync not in BY_NAME:
+                    raise ValueError(f"--sync: {sync} is not a topic of the suite")
+                node.create_subscription(msg_class(BY_NAME[sync].type), sync,
+                                         lambda raw: synced.__setitem__("t", max(synced["t"], stamp_ns(raw))),
+                                         qos_for(sync), raw=True)
             deadline = time.monotonic() + wait_s
             while time.monotonic() < deadline and any(p.get_subscription_count() == 0 for p in pubs.values()):
                 rclpy.spin_once(node, timeout_sec=0.05)
@@ -70,22 +85,47 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
             if progress:
                 from tqdm import tqdm
                 bar = tqdm(total=total, unit="msg", desc=f"replay {bag.name}", leave=False)
-            t_bag0, t_wall0, last_t = None, time.monotonic(), None
+            t_bag0, t_wall0 = None, time.monotonic()
+            group: list = []            # the messages of one log instant
+
+            def flush():
+                if not group:
+                    return
+                t_g = group[0][1]
+                if clock_pub is not None:
+                    clock_pub.publish(Clock(clock=time_msg(t_g)))
+                for topic, _, data in group:
+                    pubs[topic].publish(data)
+                    rclpy.spin_once(node, timeout_sec=0.0)
+                tries = 0
+                while sync and synced["t"] < t_g:
+                    t_sent = time.monotonic()
+                    while synced["t"] < t_g and time.monotonic() - t_sent < sync_timeout:
+                        rclpy.spin_once(node, timeout_sec=0.005)
+                    if synced["t"] >= t_g:
+                        break
+                    tries += 1
+                    if tries > 20:
+                        raise TimeoutError(f"--sync {sync}: nothing stamped {t_g * 1e-9:.3f} s after "
+                                           f"{tries} re-sends (are the nodes running?)")
+                    for topic, _, data in group:
+                        pubs[topic].publish(data)
+                group.clear()
+
             for conn, t_ns, raw in reader.messages(connections=conns):
+                if group and t_ns != group[0][1]:
+                    flush()
                 if t_bag0 is None:
                     t_bag0 = t_ns
-                if rate > 0:
+                if rate > 0 and not group:
                     due = t_wall0 + (t_ns - t_bag0) * 1e-9 / rate
                     while (dt := due - time.monotonic()) > 0:
                         time.sleep(min(dt, 0.01))
-                if clock_pub is not None and t_ns != last_t:
-                    clock_pub.publish(Clock(clock=time_msg(t_ns)))
-                last_t = t_ns
-                pubs[conn.topic].publish(bytes(raw))
+                group.append((conn.topic, t_ns, bytes(raw)))
                 counts[conn.topic] += 1
                 if bar is not None:
                     bar.update(1)
-                rclpy.spin_once(node, timeout_sec=0.0)
+            flush()
             if bar is not None:
                 bar.close()
             # let reliable publishers hand their queues to the subscribers before exit
