@@ -14,10 +14,10 @@
       # [N m]; isolation weights every component by its inverse (gyro-based m_ext_c is
       # much quieter than the torque-sensor-based tau*). `spacebot calibrate` measures it.
       residual_sigma: [0.006, 0.006, 0.006, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045]
-      refine: true              # leastsq refinement of the chosen point on the surface
-      fuse: true                # fuse the point over time in the link frame (|f|^2 weights)
-      track: false              # every candidate keeps a point refined each sample (Gauss-Newton) for its evidence; off: the base's big box then wins collision_handling (see README)
-      delta_cap: 10.0           # cap of one sample's weighted delta in that evidence (in residual_sigma units)
-      thrust_sigma: 1.0         # per-axis std of the thrusters' force deviation from command [N] (0: ignore)
-      link_memory: 0.5          # time constant of the per-link delta^2 evidence for the link choice [s] (0: per sample, as the paper)
+      # Episode likelihood (beyond the paper; 0 = the paper's per-sample choice): every link
+      # scored by eq. (30) summed over the samples of the last episode_window seconds, one
+      # kept every episode_period, the point fixed on the link and the force free per sample.
+      episode_window: 1.0       # [s]
+      episode_period: 0.025     # [s]
+      thrust_sigma: 0.5         # std of one thruster's force deviation from its command [N] (0: ignore)
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient

@@ -7,23 +7,34 @@ of p, eq. 3) and the residuals as ``[f_ext_t; m_ext_c; tau*_ext] = Gamma^-T tau_
 (3 + n) x 6 matrix; eq. (25) inverts it by least squares, reporting rank deficiency
 (smallest singular value below ``rank_tol`` times the largest) instead of garbage.
 
-Isolation. For every link that can be hit: the wrench at the link origin by eq. (27);
-the line of action by eqs. (28)-(29), ``s = (f x m) / |f|^2 + d f/|f|``; its entry point
-into the link's collision geometry from the URDF (cylinder or box), i.e. the first
-intersection met moving along +f, where the force pushes into the surface (when the
-line misses, the surface point nearest to the line, flagged); and delta of eq. (30),
-``|J_tilde*^T(p) [f; 0] - [m_hat; tau_hat*]|``. The candidate of least delta wins; its
-force is then re-estimated with the point known and a pure force (3 unknowns), and
-``f_hat_ext_t`` (eq. 59) and ``tau_hat_ext`` (eq. 61) follow.
+Isolation, the paper's way (``episode_window: 0``). For every link that can be hit: the
+wrench at the link origin by eq. (27); the line of action by eqs. (28)-(29),
+``s = (f x m) / |f|^2 + d f/|f|``; its entry point into the link's collision geometry
+from the URDF (cylinder or box), i.e. the first intersection met moving along +f, where
+the force pushes into the surface (when the line misses, the surface point nearest to
+the line, flagged); and delta of eq. (30), ``|J_tilde*^T(p) [f; 0] - [m_hat; tau_hat*]|``.
+The candidate of least delta wins; its force is then re-estimated with the point known
+and a pure force (3 unknowns), and ``f_hat_ext_t`` (eq. 59) and ``tau_hat_ext``
+(eq. 61) follow.
 
-Beyond the paper (config/observer.yaml ``isolator``): every residual component is
-weighted by the inverse of its noise level (``residual_sigma``); the point is refined
-on the candidate surface by least squares, minimising the weighted delta with the
-force re-estimated at each trial point (variable projection); and, since the contact
-point is fixed on the link (the paper's own assumption), the point is fused over time
-in the link frame with weights |f|^2 (its information grows with the force squared),
-restarting when the isolated link changes or the alarm clears. The link itself is chosen
-on the evidence accumulated since the alarm began (``link_memory``, see ``_choose``).
+Isolation over the episode (beyond the paper; the default, config/observer.yaml
+``isolator``). The paper assumes one contact point, fixed on its link, while the alarm
+lasts. The isolator therefore scores each link by the maximum likelihood of the whole
+episode rather than of one sample: with the residual whitened (``residual_sigma`` and
+the thrusters' unknown deviation from their command, see ``_whitening``), the negative
+log-likelihood of a point p of link L is
+
+    D_L(p) = sum_k min_f_k |W_k (J_tilde*_k^T(p) [f_k; 0] - r_k)|^2       (eq. 30 summed)
+
+over the samples k of the last ``episode_window`` seconds (one every ``episode_period``;
+the force f_k may change from sample to sample, the point may not). Each link keeps its
+point and moves it every tick by a Gauss-Newton step of D_L on its surface (variable
+projection: f_k eliminated in closed form), starting from the better of its point and
+this sample's eq. (27)-(29) entry point; a point where the force would pull the surface
+(outward on average) is refused, the paper's "pushes into the surface" made a
+constraint. The link of least D_L wins: every link has the same two surface
+coordinates, so this is the generalised likelihood-ratio choice, and one noisy sample
+cannot flip it. The evidence restarts when the alarm clears.
 """
 from __future__ import annotations
 
@@ -32,37 +43,36 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from scipy.optimize import leastsq
-
 from ..config import Config
-from ..model.robot import RobotModel, cross, skew
+from ..model.robot import RobotModel, skew
+from .episode_kernel import (episode_cost, episode_derivatives, surface_entry, surface_frame,
+                             surface_project, warm_up)
 
 
 @dataclass(frozen=True)
 class IsolatorParams:
     residual_sigma: np.ndarray     # (3 + n,) [N m]
-    refine: bool
-    fuse: bool
     rank_tol: float
-    link_memory: float = 0.0       # [s] time constant of the per-link delta^2 evidence (0: per sample)
-    track: bool = False            # per-link recursive point estimate (see Isolator._track)
-    delta_cap: float = np.inf      # per-sample cap of a link's weighted delta in its evidence
-    thrust_sigma: float = 0.0      # [N] per-axis std of the thrusters' deviation from command
+    episode_window: float = 0.0    # [s] evidence window of the episode likelihood (0: per sample, the paper)
+    episode_period: float = 0.025  # [s] spacing of the samples kept in that window
+    thrust_sigma: float = 0.0      # [N] std of one thruster's force deviation from command (0: ignore)
+    thruster_wrench_b: np.ndarray | None = None   # (6, N_thr) force and torque about B per unit thrust
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "IsolatorParams":
+        from ..plant.thrusters import ThrusterParams
         s = cfg.section("isolator")
         return cls(residual_sigma=s.vector("residual_sigma", 3 + n_arm, positive=True),
-                   refine=s.bool("refine"), fuse=s.bool("fuse"),
                    rank_tol=s.float("rank_tol", positive=True),
-                   link_memory=s.float("link_memory", nonneg=True), track=s.bool("track"),
-                   delta_cap=s.float("delta_cap", positive=True),
-                   thrust_sigma=s.float("thrust_sigma", nonneg=True))
+                   episode_window=s.float("episode_window", nonneg=True),
+                   episode_period=s.float("episode_period", positive=True),
+                   thrust_sigma=s.float("thrust_sigma", nonneg=True),
+                   thruster_wrench_b=ThrusterParams.from_config(cfg).wrench_matrix())
 
     @classmethod
     def unweighted(cls, n_arm: int) -> "IsolatorParams":
-        """The paper's plain eqs. (25)-(30): no weights, no refinement, no fusion."""
-        return cls(np.ones(3 + n_arm), False, False, 1e-6, 0.0, False)
+        """The paper's plain eqs. (25)-(30): no weights, one sample at a time."""
+        return cls(np.ones(3 + n_arm), 1e-6)
 
 
 @dataclass
@@ -94,58 +104,101 @@ def link_geometries(robot: RobotModel) -> dict[str, Geometry]:
     return out
 
 
-def _slab(o, d, lo, hi):
-    """Entry/exit parameters of the line o + t d through lo <= x <= hi (per axis)."""
-    t0, t1 = -np.inf, np.inf
-    for i in range(len(o)):
-        if abs(d[i]) < 1e-15:
-            if o[i] < lo[i] or o[i] > hi[i]:
-                return None
-            continue
-        a, b = (lo[i] - o[i]) / d[i], (hi[i] - o[i]) / d[i]
-        t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
-    return (t0, t1) if t0 <= t1 else None
+class Surfaces:
+    """The candidate links' collision surfaces, in their link frames, evaluated for all
+    links at once on stacks of points P (L, k, 3) (compiled: observer/episode_kernel.py).
+    The surface that can be hit is a cylinder's lateral surface (its end caps are the
+    joints) or a box's faces."""
+
+    def __init__(self, geoms: list[Geometry]):
+        self.kind = np.array([0 if g.kind == "cylinder" else 1 for g in geoms], np.int64)
+        self.center = np.stack([g.center for g in geoms]).astype(float)
+        self.radius = np.array([g.radius for g in geoms], float)
+        self.hl = np.array([g.length / 2.0 for g in geoms], float)
+        self.half = np.stack([g.half if g.kind == "box" else np.ones(3) for g in geoms]).astype(float)
+
+    def project(self, P: np.ndarray) -> np.ndarray:
+        """Nearest surface point (a cylinder's lateral surface; the box face nearest to P)."""
+        return surface_project(self.kind, self.center, self.radius, self.hl, self.half, np.ascontiguousarray(P, float))
+
+    def normals(self, P: np.ndarray) -> np.ndarray:
+        """Outward unit normals (L, k, 3) at surface points P."""
+        return self.frame(P)[0]
+
+    def frame(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(outward normals (L, k, 3), unit tangents (L, k, 3, 2)) at surface points P."""
+        return surface_frame(self.kind, self.center, self.half, np.ascontiguousarray(P, float))
+
+    def entry(self, O: np.ndarray, Dv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First point where each line O + t Dv (L, 3), Dv unit, enters its link's solid
+        moving along +Dv (the force pushes into the surface there): (points (L, 3), hit
+        (L,)); on a miss, the surface point nearest to the line."""
+        return surface_entry(self.kind, self.center, self.radius, self.hl, self.half,
+                             np.ascontiguousarray(O, float), np.ascontiguousarray(Dv, float))
 
 
-def entry_point(geo: Geometry, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, bool]:
-    """First point where the line o + t d (d unit) enters the solid moving along +d.
-    Returns (point, hit); on a miss, the surface point nearest to the line."""
-    c = geo.center
-    if geo.kind == "box":
-        span = _slab(o - c, d, -geo.half, geo.half)
-        if span is not None:
-            return o + span[0] * d, True
-        t = float(np.clip(-(o - c) @ d, -10, 10))
-        p = np.clip(o + t * d - c, -geo.half, geo.half)
-        return c + p, False
-    # cylinder along z: radial quadratic, then the end caps
-    r, hl = geo.radius, geo.length / 2.0
-    oc = o - c
-    a = d[0] ** 2 + d[1] ** 2
-    cands = []
-    if a > 1e-15:
-        b = 2 * (oc[0] * d[0] + oc[1] * d[1])
-        cc = oc[0] ** 2 + oc[1] ** 2 - r ** 2
-        disc = b * b - 4 * a * cc
-        if disc >= 0:
-            for t in ((-b - np.sqrt(disc)) / (2 * a), (-b + np.sqrt(disc)) / (2 * a)):
-                if abs(oc[2] + t * d[2]) <= hl + 1e-12:
-                    cands.append(t)
-    if abs(d[2]) > 1e-15:
-        for zc in (-hl, hl):
-            t = (zc - oc[2]) / d[2]
-            if (oc[0] + t * d[0]) ** 2 + (oc[1] + t * d[1]) ** 2 <= r ** 2 + 1e-12:
-                cands.append(t)
-    if cands:
-        return o + min(cands) * d, True
-    # miss: nearest point of the line to the axis segment, projected on the surface
-    t = -(oc[0] * d[0] + oc[1] * d[1]) / a if a > 1e-15 else 0.0
-    p = oc + t * d
-    z = np.clip(p[2], -hl, hl)
-    radial = p[:2]
-    nr = np.linalg.norm(radial)
-    radial = radial / nr * r if nr > 1e-12 else np.array([r, 0.0])
-    return c + np.array([radial[0], radial[1], z]), False
+_E = np.stack([skew(e) for e in np.eye(3)])        # [e_j]^, so that [p]^ = sum_j p_j _E[j]
+
+
+class _Episode:
+    """Ring buffer of the samples of the episode likelihood, all candidate links.
+
+    A sample is kept in its link frames: with Af, Am the force and moment columns of
+    W J_tilde*^T at a link origin (W the whitening), b = W r and R the link rotation, a
+    pure force f_l (link axes) at the link-frame point p gives the whitened residual
+    A(p) f_l - b with A(p) = Af R + Am R [p]^. Then A^T A and A^T b are polynomials in p
+    whose coefficients are fixed per sample:
+
+        A^T A = C0 + sum_j p_j C1_j + sum_ij p_i p_j C2_ij,   A^T b = c0 + sum_j p_j c1_j
+
+    with C0 = Gff, C1_j = Gfm E_j + (Gfm E_j)^T, C2_ij = -E_i Gmm E_j, c0 = cf,
+    c1_j = -E_j cm (Gff = (Af R)^T Af R, Gfm = (Af R)^T Am R, Gmm = (Am R)^T Am R,
+    cf = (Af R)^T b, cm = (Am R)^T b, E_j = [e_j]^). The buffer stores them as
+    C (L, N, 13, 9) against phi(p) = [1, p, p (x) p] and c (L, N, 4, 3) against [1, p]
+    (evaluated by the compiled loops of observer/episode_kernel.py); Gfm, Gmm (L, N, 3, 3), cm (L, N, 3) and bb = b^T b (N,) serve the gradient
+    and the Gauss-Newton matrix."""
+
+    def __init__(self, n_links: int, n_max: int):
+        self.C = np.zeros((n_links, n_max, 13, 9))
+        self.C[:, :, 0] = np.eye(3).ravel()    # an empty slot: A^T A = E, A^T b = 0, no residual
+        self.c = np.zeros((n_links, n_max, 4, 3))
+        self.Gfm = np.zeros((n_links, n_max, 3, 3))
+        self.Gmm = np.zeros((n_links, n_max, 3, 3))
+        self.cm = np.zeros((n_links, n_max, 3))
+        self.bb = np.zeros(n_max)
+        self.t = np.full(n_max, -np.inf)
+        self.next = 0               # slot of the next committed sample
+        self.t_commit = -np.inf     # time of the last committed sample [s]
+        self.slot = -1              # slot of the newest sample
+
+    def add(self, t: float, period: float, Af, Am, b, R) -> None:
+        """Store a sample (Af, Am (L, m, 3), b (m,), R (L, 3, 3)); it is kept (committed)
+        when ``period`` has passed since the last kept one, otherwise it only stands in as
+        the newest sample until the next."""
+        if t - self.t_commit >= period - 1e-9 or self.slot < 0:
+            self.slot = self.next
+            self.next = (self.next + 1) % self.t.size
+            self.t_commit = t
+        k = self.slot
+        AfR, AmR = Af @ R, Am @ R
+        AfT, AmT = AfR.swapaxes(1, 2), AmR.swapaxes(1, 2)
+        Gff, Gfm, Gmm = AfT @ AfR, AfT @ AmR, AmT @ AmR
+        cf, cm = AfT @ b, AmT @ b
+        L = Af.shape[0]
+        GfmE = Gfm[:, None] @ _E                                   # (L, 3, 3, 3)
+        C1 = GfmE + GfmE.swapaxes(-1, -2)
+        C2 = -(_E[None, :, None] @ Gmm[:, None, None] @ _E[None, None, :])   # (L, 3, 3, 3, 3)
+        self.C[:, k, 0] = Gff.reshape(L, 9)
+        self.C[:, k, 1:4] = C1.reshape(L, 3, 9)
+        self.C[:, k, 4:13] = C2.reshape(L, 9, 9)
+        self.c[:, k, 0] = cf
+        self.c[:, k, 1:4] = -(_E[None] @ cm[:, None, :, None])[..., 0]
+        self.Gfm[:, k], self.Gmm[:, k], self.cm[:, k], self.bb[k], self.t[k] = Gfm, Gmm, cm, b @ b, t
+
+    @property
+    def count(self) -> int:
+        """Samples held (the ring keeps the last n_max: the evidence window)."""
+        return int(np.isfinite(self.t).sum())
 
 
 @dataclass
@@ -157,7 +210,6 @@ class Candidate:
     force_world: np.ndarray       # from eq. (27)
     hit: bool
     rank_ok: bool
-    evidence_delta: float | None = None   # delta at the link's tracked point (track: true)
 
 
 @dataclass
@@ -177,139 +229,45 @@ class ContactEstimate:
 class Isolator:
     """Eqs. (25)-(30) over the candidate links, at the measured configuration."""
 
+    #: step lengths tried along the Gauss-Newton direction
+    LINE_SEARCH = (1.0, 0.5, 0.2)
+    #: largest surface step of one Gauss-Newton iteration [m]
+    MAX_STEP = 0.05
+
     def __init__(self, robot: RobotModel, params: IsolatorParams | None = None):
         self.p = params or IsolatorParams.unweighted(robot.n_arm)
         self.w = 1.0 / self.p.residual_sigma
         self.W = np.diag(self.w)       # whitening of the residual, set per sample (_whitening)
-        rank_tol = self.p.rank_tol
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
         self.geoms = link_geometries(robot)
         self.links = [l for l in robot.robot.contact_links if l in self.geoms]
-        self.rank_tol = rank_tol
+        self.rank_tol = self.p.rank_tol
         self.arm = robot.idx_v_arm
         self.rows = np.r_[3:6, self.arm]      # m_ext_c and tau*_ext rows of Gamma^-T tau
+        self.surfaces = Surfaces([self.geoms[l] for l in self.links])
+        warm_up()           # compile or load the kernels now, not at the first alarm
+        # the ring holds the evidence window: window / period samples plus the newest
+        self._n_max = int(np.floor(self.p.episode_window / self.p.episode_period + 1e-9)) + 1
         self.reset()
 
     def reset(self) -> None:
-        """Forget the fused point (call when the alarm clears)."""
-        self._evidence: dict[str, float] = {}     # per-link discounted sum of delta^2
-        self._tracked: dict[str, np.ndarray] = {}   # per-link tracked point (link frame)
-        self._t_ns: int | None = None
-        self._restart_fusion(None)
-
-    def _restart_fusion(self, link: str | None) -> None:
-        self._fused_link = link
-        self._sum_w = 0.0
-        self._sum_wp = np.zeros(3)
+        """Forget the episode (call when the alarm clears)."""
+        self._ep = _Episode(len(self.links), self._n_max)
+        self._points = np.full((len(self.links), 3), np.nan)     # per link, link frame [m]
 
     def _force_at(self, A_o: np.ndarray, r_w: np.ndarray, r: np.ndarray):
         """Weighted pure-force LSQ at offset r_w (world-aligned, from the joint origin):
-        A_f(p) = A_o,f + A_o,m [r_w]^  (a force at p = that force plus r_w x f at o)."""
+        A_f(p) = A_o,f + A_o,m [r_w]^  (a force at p = that force plus r_w x f at o).
+        Returns (f, weighted residual)."""
         W = self.W
-        return self._force_at_w(W @ A_o[:, 0:3], W @ A_o[:, 3:6], W @ r, r_w)
-
-    @staticmethod
-    def _force_at_w(Af_w: np.ndarray, Am_w: np.ndarray, b_w: np.ndarray, r_w: np.ndarray):
-        """:meth:`_force_at` on pre-weighted blocks (the refinement's inner loop)."""
-        A_f = Af_w + Am_w @ skew(r_w)
-        # normal equations of the 3-unknown LSQ (A_f is (3 + n) x 3, well conditioned in
-        # the weighted units; 5x cheaper than lstsq's SVD on the hot path of the refinement)
+        A_f = W @ (A_o[:, 0:3] + A_o[:, 3:6] @ skew(r_w))
+        b_w = W @ r
+        # normal equations of the 3-unknown LSQ ((3 + n) x 3, well conditioned in the
+        # weighted units; 5x cheaper than lstsq's SVD)
         f = np.linalg.solve(A_f.T @ A_f, A_f.T @ b_w)
         return f, A_f @ f - b_w
-
-    def _surface_param(self, link: str, p_l: np.ndarray):
-        """(point(x), x0): a 2-parameter chart of the link surface around p_l (cylinder:
-        angle and height on the lateral surface; box: the two in-face coordinates of
-        p_l's face), or None when p_l is on a cylinder's end cap (kept as is)."""
-        geo = self.geoms[link]
-        c = geo.center
-        if geo.kind == "cylinder":
-            hl, rad = geo.length / 2.0, geo.radius
-            if abs(p_l[2] - c[2]) >= hl - 1e-9:
-                return None
-
-            def point(x):
-                return c + np.array([rad * np.cos(x[0]), rad * np.sin(x[0]), min(max(float(x[1]), -hl), hl)])
-            return point, np.array([np.arctan2(p_l[1] - c[1], p_l[0] - c[0]), p_l[2] - c[2]])
-        rel = (p_l - c) / geo.half
-        ax = int(np.argmax(np.abs(rel)))
-        other = [i for i in range(3) if i != ax]
-        face = np.sign(rel[ax]) * geo.half[ax]
-        lo, hi = -geo.half[other], geo.half[other]
-
-        def point(x):
-            p = np.empty(3)
-            p[ax] = face
-            p[other] = np.clip(x, lo, hi)
-            return c + p
-        return point, (p_l - c)[other]
-
-    def _refine(self, link: str, X, A_o: np.ndarray, r: np.ndarray, p_l: np.ndarray) -> np.ndarray:
-        """Minimise the weighted delta (force re-estimated at each trial point: variable
-        projection) over the link surface near p_l."""
-        chart = self._surface_param(link, p_l)
-        if chart is None:
-            return p_l
-        point, x0 = chart
-        R = X.rotation
-        W = self.W
-        Af_w, Am_w, b_w = W @ A_o[:, 0:3], W @ A_o[:, 3:6], W @ r
-        # MINPACK's lmdif through scipy.optimize.leastsq: the same Levenberg-Marquardt as
-        # least_squares(method="lm") with ~0.1 ms instead of ~0.8 ms of per-call overhead
-        # (full_output: an iteration cap reached is not an error here -- the best point so
-        # far is still a surface point no worse than the start)
-        x = leastsq(lambda x: self._force_at_w(Af_w, Am_w, b_w, R @ point(x))[1], x0, xtol=1e-8,
-                    maxfev=100, full_output=True)[0]
-        return point(np.atleast_1d(x))
-
-    def _track(self, link: str, X, A_o: np.ndarray, r: np.ndarray, p_entry: np.ndarray,
-               delta_entry: float) -> tuple[np.ndarray, float]:
-        """Per-link recursive point estimate: from the better of this sample's entry point
-        and the link's tracked point, one damped Gauss-Newton step of the weighted
-        variable-projection delta on the surface chart. Returns (point, delta)."""
-        R = X.rotation
-        W = self.W
-        Af_w, Am_w, b_w = W @ A_o[:, 0:3], W @ A_o[:, 3:6], W @ r
-
-        def err(p):
-            return self._force_at_w(Af_w, Am_w, b_w, R @ p)[1]
-        p0, d0 = p_entry, delta_entry
-        prev = self._tracked.get(link)
-        if prev is not None:
-            e_prev = float(np.linalg.norm(err(prev)))
-            if e_prev < d0:
-                p0, d0 = prev, e_prev
-        chart = self._surface_param(link, p0)
-        if chart is not None:
-            point, x0 = chart
-            e0 = err(point(x0))
-            h = 1e-4                                  # [rad] or [m]
-            J = np.column_stack([(err(point(x0 + h * np.eye(2)[i])) - e0) / h for i in range(2)])
-            JtJ = J.T @ J
-            step = -np.linalg.solve(JtJ + 1e-9 * np.trace(JtJ) * np.eye(2) + 1e-300 * np.eye(2), J.T @ e0)
-            p1 = point(x0 + step)
-            d1 = float(np.linalg.norm(err(p1)))
-            d_chart = float(np.linalg.norm(e0))
-            p0, d0 = (p1, d1) if d1 < d_chart else (point(x0), d_chart)
-        self._tracked[link] = p0
-        return p0, d0
-
-    def _project(self, link: str, p_l: np.ndarray) -> np.ndarray:
-        """Nearest point of the link surface (lateral surface for a cylinder)."""
-        geo = self.geoms[link]
-        c = geo.center
-        if geo.kind == "cylinder":
-            d = p_l - c
-            rad = np.linalg.norm(d[:2])
-            if rad < 1e-12:
-                return p_l
-            return c + np.r_[d[:2] / rad * geo.radius, np.clip(d[2], -geo.length / 2, geo.length / 2)]
-        d = p_l - c
-        ax = int(np.argmax(np.abs(d) / geo.half))
-        d[ax] = np.sign(d[ax]) * geo.half[ax]
-        return c + np.clip(d, -geo.half, geo.half)
 
     def force_map(self, q_full: np.ndarray, link: str, p_link: np.ndarray) -> np.ndarray:
         """Force columns (3 + n, 3) of J_tilde_p*^T (eq. 24) at a point of ``link`` given in
@@ -339,38 +297,74 @@ class Isolator:
 
     def _whitening(self, ct) -> np.ndarray:
         """W with W Sigma W^T = E for the residual covariance
-        Sigma = diag(residual_sigma^2) + thrust_sigma^2 G G^T, G = -[[p_bc]^; Jv_arm^T]:
-        the thrusters' unknown deviation df_b from their commanded force (delay, lag, dead
-        zone; the observer integrates the command, Fig. 8) enters m_ext_c as -p_bc x df_b
-        and tau*_ext as -Jv_arm^T df_b (eqs. 11, 72), a 3-dimensional subspace that the
-        isolation should not trust."""
-        if self.p.thrust_sigma <= 0.0:
+        Sigma = diag(residual_sigma^2) + thrust_sigma^2 G G^T. The observer integrates the
+        thrusters' commanded force and torque (Fig. 8); a deviation df_i of thruster i
+        (valve delay, lag, dead zone) changes the base wrench by (d_i, r_i x d_i) df_i in B
+        and so enters m_ext_c as (r_i x d_i - p_bc x d_i) df_i and tau*_ext as
+        -Jv_arm^T d_i df_i (eqs. 11, 72): G has one such column per thruster, a subspace
+        the isolation should not trust."""
+        if self.p.thrust_sigma <= 0.0 or self.p.thruster_wrench_b is None:
             return np.diag(self.w)
         _, p_bc, _, Jv_bar = ct
-        G = -np.vstack([skew(p_bc), Jv_bar[:, self.arm - 6].T])
+        D = self.p.thruster_wrench_b
+        G = np.vstack([D[3:6] - skew(p_bc) @ D[0:3], -Jv_bar[:, self.arm - 6].T @ D[0:3]])
         Sigma = np.diag(self.p.residual_sigma ** 2) + self.p.thrust_sigma ** 2 * (G @ G.T)
         return np.linalg.inv(np.linalg.cholesky(Sigma))
 
-    def _choose(self, cands: list, r_w_norm: float, t_ns: int | None):
-        """The candidate of eq. (30). With ``link_memory`` > 0 (and sample times), the
-        link is the one of least discounted sum of delta^2 since the alarm began --
-        the contact stays on one link (the paper's assumption), so the evidence adds up
-        and one noisy sample (thrusters firing with unknown non-idealities) cannot flip
-        the choice; a link without a candidate this sample scores the whole residual,
-        and each sample's delta is capped at ``delta_cap`` (a truncated quadratic, robust
-        to the wild line-of-action samples of the first ticks)."""
-        if self.p.link_memory <= 0.0 or t_ns is None:
-            return min(cands, key=lambda k: k.delta)
-        lam = 0.0 if self._t_ns is None else float(np.exp(-(t_ns - self._t_ns) * 1e-9 / self.p.link_memory))
-        self._t_ns = t_ns
-        by_link = {k.link: k for k in cands}
-        for link in self.links:
-            k = by_link.get(link)
-            d = r_w_norm if k is None else (k.delta if k.evidence_delta is None else min(k.delta, k.evidence_delta))
-            d = min(d, self.p.delta_cap)         # truncated quadratic: one wild sample is bounded
-            self._evidence[link] = lam * self._evidence.get(link, 0.0) + d * d
-        best_link = min((l for l in self.links if l in by_link), key=lambda l: self._evidence[l])
-        return by_link[best_link]
+    # -- episode likelihood ---------------------------------------------------------
+    def _episode_eval(self, P: np.ndarray, derivatives: bool = False):
+        """D_L at trial points P (L, k, 3) (link frames) over the samples of the window
+        (see :class:`_Episode`; empty slots add nothing): returns (D (L, k), push (L, k)) and, with
+        ``derivatives`` (k = 1), the gradient g (L, k, 2) and the Gauss-Newton matrix
+        H (L, k, 2, 2) on the surface tangents. Compiled loops: observer/episode_kernel.py.
+
+        Per sample, f_l = (A^T A)^-1 A^T b and |e|^2 = bb - (A^T b) . f_l (eq. 30 squared,
+        the force eliminated: variable projection). Moving p by dp changes A f by
+        Am R (dp x f): the gradient is 2 sum (Am^T e) . (t_j x f) (f held, by variable
+        projection) with Am^T e = (Am^T A) f - cm, and Kaufman's Gauss-Newton matrix is
+        2 sum v_i^T (Gmm - (Am^T A)(A^T A)^-1 (A^T Am)) v_j with v_j = t_j x f and
+        Am^T A = Gfm^T + Gmm [p]^. ``push`` sums the fitted forces' outward components."""
+        E = self._ep
+        if not derivatives:
+            return episode_cost(E.C, E.c, E.bb, P, self.surfaces.normals(P))
+        n_out, T = self.surfaces.frame(P)
+        D, push, g, H = episode_derivatives(E.C, E.c, E.bb, E.Gfm, E.Gmm, E.cm, P[:, 0], n_out[:, 0], T[:, 0])
+        return D[:, None], push[:, None], g[:, None], H[:, None]
+
+    def episode_cost(self, link: str, p_link: np.ndarray) -> float:
+        """D_L at a given point of ``link`` (link frame) over the samples held, per sample:
+        for diagnostics, e.g. the isolation sweep compares it at the true point with the
+        estimate's (the estimate cannot be bettered by this likelihood when it is lower)."""
+        P = np.tile(self._points[:, None], (1, 1, 1))
+        i = self.links.index(link)
+        P[i, 0] = self.surfaces.project(np.asarray(p_link, float)[None, None].repeat(len(self.links), 0))[i, 0]
+        D, _ = self._episode_eval(P)
+        return float(D[i, 0]) / max(self._ep.count, 1)
+
+    def _episode_step(self, entries: np.ndarray) -> np.ndarray:
+        """One Gauss-Newton iteration of every link's D_L on its surface from its point,
+        this sample's entry point (L, 3) offered as a fresh start; the least D_L where
+        the force pushes in wins. Returns D_L per sample held (L,) (inf: no such point)."""
+        L = len(self.links)
+        idx = np.arange(L)
+        P0 = np.where(np.isnan(self._points), entries, self._points)
+        D0, push0, g0, H0 = self._episode_eval(P0[:, None], derivatives=True)
+        D0 = np.where(push0[:, 0] <= 0.0, D0[:, 0], np.inf)
+        g0, H0 = g0[:, 0], H0[:, 0]
+        lam = 1e-9 * np.trace(H0, axis1=1, axis2=2)[:, None, None] + 1e-300
+        dx = -np.linalg.solve(H0 + lam * np.eye(2), g0[..., None])[..., 0]
+        dx *= np.minimum(1.0, self.MAX_STEP / np.maximum(np.linalg.norm(dx, axis=1), 1e-300))[:, None]
+        _, T0 = self.surfaces.frame(P0[:, None])
+        steps = np.einsum("lij,lj->li", T0[:, 0], dx)
+        P_try = self.surfaces.project(P0[:, None] + np.array(self.LINE_SEARCH)[None, :, None] * steps[:, None])
+        P_try = np.concatenate([P_try, entries[:, None]], axis=1)
+        Dt, push = self._episode_eval(P_try)
+        Dt = np.where(push <= 0.0, Dt, np.inf)
+        j = np.argmin(Dt, axis=1)
+        better = Dt[idx, j] < D0
+        self._points = np.where(better[:, None], P_try[idx, j], P0)
+        D = np.where(better, Dt[idx, j], D0)
+        return D / max(self._ep.count, 1)
 
     def isolate(self, q_full: np.ndarray, m_ext_c: np.ndarray, tau_ext_star: np.ndarray,
                 t_ns: int | None = None) -> ContactEstimate:
@@ -379,59 +373,49 @@ class Isolator:
         ct = robot.com_terms(q_full, robot.mass_matrix(q_full))
         GiT = self.robot.gamma_inv_T(ct)
         r = np.concatenate((m_ext_c, tau_ext_star))
-        cands: list[Candidate] = []
         jids = [robot.link_joint[link] for link in self.links]
         # J_tilde*^T at each joint origin (eq. 24 with r = 0), one stacked product
         Js = np.stack([pin.getJointJacobian(self.model, self.data, jid, pin.LOCAL_WORLD_ALIGNED)
                        for jid in jids])
-        A_os = list(GiT[self.rows] @ Js.transpose(0, 2, 1))
+        A_os = GiT[self.rows] @ Js.transpose(0, 2, 1)            # (L, 3 + n, 6)
+        Rs = np.stack([self.data.oMi[jid].rotation for jid in jids])
         # eq. (27) for all candidates at once: one batched SVD of the weighted maps
         W = self.W = self._whitening(ct)
-        Fs, oks = self.wrench_at(W @ np.stack(A_os), W @ r)
-        for link, jid, A_o, F, rank_ok in zip(self.links, jids, A_os, Fs, oks):
-            X = self.data.oMi[jid]
-            f, m = F[0:3], F[3:6]
-            fn = np.linalg.norm(f)
-            if fn < 1e-9:
-                continue
-            R_l, o_w = X.rotation, X.translation
-            s_perp = cross(f, m) / fn ** 2                       # eq. (29), world-aligned
-            p_l, hit = entry_point(self.geoms[link], R_l.T @ s_perp, R_l.T @ (f / fn))
-            r_l = R_l @ p_l
-            p_w = o_w + r_l
-            # eq. (30), weighted: the force f at p_w is f plus (p_w - o) x f at the origin
-            pred = A_o[:, 0:3] @ f + A_o[:, 3:6] @ cross(r_l, f)
-            delta = float(np.linalg.norm(W @ (pred - r)))
-            cand = Candidate(link, delta, p_l, p_w, f, hit, bool(rank_ok))
-            if self.p.track:        # the link's evidence also sees its tracked point
-                cand.evidence_delta = self._track(link, X, A_o, r, p_l, delta)[1]
-            cands.append(cand)
-        if not cands:
-            return ContactEstimate(False, note="no candidate with a non-zero force")
-        # eq. (30); a miss is scored at its nearest surface point
-        best = self._choose(cands, float(np.linalg.norm(W @ r)), t_ns)
-        jid = robot.link_joint[best.link]
-        X = self.data.oMi[jid]
-        A_o = A_os[self.links.index(best.link)]
+        WA = W @ A_os
+        Fs, oks = self.wrench_at(WA, W @ r)
+        # eqs. (28)-(29): each candidate's line of action and its entry point
+        f_w, m_w = Fs[:, 0:3], Fs[:, 3:6]
+        fn = np.linalg.norm(f_w, axis=1)
+        ok = fn > 1e-9
+        u_w = f_w / np.where(ok, fn, 1.0)[:, None]
+        s_perp = np.cross(f_w, m_w) / np.where(ok, fn ** 2, 1.0)[:, None]
+        RsT = Rs.swapaxes(1, 2)
+        p_ls, hits = self.surfaces.entry((RsT @ s_perp[..., None])[..., 0], (RsT @ u_w[..., None])[..., 0])
+        hits &= ok
+        entries = self.surfaces.project(p_ls[:, None])[:, 0]
+        r_ls = (Rs @ p_ls[..., None])[..., 0]
+        # eq. (30), weighted: the force f at p is f plus (p - o) x f at the origin
+        pred = (A_os[:, :, 0:3] @ f_w[..., None])[..., 0] + (A_os[:, :, 3:6] @ np.cross(r_ls, f_w)[..., None])[..., 0]
+        deltas = np.linalg.norm((W @ (pred - r)[..., None])[..., 0], axis=1)
+        cands = [Candidate(link, float(deltas[i]), p_ls[i], self.data.oMi[jids[i]].act(p_ls[i]), f_w[i],
+                           bool(hits[i]), bool(oks[i])) for i, link in enumerate(self.links)]
+        if self.p.episode_window > 0.0 and t_ns is not None:
+            t = t_ns * 1e-9
+            self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W @ r, Rs)
+            D = self._episode_step(entries)
+            for i, k in enumerate(cands):          # each link at its episode point
+                k.point_link = self._points[i]
+                k.delta = float(np.sqrt(D[i])) if np.isfinite(D[i]) else float("inf")
+            best = cands[int(np.argmin(D))] if np.isfinite(D).any() else min(cands, key=lambda k: k.delta)
+        else:
+            best = min(cands, key=lambda k: k.delta)              # eq. (30), per sample
+        i = self.links.index(best.link)
+        X = self.data.oMi[jids[i]]
         p_l = best.point_link
-        if self.p.refine:
-            p_l = self._refine(best.link, X, A_o, r, p_l)
-        if self.p.fuse and best.link != self._fused_link:
-            self._restart_fusion(best.link)
-        if self.p.fuse:
-            f_now, _ = self._force_at(A_o, X.rotation @ p_l, r)
-            wgt = float(f_now @ f_now)
-            self._sum_w += wgt
-            self._sum_wp += wgt * p_l
-            p_l = self._sum_wp / self._sum_w
-            if self.p.refine:       # the mean of surface points lies inside: back on the surface
-                p_l = self._project(best.link, p_l)
-        f_best, res_w = self._force_at(A_o, X.rotation @ p_l, r)    # pure force at the point
-        best.point_link, best.point_world = p_l, X.act(p_l)
-        best.delta = float(np.linalg.norm(res_w))
+        f_best, res_w = self._force_at(A_os[i], X.rotation @ p_l, r)    # pure force at the point
         _, _, R_tb, Jv_bar = ct
         Jv_arm = Jv_bar[:, self.arm - 6]
         tau_hat = tau_ext_star + Jv_arm.T @ R_tb.T @ f_best       # eq. (61)
-        return ContactEstimate(True, best.link, best.point_link, best.point_world, f_best,
-                               best.delta, [(k.link, k.delta) for k in cands], f_best.copy(),
-                               tau_hat, "" if best.rank_ok else "rank-deficient map at the chosen link")
+        return ContactEstimate(True, best.link, p_l, X.act(p_l), f_best, float(np.linalg.norm(res_w)),
+                               [(k.link, k.delta) for k in cands], f_best.copy(), tau_hat,
+                               "" if best.rank_ok else "rank-deficient map at the chosen link")

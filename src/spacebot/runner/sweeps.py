@@ -15,7 +15,11 @@ isolation
     random tangential part of up to 0.5 times the normal magnitude, starting at a random
     time in [1, 2] s for 1 s, under the hold controller with noise on. Per contact: the
     isolated link and the metrics of interfaces.md section 5 (isolation error over the
-    settled window, detection + 0.25 s to contact end; force error).
+    settled window, detection + 0.25 s to contact end; force error), and the likelihood
+    gap at the contact's last sample: the isolator's episode cost D (eq. 30 summed, per
+    sample held) at the true point minus that at its estimate. A gap >= 0 means the
+    estimate explains the residuals at least as well as the truth does: the data cannot
+    tell them apart, and no isolator using this model could.
 """
 from __future__ import annotations
 
@@ -102,8 +106,21 @@ def _isolation_run(args):
            "seed": 1000 + i, "noise": noise, "actuator_nonidealities": True, "controller": "hold",
            "contacts": [contact]}
     sc = parse_scenario(doc, f"isolation_sweep[{i}]", link_names=links)
-    m = Simulation(cfg, sc).run().metrics
+    sim = Simulation(cfg, sc)
+    iso = sim.pipeline.isolator.core
+    t_end_ns = int(round((contact["start"] + contact["duration"]) * 1e9))
+    gap = {}
+
+    def watch(tr, out):
+        # the likelihood gap at the contact's last sample (evaluation only: the isolator
+        # never sees the truth): D at the true point minus D at the estimate, per sample
+        est = out.contact
+        if est is not None and est.valid and abs(tr.t_ns - t_end_ns) < sim.time.tick_ns // 2:
+            gap["v"] = iso.episode_cost(contact["link"], contact["point"]) - iso.episode_cost(est.link, est.point_link)
+    sim.on_tick = watch
+    m = sim.run().metrics
     return {"i": i, "link": contact["link"], "force_N": float(np.linalg.norm(contact["force"])),
+            "likelihood_gap": gap.get("v"),
             "isolated_link": m["isolated_link"], "detected": m["detected"],
             "detection_delay_s": m["detection_delay_s"], "isolation_error_max_m": m["isolation_error_max_m"],
             "isolation_error_rms_m": m["isolation_error_rms_m"], "force_error_rel_rms": m["force_error_rel_rms"]}
@@ -130,6 +147,8 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
             "right_link_fraction": float(np.mean(right)), "detected_fraction": float(np.mean([r["detected"] for r in rows])),
             "median_isolation_error_max_m": float(np.median(err)),
             "median_isolation_error_rms_m": float(np.median(rms)),
+            "wrong_link_at_likelihood_limit": int(sum(1 for r, ok in zip(rows, right) if not ok
+                                                      and r["likelihood_gap"] is not None and r["likelihood_gap"] >= 0.0)),
             "median_force_error_rel_rms": float(np.median([r["force_error_rel_rms"] if r["force_error_rel_rms"] is not None else np.inf for r in rows])),
             "per_link": per_link}
 

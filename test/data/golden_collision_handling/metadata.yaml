@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: ef37b966ca02049cadc75f687e4932dd6cc9ab8a
+    spacebot.commit: 4149831248e588f2d72d6ebc567acbc69e7cde62
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -87,17 +87,14 @@ rosbag2_bagfile_information:
       weights every component by its inverse (gyro-based m_ext_c is\n      # much
       quieter than the torque-sensor-based tau*). `spacebot calibrate` measures it.\n\
       \      residual_sigma: [0.006, 0.006, 0.006, 0.045, 0.045, 0.045, 0.045, 0.045,
-      0.045, 0.045]\n      refine: true              # leastsq refinement of the chosen
-      point on the surface\n      fuse: true                # fuse the point over
-      time in the link frame (|f|^2 weights)\n      track: false              # every
-      candidate keeps a point refined each sample (Gauss-Newton) for its evidence;
-      off: the base's big box then wins collision_handling (see README)\n      delta_cap:
-      10.0           # cap of one sample's weighted delta in that evidence (in residual_sigma
-      units)\n      thrust_sigma: 1.0         # per-axis std of the thrusters' force
-      deviation from command [N] (0: ignore)\n      link_memory: 0.5          # time
-      constant of the per-link delta^2 evidence for the link choice [s] (0: per sample,
-      as the paper)\n      rank_tol: 1.0e-6          # relative singular value below
-      which eq. (25) is rank deficient\n"
+      0.045, 0.045]\n      # Episode likelihood (beyond the paper; 0 = the paper's
+      per-sample choice): every link\n      # scored by eq. (30) summed over the samples
+      of the last episode_window seconds, one\n      # kept every episode_period,
+      the point fixed on the link and the force free per sample.\n      episode_window:
+      1.0       # [s]\n      episode_period: 0.025     # [s]\n      thrust_sigma:
+      0.5         # std of one thruster's force deviation from its command [N] (0:
+      ignore)\n      rank_tol: 1.0e-6          # relative singular value below which
+      eq. (25) is rank deficient\n"
     spacebot.config.robot.yaml: "# Robot model used by every node (ROS 2 params file;
       the cores read the same file).\n/**:\n  ros__parameters:\n    robot:\n     \
       \ urdf: robot.urdf              # relative to this file's directory\n      base_link:

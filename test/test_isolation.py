@@ -1,0 +1,183 @@
+"""Contact isolation over the episode (issue 4): the link surfaces, the compiled episode
+likelihood against its direct definition, its derivatives, its Gauss-Newton search, and
+proximal contacts isolated without noise."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from spacebot.model.robot import skew
+from spacebot.observer.isolation import Isolator, IsolatorParams, Surfaces, link_geometries
+from spacebot.runner.sim import Simulation
+from spacebot.scenario import load_scenario
+
+from conftest import REPO
+
+
+@pytest.fixture(scope="module")
+def iso(cfg, robot):
+    return Isolator(robot, IsolatorParams.from_config(cfg, robot.n_arm))
+
+
+def _inside(geo, p):
+    d = p - geo.center
+    if geo.kind == "cylinder":
+        return np.hypot(d[0], d[1]) < geo.radius and abs(d[2]) < geo.length / 2
+    return bool(np.all(np.abs(d) < geo.half))
+
+
+def test_surfaces_project_frame_entry(robot, rng):
+    """Projected points lie on the surface that can be hit and are fixed points of the
+    projection; normals and tangents are orthonormal; an entry point lies on its line
+    and on the surface, the line is outside the solid just before it and inside after."""
+    geoms = link_geometries(robot)
+    links = list(geoms)
+    S = Surfaces([geoms[l] for l in links])
+    P = S.project(rng.normal(scale=0.4, size=(len(links), 50, 3)))
+    np.testing.assert_allclose(S.project(P), P, atol=1e-12)
+    n, T = S.frame(P)
+    for i, l in enumerate(links):
+        g = geoms[l]
+        d = P[i] - g.center
+        if g.kind == "cylinder":
+            np.testing.assert_allclose(np.hypot(d[:, 0], d[:, 1]), g.radius, atol=1e-12)
+            assert np.all(np.abs(d[:, 2]) <= g.length / 2 + 1e-12)
+        else:
+            np.testing.assert_allclose(np.max(np.abs(d) / g.half, axis=1), 1.0, atol=1e-12)
+    B = np.concatenate([n[..., None], T], axis=-1)                  # (L, k, 3, 3)
+    np.testing.assert_allclose(B.swapaxes(-1, -2) @ B, np.broadcast_to(np.eye(3), B.shape), atol=1e-12)
+    hits = 0
+    for _ in range(40):
+        # lines through a point inside each solid, random directions
+        O = np.stack([geoms[l].center + 0.3 * rng.uniform(-1, 1, 3) * (geoms[l].half if geoms[l].kind == "box"
+                      else np.r_[geoms[l].radius, geoms[l].radius, geoms[l].length / 2]) for l in links])
+        Dv = rng.normal(size=(len(links), 3))
+        Dv /= np.linalg.norm(Dv, axis=1, keepdims=True)
+        start = O - 2.0 * Dv
+        E, hit = S.entry(start, Dv)
+        assert hit.all()
+        for i, l in enumerate(links):
+            t = (E[i] - start[i]) @ Dv[i]
+            np.testing.assert_allclose(E[i], start[i] + t * Dv[i], atol=1e-12)
+            assert not _inside(geoms[l], E[i] - 1e-6 * Dv[i]) and _inside(geoms[l], E[i] + 1e-6 * Dv[i])
+            hits += 1
+    assert hits == 40 * len(links)
+    # a line that misses gives a surface point
+    E, hit = S.entry(np.stack([g.center + np.r_[2.0, 2.0, 0.0] for g in geoms.values()]),
+                     np.tile([0.0, 0.0, 1.0], (len(links), 1)))
+    assert not hit.any()
+    np.testing.assert_allclose(S.project(E[:, None])[:, 0], E, atol=1e-12)
+
+
+def _random_episode(iso, rng, n_samples=12):
+    """Feed the episode buffer random whitened samples (the algebra does not care where
+    they come from); returns them for the direct evaluation."""
+    iso.reset()
+    L, m = len(iso.links), iso.rows.size
+    samples = []
+    for k in range(n_samples):
+        Af, Am, b = rng.normal(size=(L, m, 3)), rng.normal(size=(L, m, 3)), rng.normal(size=m)
+        R = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(L)])
+        R *= np.sign(np.linalg.det(R))[:, None, None]
+        iso._ep.add(0.025 * k, 0.025, Af, Am, b, R)
+        samples.append((Af, Am, b, R))
+    return samples
+
+
+def _direct(samples, i, p, n_out):
+    """D and push from the definition: per sample, the world-aligned map of a pure force
+    at p, A = Af + Am [R p]^, solved by lstsq."""
+    D, push = 0.0, 0.0
+    for Af, Am, b, R in samples:
+        A = Af[i] + Am[i] @ skew(R[i] @ p)
+        f, *_ = np.linalg.lstsq(A, b, rcond=None)
+        D += float(np.sum((A @ f - b) ** 2))
+        push += float(n_out @ (R[i].T @ f))
+    return D, push
+
+
+def test_episode_cost_matches_its_definition(iso, rng):
+    """The compiled polynomial (Gram) form of D_L and push equals the direct
+    least-squares definition at random surface points, to 1e-9 relative."""
+    samples = _random_episode(iso, rng)
+    P = iso.surfaces.project(rng.normal(scale=0.3, size=(len(iso.links), 3, 3)))
+    D, push = iso._episode_eval(P)
+    n = iso.surfaces.normals(P)
+    for i in range(len(iso.links)):
+        for j in range(3):
+            d_ref, p_ref = _direct(samples, i, P[i, j], n[i, j])
+            assert D[i, j] == pytest.approx(d_ref, rel=1e-9)
+            assert push[i, j] == pytest.approx(p_ref, rel=1e-9, abs=1e-9)
+
+
+def test_episode_gradient_and_gauss_newton(iso, rng):
+    """The gradient along the surface tangents equals central finite differences of D;
+    the Gauss-Newton matrix is symmetric positive semi-definite; and on noise-free
+    samples of a fixed point (force changing per sample) repeated steps converge to that
+    point within 1e-6 m from 2 cm away, with D -> 0."""
+    _random_episode(iso, rng)
+    # interior points of the faces: central differences stay on one face
+    P = iso.surfaces.project(rng.normal(scale=0.3, size=(len(iso.links), 1, 3)))
+    c = iso.surfaces.center
+    P = iso.surfaces.project(c[:, None] + 0.6 * (P - c[:, None]) + 1e-3 * rng.normal(size=P.shape))
+    n, T = iso.surfaces.frame(P)
+    D, _, g, H = iso._episode_eval(P, derivatives=True)
+    h = 1e-6
+    for t in range(2):
+        Dp, _ = iso._episode_eval(iso.surfaces.project(P + h * T[..., t]))
+        Dm, _ = iso._episode_eval(iso.surfaces.project(P - h * T[..., t]))
+        np.testing.assert_allclose(g[:, 0, t], (Dp - Dm)[:, 0] / (2 * h), rtol=1e-4, atol=1e-6 * np.abs(D).max())
+    np.testing.assert_allclose(H, H.swapaxes(-1, -2), rtol=1e-12, atol=1e-9)
+    assert np.all(np.linalg.eigvalsh(H) >= -1e-9 * np.abs(H).max())
+
+    # noise-free: b = A(p*) f_k exactly at a point p* of each link
+    iso.reset()
+    L, m = len(iso.links), iso.rows.size
+    p_true = iso.surfaces.project(c[:, None] + np.array([0.03, -0.02, 0.01]) * np.r_[1, 1, 1])[:, 0]
+    n_true = iso.surfaces.normals(p_true[:, None])[:, 0]
+    for k in range(15):
+        Af, Am = rng.normal(size=(L, m, 3)), rng.normal(size=(L, m, 3))
+        R = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(L)])
+        R *= np.sign(np.linalg.det(R))[:, None, None]
+        i = 0                              # one shared b: its link is link i; others just fit worse
+        f_l = -(3.0 + k) * n_true[i] + rng.normal(size=3)        # pushes in
+        b = (Af[i] @ R[i] + Am[i] @ R[i] @ skew(p_true[i])) @ f_l
+        iso._ep.add(0.025 * k, 0.025, Af, Am, b, R)
+    _, T0 = iso.surfaces.frame(p_true[:, None])
+    start = iso.surfaces.project(p_true[:, None] + 0.02 * T0[..., 0])[:, 0]
+    iso._points = start.copy()
+    for _ in range(30):
+        D_per = iso._episode_step(start)
+    assert np.linalg.norm(iso._points[0] - p_true[0]) < 1e-6
+    assert D_per[0] < 1e-12 and np.argmin(D_per) == 0
+
+
+@pytest.mark.parametrize("link, point, force", [
+    ("base_link", [0.6, 0.1, -0.2], [-8.0, 1.0, 2.0]),         # +x face, pushed in
+    ("link1", [0.0, 0.04, 0.12], [3.0, -6.0, 1.5]),             # inward, tangential and axial parts
+    ("link2", [-0.04, 0.0, 0.05], [7.0, 2.0, -1.0]),
+])
+def test_proximal_contacts_without_noise(cfg, link, point, force):
+    """Noise and non-idealities off, hold: a contact on the base or the first arm links
+    (short lever arms; the paper's per-sample choice has only its line of action) is
+    isolated on the right link within 2 mm once 0.25 s of evidence is in."""
+    sc = dataclasses.replace(load_scenario(REPO / "config/scenarios/observer_validation.yaml"),
+                             noise=False, actuator_nonidealities=False, duration=2.2)
+    c0 = sc.applied_forces[0]
+    sc = dataclasses.replace(sc, applied_forces=(dataclasses.replace(
+        c0, link=link, point=np.array(point), force=np.array(force), frame="link", start=1.0, duration=1.0),))
+    sim = Simulation(cfg, sc)
+    sim.keep_outputs = True
+    sim.run()
+    robot = sim.pipeline.robot
+    n_checked = 0
+    for tr, o in sim.outputs:
+        t = tr.t_ns * 1e-9
+        if 1.3 <= t <= 2.0 and o.contact is not None and o.contact.valid:
+            assert o.contact.link == link, t
+            X = robot.link_placements(robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))[link]
+            assert np.linalg.norm(X.act(o.contact.point_link) - tr.contacts[0].point_world) <= 0.002, t
+            n_checked += 1
+    assert n_checked > 100
