@@ -10,6 +10,8 @@ point 1e-9 m; alarm state, isolated link and validity exactly.
 """
 from __future__ import annotations
 
+import copy
+
 import subprocess
 import sys
 import time
@@ -108,12 +110,14 @@ def test_golden_replay_over_dds(tmp_path):
     rclpy.init()
     node = rclpy.create_node("golden_check")
     got_res, got_con = {}, {}
+    # the checker's own queues must not overflow while it is busy (the suite's sensor
+    # QoS keeps only 5): same reliability, 1000 deep
+    deep = copy.copy(qos_for("/observer/residual"))
+    deep.depth = 1000
     node.create_subscription(Residual, "/observer/residual",
-                             lambda m: got_res.__setitem__(convert.time_ns(m.header.stamp), m),
-                             qos_for("/observer/residual"))
+                             lambda m: got_res.__setitem__(convert.time_ns(m.header.stamp), m), deep)
     node.create_subscription(ContactEstimate, "/isolator/contact",
-                             lambda m: got_con.__setitem__(convert.time_ns(m.header.stamp), m),
-                             qos_for("/isolator/contact"))
+                             lambda m: got_con.__setitem__(convert.time_ns(m.header.stamp), m), deep)
     procs = [start_node(nm, {}, tmp_path / f"{nm}.log") for nm in ("observer", "isolator")]
     try:
         t0 = time.time()          # both nodes up and matched with this checker before the replay

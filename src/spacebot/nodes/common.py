@@ -1,11 +1,14 @@
 """Shared pieces of the thin nodes: QoS, parameters -> Config, diagnostics, main()."""
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.parameter import Parameter
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
@@ -57,8 +60,15 @@ class SpacebotNode(Node):
     them, and a /diagnostics publisher."""
 
     def __init__(self, name: str):
+        # The parameter services (6 per node) and the type-description service are
+        # entities the executor waits on at every wake; the suite does not need them, so
+        # they start only with SPACEBOT_INTROSPECTION=1 in the environment (e.g. for
+        # `ros2 param` on a full ROS install).
+        introspect = os.environ.get("SPACEBOT_INTROSPECTION", "0") not in ("", "0")
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
-                         allow_undeclared_parameters=True)
+                         allow_undeclared_parameters=True, start_parameter_services=introspect,
+                         parameter_overrides=[] if introspect else
+                         [Parameter("start_type_description_service", value=False)])
         params = nested_parameters(self)
         config_dir = params.pop("config_dir", None) or str(default_config_dir())
         self.config_dir = Path(config_dir)
@@ -78,6 +88,19 @@ class SpacebotNode(Node):
         self._ready_msg = String(data=name)
         self._ready_timer = self.create_timer(0.1, self._check_ready,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # rclpy gives every publisher and subscription two default QoS-event handlers
+    # (incompatible QoS, incompatible type), and the executor rebuilds its wait set with
+    # all of them on every wake: in the plant (20 publishers) that was most of the
+    # per-tick cost. A mismatch still shows: the launcher's readiness check (every
+    # input matched) names the topic that never matches.
+    def create_publisher(self, *args, **kwargs):
+        kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
+        return super().create_publisher(*args, **kwargs)
+
+    def create_subscription(self, *args, **kwargs):
+        kwargs.setdefault("event_callbacks", SubscriptionEventCallbacks(use_default_callbacks=False))
+        return super().create_subscription(*args, **kwargs)
 
     # lock-step self-healing: the last tick's outputs, re-sent when a duplicate arrives
     def emit(self, pub, msg) -> None:
@@ -144,7 +167,18 @@ def run(node_cls, args=None) -> int:
         node = node_cls()
         # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
         # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
-        rclpy.spin(node)
+        spin = getattr(node, "spin_loop", None) or (lambda: rclpy.spin(node))
+        prof_dir = os.environ.get("SPACEBOT_PROFILE")      # where the time goes, per node
+        if prof_dir:
+            import cProfile
+            prof = cProfile.Profile()
+            try:
+                prof.runcall(spin)
+            finally:
+                Path(prof_dir).mkdir(parents=True, exist_ok=True)
+                prof.dump_stats(str(Path(prof_dir) / f"{node.get_name()}.prof"))
+        else:
+            spin()
         rc = getattr(node, "exit_code", 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

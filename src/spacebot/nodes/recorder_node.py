@@ -15,11 +15,15 @@ Parameters: ``bag`` (output directory), ``metadata_file`` (JSON object for custo
 """
 from __future__ import annotations
 
+import copy
 import json
 import struct
 import sys
+import time
 
+import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
 
 from ..bag.writer import BagWriter
 from ..topics import TOPICS
@@ -40,10 +44,13 @@ class RecorderNode(SpacebotNode):
         meta_file = self.param("metadata_file", "")
         meta = json.loads(open(meta_file).read()) if meta_file else {}
         self.writer = BagWriter(self.param("bag", "bag"), meta)
+        self._subs = []
         for t in TOPICS:
             self.writer.add_topic(t.name, t.type, t.qos)
-            self.create_subscription(msg_class(t.type), t.name,
-                                     lambda raw, name=t.name: self._on(name, raw), qos_for(t.name), raw=True)
+            qos = copy.copy(qos_for(t.name))
+            qos.depth = max(qos.depth, 100)        # room for the polls of spin_loop
+            self._subs.append((t.name, self.create_subscription(
+                msg_class(t.type), t.name, lambda raw, name=t.name: self._on(name, raw), qos, raw=True)))
         # a chunk closes at ~1 MiB of messages or after chunk_period wall seconds,
         # whichever comes first: after SIGKILL at most the last chunk_period is lost
         period = float(self.param("chunk_period", 1.0))
@@ -53,6 +60,26 @@ class RecorderNode(SpacebotNode):
         self.get_logger().info(f"recording {len(TOPICS)} topics to {self.writer.path}")
         chain = [t.name for t in TOPICS if t.name not in ("/diagnostics", "/observer/alarm", "/control/mode")]
         self.ready_check = lambda: all(self.count_publishers(t) >= 1 for t in chain)
+
+    def spin_loop(self) -> None:
+        """Poll: every ``poll_period`` (5 ms) take every queued message of every topic,
+        then run what else is due (the chunk timer). rclpy's executor rebuilds its wait
+        set (~30 entities here) for each single message it hands out, ~0.5 ms of CPU per
+        message; a 5 ms poll takes ~20 messages per rebuild. The subscriptions queue at
+        least 100 messages each, i.e. 0.5 s at 200 Hz before one could be lost."""
+        ex = SingleThreadedExecutor()
+        ex.add_node(self)
+        poll = float(self.param("poll_period", 0.005))
+        while rclpy.ok():
+            time.sleep(poll)
+            for name, sub in self._subs:
+                while True:
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if taken is None:
+                        break
+                    self._on(name, taken[0])
+            ex.spin_once(timeout_sec=0.0)
 
     def _on(self, name: str, raw: bytes) -> None:
         t = stamp_ns(raw)

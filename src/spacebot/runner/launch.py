@@ -127,7 +127,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         if name == "plant":
             extra = ["-p", "start_delay:=-1.0", "-p", f"realtime:={str(bool(realtime)).lower()}"]
         else:
-            extra = ["-p", "use_sim_time:=true", "-p", f"realtime:={str(bool(realtime)).lower()}"]
+            extra = ["-p", f"realtime:={str(bool(realtime)).lower()}"]
         if name == "recorder":
             meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
                     "spacebot.seed": str(seed), "spacebot.runner": "launch",
