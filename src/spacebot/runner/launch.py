@@ -283,7 +283,11 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 # Known issue (README): with LOCALHOST discovery a freshly started process
                 # occasionally never matches its endpoints; restarting it is what fixes it
                 # by hand.
-                lost = [n for n in procs if n not in ready]
+                # at the first retry only a node that is up (in the graph) but unmatched: one
+                # still importing (10 processes start at once on 2 cores) would only lose
+                # its progress; at later retries every node not ready
+                up = set(node.get_node_names())
+                lost = [n for n in procs if n not in ready and (n in up or restarts >= 1)]
                 for n in lost:
                     print(f"spacebot launch: node '{n}' not matched after 12 s, restarting it",
                           file=sys.stderr)
