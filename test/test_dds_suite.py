@@ -81,3 +81,26 @@ def test_launch_bag_metrics(bags):
     m = json.loads((d / "m.json").read_text())
     assert m["detected"] and m["isolated_link"] == "link5" and m["detection_delay_s"] <= 0.02
     assert m["false_alarms"] == 0
+
+
+def test_collision_handling_end_to_end(tmp_path):
+    """The paper's VI.C.2 over DDS as users run it: ``spacebot launch`` on
+    collision_handling with --record (through the hit at ~3 s, the detection, the latch
+    and the escape), then ``spacebot analyze`` on the bag alone: detected within 20 ms on
+    link5, one contact episode, and the reaction keeps it short -- peak under 5 N and
+    impulse under 1 N s (the run without reaction: 15.2 N, 14.9 N s)."""
+    scenario = str(REPO / "config/scenarios/collision_handling.yaml")
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", scenario, "--duration", "5", "--record",
+                        str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
+                       capture_output=True, text=True, timeout=400)
+    logs = "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in (tmp_path / "run").glob("*.log"))
+    assert r.returncode == 0, r.stderr[-3000:] + logs
+    r = subprocess.run([SPACEBOT, "analyze", str(tmp_path / "bag"), "--metrics", str(tmp_path / "m.json")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "m.json").read_text())
+    assert m["detected"] and m["false_alarms"] == 0
+    assert m["detection_delay_s"] <= 0.020 + 1e-9     # 4 ticks: the sphere's force grows from 0
+    assert m["isolated_link"] == "link5"
+    assert m["contact_episodes"] == 1
+    assert m["peak_contact_force_N"] < 5.0 and m["contact_impulse_Ns"] < 1.0
