@@ -69,7 +69,13 @@ def test_launch_equals_sim(bags):
     A = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(launch, topics)}
     B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics)}
     assert A.keys() == B.keys()
-    worst = max((np.abs(np.asarray(A[k]) - np.asarray(B[k])).max(), k) for k in A if A[k])
+    def diff(a, b):       # NaN (an invalid estimate's fields) equals NaN, inf equals inf;
+        a, b = np.asarray(a), np.asarray(b)                  # NaN vs a number is a difference
+        same = (a == b) | (np.isnan(a) & np.isnan(b))
+        with np.errstate(invalid="ignore"):
+            d = np.where(same, 0.0, np.abs(a - b))
+        return float(np.nan_to_num(d, nan=np.inf).max())
+    worst = max((diff(A[k], B[k]), k) for k in A if A[k])
     assert worst[0] == 0.0, worst
 
 
