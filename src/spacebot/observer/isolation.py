@@ -399,16 +399,17 @@ class Isolator:
         deltas = np.linalg.norm((W @ (pred - r)[..., None])[..., 0], axis=1)
         cands = [Candidate(link, float(deltas[i]), p_ls[i], self.data.oMi[jids[i]].act(p_ls[i]), f_w[i],
                            bool(hits[i]), bool(oks[i])) for i, link in enumerate(self.links)]
+        best = min(cands, key=lambda k: k.delta)                  # eq. (30), per sample
         if self.p.episode_window > 0.0 and t_ns is not None:
             t = t_ns * 1e-9
             self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W @ r, Rs)
             D = self._episode_step(entries)
-            for i, k in enumerate(cands):          # each link at its episode point
-                k.point_link = self._points[i]
-                k.delta = float(np.sqrt(D[i])) if np.isfinite(D[i]) else float("inf")
-            best = cands[int(np.argmin(D))] if np.isfinite(D).any() else min(cands, key=lambda k: k.delta)
-        else:
-            best = min(cands, key=lambda k: k.delta)              # eq. (30), per sample
+            if np.isfinite(D).any():       # else no link has an inward point yet: per sample
+                for i, k in enumerate(cands):          # each link at its episode point
+                    k.point_link = self._points[i]
+                    k.point_world = self.data.oMi[jids[i]].act(self._points[i])
+                    k.delta = float(np.sqrt(D[i])) if np.isfinite(D[i]) else float("inf")
+                best = cands[int(np.argmin(D))]
         i = self.links.index(best.link)
         X = self.data.oMi[jids[i]]
         p_l = best.point_link
