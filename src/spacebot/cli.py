@@ -101,8 +101,7 @@ def cmd_sweep(args) -> int:
         print(sweeps.table(res["rows"], ["i", "link", "force_N", "isolated_link", "detection_delay_s",
                                          "isolation_error_max_m", "isolation_error_rms_m", "force_error_rel_rms",
                                          "likelihood_gap"]))
-        wrong = sum(1 for r in res["rows"] if r["isolated_link"] != r["link"])
-        print(f"wrong link: {wrong}, of which {res['wrong_link_at_likelihood_limit']} at the likelihood limit "
+        print(f"wrong link: {res['wrong_link']}, of which {res['wrong_link_at_likelihood_limit']} at the likelihood limit "
               "(likelihood_gap >= 0: the estimate explains the data at least as well as the true point)")
         print(f"right link: {100 * res['right_link_fraction']:.0f} %, detected: {100 * res['detected_fraction']:.0f} %, "
               f"median isolation error (max over the settled window): {1e3 * res['median_isolation_error_max_m']:.2f} mm "

@@ -155,8 +155,8 @@ class _Episode:
     c1_j = -E_j cm (Gff = (Af R)^T Af R, Gfm = (Af R)^T Am R, Gmm = (Am R)^T Am R,
     cf = (Af R)^T b, cm = (Am R)^T b, E_j = [e_j]^). The buffer stores them as
     C (L, N, 13, 9) against phi(p) = [1, p, p (x) p] and c (L, N, 4, 3) against [1, p]
-    (evaluated by the compiled loops of observer/episode_kernel.py); Gfm, Gmm (L, N, 3, 3), cm (L, N, 3) and bb = b^T b (N,) serve the gradient
-    and the Gauss-Newton matrix."""
+    (evaluated by the compiled loops of observer/episode_kernel.py); Gfm, Gmm (L, N, 3, 3),
+    cm (L, N, 3) and bb = b^T b (N,) serve the gradient and the Gauss-Newton matrix."""
 
     def __init__(self, n_links: int, n_max: int):
         self.C = np.zeros((n_links, n_max, 13, 9))
@@ -335,10 +335,10 @@ class Isolator:
         """D_L at a given point of ``link`` (link frame) over the samples held, per sample:
         for diagnostics, e.g. the isolation sweep compares it at the true point with the
         estimate's (the estimate cannot be bettered by this likelihood when it is lower)."""
-        P = np.tile(self._points[:, None], (1, 1, 1))
         i = self.links.index(link)
-        P[i, 0] = self.surfaces.project(np.asarray(p_link, float)[None, None].repeat(len(self.links), 0))[i, 0]
-        D, _ = self._episode_eval(P)
+        P = self._points[:, None].copy()
+        P[i, 0] = p_link
+        D, _ = self._episode_eval(self.surfaces.project(P))
         return float(D[i, 0]) / max(self._ep.count, 1)
 
     def _episode_step(self, entries: np.ndarray) -> np.ndarray:

@@ -123,11 +123,9 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     echo = not quiet
     spawn_args: dict[str, list] = {}
     for name in names:
-        extra = []
+        extra = ["-p", f"realtime:={str(bool(realtime)).lower()}"]
         if name == "plant":
-            extra = ["-p", "start_delay:=-1.0", "-p", f"realtime:={str(bool(realtime)).lower()}"]
-        else:
-            extra = ["-p", f"realtime:={str(bool(realtime)).lower()}"]
+            extra += ["-p", "start_delay:=-1.0"]
         if name == "recorder":
             meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
                     "spacebot.seed": str(seed), "spacebot.runner": "launch",
@@ -282,10 +280,9 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
             if time.monotonic() > retry_at and restarts < 3:
                 # Known issue (README): with LOCALHOST discovery a freshly started process
                 # occasionally never matches its endpoints; restarting it is what fixes it
-                # by hand.
-                # at the first retry only a node that is up (in the graph) but unmatched: one
-                # still importing (10 processes start at once on 2 cores) would only lose
-                # its progress; at later retries every node not ready
+                # by hand. At the first retry only a node that is up (in the graph) but
+                # unmatched: one still importing (10 processes start at once on 2 cores)
+                # would only lose its progress; at later retries every node not ready.
                 up = set(node.get_node_names())
                 lost = [n for n in procs if n not in ready and (n in up or restarts >= 1)]
                 for n in lost:

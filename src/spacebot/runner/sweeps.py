@@ -147,6 +147,7 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
             "right_link_fraction": float(np.mean(right)), "detected_fraction": float(np.mean([r["detected"] for r in rows])),
             "median_isolation_error_max_m": float(np.median(err)),
             "median_isolation_error_rms_m": float(np.median(rms)),
+            "wrong_link": int(len(rows) - sum(right)),
             "wrong_link_at_likelihood_limit": int(sum(1 for r, ok in zip(rows, right) if not ok
                                                       and r["likelihood_gap"] is not None and r["likelihood_gap"] >= 0.0)),
             "median_force_error_rel_rms": float(np.median([r["force_error_rel_rms"] if r["force_error_rel_rms"] is not None else np.inf for r in rows])),
