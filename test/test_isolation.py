@@ -181,3 +181,34 @@ def test_proximal_contacts_without_noise(cfg, link, point, force):
             assert np.linalg.norm(X.act(o.contact.point_link) - tr.contacts[0].point_world) <= 0.002, t
             n_checked += 1
     assert n_checked > 100
+
+
+def test_cramer_rao_bound_matches_the_episode_curvature(cfg, robot):
+    """The sweep's Cramer-Rao bound (pinocchio maps, finite differences on the surface)
+    equals the one read from the isolator's own Gauss-Newton matrix (compiled Gram
+    polynomials) on a noise-free episode of one fixed point and force: with W =
+    diag(1 / residual_sigma), H / 2 sums each kept sample's Fisher information, and the
+    innovations of n raw samples carry n (1 - a) / (1 + a) times one filtered sample's.
+    It also falls as 1 / sqrt(n)."""
+    from spacebot.runner.sweeps import isolation_crb
+    p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), thrust_sigma=0.0)
+    iso = Isolator(robot, p)
+    q = robot.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.3, -0.5, 0.2, 1.1, -0.4, 0.6, 0.1]),
+                            np.zeros(robot.idx_q_gimbal.size) if robot.idx_q_gimbal.size else None)
+    link, f = "link3", np.array([4.0, -9.0, 3.0])
+    geo = link_geometries(robot)[link]
+    p_l = iso.surfaces.project(np.tile(geo.center + np.array([geo.radius, 0.0, 0.02]), (len(iso.links), 1, 1)))[
+        iso.links.index(link), 0]
+    r = iso.force_map(q, link, p_l) @ f
+    for k in range(41):                      # 0.2 s at 200 Hz: one sample kept every 25 ms
+        iso.isolate(q, r[:3], r[3:], t_ns=k * 5_000_000)
+    n_kept = iso._ep.count
+    P = np.tile(p_l, (len(iso.links), 1, 1))
+    _, _, _, H = iso._episode_eval(P, derivatives=True)
+    a = np.exp(-20.0 * 0.005)
+    n = 50
+    info = H[iso.links.index(link), 0] / 2 / n_kept * n * (1 - a) / (1 + a)
+    crb_gn = float(np.sqrt(np.trace(np.linalg.inv(info))))
+    crb = isolation_crb(iso, q, link, p_l, f, n, np.full(3 + robot.n_arm, a))
+    assert crb == pytest.approx(crb_gn, rel=1e-4)
+    assert isolation_crb(iso, q, link, p_l, f, 4 * n, np.full(3 + robot.n_arm, a)) == pytest.approx(crb / 2, rel=1e-9)

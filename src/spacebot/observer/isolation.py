@@ -408,7 +408,7 @@ class Isolator:
                 for i, k in enumerate(cands):          # each link at its episode point
                     k.point_link = self._points[i]
                     k.point_world = self.data.oMi[jids[i]].act(self._points[i])
-                    k.delta = float(np.sqrt(D[i])) if np.isfinite(D[i]) else float("inf")
+                    k.delta = float(np.sqrt(max(D[i], 0.0))) if np.isfinite(D[i]) else float("inf")   # D >= 0 (rounding)
                 best = cands[int(np.argmin(D))]
         i = self.links.index(best.link)
         X = self.data.oMi[jids[i]]

@@ -20,6 +20,12 @@ isolation
     sample held) at the true point minus that at its estimate. A gap >= 0 means the
     estimate explains the residuals at least as well as the truth does: the data cannot
     tell them apart, and no isolator using this model could.
+
+    Also per contact: the isolation error at the start of the settled window (detection
+    + 0.25 s, where the max error mostly sits) and the Cramer-Rao bound there
+    (:func:`isolation_crb`): the least RMS error any unbiased estimate of the point can
+    have from the residuals seen so far, given the residual noise. A median bound near
+    the 1 cm target says the target is out of reach of the sensors, not of the isolator.
 """
 from __future__ import annotations
 
@@ -97,6 +103,36 @@ def random_contacts(n: int, seed: int, cfg: Config) -> list[dict]:
     return out
 
 
+def isolation_crb(iso, q_full: np.ndarray, link: str, p_link: np.ndarray, f_world: np.ndarray,
+                  n_samples: int, a: np.ndarray) -> float:
+    """Cramer-Rao lower bound [m] on the RMS error of an unbiased estimate of a contact
+    point on ``link``'s surface (link frame ``p_link``; force ``f_world`` in T, held)
+    from ``n_samples`` 200 Hz residual samples.
+
+    The residual of eq. (21) is r_k = a r_{k-1} + (1 - a) y_k with y_k = A(p) f + w_k
+    (A: the force columns of J_tilde_p*^T, eq. 24; ``a`` = exp(-K dt) per component). The
+    innovations y_k carry all the information of the residual stream; their noise w_k is
+    white with the std sigma_raw = residual_sigma sqrt((1 + a) / (1 - a)) that makes the
+    filtered residual's std ``residual_sigma`` (the isolator's measured noise model; the
+    thrusters' deviation is left out, so the bound is optimistic). With
+    G = [dA f / du_1, dA f / du_2, A] / sigma_raw (u: the two surface tangents), the
+    Fisher information of u with f unknown is n (G_u^T G_u - G_u^T G_f (G_f^T G_f)^-1
+    G_f^T G_u); the bound is the root of the trace of its inverse. Evaluation only: it
+    uses the true configuration, point and force."""
+    p = np.asarray(p_link, float)
+    f = np.asarray(f_world, float)
+    _, T = iso.surfaces.frame(np.tile(p, (len(iso.links), 1, 1)))
+    t = T[iso.links.index(link), 0]            # (3, 2) unit tangents, link frame
+    h = 1e-6
+    du = [(iso.force_map(q_full, link, p + h * t[:, j]) - iso.force_map(q_full, link, p - h * t[:, j])) @ f / (2 * h)
+          for j in range(2)]
+    sigma_raw = iso.p.residual_sigma * np.sqrt((1 + a) / (1 - a))
+    G = np.column_stack(du + [iso.force_map(q_full, link, p)]) / sigma_raw[:, None]
+    Gu, Gf = G[:, :2], G[:, 2:]
+    info = n_samples * (Gu.T @ Gu - Gu.T @ Gf @ np.linalg.solve(Gf.T @ Gf, Gf.T @ Gu))
+    return float(np.sqrt(np.trace(np.linalg.inv(info))))
+
+
 def _isolation_run(args):
     from .sim import Simulation
     config_dir, i, contact, noise = args
@@ -109,7 +145,12 @@ def _isolation_run(args):
     sim = Simulation(cfg, sc)
     iso = sim.pipeline.isolator.core
     t_end_ns = int(round((contact["start"] + contact["duration"]) * 1e9))
-    gap = {}
+    t_start_ns = int(round(contact["start"] * 1e9))
+    obs = sim.pipeline.observer.core.p
+    n = sim.pipeline.robot.n_arm
+    a = np.exp(-np.r_[[obs.gain_m] * 3, [obs.gain_tau] * n] * sim.time.tick)
+    robot = sim.pipeline.robot
+    gap, settle = {}, {}
 
     def watch(tr, out):
         # the likelihood gap at the contact's last sample (evaluation only: the isolator
@@ -117,10 +158,22 @@ def _isolation_run(args):
         est = out.contact
         if est is not None and est.valid and abs(tr.t_ns - t_end_ns) < sim.time.tick_ns // 2:
             gap["v"] = iso.episode_cost(contact["link"], contact["point"]) - iso.episode_cost(est.link, est.point_link)
+        if "det" not in settle and out.residual.alarm_active and tr.contacts:
+            settle["det"] = tr.t_ns
+        # the start of the settled window (interfaces.md section 5): error and bound there
+        if ("det" in settle and "crb" not in settle and tr.contacts and est is not None and est.valid
+                and tr.t_ns >= settle["det"] + int(0.25e9)):
+            q = robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma)
+            X = robot.link_placements(q)[contact["link"]]
+            settle["err"] = (float(np.linalg.norm(robot.link_placements(q)[est.link].act(est.point_link) - X.act(np.asarray(contact["point"]))))
+                             if est.link == contact["link"] else None)
+            settle["crb"] = isolation_crb(iso, q, contact["link"], contact["point"], tr.contacts[0].force_world,
+                                          (tr.t_ns - t_start_ns) // sim.time.tick_ns + 1, a)
     sim.on_tick = watch
     m = sim.run().metrics
     return {"i": i, "link": contact["link"], "force_N": float(np.linalg.norm(contact["force"])),
             "likelihood_gap": gap.get("v"),
+            "error_at_settle_m": settle.get("err"), "crb_at_settle_m": settle.get("crb"),
             "isolated_link": m["isolated_link"], "detected": m["detected"],
             "detection_delay_s": m["detection_delay_s"], "isolation_error_max_m": m["isolation_error_max_m"],
             "isolation_error_rms_m": m["isolation_error_rms_m"], "force_error_rel_rms": m["force_error_rel_rms"]}
@@ -142,7 +195,8 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
         sel = [k for k, r in enumerate(rows) if r["link"] == link]
         if sel:
             per_link[link] = {"contacts": len(sel), "right_link": int(sum(right[k] for k in sel)),
-                              "median_error_max_m": float(np.median(err[sel]))}
+                              "median_error_max_m": float(np.median(err[sel])),
+                              "median_crb_at_settle_m": float(np.median([rows[k]["crb_at_settle_m"] or np.inf for k in sel]))}
     return {"contacts": n, "seed": seed, "noise": noise, "rows": rows,
             "right_link_fraction": float(np.mean(right)), "detected_fraction": float(np.mean([r["detected"] for r in rows])),
             "median_isolation_error_max_m": float(np.median(err)),
@@ -150,6 +204,8 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
             "wrong_link": int(len(rows) - sum(right)),
             "wrong_link_at_likelihood_limit": int(sum(1 for r, ok in zip(rows, right) if not ok
                                                       and r["likelihood_gap"] is not None and r["likelihood_gap"] >= 0.0)),
+            "median_crb_at_settle_m": float(np.median([r["crb_at_settle_m"] if r["crb_at_settle_m"] is not None else np.inf for r in rows])),
+            "median_error_at_settle_m": float(np.median([r["error_at_settle_m"] if r["error_at_settle_m"] is not None else np.inf for r in rows])),
             "median_force_error_rel_rms": float(np.median([r["force_error_rel_rms"] if r["force_error_rel_rms"] is not None else np.inf for r in rows])),
             "per_link": per_link}
 
