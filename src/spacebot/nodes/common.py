@@ -128,6 +128,72 @@ class SpacebotNode(Node):
                                       f"seen on: {', '.join(missing) or '(custom check)'}; "
                                       f"nodes seen: {', '.join(sorted(self.get_node_names()))}")
 
+    def spin_loop(self) -> None:
+        """Spin with one wait set kept for the node's life, every ready queue drained per
+        wake (the suite's default; ``SPACEBOT_EXECUTOR=rclpy`` uses ``rclpy.spin``).
+
+        rclpy's executor rebuilds its wait set, through ~10 Python context managers per
+        entity, and wraps each callback in a task, for every single message it hands out:
+        ~0.1-0.5 ms of CPU per message, a few ms per tick for a node with several inputs.
+        Here the handles are held open once, the wait set is only cleared and refilled
+        (C calls), and each ready subscription is drained. Same semantics for this suite:
+        one thread, callbacks in arrival order per topic, timers and services (the
+        nodes' Trigger services) served on every wake. Nodes with clients or waitables
+        fall back to rclpy.spin."""
+        if os.environ.get("SPACEBOT_EXECUTOR", "lean") == "rclpy" or list(self.clients) or list(self.waitables):
+            rclpy.spin(self)
+            return
+        from contextlib import ExitStack
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        from rclpy.signals import SignalHandlerGuardCondition
+        ctx = self.context
+        sigint = SignalHandlerGuardCondition(ctx)
+        try:
+            while ctx.ok():
+                subs, timers, srvs = list(self.subscriptions), list(self.timers), list(self.services)
+                guards = list(self.guards) + [sigint]
+                with ExitStack() as held:
+                    for e in (*subs, *timers, *srvs, *guards):
+                        held.enter_context(e.handle)
+                    held.enter_context(ctx.handle)
+                    ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, len(srvs), 0, ctx.handle)
+                    by_ptr = {s.handle.pointer: s for s in subs}
+                    tmr_ptr = {t.handle.pointer: t for t in timers}
+                    srv_ptr = {v.handle.pointer: v for v in srvs}
+                    n_ent = (len(subs), len(timers), len(srvs), len(guards))
+                    # (rebuilt when the node gains or loses an entity, e.g. a new timer)
+                    while ctx.ok() and n_ent == (len(self._subscriptions), len(self._timers), len(self._services),
+                                                 len(self._guards) + 1):
+                        ws.clear_entities()
+                        for sub in subs:
+                            ws.add_subscription(sub.handle)
+                        for tmr in timers:
+                            ws.add_timer(tmr.handle)
+                        for srv in srvs:
+                            ws.add_service(srv.handle)
+                        for gc in guards:
+                            ws.add_guard_condition(gc.handle)
+                        ws.wait(200_000_000)              # [ns]: re-check ctx.ok() at least 5 times a second
+                        for ptr in ws.get_ready_entities("timer"):
+                            tmr = tmr_ptr[ptr]
+                            if tmr.handle.is_timer_ready():     # (rcl: a cancelled timer may show ready)
+                                tmr.handle.call_timer()
+                                tmr.callback()
+                        for ptr in ws.get_ready_entities("service"):
+                            srv = srv_ptr[ptr]
+                            request, header = srv.handle.service_take_request(srv.srv_type.Request)
+                            if header is not None:
+                                srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+                        for ptr in ws.get_ready_entities("subscription"):
+                            sub = by_ptr[ptr]
+                            while True:
+                                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                                if taken is None:
+                                    break
+                                sub.callback(taken[0])
+        finally:
+            sigint.destroy()
+
     def param(self, name: str, default):
         return self.params.get(name, default)
 
@@ -167,7 +233,7 @@ def run(node_cls, args=None) -> int:
         node = node_cls()
         # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
         # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
-        spin = getattr(node, "spin_loop", None) or (lambda: rclpy.spin(node))
+        spin = node.spin_loop if hasattr(node, "spin_loop") else (lambda: rclpy.spin(node))
         prof_dir = os.environ.get("SPACEBOT_PROFILE")      # where the time goes, per node
         if prof_dir:
             import cProfile
