@@ -167,3 +167,38 @@ def test_thruster_lag_against_fine_integration(cfg):
         fine.append(acc / 1e-3)
     np.testing.assert_allclose(means, fine, atol=3e-3 * p.f_max)
     assert means[7] == 0.0 and means[8] > 0.0       # nothing before the 8 ms valve delay
+
+
+def test_far_obstacle_skip_is_exact(cfg):
+    """The plant skips an obstacle's distances for the rest of a tick when no point of
+    the robot can reach it (speed bound): a base moving at 0.2 m/s into a sphere 10 cm
+    beyond its +x face gives bit for bit the same states and contact forces as
+    evaluating the distances at every plant step, with fewer evaluations."""
+    from spacebot.observer.isolation import link_geometries
+    plant0 = make_plant(cfg, _scenario())
+    geo = link_geometries(plant0.robot)["base_link"]
+    X = plant0.robot.link_placements(plant0.q)["base_link"]
+    center = X.act(geo.center + np.array([geo.half[0] + 0.05 + 0.10, 0.0, 0.0]))
+    sc = _scenario(initial={"base_linear_velocity": [0.2, 0.0, 0.0]},
+                   contacts=[{"type": "obstacle", "shape": "sphere", "center": center.tolist(), "radius": 0.05,
+                              "stiffness": 2000.0, "damping": 20.0}])
+    runs = []
+    for skip in (True, False):
+        plant = make_plant(cfg, sc)
+        calls = []
+        evaluate = plant.contacts.evaluate
+
+        def counted(*a, obstacles=True, _ev=evaluate, _c=calls, _skip=skip):
+            _c.append(obstacles)
+            return _ev(*a, obstacles=obstacles if _skip else True)
+        plant.contacts.evaluate = counted
+        states, forces = [], []
+        for _ in range(160):                   # 0.8 s: closing in, bounce, away
+            plant.step_tick(ActuatorCommand.zero(7, 4))
+            states.append(np.r_[plant.q, plant.v])
+            forces.append(sum((c.force_world for c in plant.truth().contacts), np.zeros(3)))
+        runs.append((np.array(states), np.array(forces), sum(calls if skip else [True] * len(calls))))
+    (s1, f1, n1), (s2, f2, n2) = runs
+    assert np.abs(f2).max() > 5.0                     # the contact happened
+    assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
+    assert n1 < 0.6 * n2                              # and most distance queries were skipped

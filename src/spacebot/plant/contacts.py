@@ -13,7 +13,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from ..model.robot import RobotModel
+from ..model.robot import RobotModel, cross
 from ..scenario import Scenario
 
 
@@ -52,16 +52,37 @@ class ContactModel:
                     self._pair_info.append((gid, k))
             self._geom = g
             self._gdata = g.createData()
+            # reach bound [m]: no point of the robot's collision geometry is farther than
+            # this from the base origin, in any configuration (the chain of joint offsets
+            # plus the largest geometry's half-diagonal)
+            size = 0.0
+            for gid in robot_geoms:
+                go = g.geometryObjects[gid]
+                aabb = go.geometry.computeLocalAABB() if hasattr(go.geometry, "computeLocalAABB") else None
+                ext = (np.linalg.norm(np.asarray(aabb.max_) - np.asarray(aabb.min_)) / 2
+                       if aabb is not None else 2.0)
+                size = max(size, float(np.linalg.norm(go.placement.translation)) + ext)
+            self.reach = size + sum(float(np.linalg.norm(robot.model.jointPlacements[robot.link_joint[n]].translation))
+                                    for n in robot.robot.contact_links if n in robot.link_joint)
+        self.min_distance = np.inf     # least robot-obstacle distance at the last evaluation [m]
 
     @property
     def has_any(self) -> bool:
         return bool(self.applied) or bool(self.obstacles)
 
+    def point_speed_bound(self, v: np.ndarray) -> float:
+        """Upper bound [m/s] on the speed in T of any point of the robot's collision
+        geometry: |v_b| + (|omega_b| + sum |qdot_arm|) * reach."""
+        r = self.robot
+        return float(np.linalg.norm(v[0:3]) + (np.linalg.norm(v[3:6]) + np.abs(v[r.idx_v_arm]).sum()) * self.reach)
+
     def evaluate(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data,
-                 fext: list) -> list[ContactSample]:
+                 fext: list, obstacles: bool = True) -> list[ContactSample]:
         """Add the contact wrenches at time t to ``fext`` (pin.Force per joint, local).
 
         ``data`` must hold forwardKinematics(q, v). Returns the active contacts.
+        ``obstacles=False`` skips the obstacle distances (the caller has shown that no
+        obstacle can be reached; ``min_distance`` keeps its last value).
         """
         out: list[ContactSample] = []
         model = self.robot.model
@@ -71,12 +92,13 @@ class ContactModel:
             jid = self.robot.link_joint[c.link]
             oMi = data.oMi[jid]
             f_local = c.force if c.frame == "link" else oMi.rotation.T @ c.force
-            fext[jid] = fext[jid] + pin.Force(f_local, np.cross(c.point, f_local))
+            fext[jid] = fext[jid] + pin.Force(f_local, cross(c.point, f_local))
             out.append(ContactSample(c.link, c.point.copy(), oMi.act(c.point),
                                      oMi.rotation @ f_local))
-        if self._geom is not None:
+        if self._geom is not None and obstacles:
             pin.updateGeometryPlacements(model, data, self._geom, self._gdata)
             pin.computeDistances(self._geom, self._gdata)
+            self.min_distance = min(r.min_distance for r in self._gdata.distanceResults)
             for r, (gid, k) in zip(self._gdata.distanceResults, self._pair_info):
                 if r.min_distance >= 0.0:
                     continue
@@ -92,13 +114,13 @@ class ContactModel:
                 n /= nn
                 r_local = oMi.actInv(p_w)
                 vj = data.v[jid]
-                v_point_w = oMi.rotation @ (vj.linear + np.cross(vj.angular, r_local))
+                v_point_w = oMi.rotation @ (vj.linear + cross(vj.angular, r_local))
                 depth = -r.min_distance
                 mag = ob.stiffness * depth + ob.damping * float(v_point_w @ n)
                 if mag <= 0.0:
                     continue
                 F_w = -mag * n
                 f_local = oMi.rotation.T @ F_w
-                fext[jid] = fext[jid] + pin.Force(f_local, np.cross(r_local, f_local))
+                fext[jid] = fext[jid] + pin.Force(f_local, cross(r_local, f_local))
                 out.append(ContactSample(link, r_local, p_w, F_w))
         return out

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config
-from ..model.robot import RobotModel, load_robot
+from ..model.robot import RobotModel, cross, load_robot
 from ..scenario import Scenario
 from ..timing import TimeParams
 from .contacts import ContactModel, ContactSample
@@ -236,7 +236,8 @@ class Plant:
         acc = np.zeros(6)
         has_contacts = self.contacts.has_any
         step_ns = self.p.time.plant_step_ns
-        for _ in range(self.substeps):
+        check_obstacles = True
+        for i_sub in range(self.substeps):
             if self.k:
                 self._vscmg_torques(rate_cmd, tw, tau)
             fext = None
@@ -250,14 +251,20 @@ class Plant:
                 if has_contacts:
                     pin.forwardKinematics(self.model, self.data, self.q, self.v)
                     self._last_contacts = self.contacts.evaluate(t, self.q, self.v, self.data,
-                                                                 forces)
+                                                                 forces, obstacles=check_obstacles)
+                    if i_sub == 0 and self.contacts.obstacles:
+                        # obstacles out of reach for the rest of the tick (twice the
+                        # speed bound, plus 1 mm): their distances need not be computed
+                        # again until the next tick (no force either way)
+                        reach = 2.0 * self.contacts.point_speed_bound(self.v) * self.h * self.substeps + 1e-3
+                        check_obstacles = self.contacts.min_distance <= reach
                 fext = pin.StdVec_Force()
                 fext.extend(forces)
             v0 = self._x[self._nq:self._nq + 6].copy()
             self._rk4(tau, fext)
             v1 = self._x[self._nq:self._nq + 6]
             # delta-velocity over the step, in B: dv_b + omega x v_b (midpoint) dt
-            acc[0:3] += (v1[0:3] - v0[0:3]) + self.h * np.cross(0.5 * (v0[3:6] + v1[3:6]),
+            acc[0:3] += (v1[0:3] - v0[0:3]) + self.h * cross(0.5 * (v0[3:6] + v1[3:6]),
                                                                  0.5 * (v0[0:3] + v1[0:3]))
             acc[3:6] += v1[3:6] - v0[3:6]
             self.t_ns += step_ns

@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config
+from ..model.robot import cross
 from ..plant.plant import PlantTruth
 from ..timing import TimeParams
 
@@ -176,7 +177,7 @@ class Sensors:
             self.b_g = self.b_g + self._n("gyro", p.gyro_bias_rw * np.sqrt(dt), 3)
             self.b_a = self.b_a + self._n("accel", p.accel_bias_rw * np.sqrt(dt), 3)
         r = p.imu_position_b
-        a_imu = tr.a_b + np.cross(tr.omega_dot_b, r) + np.cross(tr.omega_b, np.cross(tr.omega_b, r))
+        a_imu = tr.a_b + cross(tr.omega_dot_b, r) + cross(tr.omega_b, cross(tr.omega_b, r))
         return ImuSample(tr.t_ns, tr.omega_b + self.b_g + self._n("gyro", p.gyro_arw / np.sqrt(dt), 3),
                          a_imu + self.b_a + self._n("accel", p.accel_vrw / np.sqrt(dt), 3))
 
