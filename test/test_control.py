@@ -94,6 +94,22 @@ def test_vscmg_torque_within_1_percent(cfg):
         np.testing.assert_allclose(st.torque(gd, wd, w, gamma, ww), m_b, atol=0.01 * np.linalg.norm(m_b))
 
 
+def test_manipulability_gradient_matches_finite_differences(cfg):
+    """The null-motion gradient of det(C0 C0^T) (Jacobi's formula) equals central
+    differences of the manipulability at random gimbal angles and wheel speeds."""
+    vp, ap = VscmgParams.from_config(cfg), AllocationParams.from_config(cfg)
+    st = VscmgSteering(vp, ap)
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for _ in range(10):
+        gamma = rng.uniform(-np.pi, np.pi, 4)
+        ww = vp.nominal_wheel_speed * rng.uniform(0.8, 1.2, 4)
+        fd = np.array([(st.manipulability(gamma + h * e, ww) - st.manipulability(gamma - h * e, ww)) / (2 * h)
+                       for e in np.eye(4)])
+        np.testing.assert_allclose(st.manipulability_gradient(gamma, ww), fd, rtol=1e-6,
+                                   atol=1e-8 * np.abs(fd).max())
+
+
 def test_non_finite_estimate_holds_then_zeroes(cfg, robot):
     sc = load_scenario(REPO / "config/scenarios/observer_validation.yaml")
     ctl = Controller(ControlParams.from_config(cfg, 7), robot, sc, 0.005)

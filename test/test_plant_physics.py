@@ -185,20 +185,21 @@ def test_far_obstacle_skip_is_exact(cfg):
     runs = []
     for skip in (True, False):
         plant = make_plant(cfg, sc)
-        calls = []
+        plant.skip_far_obstacles = skip
+        queries = []
         evaluate = plant.contacts.evaluate
 
-        def counted(*a, obstacles=True, _ev=evaluate, _c=calls, _skip=skip):
-            _c.append(obstacles)
-            return _ev(*a, obstacles=obstacles if _skip else True)
+        def counted(*a, obstacles=True, _ev=evaluate, _q=queries):
+            _q.append(obstacles)
+            return _ev(*a, obstacles=obstacles)
         plant.contacts.evaluate = counted
         states, forces = [], []
         for _ in range(160):                   # 0.8 s: closing in, bounce, away
             plant.step_tick(ActuatorCommand.zero(7, 4))
             states.append(np.r_[plant.q, plant.v])
             forces.append(sum((c.force_world for c in plant.truth().contacts), np.zeros(3)))
-        runs.append((np.array(states), np.array(forces), sum(calls if skip else [True] * len(calls))))
+        runs.append((np.array(states), np.array(forces), sum(queries)))
     (s1, f1, n1), (s2, f2, n2) = runs
     assert np.abs(f2).max() > 5.0                     # the contact happened
     assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
-    assert n1 < 0.6 * n2                              # and most distance queries were skipped
+    assert n2 == 160 * 5 and n1 < 0.6 * n2            # every plant step vs most skipped

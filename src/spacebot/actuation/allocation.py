@@ -128,9 +128,19 @@ class VscmgSteering:
         return np.hstack([C, D]), C, D, U_s
 
     def manipulability(self, gamma, omega_w) -> float:
+        """det(C0 C0^T) with C0 = U_t diag(I_ws omega_w), the CMG part of eq. (69)."""
         _, U_s, U_t = self.vp.axes(gamma)
         C0 = U_t * (self.I_ws * omega_w)
         return float(np.linalg.det(C0 @ C0.T))
+
+    def manipulability_gradient(self, gamma, omega_w) -> np.ndarray:
+        """d det(M) / d gamma (k,), M = C0 C0^T: Jacobi's formula with du_t,i/dgamma_i =
+        -u_s,i gives -2 det(M) h_i^2 u_s,i^T M^-1 u_t,i (h_i = I_ws omega_w,i)."""
+        _, U_s, U_t = self.vp.axes(gamma)
+        h = self.I_ws * np.asarray(omega_w, float)
+        C0 = U_t * h
+        M = C0 @ C0.T
+        return -2.0 * np.linalg.det(M) * h ** 2 * np.einsum("ji,ji->i", U_s, np.linalg.solve(M, U_t))
 
     def command(self, m_b, omega_b, gamma, omega_w):
         """Eq. (67) with the SR inverse and null motion -> (gamma_dot [rad/s], omega_w_dot [rad/s^2])."""
@@ -147,9 +157,7 @@ class VscmgSteering:
         if self.ap.wheel_speed_gain > 0:
             z[k:] = self.ap.wheel_speed_gain * (self.vp.nominal_wheel_speed - omega_w)
         if self.ap.gimbal_null_gain > 0:
-            m0, eps = self.manipulability(gamma, omega_w), 1e-4
-            grad = np.array([(self.manipulability(gamma + eps * e, omega_w) - m0) / eps
-                             for e in np.eye(k)])
+            grad = self.manipulability_gradient(gamma, omega_w)
             nrm = np.linalg.norm(grad)
             if nrm > 0:
                 z[:k] = self.ap.gimbal_null_gain * grad / nrm

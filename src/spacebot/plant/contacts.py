@@ -70,6 +70,10 @@ class ContactModel:
     def has_any(self) -> bool:
         return bool(self.applied) or bool(self.obstacles)
 
+    def applied_active(self, t: float) -> bool:
+        """Whether an applied force of the scenario acts at time t [s]."""
+        return any(c.active(t) for c in self.applied)
+
     def point_speed_bound(self, v: np.ndarray) -> float:
         """Upper bound [m/s] on the speed in T of any point of the robot's collision
         geometry: |v_b| + (|omega_b| + sum |qdot_arm|) * reach."""

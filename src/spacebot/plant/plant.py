@@ -144,6 +144,7 @@ class Plant:
         self._nx = self._x.shape[0]
         self._work = 0.0
         self.track_work = False   # accumulate the work of the internal torques (tests)
+        self.skip_far_obstacles = True   # skip obstacle distances out of reach within a tick (step_tick)
         self._idx_gimbal_rate = self._nq + robot.idx_v_gimbal
         self.t_ns = 0
         self.tau = np.zeros(self.model.nv)
@@ -242,13 +243,18 @@ class Plant:
                 self._vscmg_torques(rate_cmd, tw, tau)
             fext = None
             thrusting = self.thrusters.active
-            if thrusting or has_contacts:
-                t = self.t_ns * 1e-9
+            t = self.t_ns * 1e-9
+            # contacts to evaluate at this step: obstacles in reach, or an applied force on
+            # (otherwise none can act, and ABA without f_ext equals ABA with zero f_ext)
+            contacts_now = has_contacts and (check_obstacles or self.contacts.applied_active(t))
+            if not contacts_now:
+                self._last_contacts = []
+            if thrusting or contacts_now:
                 forces = list(self._fext_zero)
                 if thrusting:
                     f = self.thrusters.advance(t, self.h)
                     forces[r.base_joint] = pin.Force(self._thr_dir.T @ f, self._thr_mom.T @ f)
-                if has_contacts:
+                if contacts_now:
                     pin.forwardKinematics(self.model, self.data, self.q, self.v)
                     self._last_contacts = self.contacts.evaluate(t, self.q, self.v, self.data,
                                                                  forces, obstacles=check_obstacles)
@@ -257,7 +263,7 @@ class Plant:
                         # speed bound, plus 1 mm): their distances need not be computed
                         # again until the next tick (no force either way)
                         reach = 2.0 * self.contacts.point_speed_bound(self.v) * self.h * self.substeps + 1e-3
-                        check_obstacles = self.contacts.min_distance <= reach
+                        check_obstacles = self.contacts.min_distance <= reach or not self.skip_far_obstacles
                 fext = pin.StdVec_Force()
                 fext.extend(forces)
             v0 = self._x[self._nq:self._nq + 6].copy()
