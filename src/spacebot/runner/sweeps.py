@@ -168,7 +168,7 @@ def _isolation_run(args):
             settle["err"] = (float(np.linalg.norm(robot.link_placements(q)[est.link].act(est.point_link) - X.act(np.asarray(contact["point"]))))
                              if est.link == contact["link"] else None)
             settle["crb"] = isolation_crb(iso, q, contact["link"], contact["point"], tr.contacts[0].force_world,
-                                          (tr.t_ns - t_start_ns) // sim.time.tick_ns + 1, a)
+                                          -(-(tr.t_ns - t_start_ns) // sim.time.tick_ns), a)   # innovations since the start (a partial first one counted whole: the bound errs low)
     sim.on_tick = watch
     m = sim.run().metrics
     return {"i": i, "link": contact["link"], "force_N": float(np.linalg.norm(contact["force"])),
