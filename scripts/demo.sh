@@ -16,7 +16,7 @@ echo "[demo] 2/3 spacebot sim --scenario config/scenarios/collision_handling_no_
 $SB sim --scenario config/scenarios/collision_handling_no_reaction.yaml --record "$run/bag_no_reaction" \
     --metrics "$run/metrics_no_reaction.json" --quiet
 echo "[demo] 3/3 spacebot analyze"
-$SB analyze "$run/bag_reaction" --out "$run/analysis" > /dev/null
+$SB analyze "$run/bag_reaction" --compare "$run/bag_no_reaction" --out "$run/analysis" > /dev/null
 .venv/bin/python - "$run" <<'PY'
 import json, sys
 run = sys.argv[1]
