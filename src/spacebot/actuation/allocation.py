@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog, lsq_linear
 
 from ..config import Config
 from ..model.robot import skew
@@ -68,10 +67,14 @@ class ThrusterAllocator:
         self.weights = np.r_[np.ones(3), np.full(3, ap.thruster_torque_weight)]
         self.Aw = A * self.weights[:, None]
         self.carry = np.zeros(tp.count)         # impulse not yet fired [N s]
+        # scipy.optimize takes ~0.5 s to import: here, not at module level, so that the
+        # nodes that only import this module's types start faster
+        from scipy.optimize import linprog, lsq_linear
+        self._lsq_linear, self._linprog = lsq_linear, linprog
 
     def _solve(self, f_b: np.ndarray) -> tuple[np.ndarray, float]:
         target = np.r_[f_b, np.zeros(3)]
-        res = lsq_linear(self.Aw, target * self.weights, bounds=(0.0, self.tp.f_max), method="bvls")
+        res = self._lsq_linear(self.Aw, target * self.weights, bounds=(0.0, self.tp.f_max), method="bvls")
         u = res.x
         err = np.linalg.norm(self.A @ u - target)
         if err <= 1e-6 * max(1.0, np.linalg.norm(f_b)):
@@ -81,7 +84,7 @@ class ThrusterAllocator:
         c = np.r_[np.zeros(n), -1.0]
         A_eq = np.hstack([self.A, -target[:, None]])
         bounds = [(0.0, self.tp.f_max)] * n + [(0.0, 1.0)]
-        lp = linprog(c, A_eq=A_eq, b_eq=np.zeros(6), bounds=bounds, method="highs")
+        lp = self._linprog(c, A_eq=A_eq, b_eq=np.zeros(6), bounds=bounds, method="highs")
         if lp.status != 0:
             return np.zeros(n), 0.0
         return lp.x[:n], float(lp.x[n])

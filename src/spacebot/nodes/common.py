@@ -117,8 +117,14 @@ class SpacebotNode(Node):
 
     def _check_ready(self) -> None:
         if self.ready_check():
-            self._ready_pub.publish(self._ready_msg)
-            self._ready_timer.cancel()
+            # Re-sent every 0.5 s for 60 s, not once: in Fast DDS 2.14 a late-joining
+            # subscriber (the launcher) sometimes never gets the transient-local sample
+            # although both ends are matched, and the launch then restarted a healthy node
+            self._ready_sent = getattr(self, "_ready_sent", 0) + 1
+            if self._ready_sent % 5 == 1:
+                self._ready_pub.publish(self._ready_msg)
+            if self._ready_sent >= 600:
+                self._ready_timer.cancel()
             return
         self._ready_waits = getattr(self, "_ready_waits", 0) + 1
         if self._ready_waits % 50 == 0:      # every 5 s: say what is missing

@@ -136,7 +136,7 @@ from spacebot_msgs.msg import (CollisionAlarm, ContactEstimate as ContactEstimat
 
 from ..control.controller import ControlOutput  # noqa: E402
 from ..control.mode import ModeState, ReactionLatch  # noqa: E402
-from ..observer.isolation import ContactEstimate  # noqa: E402
+from ..observer.contact import ContactEstimate  # noqa: E402
 from ..observer.residuals import ResidualSample  # noqa: E402
 from ..sensors.models import ImuSample, JointSample, VscmgSample  # noqa: E402
 

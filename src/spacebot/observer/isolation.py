@@ -45,6 +45,7 @@ import pinocchio as pin
 
 from ..config import Config
 from ..model.robot import RobotModel, skew
+from .contact import ContactEstimate  # noqa: F401  (the isolator's output; light module for its users)
 from .episode_kernel import (episode_cost, episode_derivatives, surface_entry, surface_frame,
                              surface_project, warm_up)
 
@@ -210,20 +211,6 @@ class Candidate:
     force_world: np.ndarray       # from eq. (27)
     hit: bool
     rank_ok: bool
-
-
-@dataclass
-class ContactEstimate:
-    valid: bool
-    link: str = ""
-    point_link: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    point_world: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    force_world: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    residual_norm: float = float("nan")
-    candidates: list = field(default_factory=list)
-    f_hat_t: np.ndarray | None = None        # eq. (59) input, T [N]
-    tau_hat_ext: np.ndarray | None = None    # eq. (61) [N m]
-    note: str = ""
 
 
 class Isolator:

@@ -119,6 +119,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     names = [n for n in GRAPH if n != "recorder" or record]
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     procs: dict[str, subprocess.Popen] = {}
+    stats: dict = {"t_spawn": time.perf_counter(), "ready_after_s": {}, "restarted": []}
     threads = []
     echo = not quiet
     spawn_args: dict[str, list] = {}
@@ -164,7 +165,6 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
 
     others = [n for n in names if n not in ("plant", "recorder")]
     rc = 0
-    stats: dict = {}
     wall0 = time.perf_counter()
     try:
         _wait_and_start(procs, names, bool(record), time_p, dur, progress and sys.stderr.isatty() and not quiet,
@@ -189,6 +189,10 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                "run_wall_time_s": run_wall if run_wall > 0 else None,
                "real_time_factor": (stats["sim_s"] / run_wall) if run_wall > 0 and stats.get("sim_s") else None,
                "nodes": {n: p.returncode for n, p in procs.items()},
+               # start-up: first spawn -> every node ready and matched [s]; when each
+               # node's /spacebot/ready reached the launcher; nodes restarted (known issue)
+               "startup_s": stats.get("startup_s"), "ready_after_s": stats["ready_after_s"],
+               "restarted": stats["restarted"],
                "realtime": bool(realtime),
                # per node, from its last /diagnostics: ticks done more than one tick period
                # after their first input (late_ticks; a deadline miss when --realtime),
@@ -265,7 +269,11 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
     rclpy.init()
     node = Node("spacebot_launcher")
     ready: set[str] = set()
-    node.create_subscription(String, "/spacebot/ready", lambda m: ready.add(m.data), LATCHED)
+    def on_ready(m):
+        if m.data not in ready:       # seconds from the first spawn (start-up diagnostics)
+            stats["ready_after_s"][m.data] = round(time.perf_counter() - stats["t_spawn"], 3)
+        ready.add(m.data)
+    node.create_subscription(String, "/spacebot/ready", on_ready, LATCHED)
     try:
         deadline = time.monotonic() + 60.0
         retry_at, restarts = time.monotonic() + 12.0, 0
@@ -278,17 +286,19 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
             if ok:
                 break
             if time.monotonic() > retry_at and restarts < 3:
-                # Known issue (README): with LOCALHOST discovery a freshly started process
-                # occasionally never matches its endpoints; restarting it is what fixes it
-                # by hand. At the first retry only a node that is up (in the graph) but
-                # unmatched: one still importing (10 processes start at once on 2 cores)
-                # would only lose its progress; at later retries every node not ready.
+                # Fallback (README, known issues): a node whose readiness never reached
+                # us is restarted. The usual cause, a transient-local /spacebot/ready
+                # sample Fast DDS never delivers to this late-joining subscriber, is
+                # handled by the nodes re-sending it (SpacebotNode._check_ready). At the
+                # first retry only a node that is up (in the graph) but unmatched: one
+                # still importing would only lose its progress; later, every node not ready.
                 up = set(node.get_node_names())
                 lost = [n for n in procs if n not in ready and (n in up or restarts >= 1)]
                 for n in lost:
                     print(f"spacebot launch: node '{n}' not matched after 12 s, restarting it",
                           file=sys.stderr)
                     respawn(n)
+                    stats["restarted"].append(n)
                 restarts += 1
                 retry_at = time.monotonic() + 12.0
                 deadline = max(deadline, retry_at + 5.0)
@@ -296,6 +306,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 missing = sorted(set(procs) - ready)
                 raise LaunchError(f"the graph did not match within 60 s (not ready: {', '.join(missing) or 'none'}; see the node logs)")
             rclpy.spin_once(node, timeout_sec=0.1)
+        stats["startup_s"] = time.perf_counter() - stats["t_spawn"]
         time.sleep(0.5)           # let the last matches settle
         cli = node.create_client(Trigger, "/plant/start")
         if not cli.wait_for_service(timeout_sec=20.0):

@@ -17,7 +17,7 @@ from ..control.controller import ControlOutput
 from ..control.mode import ModeState
 from ..estimation.attitude import AttitudeEstimate
 from ..estimation.velocity import VelocityEstimate
-from ..observer.isolation import ContactEstimate
+from ..observer.contact import ContactEstimate
 from ..observer.residuals import ResidualSample
 from ..plant.plant import ActuatorCommand, PlantTruth
 from ..scenario import Scenario

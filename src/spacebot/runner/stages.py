@@ -17,7 +17,7 @@ from ..control.mode import ModeState, ModeSwitcher
 from ..estimation.attitude import AttitudeEstimate, AttitudeFilter, AttitudeFilterParams
 from ..estimation.velocity import VelocityEstimate, VelocityFilter, VelocityFilterParams
 from ..model.robot import RobotModel
-from ..observer.isolation import ContactEstimate, Isolator, IsolatorParams
+from ..observer.contact import ContactEstimate
 from ..observer.residuals import MomentumObserver, ObserverInput, ObserverParams, ResidualSample
 from ..plant.plant import ActuatorCommand
 from ..plant.thrusters import ThrusterParams
@@ -81,6 +81,7 @@ class ObserverStage:
 class IsolatorStage:
     def __init__(self, cfg: Config, robot: RobotModel):
         self.robot = robot
+        from ..observer.isolation import Isolator, IsolatorParams    # (numba kernels: only the isolator needs them)
         self.core = Isolator(robot, IsolatorParams.from_config(cfg, robot.n_arm))
         self.k_vs = robot.idx_q_gimbal.size
 

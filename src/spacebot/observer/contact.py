@@ -1,0 +1,29 @@
+"""The isolator's output (``/isolator/contact``), in a module of its own so that the
+nodes that only read it (mode switcher, controller, conversions) need not import the
+isolator and its compiled kernels."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class ContactEstimate:
+    """The isolated contact (eqs. 25-31); ``valid`` False while no alarm is active.
+
+    point_link [m] in the link frame, point_world [m] and force_world [N] in T;
+    residual_norm: this sample's whitened eq. (30) delta at the point; candidates:
+    (link, delta) per candidate link; f_hat_t (eq. 59 input, T [N]); tau_hat_ext
+    (eq. 61) [N m]; note: e.g. a rank-deficient map."""
+
+    valid: bool
+    link: str = ""
+    point_link: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    point_world: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    force_world: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    residual_norm: float = float("nan")
+    candidates: list = field(default_factory=list)
+    f_hat_t: np.ndarray | None = None        # eq. (59) input, T [N]
+    tau_hat_ext: np.ndarray | None = None    # eq. (61) [N m]
+    note: str = ""
