@@ -110,3 +110,25 @@ def test_collision_handling_end_to_end(tmp_path):
     assert m["isolated_link"] == "link5"
     assert m["contact_episodes"] == 1
     assert m["peak_contact_force_N"] < 5.0 and m["contact_impulse_Ns"] < 1.0
+
+
+def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
+    """``launch --realtime`` (2 s): the plant follows the wall clock, never ahead of it
+    (the run takes at least the simulated time), advances every tick, and every tick is
+    either on time or a counted deadline miss; the deadline figures of every node of the
+    chain are in launch.json and the on-time fraction follows from the plant's misses."""
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "2.0", "--realtime",
+                        "--run-dir", str(tmp_path / "run"), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    assert s["realtime"] and s["sim_time_s"] == pytest.approx(2.0, abs=0.005)
+    assert s["run_wall_time_s"] >= 2.0
+    ticks = 400
+    d = s["deadlines"]
+    assert {"plant", "sensors", "attitude_filter", "velocity_filter", "observer", "isolator",
+            "mode_switcher", "controller", "allocator"} <= set(d)
+    misses = d["plant"]["deadline_misses"]
+    assert 0 <= misses <= ticks
+    assert s["on_time_fraction"] == pytest.approx(1.0 - misses / ticks, abs=1.0 / ticks)
+    assert "% of plant ticks had their command in time" in r.stderr

@@ -81,6 +81,7 @@ class PlantNode(SpacebotNode):
         self._started = True
         self.publish_tick()
         if self.realtime:
+            self._rt_t0, self._rt_k0 = time.monotonic(), self.k
             self._rt_timer = self.create_timer(self.time.tick, self._realtime_tick)
 
     def publish_tick(self):
@@ -119,14 +120,19 @@ class PlantNode(SpacebotNode):
             self.create_timer(0.5, self._finish)
 
     def _realtime_tick(self):
-        t_ns = self.time.tick_time_ns(self.k)
-        cmd = self._pending.pop(t_ns, None)
-        if cmd is None:
-            self.deadline_misses += 1
-            cmd = self.cmd
-        self.cmd = cmd
-        self._pending = {t: c for t, c in self._pending.items() if t > t_ns}
-        self._advance(cmd)
+        """--realtime: advance every tick the wall clock has reached since the start (a
+        timer that fires late advances several: the physics does not wait), each with the
+        command stamped for it if it came in time, else the last one (a deadline miss)."""
+        due = self._rt_k0 + int((time.monotonic() - self._rt_t0) / self.time.tick)
+        while self.k < min(due, self.n_ticks):
+            t_ns = self.time.tick_time_ns(self.k)
+            cmd = self._pending.pop(t_ns, None)
+            if cmd is None:
+                self.deadline_misses += 1
+                cmd = self.cmd
+            self.cmd = cmd
+            self._pending = {t: c for t, c in self._pending.items() if t > t_ns}
+            self._advance(cmd)
 
     def _finish(self):
         raise SystemExit(0)

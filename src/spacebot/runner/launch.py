@@ -60,6 +60,21 @@ def _die_with_parent():
         pass
 
 
+# --realtime: the physics does not wait for anyone, so the plant (and the recorder, which
+# must not lose data) keep the default priority and every other node runs this much
+# nicer (lower CPU priority; raising one's niceness needs no privilege). The nodes' late
+# ticks are then theirs, not a plant starved by them.
+REALTIME_NICE = 10
+
+
+def _preexec(nice: int):
+    def f():
+        _die_with_parent()
+        if nice:
+            os.nice(nice)
+    return f
+
+
 def _sigterm_as_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -139,7 +154,8 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
             # same participant id / ports and then never discover each other
             time.sleep(0.3)
         node_env = dict(env, **dds_profile(run_dir, name, 1 + len(procs)))
-        spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env)
+        nice = REALTIME_NICE if realtime and name not in ("plant", "recorder") else 0
+        spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env, nice)
         procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads)
 
     def respawn(name):
@@ -242,9 +258,9 @@ def _cpu_s(pid: int) -> float | None:
 
 
 def _spawn(name, args, run_dir, echo, threads, restart=False):
-    cmd, env = args
+    cmd, env, nice = args
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-                         start_new_session=True, preexec_fn=_die_with_parent)
+                         start_new_session=True, preexec_fn=_preexec(nice))
     log = run_dir / (f"{name}.restart.log" if restart else f"{name}.log")
     th = threading.Thread(target=_stream, args=(p, name, log, echo), daemon=True)
     th.start()
