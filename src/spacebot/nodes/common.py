@@ -116,10 +116,11 @@ class SpacebotNode(Node):
             pub.publish(msg)
 
     def _check_ready(self) -> None:
-        if self.ready_check():
-            # Re-sent every 0.5 s for 60 s, not once: in Fast DDS 2.14 a late-joining
-            # subscriber (the launcher) sometimes never gets the transient-local sample
-            # although both ends are matched, and the launch then restarted a healthy node
+        # (graph queries cost ~1-3 ms: once ready, only the re-sending goes on)
+        if getattr(self, "_ready_sent", 0) or self.ready_check():
+            # Re-sent every 0.5 s for 60 s, not once: in Fast DDS 2.14 a subscriber that
+            # joins later (the launcher) sometimes never gets the transient-local sample,
+            # and the launch then restarted a healthy node (README, known issues)
             self._ready_sent = getattr(self, "_ready_sent", 0) + 1
             if self._ready_sent % 5 == 1:
                 self._ready_pub.publish(self._ready_msg)
