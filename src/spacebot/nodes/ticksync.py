@@ -47,6 +47,7 @@ class TickSync:
         self.late = 0                  # ticks done more than one tick period after their first input
         self.max_latency = 0.0         # [s]
         self.done = 0
+        self._report_block = -1        # last block of report_every ticks reported on /diagnostics
         self._last_republish = 0.0
         # --realtime: the plant does not wait, so a node serves the newest complete tick
         # and skips older incomplete ones at once (counted) instead of waiting for them
@@ -140,7 +141,11 @@ class TickSync:
             if lat > self.tick_ns * 1e-9:
                 self.late += 1
         report = getattr(self.node, "report_every", 0)
-        if report and k % report == 0:
+        # once per block of `report` ticks, at the first tick done in it: in --realtime a
+        # node skips ticks, and an exact k % report == 0 might never come (lock-step: the
+        # same ticks as k % report == 0)
+        if report and k // report != self._report_block:
+            self._report_block = k // report
             self.node.publish_diagnostics(k * self.tick_ns, values={
                 "tick": k, "ticks_done": self.done, "late_ticks": self.late,
                 "dropped_ticks": self.misses.get("tick", 0), "max_latency_ms": round(1e3 * self.max_latency, 3)})

@@ -290,6 +290,18 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
             stats["ready_after_s"][m.data] = round(time.perf_counter() - stats["t_spawn"], 3)
         ready.add(m.data)
     node.create_subscription(String, "/spacebot/ready", on_ready, LATCHED)
+    # before the start: the nodes report their first tick at once
+    from diagnostic_msgs.msg import DiagnosticArray
+    deadlines = stats.setdefault("deadlines", {})
+
+    def on_diag(m):
+        for st in m.status:
+            kv = {v.key: v.value for v in st.values}
+            if "late_ticks" in kv or "deadline_misses" in kv:
+                deadlines[st.name] = {k: float(v) for k, v in kv.items()
+                                      if k in ("tick", "ticks_done", "late_ticks", "dropped_ticks",
+                                               "max_latency_ms", "deadline_misses")}
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
     try:
         deadline = time.monotonic() + 60.0
         retry_at, restarts = time.monotonic() + 12.0, 0
@@ -343,17 +355,6 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 bar.update(max(0.0, round(t - state["t"], 6)))
             state["t"] = t
         node.create_subscription(Clock, "/clock", on_clock, 10)
-        from diagnostic_msgs.msg import DiagnosticArray
-        deadlines = stats.setdefault("deadlines", {})
-
-        def on_diag(m):
-            for st in m.status:
-                kv = {v.key: v.value for v in st.values}
-                if "late_ticks" in kv or "deadline_misses" in kv:
-                    deadlines[st.name] = {k: float(v) for k, v in kv.items()
-                                          if k in ("tick", "ticks_done", "late_ticks", "dropped_ticks",
-                                                   "max_latency_ms", "deadline_misses")}
-        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
         plant = procs["plant"]
         last_t, last_change = -1.0, time.monotonic()
         while plant.poll() is None:

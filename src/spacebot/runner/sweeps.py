@@ -164,8 +164,8 @@ def _isolation_run(args):
         if ("det" in settle and "crb" not in settle and tr.contacts and est is not None and est.valid
                 and tr.t_ns >= settle["det"] + int(0.25e9)):
             q = robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma)
-            X = robot.link_placements(q)[contact["link"]]
-            settle["err"] = (float(np.linalg.norm(robot.link_placements(q)[est.link].act(est.point_link) - X.act(np.asarray(contact["point"]))))
+            X = robot.link_placements(q)[contact["link"]]      # (a wrong link: no error, counted as inf)
+            settle["err"] = (float(np.linalg.norm(X.act(est.point_link) - X.act(np.asarray(contact["point"]))))
                              if est.link == contact["link"] else None)
             settle["crb"] = isolation_crb(iso, q, contact["link"], contact["point"], tr.contacts[0].force_world,
                                           -(-(tr.t_ns - t_start_ns) // sim.time.tick_ns), a)   # innovations since the start (a partial first one counted whole: the bound errs low)
