@@ -125,6 +125,9 @@ def bench_launch(cfg: Config) -> dict:
         out[label] = {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],
                       "on_time_fraction": s.get("on_time_fraction"),
                       "late_ticks": {n: d.get("late_ticks", d.get("deadline_misses")) for n, d in s["deadlines"].items()},
+                      # ticks each node had done at its last /diagnostics (once per second):
+                      # in --realtime, how much of the plant's pace the chain kept
+                      "ticks_done": {n: d.get("ticks_done", d.get("tick")) for n, d in s["deadlines"].items()},
                       "cpu_fraction_of_one_core": s.get("cpu_fraction_of_one_core")}
     return out
 

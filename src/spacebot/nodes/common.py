@@ -205,12 +205,20 @@ class SpacebotNode(Node):
         return self.params.get(name, default)
 
     def fault(self, key: str, message: str, t_ns: int = 0) -> None:
-        """Count a rejected input; log its first occurrence; publish a diagnostic."""
+        """Count a rejected input; log its first occurrence; publish a diagnostic (the first
+        of each kind at once, then at most one a second: a --realtime node skipping ticks
+        would otherwise publish one per tick)."""
+        import time
         n = self.faults.get(key, 0) + 1
         self.faults[key] = n
         if n == 1:
             self.get_logger().warning(f"{key}: {message} (further ones counted on /diagnostics)")
-        self.publish_diagnostics(t_ns, level=DiagnosticStatus.WARN, message=message)
+        last = getattr(self, "_fault_diag_at", {})
+        self._fault_diag_at = last
+        now = time.monotonic()
+        if n == 1 or now - last.get(key, -1e9) >= 1.0:
+            last[key] = now
+            self.publish_diagnostics(t_ns, level=DiagnosticStatus.WARN, message=message)
 
     def report_rejections(self, rej, t_ns: int) -> None:
         """Report new rejections of a core's Rejections counter (filters)."""

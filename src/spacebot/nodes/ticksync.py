@@ -41,6 +41,9 @@ class TickSync:
         self.timeout = timeout
         self.next_k = 0
         self.buf: dict[int, dict[str, object]] = {}
+        self.complete: set[int] = set()    # ticks of buf with every required input (kept as
+        # messages arrive: scanning buf for them on every message was quadratic in a
+        # --realtime node that falls behind, and made it fall further behind)
         self.first_seen: dict[int, float] = {}
         self.misses: dict[str, int] = {}
         self.stale = 0
@@ -81,6 +84,8 @@ class TickSync:
             self.node.fault("stale_input", f"{inp.topic}: message for tick {k} after tick {self.next_k}")
             return
         self.buf.setdefault(k, {})[inp.topic] = msg
+        if not self._missing(k):
+            self.complete.add(k)
         self.first_seen.setdefault(k, time.monotonic())
         self._drain()
 
@@ -92,12 +97,13 @@ class TickSync:
     def _skip_to_complete(self) -> bool:
         """Skip the pending incomplete ticks before the oldest complete later one."""
         k = self.next_k
-        later = [j for j in self.buf if j > k and not self._missing(j)]
+        later = [j for j in self.complete if j > k]
         if not later:
             return False
         j = min(later)
         for i in [i for i in self.buf if i < j]:
             self.buf.pop(i, None)
+            self.complete.discard(i)
             self.first_seen.pop(i, None)
         skipped = j - k
         self.misses["tick"] = self.misses.get("tick", 0) + skipped
@@ -108,7 +114,7 @@ class TickSync:
     def _drain(self, force: bool = False) -> None:
         if self.realtime and (self.next_k not in self.buf or self._missing(self.next_k)):
             missing = self._missing(self.next_k) if self.next_k in self.buf else None
-            later_done = any(j > self.next_k and not self._missing(j) for j in self.buf)
+            later_done = any(j > self.next_k for j in self.complete)
             if missing and later_done and all(i.optional_after_timeout for i in missing):
                 force = True               # run it without its late slow sample
             else:
@@ -123,6 +129,7 @@ class TickSync:
                     self.misses[i.topic] = self.misses.get(i.topic, 0) + 1
                     self.node.fault("dropout", f"{i.topic}: no message for tick {k}, running without")
             msgs = self.buf.pop(k)
+            self.complete.discard(k)
             t_first = self.first_seen.pop(k, None)
             self.next_k += 1
             self.node.begin_tick()
