@@ -53,15 +53,16 @@ class ContactModel:
             self._geom = g
             self._gdata = g.createData()
             # reach bound [m]: no point of the robot's collision geometry is farther than
-            # this from the base origin, in any configuration (the chain of joint offsets
-            # plus the largest geometry's half-diagonal)
+            # this from the base origin, in any configuration: the chain of joint offsets
+            # plus, for the farthest geometry, the distance from its joint to the centre of
+            # its local AABB and the radius of the sphere around that AABB (coal fills
+            # aabb_center / aabb_radius in computeLocalAABB, which returns nothing)
             size = 0.0
             for gid in robot_geoms:
                 go = g.geometryObjects[gid]
-                aabb = go.geometry.computeLocalAABB() if hasattr(go.geometry, "computeLocalAABB") else None
-                ext = (np.linalg.norm(np.asarray(aabb.max_) - np.asarray(aabb.min_)) / 2
-                       if aabb is not None else 2.0)
-                size = max(size, float(np.linalg.norm(go.placement.translation)) + ext)
+                go.geometry.computeLocalAABB()
+                size = max(size, float(np.linalg.norm(go.placement.act(np.asarray(go.geometry.aabb_center))))
+                           + float(go.geometry.aabb_radius))
             self.reach = size + sum(float(np.linalg.norm(robot.model.jointPlacements[robot.link_joint[n]].translation))
                                     for n in robot.robot.contact_links if n in robot.link_joint)
         self.min_distance = np.inf     # least robot-obstacle distance at the last evaluation [m]
