@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from pathlib import Path
 
 import rclpy
@@ -77,6 +78,7 @@ class SpacebotNode(Node):
         self.params = params
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.faults: dict[str, int] = {}
+        self._fault_diag_at: dict[str, float] = {}   # last fault diagnostic per kind [monotonic s]
         from ..timing import TimeParams
         tp = TimeParams.from_config(self.cfg)
         self.report_every = tp.control_rate // tp.diagnostics_rate     # ticks between /diagnostics
@@ -86,6 +88,8 @@ class SpacebotNode(Node):
         self.ready_check = lambda: True
         self._ready_pub = self.create_publisher(String, "/spacebot/ready", LATCHED)
         self._ready_msg = String(data=name)
+        self._ready_waits = 0          # readiness checks failed so far (0.1 s apart)
+        self._ready_sent = 0           # timer calls since ready (re-sent every 5th)
         self._ready_timer = self.create_timer(0.1, self._check_ready,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -117,17 +121,17 @@ class SpacebotNode(Node):
 
     def _check_ready(self) -> None:
         # (graph queries cost ~1-3 ms: once ready, only the re-sending goes on)
-        if getattr(self, "_ready_sent", 0) or self.ready_check():
+        if self._ready_sent or self.ready_check():
             # Re-sent every 0.5 s for 60 s, not once: in Fast DDS 2.14 a subscriber that
             # joins later (the launcher) sometimes never gets the transient-local sample,
             # and the launch then restarted a healthy node (README, known issues)
-            self._ready_sent = getattr(self, "_ready_sent", 0) + 1
+            self._ready_sent += 1
             if self._ready_sent % 5 == 1:
                 self._ready_pub.publish(self._ready_msg)
             if self._ready_sent >= 600:
                 self._ready_timer.cancel()
             return
-        self._ready_waits = getattr(self, "_ready_waits", 0) + 1
+        self._ready_waits += 1
         if self._ready_waits % 50 == 0:      # every 5 s: say what is missing
             sync = getattr(self, "sync", None)
             missing = [i.topic for i in sync.inputs if self.count_publishers(i.topic) < 1] if sync else []
@@ -208,16 +212,13 @@ class SpacebotNode(Node):
         """Count a rejected input; log its first occurrence; publish a diagnostic (the first
         of each kind at once, then at most one a second: a --realtime node skipping ticks
         would otherwise publish one per tick)."""
-        import time
         n = self.faults.get(key, 0) + 1
         self.faults[key] = n
         if n == 1:
             self.get_logger().warning(f"{key}: {message} (further ones counted on /diagnostics)")
-        last = getattr(self, "_fault_diag_at", {})
-        self._fault_diag_at = last
         now = time.monotonic()
-        if n == 1 or now - last.get(key, -1e9) >= 1.0:
-            last[key] = now
+        if n == 1 or now - self._fault_diag_at.get(key, -1e9) >= 1.0:
+            self._fault_diag_at[key] = now
             self.publish_diagnostics(t_ns, level=DiagnosticStatus.WARN, message=message)
 
     def report_rejections(self, rej, t_ns: int) -> None:

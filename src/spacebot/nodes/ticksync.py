@@ -94,6 +94,12 @@ class TickSync:
         return [i for i in self.inputs if i.due(k) and not (i.offset and k < i.offset)
                 and i.topic not in have]
 
+    def _forget(self, k: int) -> dict:
+        """Drop tick k from the buffers; returns its messages."""
+        self.complete.discard(k)
+        self.first_seen.pop(k, None)
+        return self.buf.pop(k, {})
+
     def _skip_to_complete(self) -> bool:
         """Skip the pending incomplete ticks before the oldest complete later one."""
         k = self.next_k
@@ -102,9 +108,7 @@ class TickSync:
             return False
         j = min(later)
         for i in [i for i in self.buf if i < j]:
-            self.buf.pop(i, None)
-            self.complete.discard(i)
-            self.first_seen.pop(i, None)
+            self._forget(i)
         skipped = j - k
         self.misses["tick"] = self.misses.get("tick", 0) + skipped
         self.node.fault("dropped_tick", f"ticks {k}..{j - 1} skipped: a later tick was complete")
@@ -112,7 +116,7 @@ class TickSync:
         return True
 
     def _drain(self, force: bool = False) -> None:
-        if self.realtime and (self.next_k not in self.buf or self._missing(self.next_k)):
+        if self.realtime and self.next_k not in self.complete:
             missing = self._missing(self.next_k) if self.next_k in self.buf else None
             later_done = any(j > self.next_k for j in self.complete)
             if missing and later_done and all(i.optional_after_timeout for i in missing):
@@ -128,9 +132,8 @@ class TickSync:
                 for i in missing:
                     self.misses[i.topic] = self.misses.get(i.topic, 0) + 1
                     self.node.fault("dropout", f"{i.topic}: no message for tick {k}, running without")
-            msgs = self.buf.pop(k)
-            self.complete.discard(k)
-            t_first = self.first_seen.pop(k, None)
+            t_first = self.first_seen.get(k)
+            msgs = self._forget(k)
             self.next_k += 1
             self.node.begin_tick()
             self.on_tick(k, k * self.tick_ns, msgs)
