@@ -116,7 +116,8 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
     """``launch --realtime`` (2 s): the plant follows the wall clock, never ahead of it
     (the run takes at least the simulated time), advances every tick, and every tick is
     either on time or a counted deadline miss; the deadline figures of every node of the
-    chain are in launch.json and the on-time fraction follows from the plant's misses."""
+    chain are in launch.json, the on-time fraction follows from the plant's misses, and
+    the chain accounts for every tick up to the last."""
     r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "2.0", "--realtime",
                         "--run-dir", str(tmp_path / "run"), "--quiet"],
                        capture_output=True, text=True, timeout=300)
@@ -130,5 +131,12 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
             "mode_switcher", "controller", "allocator"} <= set(d)
     misses = d["plant"]["deadline_misses"]
     assert 0 <= misses <= ticks
+    # the chain never stalls (it did while the observer waited for the previous tick's
+    # command): every node serves the final tick, and every tick 0..400 was either done
+    # or skipped and counted
+    for name in set(d) - {"plant"}:
+        assert d[name]["tick"] == ticks, (name, d[name])
+        assert d[name]["ticks_done"] + d[name]["dropped_ticks"] == ticks + 1, (name, d[name])
+    assert s["drain_s"] is not None and s["drain_s"] < 10.0
     assert s["on_time_fraction"] == pytest.approx(1.0 - misses / ticks, abs=1.0 / ticks)
     assert "% of plant ticks had their command in time" in r.stderr

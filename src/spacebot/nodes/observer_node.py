@@ -36,7 +36,8 @@ class ObserverNode(SpacebotNode):
         self.sync = TickSync(self, self.time.tick_ns, [
             Input("/estimation/attitude", QuaternionStamped), Input("/estimation/velocity", TwistStamped),
             Input("/sensors/joint_states", JointState), Input("/sensors/vscmg", VscmgState),
-            Input("/actuators/command", ActuatorCommandMsg, offset=1)]
+            # (--realtime: used when it came before the tick, as the plant uses it; never waited for)
+            Input("/actuators/command", ActuatorCommandMsg, offset=1, wait_in_realtime=False)]
             + ([Input("/sensors/wrist_wrench", WrenchStamped)] if self.stage.core.p.use_wrist_wrench else []),
             self.on_tick)
         self.last = None

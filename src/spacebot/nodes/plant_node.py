@@ -11,6 +11,7 @@ Parameters (besides config/*.yaml): ``scenario`` (path), ``seed`` (int),
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 
@@ -122,14 +123,16 @@ class PlantNode(SpacebotNode):
     def _realtime_tick(self):
         """--realtime: advance every tick the wall clock has reached since the start (a
         timer that fires late advances several: the physics does not wait), each with the
-        command stamped for it if it came in time, else the last one (a deadline miss)."""
+        command stamped for it if it came in time, else (a deadline miss) the last one's
+        joint torques and VSCMG rates held, with no new thruster pulse: a stale command
+        must not fire its PWM period a second time."""
         due = self._rt_k0 + int((time.monotonic() - self._rt_t0) / self.time.tick)
         while self.k < min(due, self.n_ticks):
             t_ns = self.time.tick_time_ns(self.k)
             cmd = self._pending.pop(t_ns, None)
             if cmd is None:
                 self.deadline_misses += 1
-                cmd = self.cmd
+                cmd = dataclasses.replace(self.cmd, thruster_on_time=None)
             self.cmd = cmd
             self._pending = {t: c for t, c in self._pending.items() if t > t_ns}
             self._advance(cmd)

@@ -9,6 +9,13 @@ it and the miss is counted (a dropped sensor never stalls the graph). A tick who
 required input is still missing after the timeout while a later tick is complete is
 skipped and counted (the message was lost, not late: only a free-running stream such as
 ``spacebot replay`` can run ahead of a node; in lock-step nothing does).
+
+With ``--realtime`` an input with ``wait_in_realtime=False`` is never waited for: the
+tick runs with it if it is already there, else without it, and one that comes after its
+tick has run is dropped and counted as late (``misses``). The observer's command input is
+one: waiting for the previous tick's command would chain every tick to the whole loop's
+previous one, and once a node had skipped the tick after the last command no later tick
+could ever be complete (the chain stopped).
 """
 from __future__ import annotations
 
@@ -30,6 +37,7 @@ class Input:
     due: Callable[[int], bool] = lambda k: True
     offset: int = 0
     optional_after_timeout: bool = False
+    wait_in_realtime: bool = True
 
 
 class TickSync:
@@ -73,6 +81,11 @@ class TickSync:
     def _on(self, inp: Input, msg) -> None:
         k = int(round(time_ns(msg.header.stamp) / self.tick_ns)) + inp.offset
         if k < self.next_k:
+            if self.realtime and not inp.wait_in_realtime:
+                # its tick ran without it (the plant did not wait for it either)
+                self.misses[inp.topic] = self.misses.get(inp.topic, 0) + 1
+                self.node.fault("late_input", f"{inp.topic}: message for tick {k} came after the tick ran")
+                return
             if k == self.next_k - 1:
                 # a re-sent input of the tick just done: someone downstream lost our output
                 now = time.monotonic()
@@ -92,7 +105,7 @@ class TickSync:
     def _missing(self, k: int) -> list[Input]:
         have = self.buf.get(k, {})
         return [i for i in self.inputs if i.due(k) and not (i.offset and k < i.offset)
-                and i.topic not in have]
+                and (i.wait_in_realtime or not self.realtime) and i.topic not in have]
 
     def _forget(self, k: int) -> dict:
         """Drop tick k from the buffers; returns its messages."""

@@ -184,7 +184,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     wall0 = time.perf_counter()
     try:
         _wait_and_start(procs, names, bool(record), time_p, dur, progress and sys.stderr.isatty() and not quiet,
-                        stats, respawn)
+                        stats, respawn, realtime)
         died = [n for n, p in procs.items() if p.poll() not in (None, 0) or (p.poll() == 0 and n != "plant")]
         if died:
             raise LaunchError(f"node(s) died during the run: {', '.join(died)} (logs in {run_dir})")
@@ -216,6 +216,9 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                # are ticks whose command had not arrived when the wall clock moved on
                "deadlines": stats.get("deadlines", {}),
                "on_time_fraction": _on_time(stats, time_p) if realtime else None,
+               # --realtime: wall time after the plant's end until every node of the chain
+               # had served the final tick (at most 10 s) [s]
+               "drain_s": stats.get("drain_s"),
                # CPU of each node over the run (user + system) / run wall time; the plant
                # has exited at the end, so its figure may be missing
                "cpu_fraction_of_one_core": {
@@ -269,7 +272,7 @@ def _spawn(name, args, run_dir, echo, threads, restart=False):
 
 
 def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float, progress: bool,
-                    stats: dict, respawn):
+                    stats: dict, respawn, realtime: bool = False):
     import rclpy
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
@@ -369,6 +372,15 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
         stats["t_end"] = time.perf_counter()
         stats["cpu_end"] = {n: _cpu_s(p.pid) for n, p in procs.items()}
         stats["sim_s"] = state["t"]
+        if realtime:
+            # the plant did not wait for the chain: give the nodes behind it up to 10 s to
+            # serve the final tick (each reports it on /diagnostics) before they are stopped
+            final_k = int(round(state["t"] * time_p.control_rate))
+            chain = [n for n in names if n not in ("plant", "recorder")]
+            while time.perf_counter() - stats["t_end"] < 10.0 and not all(
+                    deadlines.get(n, {}).get("tick", -1) >= final_k for n in chain):
+                rclpy.spin_once(node, timeout_sec=0.05)
+            stats["drain_s"] = time.perf_counter() - stats["t_end"]
         if bar is not None:
             bar.close()
         if plant.returncode != 0:

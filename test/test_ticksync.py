@@ -1,0 +1,92 @@
+"""TickSync's tick bookkeeping without DDS: which ticks run, with which inputs, in
+lock-step and in ``--realtime`` (a stand-in node records subscriptions and faults)."""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+
+from spacebot.nodes.ticksync import Input, TickSync
+from spacebot.timing import ns_to_stamp
+
+TICK_NS = 5_000_000
+
+
+class FakeNode:
+    """What TickSync uses of a SpacebotNode; messages are delivered by calling ``feed``."""
+
+    def __init__(self, realtime: bool):
+        self.realtime = realtime
+        self.callbacks: dict[str, object] = {}
+        self.faults: dict[str, int] = {}
+        self.republished = 0
+        self.report_every = 0
+
+    def param(self, name, default):
+        return self.realtime if name == "realtime" else default
+
+    def create_subscription(self, msg_type, topic, cb, qos):
+        self.callbacks[topic] = cb
+
+    def create_timer(self, *a, **k):
+        return None
+
+    def fault(self, key, message, t_ns=0):
+        self.faults[key] = self.faults.get(key, 0) + 1
+
+    def begin_tick(self):
+        pass
+
+    def republish(self):
+        self.republished += 1
+
+    def feed(self, topic: str, k: int):
+        s, ns = ns_to_stamp(k * TICK_NS)
+        self.callbacks[topic](SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=s, nanosec=ns)),
+                                              k=k))
+
+
+def _sync(realtime: bool, wait_in_realtime: bool):
+    node = FakeNode(realtime)
+    ran: list[tuple[int, int | None]] = []      # (tick, stamp tick of the command it got)
+    sync = TickSync(node, TICK_NS, [Input("/sensors/joint_states", object),
+                                    Input("/actuators/command", object, offset=1, wait_in_realtime=wait_in_realtime)],
+                    lambda k, t_ns, m: ran.append((k, m["/actuators/command"].k if "/actuators/command" in m else None)))
+    return node, sync, ran
+
+
+def test_lockstep_waits_for_the_previous_command():
+    node, sync, ran = _sync(realtime=False, wait_in_realtime=False)
+    node.feed("/sensors/joint_states", 0)
+    node.feed("/sensors/joint_states", 1)
+    assert ran == [(0, None)]                  # tick 1 needs the command of tick 0
+    node.feed("/actuators/command", 0)
+    assert ran == [(0, None), (1, 0)]
+
+
+def test_realtime_observer_does_not_wait_for_the_chain():
+    """The chain's cycle (observer tick k needs command k-1) is cut in --realtime: a tick
+    runs on its sensors alone, a command that came first is used, a late one is counted
+    and dropped (no re-publish request), and nothing stalls."""
+    node, sync, ran = _sync(realtime=True, wait_in_realtime=False)
+    for k in range(4):
+        node.feed("/sensors/joint_states", k)
+    assert ran == [(k, None) for k in range(4)]
+    node.feed("/actuators/command", 0)                   # for tick 1, which ran without it
+    assert sync.misses["/actuators/command"] == 1 and node.faults["late_input"] == 1
+    assert node.republished == 0
+    node.feed("/actuators/command", 3)                   # in time for tick 4
+    node.feed("/sensors/joint_states", 4)
+    node.feed("/sensors/joint_states", 5)
+    assert ran[4:] == [(4, 3), (5, None)]
+    assert sync.done == 6 and sync.misses.get("tick", 0) == 0
+
+
+def test_realtime_waiting_for_the_command_stalls():
+    """Why: with the command required, a realtime node that skipped ahead past the
+    chain's last command can never complete a tick again (what the suite did before)."""
+    node, sync, ran = _sync(realtime=True, wait_in_realtime=True)
+    node.feed("/sensors/joint_states", 0)
+    for k in range(1, 6):
+        node.feed("/sensors/joint_states", k)
+    assert ran == [(0, None)] and sync.next_k == 1
