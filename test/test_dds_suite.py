@@ -138,5 +138,8 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
         assert d[name]["tick"] == ticks, (name, d[name])
         assert d[name]["ticks_done"] + d[name]["dropped_ticks"] == ticks + 1, (name, d[name])
     assert s["drain_s"] is not None and s["drain_s"] < 10.0
+    # how late the commands come back: truth published -> its command at the plant
+    lat = d["plant"]
+    assert 0.0 < lat["command_latency_ms_p50"] <= lat["command_latency_ms_p90"]
     assert s["on_time_fraction"] == pytest.approx(1.0 - misses / ticks, abs=1.0 / ticks)
     assert "% of plant ticks had their command in time" in r.stderr

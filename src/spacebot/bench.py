@@ -125,9 +125,16 @@ def bench_launch(cfg: Config) -> dict:
         out[label] = {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],
                       "on_time_fraction": s.get("on_time_fraction"),
                       "late_ticks": {n: d.get("late_ticks", d.get("deadline_misses")) for n, d in s["deadlines"].items()},
-                      # ticks each node had done at its last /diagnostics (once per second):
-                      # in --realtime, how much of the plant's pace the chain kept
+                      # ticks each node had done, and skipped, at its last /diagnostics (once
+                      # per 200-tick block and at the final tick): in --realtime, how much of
+                      # the plant's pace the chain kept
                       "ticks_done": {n: d.get("ticks_done", d.get("tick")) for n, d in s["deadlines"].items()},
+                      "dropped_ticks": {n: d["dropped_ticks"] for n, d in s["deadlines"].items()
+                                        if "dropped_ticks" in d},
+                      "drain_s": s.get("drain_s"),
+                      # --realtime: truth published -> its command back at the plant [ms]
+                      "command_latency_ms": {q: s["deadlines"].get("plant", {}).get(f"command_latency_ms_{q}")
+                                             for q in ("p50", "p90")} if rt else None,
                       "cpu_fraction_of_one_core": s.get("cpu_fraction_of_one_core")}
     return out
 

@@ -11,9 +11,12 @@ Parameters (besides config/*.yaml): ``scenario`` (path), ``seed`` (int),
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import sys
 import time
+
+import numpy as np
 
 from spacebot_msgs.msg import ActuatorCommand as ActuatorCommandMsg
 
@@ -44,6 +47,10 @@ class PlantNode(SpacebotNode):
                      for t in TOPICS if t.publisher == "plant"}
         self.cmd = ActuatorCommand.zero(robot.n_arm, self.core.k)
         self._pending: dict[int, ActuatorCommand] = {}
+        # --realtime: wall time from publishing a tick's truth to receiving its command [s],
+        # over the last 60 s (reported as median and 90th percentile on /diagnostics)
+        self._published_at: dict[int, float] = {}
+        self._cmd_latency: collections.deque[float] = collections.deque(maxlen=60 * self.time.control_rate)
         self.create_subscription(ActuatorCommandMsg, "/actuators/command", self.on_command,
                                  qos_for("/actuators/command"))
         self.ready_check = lambda: (self.count_publishers("/actuators/command") >= 1
@@ -91,8 +98,15 @@ class PlantNode(SpacebotNode):
         tr = self.core.truth()
         for topic, msg in convert.plant_truth_msgs(tr, self.robot.robot.arm_joints, self.core.k).items():
             self.pubs[topic].publish(msg)
-        if self.k % (self.time.control_rate // self.time.diagnostics_rate) == 0:
-            self.publish_diagnostics(t_ns, values={"tick": self.k, "deadline_misses": self.deadline_misses})
+        values = {"tick": self.k, "deadline_misses": self.deadline_misses}
+        if self.realtime:
+            self._published_at[t_ns] = self._last_publish
+            if self._cmd_latency:
+                lat = np.array(self._cmd_latency) * 1e3
+                values.update({"command_latency_ms_p50": round(float(np.median(lat)), 3),
+                               "command_latency_ms_p90": round(float(np.quantile(lat, 0.9)), 3)})
+        if self.k % (self.time.control_rate // self.time.diagnostics_rate) == 0 or self.k >= self.n_ticks:
+            self.publish_diagnostics(t_ns, values=values)
 
     def on_command(self, msg: ActuatorCommandMsg):
         t_ns = convert.time_ns(msg.header.stamp)
@@ -103,6 +117,10 @@ class PlantNode(SpacebotNode):
             self.fault("actuator_command", str(exc), t_ns)
             return
         if self.realtime:
+            sent = self._published_at.pop(t_ns, None)
+            if sent is not None:
+                self._cmd_latency.append(time.monotonic() - sent)
+            self._published_at = {t: w for t, w in self._published_at.items() if t > t_ns}
             self._pending[t_ns] = cmd
             return
         if t_ns != self.time.tick_time_ns(self.k):

@@ -303,7 +303,8 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
             if "late_ticks" in kv or "deadline_misses" in kv:
                 deadlines[st.name] = {k: float(v) for k, v in kv.items()
                                       if k in ("tick", "ticks_done", "late_ticks", "dropped_ticks",
-                                               "max_latency_ms", "deadline_misses")}
+                                               "max_latency_ms", "deadline_misses",
+                                               "command_latency_ms_p50", "command_latency_ms_p90")}
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
     try:
         deadline = time.monotonic() + 60.0

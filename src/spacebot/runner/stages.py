@@ -84,6 +84,7 @@ class IsolatorStage:
         from ..observer.isolation import Isolator, IsolatorParams    # (numba kernels: only the isolator needs them)
         self.core = Isolator(robot, IsolatorParams.from_config(cfg, robot.n_arm))
         self.k_vs = robot.idx_q_gimbal.size
+        self._episode_open = False
 
     def configuration(self, quat_tb, p_bt, q, gamma) -> np.ndarray:
         return self.robot.configuration(base_position(quat_tb, p_bt), quat_tb, q,
@@ -91,9 +92,13 @@ class IsolatorStage:
 
     def step(self, res: ResidualSample, quat_tb, p_bt, q, gamma) -> ContactEstimate:
         if not res.alarm_active:
-            if res.alarm_changed:
+            # forget the episode at the first sample without the alarm (its alarm_changed
+            # sample, unless a --realtime node skipped it)
+            if self._episode_open:
                 self.core.reset()
+                self._episode_open = False
             return ContactEstimate(False)
+        self._episode_open = True
         return self.core.isolate(self.configuration(quat_tb, p_bt, q, gamma), res.m_ext_c,
                                  res.tau_ext_star, res.t_ns)
 
