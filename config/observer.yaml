@@ -8,6 +8,10 @@
       # Detection thresholds, eq. (22): [m_ext_c x y z] [N m] then tau_ext_star per joint [N m].
       thresholds: [0.5, 0.5, 0.5, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
       clear_hold_time: 0.5      # all components below threshold this long before the alarm clears [s]
+      # A longer gap in the input stream (dropped samples, a --realtime node behind) is not
+      # integrated on held inputs: the residuals decay over it and restart from its end [s]
+      # (1/K: the filter has forgotten most of its past by then anyway)
+      max_gap: 0.05
       use_wrist_wrench: false   # subtract the measured wrist F/T wrench (planned EE contact, section VII; needs sensors.wrist_ft)
     isolator:
       # Expected noise std of each residual component [m_ext_c (3), tau_ext_star (n)]

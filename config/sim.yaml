@@ -8,6 +8,10 @@
       alarm_rate: 10            # re-publication of /observer/alarm and /control/mode [Hz]
       diagnostics_rate: 1       # [Hz]
     plant:
+      # --realtime only: on a deadline miss the actuators hold the last command that came
+      # in time (no new thruster pulse) for at most this long after its tick, then go safe
+      # (zero joint torques and wheel accelerations, gimbals held, thrusters off) [s]
+      realtime_command_timeout: 0.05
       initial:                  # defaults; a scenario's `initial` overrides
         joint_positions: [0.0, 0.6, 0.0, -1.2, 0.0, 0.6, 0.0]   # [rad]
         attitude: [0.0, 0.0, 0.0, 1.0]                        # x y z w, R_tb

@@ -84,6 +84,31 @@ def test_exact_first_order_discretisation(robot):
         np.testing.assert_allclose(s.tau_ext_star, expected, atol=1e-12)
 
 
+def test_long_gap_decays_instead_of_integrating(robot):
+    """A gap longer than max_gap: the residual decays over it by exp(-K dt) (no update
+    from the one torque sample at its end, whatever it says), is counted, and the
+    integration restarts from there: the next samples follow eq. (21) from the decayed
+    value. A shorter gap is still integrated (test above)."""
+    p = ObserverParams(20, 20, 20, np.full(10, 1e9), 0.5, max_gap=0.05)
+    obs = MomentumObserver(p, robot)
+    n = robot.n_arm
+    u0 = ObserverInput(0, np.zeros(3), np.r_[0, 0, 0, 1.0], np.zeros(3), np.zeros(n), np.zeros(n),
+                       np.zeros(n), np.zeros(4), np.zeros(4), np.full(4, 500.0), np.zeros(3), np.zeros(3))
+    x = np.r_[0.7, -0.2, 0.0, 0.1, 0.0, 0.0, 0.0]
+    obs.step(u0)
+    for t in (5, 10, 15):
+        s = obs.step(dataclasses.replace(u0, t_ns=t * 1_000_000, tau=-x))
+    r15 = s.tau_ext_star.copy()
+    # 200 ms later, one sample with a very different torque (a noisy or changed input)
+    s = obs.step(dataclasses.replace(u0, t_ns=215_000_000, tau=-5.0 * x))
+    np.testing.assert_allclose(s.tau_ext_star, np.exp(-20.0 * 0.2) * r15, atol=1e-12)
+    assert obs.gaps == 1 and obs.last_gap_s == pytest.approx(0.2)
+    s = obs.step(dataclasses.replace(u0, t_ns=220_000_000, tau=-x))
+    a = np.exp(-20.0 * 0.005)
+    np.testing.assert_allclose(s.tau_ext_star, a * np.exp(-20.0 * 0.2) * r15 + (1 - a) * x, atol=1e-12)
+    assert obs.gaps == 1
+
+
 def test_observer_rejects_bad_samples_and_resets(robot, rng):
     """NaN/Inf, wrong sizes, zero quaternion and stale stamps are counted and leave the
     integrator untouched (the next good sample integrates over the real elapsed time);

@@ -41,6 +41,7 @@ class ObserverNode(SpacebotNode):
             + ([Input("/sensors/wrist_wrench", WrenchStamped)] if self.stage.core.p.use_wrist_wrench else []),
             self.on_tick)
         self.last = None
+        self._gaps_seen = 0
 
     def on_reset(self, req, resp):
         self.stage.core.reset()
@@ -68,6 +69,10 @@ class ObserverNode(SpacebotNode):
                               convert.vec(vel.linear), js, vs,
                               convert.ee_wrench_from_msg(wr) if wr is not None else None)
         self.report_rejections(self.stage.core.rej, t_ns)
+        if self.stage.core.gaps != self._gaps_seen:
+            self._gaps_seen = self.stage.core.gaps
+            self.fault("input_gap", f"{self.stage.core.last_gap_s:.3f} s without a sample (more than "
+                       f"observer.max_gap): residuals decayed over it, not integrated", t_ns)
         self.emit(self.pub_res, convert.residual_msg(res, self.stage.core.p.thresholds))
         if res.alarm_changed or self.time.every(k, self.time.alarm_rate):
             self.emit(self.pub_alarm, convert.alarm_msg(res))

@@ -43,6 +43,10 @@ class PlantNode(SpacebotNode):
         self.k = 0
         self.exit_code = 0
         self.deadline_misses = 0
+        self.safe_ticks = 0            # --realtime: ticks run with the safe (zero) command
+        self._cmd_timeout_ns = int(round(1e9 * self.cfg.section("plant").float(
+            "realtime_command_timeout", nonneg=True)))
+        self._cmd_tick_ns = 0          # the tick the held command was for
         self.pubs = {t.name: self.create_publisher(msg_class(t.type), t.name, qos_for(t.name))
                      for t in TOPICS if t.publisher == "plant"}
         self.cmd = ActuatorCommand.zero(robot.n_arm, self.core.k)
@@ -100,6 +104,8 @@ class PlantNode(SpacebotNode):
             self.pubs[topic].publish(msg)
         values = {"tick": self.k, "deadline_misses": self.deadline_misses}
         if self.realtime:
+            values["safe_ticks"] = self.safe_ticks
+        if self.realtime:
             self._published_at[t_ns] = self._last_publish
             if self._cmd_latency:
                 lat = np.array(self._cmd_latency) * 1e3
@@ -141,16 +147,25 @@ class PlantNode(SpacebotNode):
     def _realtime_tick(self):
         """--realtime: advance every tick the wall clock has reached since the start (a
         timer that fires late advances several: the physics does not wait), each with the
-        command stamped for it if it came in time, else (a deadline miss) the last one's
-        joint torques and VSCMG rates held, with no new thruster pulse: a stale command
-        must not fire its PWM period a second time."""
+        command stamped for it if it came in time. Else (a deadline miss) the last one's
+        joint torques and VSCMG rates are held, with no new thruster pulse (a held command
+        must not fire its PWM period a second time), for at most
+        ``plant.realtime_command_timeout`` after its tick; then the safe command (zero,
+        counted in ``safe_ticks``): a stale command held for seconds drove the arm into
+        the obstacle (143 N) while the chain could not keep up."""
         due = self._rt_k0 + int((time.monotonic() - self._rt_t0) / self.time.tick)
         while self.k < min(due, self.n_ticks):
             t_ns = self.time.tick_time_ns(self.k)
             cmd = self._pending.pop(t_ns, None)
             if cmd is None:
                 self.deadline_misses += 1
-                cmd = dataclasses.replace(self.cmd, thruster_on_time=None)
+                if t_ns - self._cmd_tick_ns > self._cmd_timeout_ns:
+                    self.safe_ticks += 1
+                    cmd = ActuatorCommand.zero(self.robot.n_arm, self.core.k)
+                else:
+                    cmd = dataclasses.replace(self.cmd, thruster_on_time=None)
+            else:
+                self._cmd_tick_ns = t_ns
             self.cmd = cmd
             self._pending = {t: c for t, c in self._pending.items() if t > t_ns}
             self._advance(cmd)

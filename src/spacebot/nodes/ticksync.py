@@ -30,6 +30,9 @@ from .common import qos_for
 from .convert import time_ns
 
 
+REALTIME_QUEUE_DEPTH = 5      # [ticks] per input, --realtime only
+
+
 @dataclass
 class Input:
     topic: str
@@ -65,8 +68,12 @@ class TickSync:
         self.realtime = bool(getattr(node, "param", lambda n, d: d)("realtime", False))
         for inp in inputs:
             q = qos_for(inp.topic)             # (a shared profile: copied, not changed)
-            qos = QoSProfile(history=q.history, depth=max(q.depth, 50), reliability=q.reliability,
-                             durability=q.durability)      # room for a burst while the stage runs
+            # lock-step: room for a burst while the stage runs; --realtime: a short queue
+            # (REALTIME_QUEUE_DEPTH ticks), so a node that falls behind finds fresh samples
+            # rather than a backlog the plant has long left behind
+            depth = REALTIME_QUEUE_DEPTH if self.realtime else max(q.depth, 50)
+            qos = QoSProfile(history=q.history, depth=depth, reliability=q.reliability,
+                             durability=q.durability)
             node.create_subscription(inp.msg_type, inp.topic,
                                      lambda msg, inp=inp: self._on(inp, msg), qos)
         # a steady (wall) clock: with use_sim_time a stalled graph would never time out

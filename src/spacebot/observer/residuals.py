@@ -20,7 +20,8 @@ Discretisation. Over each sample interval the residual obeys r' = K (x - r) with
 external force; with x held over the interval (its mean, from the momentum change minus
 the integrated model terms) the exact solution is
 ``r_k = a r_{k-1} + (1 - a) (Delta h - int beta) / Delta t``, ``a = exp(-K Delta t)``,
-with the real elapsed Delta t (a gap in the stream is integrated as it is). The
+with the real elapsed Delta t (a gap in the stream is integrated as it is, up to
+``max_gap``; see :meth:`MomentumObserver.step` for longer ones). The
 integrals use the trapezoid for -[omega]^ h and dT/dq, the measured torque of the
 interval (zero-order hold), and the exact impulse of the commanded thruster pulse
 train (the thrusters' real force is unknown to the observer: its delay, dead zone and
@@ -50,6 +51,7 @@ class ObserverParams:
     thresholds: np.ndarray      # (3 + n_arm,) [N m]
     clear_hold_time: float      # [s]
     use_wrist_wrench: bool = False   # subtract a measured wrist wrench (planned EE contact, section VII)
+    max_gap: float = float("inf")    # longest input gap integrated on held inputs [s]
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "ObserverParams":
@@ -58,7 +60,8 @@ class ObserverParams:
                    gain_tau=s.float("gain_tau", positive=True),
                    thresholds=s.vector("thresholds", 3 + n_arm, positive=True),
                    clear_hold_time=s.float("clear_hold_time", nonneg=True),
-                   use_wrist_wrench=s.bool("use_wrist_wrench", False))
+                   use_wrist_wrench=s.bool("use_wrist_wrench", False),
+                   max_gap=s.float("max_gap", positive=True))
 
 
 @dataclass
@@ -114,6 +117,8 @@ class MomentumObserver:
         self.int_cols = np.arange(6, robot.nv)
         self.ee_joint = robot.link_joint.get(robot.robot.ee_link)
         self.rej = Rejections()
+        self.gaps = 0                  # input gaps longer than max_gap (re-anchored)
+        self.last_gap_s = 0.0          # [s]
         self.reset()
 
     def reset(self) -> None:
@@ -195,13 +200,30 @@ class MomentumObserver:
     def step(self, u: ObserverInput) -> ResidualSample:
         """One sample. The interval is the real elapsed time since the last accepted
         sample (a gap of dropped samples is integrated exactly, eq. 21 with its dt).
-        A rejected sample returns the current residuals unchanged."""
+        A rejected sample returns the current residuals unchanged.
+
+        A gap longer than ``max_gap`` is not integrated: its torque and thrust are only
+        known at its end, so holding them over it puts one sample's sensor noise, and
+        the inputs' change over the gap, unfiltered into x (a 0.6 s gap in a --realtime
+        run raised a false alarm). The residuals then decay over the gap as eq. (21)
+        with x = 0, the momenta are re-anchored at this sample, and the gap is counted
+        (``gaps``); an external force that persists shows again from the next sample. A
+        force that came and went within the gap is not seen (its impulse is not in the
+        data the observer has)."""
         if not self._valid(u):
             return self._detect(self.prev[0] if self.prev is not None else u.t_ns)
         m = self.momenta(u)
         if self.prev is not None:
             t0, m0 = self.prev
             dt = (u.t_ns - t0) * 1e-9
+            if dt > self.p.max_gap:
+                self.gaps += 1
+                self.last_gap_s = dt
+                self.r_m *= np.exp(-self.p.gain_m * dt)
+                self.r_tau *= np.exp(-self.p.gain_tau * dt)
+                self.r_f *= np.exp(-self.p.gain_f * dt)
+                self.prev = (u.t_ns, m)
+                return self._detect(u.t_ns)
             # mean external force over the interval (trapezoid for the state-dependent
             # terms, the held torque and thrust of the interval), then the exact filter
             x_m = (m["h_c"] - m0["h_c"]) / dt - 0.5 * (m0["gyro_r"] + m["gyro_r"]) - m["m_thr_c"]

@@ -304,7 +304,8 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 deadlines[st.name] = {k: float(v) for k, v in kv.items()
                                       if k in ("tick", "ticks_done", "late_ticks", "dropped_ticks",
                                                "max_latency_ms", "deadline_misses",
-                                               "command_latency_ms_p50", "command_latency_ms_p90")}
+                                               "command_latency_ms_p50", "command_latency_ms_p90",
+                                               "safe_ticks")}
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
     try:
         deadline = time.monotonic() + 60.0
