@@ -141,5 +141,9 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
     # how late the commands come back: truth published -> its command at the plant
     lat = d["plant"]
     assert 0.0 < lat["command_latency_ms_p50"] <= lat["command_latency_ms_p90"]
+    # a missed deadline holds the last on-time command for at most 50 ms (10 ticks past
+    # its own), then the actuators go safe: every other missed tick is a safe one
+    on_time = ticks - misses
+    assert misses - 11 * (on_time + 1) <= lat["safe_ticks"] <= misses
     assert s["on_time_fraction"] == pytest.approx(1.0 - misses / ticks, abs=1.0 / ticks)
     assert "% of plant ticks had their command in time" in r.stderr
