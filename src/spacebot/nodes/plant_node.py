@@ -102,16 +102,18 @@ class PlantNode(SpacebotNode):
         tr = self.core.truth()
         for topic, msg in convert.plant_truth_msgs(tr, self.robot.robot.arm_joints, self.core.k).items():
             self.pubs[topic].publish(msg)
-        values = {"tick": self.k, "deadline_misses": self.deadline_misses}
-        if self.realtime:
-            values["safe_ticks"] = self.safe_ticks
         if self.realtime:
             self._published_at[t_ns] = self._last_publish
-            if self._cmd_latency:
-                lat = np.array(self._cmd_latency) * 1e3
-                values.update({"command_latency_ms_p50": round(float(np.median(lat)), 3),
-                               "command_latency_ms_p90": round(float(np.quantile(lat, 0.9)), 3)})
+            if len(self._published_at) > self._cmd_latency.maxlen:     # (commands that never came)
+                del self._published_at[next(iter(self._published_at))]
         if self.k % (self.time.control_rate // self.time.diagnostics_rate) == 0 or self.k >= self.n_ticks:
+            values = {"tick": self.k, "deadline_misses": self.deadline_misses}
+            if self.realtime:
+                values["safe_ticks"] = self.safe_ticks
+                if self._cmd_latency:
+                    lat = 1e3 * np.array(self._cmd_latency)
+                    values.update({"command_latency_ms_p50": round(float(np.median(lat)), 3),
+                                   "command_latency_ms_p90": round(float(np.quantile(lat, 0.9)), 3)})
             self.publish_diagnostics(t_ns, values=values)
 
     def on_command(self, msg: ActuatorCommandMsg):
