@@ -147,3 +147,27 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
     assert misses - 11 * (on_time + 1) <= lat["safe_ticks"] <= misses
     assert s["on_time_fraction"] == pytest.approx(1.0 - misses / ticks, abs=1.0 / ticks)
     assert "% of plant ticks had their command in time" in r.stderr
+
+
+def test_paced_realtime_meets_deadlines_and_equals_lockstep(bags, tmp_path):
+    """``launch --realtime --pace 0.05`` (1 s simulated in 20 s of wall clock, a 100 ms
+    deadline per tick, which this machine can keep): at least 90 % of the plant's ticks
+    get their command in time, and until the first tick that did not, the run *is* the
+    lock-step run: every message on every /plant topic equals the ``sim`` bag's."""
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "1.0", "--realtime",
+                        "--pace", "0.05", "--record", str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"),
+                        "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    assert s["pace"] == 0.05 and s["run_wall_time_s"] >= 1.0 / 0.05
+    assert s["on_time_fraction"] >= 0.9, s["deadlines"]
+    plant = s["deadlines"]["plant"]
+    assert plant["safe_ticks"] <= plant["deadline_misses"]
+    first_miss = int(plant["first_miss_tick"])
+    t_last = (first_miss if first_miss >= 0 else 200) * 5_000_000       # [ns]
+    _, sim, _ = bags
+    topics = [t for t in topic_counts(sim) if t.startswith("/plant/")]
+    A = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(tmp_path / "bag", topics) if t <= t_last}
+    B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics) if t <= t_last}
+    assert A.keys() == B.keys() and len(A) >= len(topics)
+    assert all(A[k] == B[k] for k in A), [k for k in A if A[k] != B[k]][:3]

@@ -110,7 +110,8 @@ def bench_sim(cfg: Config) -> dict:
 def bench_launch(cfg: Config) -> dict:
     """``spacebot launch`` on the 12 s collision-handling scenario: lock-step real-time
     factor (simulated time / wall time of the run, start-up excluded), then ``--realtime``:
-    the fraction of plant ticks whose command arrived in time, and each node's late ticks."""
+    the fraction of plant ticks whose command arrived in time, and each node's late ticks;
+    then ``--realtime --pace 0.1`` on its first 2 s."""
     import json
     import tempfile
     from pathlib import Path
@@ -118,9 +119,13 @@ def bench_launch(cfg: Config) -> dict:
     from .runner.launch import launch
     sc = str(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
     out = {}
-    for label, rt in (("lockstep", False), ("realtime", True)):
+    # (label, realtime, pace, duration): the last one paced at a tenth of the wall clock,
+    # the fastest pace this 2-core machine keeps (its first 2 s)
+    for label, rt, pace, dur in (("lockstep", False, 1.0, None), ("realtime", True, 1.0, None),
+                                 ("realtime_pace_0.1", True, 0.1, 2.0)):
         with tempfile.TemporaryDirectory() as d:
-            rc = launch(sc, realtime=rt, config_dir=cfg.dir, run_dir=d, quiet=True, progress=False)
+            rc = launch(sc, realtime=rt, pace=pace, duration=dur, config_dir=cfg.dir, run_dir=d, quiet=True,
+                        progress=False)
             s = json.loads((Path(d) / "launch.json").read_text())
         out[label] = {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],
                       "on_time_fraction": s.get("on_time_fraction"),
@@ -135,6 +140,7 @@ def bench_launch(cfg: Config) -> dict:
                       # --realtime: truth published -> its command back at the plant [ms]
                       "command_latency_ms": {q: s["deadlines"].get("plant", {}).get(f"command_latency_ms_{q}")
                                              for q in ("p50", "p90")} if rt else None,
+                      "safe_ticks": s["deadlines"].get("plant", {}).get("safe_ticks") if rt else None,
                       "cpu_fraction_of_one_core": s.get("cpu_fraction_of_one_core")}
     return out
 

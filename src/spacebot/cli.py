@@ -29,7 +29,7 @@ def cmd_sim(args) -> int:
 def cmd_launch(args) -> int:
     from .runner.launch import launch
     return launch(args.scenario, seed=args.seed, record=args.record, metrics=args.metrics,
-                  duration=args.duration, realtime=args.realtime, config_dir=args.config,
+                  duration=args.duration, realtime=args.realtime, pace=args.pace, config_dir=args.config,
                   run_dir=args.run_dir, quiet=args.quiet)
 
 
@@ -152,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--metrics", default=None, metavar="FILE", help="metrics JSON (records a bag if needed)")
     p.add_argument("--duration", type=float, default=None, metavar="S")
     p.add_argument("--realtime", action="store_true", help="pace the plant on the wall clock")
+    p.add_argument("--pace", type=float, default=1.0, metavar="F",
+                   help="with --realtime: simulated seconds per wall second (default 1; e.g. 0.1 "
+                        "exercises the deadlines on a machine too slow for 1)")
     p.add_argument("--run-dir", default=None, help="per-node logs (default runs/launch-<time>)")
     p.add_argument("--quiet", action="store_true", help="do not stream the node logs")
     p.set_defaults(func=cmd_launch)

@@ -40,10 +40,14 @@ class PlantNode(SpacebotNode):
         duration = float(self.param("duration", 0.0)) or self.scenario.duration
         self.n_ticks = self.time.n_ticks(duration)
         self.realtime = bool(self.param("realtime", False))
+        self.pace = float(self.param("pace", 1.0))     # --realtime: simulated s per wall s
+        if not self.pace > 0.0:
+            raise ValueError(f"parameter pace must be positive, got {self.pace}")
         self.k = 0
         self.exit_code = 0
         self.deadline_misses = 0
         self.safe_ticks = 0            # --realtime: ticks run with the safe (zero) command
+        self.first_miss = -1           # --realtime: the first tick without its command (-1: none)
         self._cmd_timeout_ns = int(round(1e9 * self.cfg.section("plant").float(
             "realtime_command_timeout", nonneg=True)))
         self._cmd_tick_ns = 0          # the tick the held command was for
@@ -94,7 +98,7 @@ class PlantNode(SpacebotNode):
         self.publish_tick()
         if self.realtime:
             self._rt_t0, self._rt_k0 = time.monotonic(), self.k
-            self._rt_timer = self.create_timer(self.time.tick, self._realtime_tick)
+            self._rt_timer = self.create_timer(self.time.tick / self.pace, self._realtime_tick)
 
     def publish_tick(self):
         self._last_publish = time.monotonic()
@@ -110,6 +114,7 @@ class PlantNode(SpacebotNode):
             values = {"tick": self.k, "deadline_misses": self.deadline_misses}
             if self.realtime:
                 values["safe_ticks"] = self.safe_ticks
+                values["first_miss_tick"] = self.first_miss
                 if self._cmd_latency:
                     lat = 1e3 * np.array(self._cmd_latency)
                     values.update({"command_latency_ms_p50": round(float(np.median(lat)), 3),
@@ -155,12 +160,14 @@ class PlantNode(SpacebotNode):
         ``plant.realtime_command_timeout`` after its tick; then the safe command (zero,
         counted in ``safe_ticks``): a stale command held for seconds drove the arm into
         the obstacle (143 N) while the chain could not keep up."""
-        due = self._rt_k0 + int((time.monotonic() - self._rt_t0) / self.time.tick)
+        due = self._rt_k0 + int((time.monotonic() - self._rt_t0) * self.pace / self.time.tick)
         while self.k < min(due, self.n_ticks):
             t_ns = self.time.tick_time_ns(self.k)
             cmd = self._pending.pop(t_ns, None)
             if cmd is None:
                 self.deadline_misses += 1
+                if self.first_miss < 0:
+                    self.first_miss = self.k
                 if t_ns - self._cmd_tick_ns > self._cmd_timeout_ns:
                     self.safe_ticks += 1
                     cmd = ActuatorCommand.zero(self.robot.n_arm, self.core.k)

@@ -66,6 +66,8 @@ class TickSync:
         # --realtime: the plant does not wait, so a node serves the newest complete tick
         # and skips older incomplete ones at once (counted) instead of waiting for them
         self.realtime = bool(getattr(node, "param", lambda n, d: d)("realtime", False))
+        # a tick's deadline: one tick period of wall time at the --realtime pace [s]
+        self.deadline_s = tick_ns * 1e-9 / float(getattr(node, "param", lambda n, d: d)("pace", 1.0))
         for inp in inputs:
             q = qos_for(inp.topic)             # (a shared profile: copied, not changed)
             # lock-step: room for a burst while the stage runs; --realtime: a short queue
@@ -106,7 +108,8 @@ class TickSync:
         self.buf.setdefault(k, {})[inp.topic] = msg
         if not self._missing(k):
             self.complete.add(k)
-        self.first_seen.setdefault(k, time.monotonic())
+        if inp.wait_in_realtime or not self.realtime:      # (latency: from what the tick waits for)
+            self.first_seen.setdefault(k, time.monotonic())
         self._drain()
 
     def _missing(self, k: int) -> list[Input]:
@@ -168,7 +171,7 @@ class TickSync:
         if t_first is not None:
             lat = time.monotonic() - t_first
             self.max_latency = max(self.max_latency, lat)
-            if lat > self.tick_ns * 1e-9:
+            if lat > self.deadline_s:
                 self.late += 1
         report = getattr(self.node, "report_every", 0)
         # once per block of `report` ticks, at the first tick done in it: in --realtime a

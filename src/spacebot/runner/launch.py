@@ -11,6 +11,7 @@ the rest, keeps the bag valid and exits non-zero. Ctrl-C stops everything cleanl
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -110,7 +111,13 @@ def _stream(proc, name, log_path, echo):
 
 
 def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, realtime=False,
-           config_dir=None, run_dir=None, quiet=False, progress=True) -> int:
+           config_dir=None, run_dir=None, quiet=False, progress=True, pace: float = 1.0) -> int:
+    """``pace`` (with ``realtime``): simulated seconds per wall second; every node's
+    deadline is one tick period of wall time at that pace."""
+    if not (math.isfinite(pace) and pace > 0.0):
+        raise ValueError(f"--pace must be a positive number, got {pace}")
+    if pace != 1.0 and not realtime:
+        raise ValueError("--pace only applies with --realtime (lock-step runs as fast as it can)")
     cfg = Config(config_dir)
     sc = load_scenario(scenario)
     time_p = TimeParams.from_config(cfg)
@@ -139,13 +146,14 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     echo = not quiet
     spawn_args: dict[str, list] = {}
     for name in names:
-        extra = ["-p", f"realtime:={str(bool(realtime)).lower()}"]
+        extra = ["-p", f"realtime:={str(bool(realtime)).lower()}", "-p", f"pace:={float(pace)}"]
         if name == "plant":
             extra += ["-p", "start_delay:=-1.0"]
         if name == "recorder":
             meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
                     "spacebot.seed": str(seed), "spacebot.runner": "launch",
-                    "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime))}
+                    "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime)),
+                    "spacebot.pace": str(float(pace))}
             meta_file = run_dir / "bag_metadata.json"
             meta_file.write_text(json.dumps(meta))
             extra += ["-p", f"bag:={Path(record).resolve()}", "-p", f"metadata_file:={meta_file.resolve()}"]
@@ -209,7 +217,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                # node's /spacebot/ready reached the launcher; nodes restarted (known issue)
                "startup_s": stats.get("startup_s"), "ready_after_s": stats["ready_after_s"],
                "restarted": stats["restarted"],
-               "realtime": bool(realtime),
+               "realtime": bool(realtime), "pace": float(pace),
                # per node, from its last /diagnostics: ticks done more than one tick period
                # after their first input (late_ticks; a deadline miss when --realtime),
                # ticks skipped (dropped_ticks), worst latency; the plant's deadline_misses
@@ -305,7 +313,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                                       if k in ("tick", "ticks_done", "late_ticks", "dropped_ticks",
                                                "max_latency_ms", "deadline_misses",
                                                "command_latency_ms_p50", "command_latency_ms_p90",
-                                               "safe_ticks")}
+                                               "safe_ticks", "first_miss_tick")}
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
     try:
         deadline = time.monotonic() + 60.0
