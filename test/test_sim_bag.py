@@ -110,3 +110,32 @@ def test_analyze_writes_figures(free_floating_bag, tmp_path):
         assert p.stat().st_size > 10_000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     m = json.loads((tmp_path / "metrics.json").read_text())
     np.testing.assert_allclose(m["com_displacement_m"], metrics["com_displacement_m"], atol=1e-15)
+
+
+def test_launcher_recovers_the_bag_of_a_dead_recorder(tmp_path):
+    """When the recorder dies (a crash at stop once left a bag without metadata), the
+    launcher rebuilds the bag in place from its closed chunks: every message written
+    before the last chunk close is there, and the unfinished file is kept beside it."""
+    import shutil
+
+    from rosbags.typesys import Stores, get_typestore
+
+    from spacebot.bag.writer import BagWriter
+    from spacebot.runner.launch import _recover_bag
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    Clock, Time = ts.types["rosgraph_msgs/msg/Clock"], ts.types["builtin_interfaces/msg/Time"]
+    w = BagWriter(tmp_path / "live")
+    for k in range(50):
+        raw = ts.serialize_cdr(Clock(clock=Time(sec=0, nanosec=k * 5_000_000)), "rosgraph_msgs/msg/Clock")
+        w.write_raw("/clock", k * 5_000_000, bytes(raw))
+    w.close_chunk()
+    w.write_raw("/clock", 50 * 5_000_000, bytes(raw))     # in the open chunk: lost
+    (tmp_path / "bag").mkdir()
+    for f in (tmp_path / "live").glob("*.mcap"):          # the file as a crash leaves it
+        shutil.copy(f, tmp_path / "bag" / f.name)
+    assert not (tmp_path / "bag" / "metadata.yaml").exists()
+    _recover_bag(tmp_path / "bag")
+    assert (tmp_path / "bag" / "metadata.yaml").exists() and (tmp_path / "bag_unfinished").is_dir()
+    ticks = [round(t / 5e6) for _, t, _ in read_messages(tmp_path / "bag", ["/clock"])]
+    assert ticks == list(range(50))
+    w.close()

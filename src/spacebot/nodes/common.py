@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -70,6 +72,7 @@ class SpacebotNode(Node):
                          allow_undeclared_parameters=True, start_parameter_services=introspect,
                          parameter_overrides=[] if introspect else
                          [Parameter("start_type_description_service", value=False)])
+        self.stop_requested = lambda: False      # (run(..., own_signals=True) sets it)
         params = nested_parameters(self)
         config_dir = params.pop("config_dir", None) or str(default_config_dir())
         self.config_dir = Path(config_dir)
@@ -240,13 +243,27 @@ class SpacebotNode(Node):
         self._diag_pub.publish(arr)
 
 
-def run(node_cls, args=None) -> int:
-    """ros2/demos-style main: init, spin, clean shutdown on Ctrl-C or external shutdown."""
-    rclpy.init(args=args)
+def run(node_cls, args=None, own_signals: bool = False) -> int:
+    """ros2/demos-style main: init, spin, clean shutdown on Ctrl-C or external shutdown.
+
+    ``own_signals``: rclpy installs no signal handlers; SIGINT/SIGTERM only set
+    ``node.stop_requested``, which the node's own loop polls. rclpy's handler shuts the
+    context down from another thread, which can race a C call of the main thread (the
+    recorder, which takes messages outside any wait set, once died of SIGSEGV at stop
+    and left its bag without metadata)."""
+    stop = threading.Event()
+    if own_signals:
+        from rclpy.signals import SignalHandlerOptions
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+    else:
+        rclpy.init(args=args)
     node = None
     rc = 0
     try:
         node = node_cls()
+        node.stop_requested = stop.is_set
         # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
         # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
         spin = node.spin_loop if hasattr(node, "spin_loop") else (lambda: rclpy.spin(node))

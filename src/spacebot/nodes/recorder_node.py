@@ -70,7 +70,7 @@ class RecorderNode(SpacebotNode):
         ex = SingleThreadedExecutor()
         ex.add_node(self)
         poll = float(self.param("poll_period", 0.005))
-        while rclpy.ok():
+        while rclpy.ok() and not self.stop_requested():
             time.sleep(poll)
             for name, sub in self._subs:
                 while True:
@@ -98,4 +98,4 @@ class RecorderNode(SpacebotNode):
 
 
 def main(args=None):
-    sys.exit(run(RecorderNode, args))
+    sys.exit(run(RecorderNode, args, own_signals=True))

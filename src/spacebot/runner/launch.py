@@ -207,6 +207,16 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         stop_all(["recorder"])
         for th in threads:
             th.join(timeout=5)
+    # a node must also stop cleanly: one that crashed or had to be killed on the way out
+    # fails the run (a recorder that did left its bag without metadata: recovered here)
+    bad_exit = {n: p.returncode for n, p in procs.items() if p.returncode not in (0, None)}
+    if bad_exit and rc == 0:
+        print(f"spacebot launch: error: node(s) did not stop cleanly: "
+              + ", ".join(f"{n} (exit {c})" for n, c in bad_exit.items()) + f" (logs in {run_dir})",
+              file=sys.stderr)
+        rc = 1
+    if record and "recorder" in bad_exit and not (Path(record) / "metadata.yaml").exists():
+        _recover_bag(Path(record))
     wall = time.perf_counter() - wall0
     run_wall = stats.get("t_end", 0.0) - stats.get("t_start", 0.0)
     summary = {"wall_time_s": wall, "exit": rc, "sim_time_s": stats.get("sim_s"),
@@ -249,6 +259,22 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         if not quiet:
             print(json.dumps(m, indent=2))
     return rc
+
+
+def _recover_bag(bag: Path) -> None:
+    """Rebuild a bag whose recorder died (``spacebot recover``) in its place."""
+    from ..bag.recover import recover
+    try:
+        tmp = bag.with_name(bag.name + "_recovered")
+        r = recover(bag, tmp)
+        broken = bag.with_name(bag.name + "_unfinished")
+        bag.rename(broken)
+        tmp.rename(bag)
+        print(f"spacebot launch: the recorder died; {bag} rebuilt from its closed chunks "
+              f"({r['messages']} messages up to t = {r['last_time_s']:.3f} s; the unfinished "
+              f"file is in {broken})", file=sys.stderr)
+    except (OSError, ValueError) as exc:
+        print(f"spacebot launch: the recorder died and {bag} could not be recovered: {exc}", file=sys.stderr)
 
 
 def _on_time(stats: dict, time_p) -> float | None:
