@@ -72,7 +72,7 @@ class SpacebotNode(Node):
                          allow_undeclared_parameters=True, start_parameter_services=introspect,
                          parameter_overrides=[] if introspect else
                          [Parameter("start_type_description_service", value=False)])
-        self.stop_requested = lambda: False      # (run(..., own_signals=True) sets it)
+        self.stop_requested = lambda: False      # (run() sets it: SIGINT / SIGTERM)
         params = nested_parameters(self)
         config_dir = params.pop("config_dir", None) or str(default_config_dir())
         self.config_dir = Path(config_dir)
@@ -155,7 +155,8 @@ class SpacebotNode(Node):
         nodes' Trigger services) served on every wake. Nodes with clients or waitables
         fall back to rclpy.spin."""
         if os.environ.get("SPACEBOT_EXECUTOR", "lean") == "rclpy" or list(self.clients) or list(self.waitables):
-            rclpy.spin(self)
+            while self.context.ok() and not self.stop_requested():
+                rclpy.spin_once(self, timeout_sec=0.05)
             return
         from contextlib import ExitStack
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -163,7 +164,7 @@ class SpacebotNode(Node):
         ctx = self.context
         sigint = SignalHandlerGuardCondition(ctx)
         try:
-            while ctx.ok():
+            while ctx.ok() and not self.stop_requested():
                 subs, timers, srvs = list(self.subscriptions), list(self.timers), list(self.services)
                 guards = list(self.guards) + [sigint]
                 with ExitStack() as held:
@@ -176,8 +177,8 @@ class SpacebotNode(Node):
                     srv_ptr = {v.handle.pointer: v for v in srvs}
                     n_ent = (len(subs), len(timers), len(srvs), len(guards))
                     # (rebuilt when the node gains or loses an entity, e.g. a new timer)
-                    while ctx.ok() and n_ent == (len(self._subscriptions), len(self._timers), len(self._services),
-                                                 len(self._guards) + 1):
+                    while ctx.ok() and not self.stop_requested() and n_ent == (
+                            len(self._subscriptions), len(self._timers), len(self._services), len(self._guards) + 1):
                         ws.clear_entities()
                         for sub in subs:
                             ws.add_subscription(sub.handle)
@@ -187,7 +188,7 @@ class SpacebotNode(Node):
                             ws.add_service(srv.handle)
                         for gc in guards:
                             ws.add_guard_condition(gc.handle)
-                        ws.wait(200_000_000)              # [ns]: re-check ctx.ok() at least 5 times a second
+                        ws.wait(50_000_000)     # [ns]: re-check for a stop request 20 times a second
                         for ptr in ws.get_ready_entities("timer"):
                             tmr = tmr_ptr[ptr]
                             if tmr.handle.is_timer_ready():     # (rcl: a cancelled timer may show ready)
@@ -243,22 +244,21 @@ class SpacebotNode(Node):
         self._diag_pub.publish(arr)
 
 
-def run(node_cls, args=None, own_signals: bool = False) -> int:
-    """ros2/demos-style main: init, spin, clean shutdown on Ctrl-C or external shutdown.
+def run(node_cls, args=None) -> int:
+    """ros2/demos-style main: init, spin, clean shutdown on Ctrl-C, SIGTERM or external
+    shutdown.
 
-    ``own_signals``: rclpy installs no signal handlers; SIGINT/SIGTERM only set
-    ``node.stop_requested``, which the node's own loop polls. rclpy's handler shuts the
-    context down from another thread, which can race a C call of the main thread (the
-    recorder, which takes messages outside any wait set, once died of SIGSEGV at stop
-    and left its bag without metadata)."""
+    rclpy installs no signal handlers here: SIGINT/SIGTERM only set
+    ``node.stop_requested``, which the node's loop polls (at least every 50 ms), and the
+    node is destroyed and rclpy shut down in the main thread. rclpy's own handler shuts
+    the context down from another thread, which can race a C call of the main thread:
+    the recorder, which takes messages outside any wait set, once died of SIGSEGV at
+    stop and left its bag without metadata."""
+    from rclpy.signals import SignalHandlerOptions
     stop = threading.Event()
-    if own_signals:
-        from rclpy.signals import SignalHandlerOptions
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
-    else:
-        rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
     rc = 0
     try:
@@ -266,7 +266,7 @@ def run(node_cls, args=None, own_signals: bool = False) -> int:
         node.stop_requested = stop.is_set
         # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
         # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
-        spin = node.spin_loop if hasattr(node, "spin_loop") else (lambda: rclpy.spin(node))
+        spin = node.spin_loop
         prof_dir = os.environ.get("SPACEBOT_PROFILE")      # where the time goes, per node
         if prof_dir:
             import cProfile

@@ -98,4 +98,4 @@ class RecorderNode(SpacebotNode):
 
 
 def main(args=None):
-    sys.exit(run(RecorderNode, args, own_signals=True))
+    sys.exit(run(RecorderNode, args))
