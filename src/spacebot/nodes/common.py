@@ -153,61 +153,56 @@ class SpacebotNode(Node):
         (C calls), and each ready subscription is drained. Same semantics for this suite:
         one thread, callbacks in arrival order per topic, timers and services (the
         nodes' Trigger services) served on every wake. Nodes with clients or waitables
-        fall back to rclpy.spin."""
+        fall back to rclpy's executor (spin_once until a stop is requested)."""
         if os.environ.get("SPACEBOT_EXECUTOR", "lean") == "rclpy" or list(self.clients) or list(self.waitables):
             while self.context.ok() and not self.stop_requested():
                 rclpy.spin_once(self, timeout_sec=0.05)
             return
         from contextlib import ExitStack
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        from rclpy.signals import SignalHandlerGuardCondition
         ctx = self.context
-        sigint = SignalHandlerGuardCondition(ctx)
-        try:
-            while ctx.ok() and not self.stop_requested():
-                subs, timers, srvs = list(self.subscriptions), list(self.timers), list(self.services)
-                guards = list(self.guards) + [sigint]
-                with ExitStack() as held:
-                    for e in (*subs, *timers, *srvs, *guards):
-                        held.enter_context(e.handle)
-                    held.enter_context(ctx.handle)
-                    ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, len(srvs), 0, ctx.handle)
-                    by_ptr = {s.handle.pointer: s for s in subs}
-                    tmr_ptr = {t.handle.pointer: t for t in timers}
-                    srv_ptr = {v.handle.pointer: v for v in srvs}
-                    n_ent = (len(subs), len(timers), len(srvs), len(guards))
-                    # (rebuilt when the node gains or loses an entity, e.g. a new timer)
-                    while ctx.ok() and not self.stop_requested() and n_ent == (
-                            len(self._subscriptions), len(self._timers), len(self._services), len(self._guards) + 1):
-                        ws.clear_entities()
-                        for sub in subs:
-                            ws.add_subscription(sub.handle)
-                        for tmr in timers:
-                            ws.add_timer(tmr.handle)
-                        for srv in srvs:
-                            ws.add_service(srv.handle)
-                        for gc in guards:
-                            ws.add_guard_condition(gc.handle)
-                        ws.wait(50_000_000)     # [ns]: re-check for a stop request 20 times a second
-                        for ptr in ws.get_ready_entities("timer"):
-                            tmr = tmr_ptr[ptr]
-                            if tmr.handle.is_timer_ready():     # (rcl: a cancelled timer may show ready)
-                                tmr.handle.call_timer()
-                                tmr.callback()
-                        for ptr in ws.get_ready_entities("service"):
-                            srv = srv_ptr[ptr]
-                            request, header = srv.handle.service_take_request(srv.srv_type.Request)
-                            if header is not None:
-                                srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
-                        for ptr in ws.get_ready_entities("subscription"):
-                            sub = by_ptr[ptr]
-                            while True:
-                                taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                                if taken is None:
-                                    break
-                                sub.callback(taken[0])
-        finally:
-            sigint.destroy()
+        while ctx.ok() and not self.stop_requested():
+            subs, timers, srvs = list(self.subscriptions), list(self.timers), list(self.services)
+            guards = list(self.guards)
+            with ExitStack() as held:
+                for e in (*subs, *timers, *srvs, *guards):
+                    held.enter_context(e.handle)
+                held.enter_context(ctx.handle)
+                ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, len(srvs), 0, ctx.handle)
+                by_ptr = {s.handle.pointer: s for s in subs}
+                tmr_ptr = {t.handle.pointer: t for t in timers}
+                srv_ptr = {v.handle.pointer: v for v in srvs}
+                n_ent = (len(subs), len(timers), len(srvs), len(guards))
+                # (rebuilt when the node gains or loses an entity, e.g. a new timer)
+                while ctx.ok() and not self.stop_requested() and n_ent == (
+                        len(self._subscriptions), len(self._timers), len(self._services), len(self._guards)):
+                    ws.clear_entities()
+                    for sub in subs:
+                        ws.add_subscription(sub.handle)
+                    for tmr in timers:
+                        ws.add_timer(tmr.handle)
+                    for srv in srvs:
+                        ws.add_service(srv.handle)
+                    for gc in guards:
+                        ws.add_guard_condition(gc.handle)
+                    ws.wait(50_000_000)     # [ns]: re-check for a stop request 20 times a second
+                    for ptr in ws.get_ready_entities("timer"):
+                        tmr = tmr_ptr[ptr]
+                        if tmr.handle.is_timer_ready():     # (rcl: a cancelled timer may show ready)
+                            tmr.handle.call_timer()
+                            tmr.callback()
+                    for ptr in ws.get_ready_entities("service"):
+                        srv = srv_ptr[ptr]
+                        request, header = srv.handle.service_take_request(srv.srv_type.Request)
+                        if header is not None:
+                            srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+                    for ptr in ws.get_ready_entities("subscription"):
+                        sub = by_ptr[ptr]
+                        while True:
+                            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                            if taken is None:
+                                break
+                            sub.callback(taken[0])
 
     def param(self, name: str, default):
         return self.params.get(name, default)
