@@ -139,3 +139,35 @@ def test_launcher_recovers_the_bag_of_a_dead_recorder(tmp_path):
     ticks = [round(t / 5e6) for _, t, _ in read_messages(tmp_path / "bag", ["/clock"])]
     assert ticks == list(range(50))
     w.close()
+
+
+def test_metrics_hold_the_alarm_over_dropped_samples(tmp_path):
+    """A bag whose residual, contact and escape streams miss samples (a --realtime node
+    that fell behind) gives the metrics of the complete bag: a missing sample holds the
+    last one. Counting it as "alarm off" turned one alarm into many false ones (11
+    instead of 1 in a realtime run)."""
+    from rosbags.highlevel import AnyReader
+
+    from spacebot.bag.analyze import metrics_from_bag
+    from spacebot.bag.typestore import typestore
+    from spacebot.bag.writer import BagWriter
+    golden = REPO / "test/data/golden_observer_validation"
+    full = metrics_from_bag(golden)
+    assert full["detected"] and full["false_alarms"] == 0
+    dropped = {"/observer/residual", "/isolator/contact", "/control/escape"}
+    n_dropped = 0
+    with AnyReader([golden], default_typestore=typestore()) as reader, \
+            BagWriter(tmp_path / "gappy", {"spacebot.scenario": "observer_validation.yaml",
+                                           "spacebot.seed": "1"}) as w:
+        for conn, t_ns, raw in reader.messages():
+            tick = round(t_ns / 5e6)
+            if conn.topic in dropped and t_ns > 1.5e9 and tick % 3 == 0:
+                n_dropped += 1
+                continue
+            w.add_topic(conn.topic, conn.msgtype)
+            w.write_raw(conn.topic, t_ns, raw)
+    assert n_dropped > 300
+    gappy = metrics_from_bag(tmp_path / "gappy")
+    for key in ("detected", "detection_delay_s", "false_alarms", "isolated_link", "contact_episodes"):
+        assert gappy[key] == full[key], key
+    assert gappy["isolation_error_max_m"] == pytest.approx(full["isolation_error_max_m"], rel=0.05)

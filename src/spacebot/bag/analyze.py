@@ -41,6 +41,10 @@ def trace_from_bag(bag: str | Path, cfg: Config) -> Trace:
     robot = load_robot(cfg)
     tr = Trace()
     quat_des = None
+    # a tick whose residual, contact estimate or escape message is missing (dropped, e.g.
+    # by a --realtime node that fell behind) holds the last one, as a subscriber would:
+    # counting it as "alarm off" split one alarm into many activations
+    res = ce = esc = None
     for t_ns, m in ticks_from_bag(bag).items():
         odo, com = m.get("/plant/base_odometry"), m.get("/plant/com")
         if odo is None or com is None:
@@ -52,8 +56,8 @@ def trace_from_bag(bag: str | Path, cfg: Config) -> Trace:
         qd = quat_des if quat_des is not None else quat
         ct = m.get("/plant/contact_truth")
         contact = (ct.link, _v(ct.point_world), _v(ct.force_world)) if ct is not None and ct.active else None
-        res = m.get("/observer/residual")
-        ce = m.get("/isolator/contact")
+        res = m.get("/observer/residual", res)
+        ce = m.get("/isolator/contact", ce)
         est, p_kin = None, None
         if ce is not None and ce.valid:
             est = (ce.link, _v(ce.point_world), _v(ce.force_world))
@@ -61,7 +65,7 @@ def trace_from_bag(bag: str | Path, cfg: Config) -> Trace:
             q = robot.configuration(_v(odo.pose.pose.position), quat, np.asarray(js.position),
                                     np.asarray(vs.gimbal_angle) if vs is not None else None)
             p_kin = robot.link_placements(q)[ce.link].act(_v(ce.point_link))
-        esc = m.get("/control/escape")
+        esc = m.get("/control/escape", esc)
         tr.add(t_ns * 1e-9, _v(com.point), quat, qd, contact=contact,
                alarm=bool(res.alarm_active) if res is not None else False, estimate=est,
                mode=int(esc.mode) if esc is not None else 0, est_point_true_kin=p_kin)
