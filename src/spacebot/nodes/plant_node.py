@@ -130,10 +130,15 @@ class PlantNode(SpacebotNode):
             self.fault("actuator_command", str(exc), t_ns)
             return
         if self.realtime:
-            sent = self._published_at.pop(t_ns, None)
-            if sent is not None:
-                self._cmd_latency.append(time.monotonic() - sent)
-            self._published_at = {t: w for t, w in self._published_at.items() if t > t_ns}
+            # commands come in tick order: the table's entries up to this one are done
+            # (popped from its front, not rebuilt for every command)
+            while self._published_at:
+                t_pub = next(iter(self._published_at))
+                if t_pub > t_ns:
+                    break
+                sent = self._published_at.pop(t_pub)
+                if t_pub == t_ns:
+                    self._cmd_latency.append(time.monotonic() - sent)
             self._pending[t_ns] = cmd
             return
         if t_ns != self.time.tick_time_ns(self.k):

@@ -65,9 +65,10 @@ class TickSync:
         self._last_republish = 0.0
         # --realtime: the plant does not wait, so a node serves the newest complete tick
         # and skips older incomplete ones at once (counted) instead of waiting for them
-        self.realtime = bool(getattr(node, "param", lambda n, d: d)("realtime", False))
+        param = getattr(node, "param", lambda n, d: d)
+        self.realtime = bool(param("realtime", False))
         # a tick's deadline: one tick period of wall time at the --realtime pace [s]
-        self.deadline_s = tick_ns * 1e-9 / float(getattr(node, "param", lambda n, d: d)("pace", 1.0))
+        self.deadline_s = tick_ns * 1e-9 / float(param("pace", 1.0))
         for inp in inputs:
             q = qos_for(inp.topic)             # (a shared profile: copied, not changed)
             # lock-step: room for a burst while the stage runs; --realtime: a short queue
@@ -90,7 +91,7 @@ class TickSync:
     def _on(self, inp: Input, msg) -> None:
         k = int(round(time_ns(msg.header.stamp) / self.tick_ns)) + inp.offset
         if k < self.next_k:
-            if self.realtime and not inp.wait_in_realtime:
+            if not self._waits_for(inp):
                 # its tick ran without it (the plant did not wait for it either)
                 self.misses[inp.topic] = self.misses.get(inp.topic, 0) + 1
                 self.node.fault("late_input", f"{inp.topic}: message for tick {k} came after the tick ran")
@@ -108,14 +109,19 @@ class TickSync:
         self.buf.setdefault(k, {})[inp.topic] = msg
         if not self._missing(k):
             self.complete.add(k)
-        if inp.wait_in_realtime or not self.realtime:      # (latency: from what the tick waits for)
+        if self._waits_for(inp):      # (latency: from what the tick waits for)
             self.first_seen.setdefault(k, time.monotonic())
         self._drain()
 
     def _missing(self, k: int) -> list[Input]:
         have = self.buf.get(k, {})
         return [i for i in self.inputs if i.due(k) and not (i.offset and k < i.offset)
-                and (i.wait_in_realtime or not self.realtime) and i.topic not in have]
+                and self._waits_for(i) and i.topic not in have]
+
+    def _waits_for(self, inp: Input) -> bool:
+        """Whether a tick waits for this input (all do, but with --realtime those with
+        ``wait_in_realtime=False``)."""
+        return inp.wait_in_realtime or not self.realtime
 
     def _forget(self, k: int) -> dict:
         """Drop tick k from the buffers; returns its messages."""

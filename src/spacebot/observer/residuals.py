@@ -216,26 +216,23 @@ class MomentumObserver:
         if self.prev is not None:
             t0, m0 = self.prev
             dt = (u.t_ns - t0) * 1e-9
-            if dt > self.p.max_gap:
-                self.gaps += 1
-                self.last_gap_s = dt
-                self.r_m *= np.exp(-self.p.gain_m * dt)
-                self.r_tau *= np.exp(-self.p.gain_tau * dt)
-                self.r_f *= np.exp(-self.p.gain_f * dt)
-                self.prev = (u.t_ns, m)
-                return self._detect(u.t_ns)
-            # mean external force over the interval (trapezoid for the state-dependent
-            # terms, the held torque and thrust of the interval), then the exact filter
-            x_m = (m["h_c"] - m0["h_c"]) / dt - 0.5 * (m0["gyro_r"] + m["gyro_r"]) - m["m_thr_c"]
-            x_tau = (m["h_j"] - m0["h_j"]) / dt - 0.5 * (m0["dTdq"] + m["dTdq"]) - m["tau_star"]
-            x_f = (m["h_t"] - m0["h_t"]) / dt - m["f_t"]
-            if m["extra"] is not None:      # planned wrist contact: not an unexpected one
-                x_f, x_m, x_tau = x_f - m["extra"][0], x_m - m["extra"][1], x_tau - m["extra"][2]
             a_m, a_t, a_f = (np.exp(-self.p.gain_m * dt), np.exp(-self.p.gain_tau * dt),
                              np.exp(-self.p.gain_f * dt))
-            self.r_m = a_m * self.r_m + (1.0 - a_m) * x_m
-            self.r_tau = a_t * self.r_tau + (1.0 - a_t) * x_tau
-            self.r_f = a_f * self.r_f + (1.0 - a_f) * x_f
+            if dt > self.p.max_gap:         # decay only (x = 0), re-anchored below
+                self.gaps += 1
+                self.last_gap_s = dt
+                self.r_m, self.r_tau, self.r_f = a_m * self.r_m, a_t * self.r_tau, a_f * self.r_f
+            else:
+                # mean external force over the interval (trapezoid for the state-dependent
+                # terms, the held torque and thrust of the interval), then the exact filter
+                x_m = (m["h_c"] - m0["h_c"]) / dt - 0.5 * (m0["gyro_r"] + m["gyro_r"]) - m["m_thr_c"]
+                x_tau = (m["h_j"] - m0["h_j"]) / dt - 0.5 * (m0["dTdq"] + m["dTdq"]) - m["tau_star"]
+                x_f = (m["h_t"] - m0["h_t"]) / dt - m["f_t"]
+                if m["extra"] is not None:      # planned wrist contact: not an unexpected one
+                    x_f, x_m, x_tau = x_f - m["extra"][0], x_m - m["extra"][1], x_tau - m["extra"][2]
+                self.r_m = a_m * self.r_m + (1.0 - a_m) * x_m
+                self.r_tau = a_t * self.r_tau + (1.0 - a_t) * x_tau
+                self.r_f = a_f * self.r_f + (1.0 - a_f) * x_f
         self.prev = (u.t_ns, m)
         return self._detect(u.t_ns)
 
