@@ -171,3 +171,69 @@ def test_paced_realtime_meets_deadlines_and_equals_lockstep(bags, tmp_path):
     B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics) if t <= t_last}
     assert A.keys() == B.keys() and len(A) >= len(topics)
     assert all(A[k] == B[k] for k in A), [k for k in A if A[k] != B[k]][:3]
+
+
+def _children(pid: int) -> dict[int, str]:
+    """Direct child processes of ``pid``: {pid: command line}."""
+    out = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int(next(ln for ln in (d / "status").read_text().splitlines()
+                            if ln.startswith("PPid:")).split()[1])
+            if ppid == pid:
+                out[int(d.name)] = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, StopIteration, ValueError):
+            continue                                    # gone meanwhile
+    return out
+
+
+def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path):
+    """A node killed mid-run (SIGKILL of the observer once simulated time passes 0.5 s):
+    ``launch`` names it on a one-line error, stops every other node cleanly (exit 0, none
+    left running), exits non-zero, and leaves a finished bag holding the run up to the
+    death (the recorder was stopped, not killed: its metadata is written)."""
+    import signal
+    import time
+
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+
+    proc = subprocess.Popen([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "20", "--record",
+                             str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    rclpy.init()
+    node = rclpy.create_node("dead_node_watcher")
+    seen = {"t": 0.0}
+    node.create_subscription(Clock, "/clock", lambda m: seen.__setitem__(
+        "t", m.clock.sec + 1e-9 * m.clock.nanosec), 10)
+    try:
+        t0 = time.time()
+        while seen["t"] < 0.5 and time.time() - t0 < 120 and proc.poll() is None:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert seen["t"] >= 0.5, "the run never started"
+        kids = _children(proc.pid)
+        victim = [p for p, cmd in kids.items() if " node observer " in cmd]
+        assert len(victim) == 1 and len(kids) == 10, kids
+        os.kill(victim[0], signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0
+    lines = [ln for ln in err.splitlines() if "error" in ln]
+    assert len(lines) == 1 and "'observer' died (code -9)" in lines[0], err[-2000:]
+    assert not [p for p in kids if Path(f"/proc/{p}").exists()], "nodes left running"
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    assert s["exit"] != 0 and s["nodes"].pop("observer") == -9
+    assert set(s["nodes"].values()) == {0}, s["nodes"]          # the rest stopped cleanly
+    bag = tmp_path / "bag"
+    assert (bag / "metadata.yaml").exists()
+    counts = topic_counts(bag)
+    # the run up to the death: at least the 0.5 s seen, and nothing after the kill
+    assert 100 <= counts["/clock"] < 20 * 200
+    assert counts["/plant/joint_states"] == counts["/clock"]
+    assert counts["/observer/residual"] >= 100
