@@ -189,12 +189,10 @@ def _children(pid: int) -> dict[int, str]:
     return out
 
 
-def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path):
-    """A node killed mid-run (SIGKILL of the observer once simulated time passes 0.5 s):
-    ``launch`` names it on a one-line error, stops every other node cleanly (exit 0, none
-    left running), exits non-zero, and leaves a finished bag holding the run up to the
-    death (the recorder was stopped, not killed: its metadata is written)."""
-    import signal
+def _launch_and_act(tmp_path, act, t_sim=0.5):
+    """Start a recorded 20 s VI.C.1 ``launch`` in its own session, wait until simulated
+    time passes ``t_sim``, call ``act(proc, children)``, and return (proc, stderr,
+    children): children are the launcher's node processes, {pid: command line}."""
     import time
 
     import rclpy
@@ -202,38 +200,79 @@ def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path):
 
     proc = subprocess.Popen([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "20", "--record",
                              str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     rclpy.init()
-    node = rclpy.create_node("dead_node_watcher")
+    node = rclpy.create_node("launch_watcher")
     seen = {"t": 0.0}
     node.create_subscription(Clock, "/clock", lambda m: seen.__setitem__(
         "t", m.clock.sec + 1e-9 * m.clock.nanosec), 10)
     try:
         t0 = time.time()
-        while seen["t"] < 0.5 and time.time() - t0 < 120 and proc.poll() is None:
+        while seen["t"] < t_sim and time.time() - t0 < 120 and proc.poll() is None:
             rclpy.spin_once(node, timeout_sec=0.1)
-        assert seen["t"] >= 0.5, "the run never started"
+        assert seen["t"] >= t_sim, "the run never started"
         kids = _children(proc.pid)
-        victim = [p for p, cmd in kids.items() if " node observer " in cmd]
-        assert len(victim) == 1 and len(kids) == 10, kids
-        os.kill(victim[0], signal.SIGKILL)
+        assert len(kids) == 10, kids
+        act(proc, kids)
         _, err = proc.communicate(timeout=120)
     finally:
         node.destroy_node()
         rclpy.shutdown()
         if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode != 0
+            os.killpg(proc.pid, 9)
+    return proc, err, kids
+
+
+def _finished_bag(tmp_path):
+    """The bag of a run stopped early: finished (metadata written) and holding the run up
+    to the stop, every tick's truth with it."""
+    bag = tmp_path / "bag"
+    assert (bag / "metadata.yaml").exists()
+    counts = topic_counts(bag)
+    assert 100 <= counts["/clock"] < 20 * 200
+    assert counts["/plant/joint_states"] == counts["/clock"]
+    assert counts["/observer/residual"] >= 100
+
+
+def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path):
+    """A node killed mid-run (SIGKILL of the observer once simulated time passes 0.5 s):
+    ``launch`` names it on a one-line error, stops every other node cleanly (exit 0, none
+    left running), exits non-zero, and leaves a finished bag holding the run up to the
+    death (the recorder was stopped, not killed: its metadata is written)."""
+    import signal
+
+    def kill_observer(proc, kids):
+        victim = [p for p, cmd in kids.items() if " node observer " in cmd]
+        assert len(victim) == 1, kids
+        os.kill(victim[0], signal.SIGKILL)
+    proc, err, kids = _launch_and_act(tmp_path, kill_observer)
+    assert proc.returncode == 1
     lines = [ln for ln in err.splitlines() if "error" in ln]
     assert len(lines) == 1 and "'observer' died (code -9)" in lines[0], err[-2000:]
     assert not [p for p in kids if Path(f"/proc/{p}").exists()], "nodes left running"
     s = json.loads((tmp_path / "run" / "launch.json").read_text())
-    assert s["exit"] != 0 and s["nodes"].pop("observer") == -9
+    assert s["exit"] == 1 and s["nodes"].pop("observer") == -9
     assert set(s["nodes"].values()) == {0}, s["nodes"]          # the rest stopped cleanly
-    bag = tmp_path / "bag"
-    assert (bag / "metadata.yaml").exists()
-    counts = topic_counts(bag)
-    # the run up to the death: at least the 0.5 s seen, and nothing after the kill
-    assert 100 <= counts["/clock"] < 20 * 200
-    assert counts["/plant/joint_states"] == counts["/clock"]
-    assert counts["/observer/residual"] >= 100
+    _finished_bag(tmp_path)
+
+
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
+def test_interrupt_stops_every_node_cleanly(tmp_path, how):
+    """Ctrl-C on a terminal (SIGINT to the whole process group: the launcher and every
+    node at once) and a script's ``kill`` (SIGTERM to the launcher alone) both stop the
+    run: exit 130, every node exits 0 and none is left running, the bag is finished."""
+    import signal
+
+    def interrupt(proc, kids):
+        if how == "ctrl-c":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGTERM)
+    proc, err, kids = _launch_and_act(tmp_path, interrupt)
+    assert proc.returncode == 130, err[-2000:]
+    assert "interrupted, stopping the nodes" in err and "error" not in err, err[-2000:]
+    assert not [p for p in kids if Path(f"/proc/{p}").exists()], "nodes left running"
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    assert s["exit"] == 130 and set(s["nodes"].values()) == {0}, s["nodes"]
+    _finished_bag(tmp_path)
