@@ -259,9 +259,10 @@ def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path):
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
 def test_interrupt_stops_every_node_cleanly(tmp_path, how):
-    """Ctrl-C on a terminal (SIGINT to the whole process group: the launcher and every
-    node at once) and a script's ``kill`` (SIGTERM to the launcher alone) both stop the
-    run: exit 130, every node exits 0 and none is left running, the bag is finished."""
+    """Ctrl-C on a terminal (SIGINT to the launcher's process group; each node runs in
+    its own session, so the launcher stops them, plant first and recorder last) and a
+    script's ``kill`` (SIGTERM to the launcher) both stop the run: exit 130, every node
+    exits 0 and none is left running, the bag is finished."""
     import signal
 
     def interrupt(proc, kids):
