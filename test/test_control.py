@@ -151,8 +151,14 @@ def test_mode_switcher_latch_and_requests():
     assert not ok and "alarm" in why
     m.step(2.0, False, None, None, None, np.zeros(3), np.zeros(7))
     assert m.state.mode == REACTION                      # latched
+    s = m.step(2.005, False, None, None, None, np.zeros(3), np.zeros(7))
+    assert not s.changed
     ok, _ = m.request("hold", 2.1)
     assert ok and m.state.mode == HOLD
+    # a granted request is reported as the next step's change (published on change), once
+    s = m.step(2.105, False, None, None, None, np.zeros(3), np.zeros(7))
+    assert s.mode == HOLD and s.changed
+    assert not m.step(2.110, False, None, None, None, np.zeros(3), np.zeros(7)).changed
 
 
 @pytest.fixture(scope="module")

@@ -36,7 +36,8 @@ class ModeState:
     since: float
     reason: str
     latch: ReactionLatch | None = None
-    changed: bool = False
+    changed: bool = False       # the mode or the latch changed at this step
+    requested: bool = False     # set by a granted request, reported as changed at the next step
 
 
 class ModeSwitcher:
@@ -54,7 +55,8 @@ class ModeSwitcher:
              estimate_force_t: np.ndarray | None, tau_hat_star: np.ndarray | None,
              p_tc: np.ndarray, q: np.ndarray) -> ModeState:
         st = self.state
-        st.changed = False
+        st.changed = st.requested      # a granted request is this tick's change
+        st.requested = False
         self.alarm_active = alarm_active
         if self.reacts and alarm_active and st.mode != REACTION:
             td = t if detection_time is None else detection_time
@@ -75,5 +77,5 @@ class ModeSwitcher:
             return False, f"unknown request {what!r}"
         if self.alarm_active:
             return False, "refused: a collision alarm is active"
-        self.state = ModeState(target, t, f"{what} requested", None, True)
+        self.state = ModeState(target, t, f"{what} requested", None, requested=True)
         return True, f"mode {MODE_NAMES[target]}"

@@ -31,6 +31,7 @@ class ModeSwitcherNode(SpacebotNode):
         self.create_service(Trigger, "~/resume", lambda rq, rs: self.on_request("resume", rs))
         self.create_service(Trigger, "~/hold", lambda rq, rs: self.on_request("hold", rs))
         self.t_ns = 0
+        self._logged_mode = self.stage.core.state.mode   # last logged (a change is a mode or the escape latch)
         self.sync = TickSync(self, self.time.tick_ns, [
             Input("/observer/residual", Residual), Input("/isolator/contact", ContactEstimate),
             Input("/estimation/attitude", QuaternionStamped), Input("/estimation/target_position", PointStamped),
@@ -54,8 +55,13 @@ class ModeSwitcherNode(SpacebotNode):
         self.emit(self.pub_esc, convert.escape_msg(t_ns, st))
         if st.changed or self.time.every(k, self.time.alarm_rate):
             self.emit(self.pub_mode, convert.mode_msg(t_ns, st))
-        if st.changed:
+        if st.changed and st.mode != self._logged_mode:
+            self._logged_mode = st.mode
             self.get_logger().warning(f"t={t_ns * 1e-9:.3f} s: mode {MODE_NAMES[st.mode]} ({st.reason})")
+        elif st.changed and st.latch is not None and st.latch.f_hat_t is not None:
+            f = st.latch.f_hat_t
+            self.get_logger().info(f"t={t_ns * 1e-9:.3f} s: escape latched on the estimated contact "
+                                   f"force f_hat_t = [{f[0]:.2f}, {f[1]:.2f}, {f[2]:.2f}] N (eq. 59)")
 
 
 def main(args=None):
