@@ -88,14 +88,29 @@ def test_mcap_library_decodes_custom_types(free_floating_bag):
 
 
 def test_cli_errors_are_one_line(tmp_path):
+    """Bad input to a command: a non-zero exit and one line naming what is wrong, before
+    anything runs (a 0 s --duration once launched the whole scenario; 0 contacts or 0
+    seeds gave a traceback)."""
     bad = tmp_path / "bad.yaml"
     bad.write_text("duration: 1.0\ncolour: red\n")
-    for args, needle in ((["--scenario", str(bad)], "colour: unknown key"),
-                         (["--scenario", str(tmp_path / "missing.yaml")], "not found")):
-        r = subprocess.run([SPACEBOT, "sim", *args, "--quiet"], capture_output=True, text=True)
+    unfinished = tmp_path / "unfinished"
+    unfinished.mkdir()
+    (unfinished / "unfinished_0.mcap").write_bytes(b"")
+    scen = str(REPO / "config/scenarios/observer_validation.yaml")
+    for args, needle in ((["sim", "--scenario", str(bad)], "colour: unknown key"),
+                         (["sim", "--scenario", str(tmp_path / "missing.yaml")], "not found"),
+                         (["sim", "--scenario", scen, "--duration", "nan"], "--duration: expected a positive"),
+                         (["launch", "--scenario", scen, "--duration", "0"], "--duration: expected a positive"),
+                         (["sweep", "isolation", "--contacts", "0"], "--contacts: expected a positive"),
+                         (["sweep", "false-alarms", "--seeds", "0"], "--seeds: expected"),
+                         (["filters", "--seeds", "3-1"], "--seeds: expected"),
+                         (["analyze", str(tmp_path / "nobag")], "no such bag"),
+                         (["analyze", str(unfinished)], "spacebot recover")):
+        r = subprocess.run([SPACEBOT, *args, "--quiet"] if args[0] in ("sim", "launch") else [SPACEBOT, *args],
+                           capture_output=True, text=True, timeout=60)
         assert r.returncode != 0
         lines = r.stderr.strip().splitlines()
-        assert len(lines) == 1 and needle in lines[0], r.stderr
+        assert len(lines) == 1 and needle in lines[0], (args, r.stderr)
 
 
 def test_analyze_writes_figures(free_floating_bag, tmp_path):

@@ -58,13 +58,17 @@ def _seeds(text: str) -> list[int]:
     """'20' -> 1..20; '3-7' -> 3..7; '1,4,9' -> those."""
     try:
         if "," in text:
-            return [int(x) for x in text.split(",")]
-        if "-" in text:
+            seeds = [int(x) for x in text.split(",")]
+        elif "-" in text:
             a, b = (int(x) for x in text.split("-"))
-            return list(range(a, b + 1))
-        return list(range(1, int(text) + 1))
+            seeds = list(range(a, b + 1))
+        else:
+            seeds = list(range(1, int(text) + 1))
     except ValueError:
-        raise ValueError(f"--seeds: expected N, A-B or a comma list, got {text!r}") from None
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f"--seeds: expected N >= 1, A-B (0 <= A <= B) or a comma list, got {text!r}")
+    return seeds
 
 
 def cmd_filters(args) -> int:
@@ -97,6 +101,8 @@ def cmd_sweep(args) -> int:
         print(f"total alarm activations: {res['total_alarms']} in {res['simulated_s']:.0f} s of contact-free "
               f"motion; largest |r|/threshold: {res['max_peak_ratio']:.3f}")
     else:
+        if args.contacts < 1:
+            raise ValueError(f"--contacts: expected a positive number, got {args.contacts}")
         res = sweeps.isolation_sweep(args.contacts, args.seed, args.config, args.jobs, prog, noise=not args.no_noise)
         print(sweeps.table(res["rows"], ["i", "link", "force_N", "isolated_link", "detection_delay_s",
                                          "isolation_error_max_m", "isolation_error_rms_m", "force_error_rel_rms",

@@ -20,6 +20,7 @@ plant and the observer with arm and VSCMG motion::
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -108,6 +109,14 @@ class Scenario:
     excitation: Excitation | None = None
     sensor_dropouts: tuple[SensorDropout, ...] = ()
     source: str = ""
+
+    def run_duration(self, duration: float | None = None) -> float:
+        """Simulated seconds of a run: ``duration`` (a --duration option) or the file's;
+        a one-line ConfigError unless positive and finite."""
+        d = self.duration if duration is None else float(duration)
+        if not (math.isfinite(d) and d > 0):
+            raise ConfigError(f"--duration: expected a positive number, got {d}")
+        return d
 
     @property
     def contact_start(self) -> float | None:

@@ -8,11 +8,20 @@ from rosbags.highlevel import AnyReader
 from .typestore import typestore
 
 
-def read_messages(bag: str | Path, topics=None):
-    """Yield (topic, t_ns, message) in log-time order; messages are rosbags objects."""
+def bag_path(bag: str | Path) -> Path:
+    """``bag`` as a Path, or a one-line FileNotFoundError if it is not a finished bag."""
     bag = Path(bag)
     if not bag.exists():
         raise FileNotFoundError(f"{bag}: no such bag")
+    if bag.is_dir() and not (bag / "metadata.yaml").exists():
+        hint = " (its recorder did not finish it: `spacebot recover` rebuilds it)" if any(bag.glob("*.mcap")) else ""
+        raise FileNotFoundError(f"{bag}: not a rosbag2 directory, no metadata.yaml{hint}")
+    return bag
+
+
+def read_messages(bag: str | Path, topics=None):
+    """Yield (topic, t_ns, message) in log-time order; messages are rosbags objects."""
+    bag = bag_path(bag)
     with AnyReader([bag], default_typestore=typestore()) as reader:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         for conn, t_ns, raw in reader.messages(connections=conns):
@@ -20,7 +29,7 @@ def read_messages(bag: str | Path, topics=None):
 
 
 def topic_counts(bag: str | Path) -> dict[str, int]:
-    with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
+    with AnyReader([bag_path(bag)], default_typestore=typestore()) as reader:
         out: dict[str, int] = {}
         for c in reader.connections:
             out[c.topic] = out.get(c.topic, 0) + c.msgcount
@@ -29,5 +38,5 @@ def topic_counts(bag: str | Path) -> dict[str, int]:
 
 def custom_data(bag: str | Path) -> dict:
     import yaml
-    meta = yaml.safe_load((Path(bag) / "metadata.yaml").read_text())
+    meta = yaml.safe_load((bag_path(bag) / "metadata.yaml").read_text())
     return meta["rosbag2_bagfile_information"].get("custom_data") or {}

@@ -44,9 +44,8 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
     from .convert import time_msg
     from .recorder_node import stamp_ns
 
-    bag = Path(bag)
-    if not bag.exists():
-        raise FileNotFoundError(f"{bag}: no such bag")
+    from ..bag.reader import bag_path
+    bag = bag_path(bag)
     if rate < 0:
         raise ValueError(f"--rate: expected >= 0, got {rate}")
     rclpy.init()

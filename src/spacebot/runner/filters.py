@@ -67,7 +67,7 @@ def run_filters(cfg: Config, scenario: Scenario, seed: int, duration: float | No
     plant = Plant(PlantParams.from_config(cfg), robot, scenario)
     pipe = Pipeline(cfg, load_robot(cfg), scenario, seed)
     full_loop = scenario.controller != "none"
-    n = time_p.n_ticks(scenario.duration if duration is None else duration)
+    n = time_p.n_ticks(scenario.run_duration(duration))
     rows, st_rows = [], []
     for k in range(n + 1):
         t_ns = time_p.tick_time_ns(k)

@@ -121,7 +121,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     cfg = Config(config_dir)
     sc = load_scenario(scenario)
     time_p = TimeParams.from_config(cfg)
-    dur = float(duration) if duration else sc.duration
+    dur = sc.run_duration(duration)
     seed = sc.seed if seed is None else int(seed)
     run_dir = Path(run_dir) if run_dir else Path("runs") / f"launch-{datetime.now():%Y%m%d-%H%M%S}"
     run_dir.mkdir(parents=True, exist_ok=True)

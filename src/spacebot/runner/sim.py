@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bag.metrics import Trace, compute_metrics
-from ..config import Config, ConfigError
+from ..config import Config
 from ..model.robot import load_robot
 from ..plant.plant import Plant, PlantParams
 from .pipeline import Pipeline
@@ -49,9 +49,7 @@ class Simulation:
         self.cfg = cfg
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else int(seed)
-        self.duration = scenario.duration if duration is None else float(duration)
-        if not self.duration > 0:
-            raise ConfigError(f"--duration: expected a positive number, got {self.duration}")
+        self.duration = scenario.run_duration(duration)
         self.time = TimeParams.from_config(cfg)
         self.robot = load_robot(cfg)
         self.plant = Plant(PlantParams.from_config(cfg), self.robot, scenario)
