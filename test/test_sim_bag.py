@@ -97,6 +97,11 @@ def test_cli_errors_are_one_line(tmp_path):
     unfinished.mkdir()
     (unfinished / "unfinished_0.mcap").write_bytes(b"")
     scen = str(REPO / "config/scenarios/observer_validation.yaml")
+    import shutil
+    cfg = tmp_path / "config"
+    shutil.copytree(REPO / "config", cfg)
+    obs = cfg / "observer.yaml"
+    obs.write_text("".join(ln for ln in obs.read_text().splitlines(True) if "gain_m:" not in ln))
     for args, needle in ((["sim", "--scenario", str(bad)], "colour: unknown key"),
                          (["sim", "--scenario", str(tmp_path / "missing.yaml")], "not found"),
                          (["sim", "--scenario", scen, "--duration", "nan"], "--duration: expected a positive"),
@@ -105,7 +110,8 @@ def test_cli_errors_are_one_line(tmp_path):
                          (["sweep", "false-alarms", "--seeds", "0"], "--seeds: expected"),
                          (["filters", "--seeds", "3-1"], "--seeds: expected"),
                          (["analyze", str(tmp_path / "nobag")], "no such bag"),
-                         (["analyze", str(unfinished)], "spacebot recover")):
+                         (["analyze", str(unfinished)], "spacebot recover"),
+                         (["sim", "--scenario", scen, "--config", str(cfg)], "observer.gain_m: missing key")):
         r = subprocess.run([SPACEBOT, *args, "--quiet"] if args[0] in ("sim", "launch") else [SPACEBOT, *args],
                            capture_output=True, text=True, timeout=60)
         assert r.returncode != 0

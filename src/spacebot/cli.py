@@ -218,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name")
     p.add_argument("ros_args", nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_node)
+    for name, sp in sub.choices.items():
+        if name != "node":        # also after the command: spacebot sim --config DIR ...
+            sp.add_argument("--config", default=argparse.SUPPRESS, help="config directory (default: the repo's config/)")
     return ap
 
 
