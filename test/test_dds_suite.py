@@ -56,9 +56,15 @@ def bags(tmp_path_factory):
 
 
 def test_same_topics_and_counts(bags):
-    launch, sim, _ = bags
+    """Nothing lost: on every recorded topic, /diagnostics included, the bag holds as many
+    messages as its publishers say they sent (each node's own count, written at exit);
+    and the same topics and counts as ``sim``'s bag."""
+    launch, sim, d = bags
     a, b = topic_counts(launch), topic_counts(sim)
-    a.pop("/diagnostics", None)
+    own = json.loads((d / "run" / "launch.json").read_text())["messages"]
+    assert own["missing_stats"] == [] and own["lost"] == {}, own
+    assert own["published"] == a
+    assert a.pop("/diagnostics") >= 10                    # every node's first-tick report
     assert a == b
     assert a["/observer/residual"] == 361 and a["/sensors/star_tracker"] == 6   # t = 0, 1/3, ..., 5/3 s
 
@@ -255,6 +261,10 @@ def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path):
     assert s["exit"] == 1 and s["nodes"].pop("observer") == -9
     assert set(s["nodes"].values()) == {0}, s["nodes"]          # the rest stopped cleanly
     _finished_bag(tmp_path)
+    # every other node's messages are in the bag (the dead one left no count)
+    own = s["messages"]
+    assert own["missing_stats"] == ["observer"]
+    assert set(own["lost"]) <= {"/observer/residual", "/observer/alarm", "/diagnostics"}, own["lost"]
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
@@ -277,3 +287,5 @@ def test_interrupt_stops_every_node_cleanly(tmp_path, how):
     s = json.loads((tmp_path / "run" / "launch.json").read_text())
     assert s["exit"] == 130 and set(s["nodes"].values()) == {0}, s["nodes"]
     _finished_bag(tmp_path)
+    # stopped in order (plant first, recorder last): nothing any node sent is missing
+    assert s["messages"]["lost"] == {} and s["messages"]["missing_stats"] == [], s["messages"]

@@ -1,6 +1,7 @@
 """Shared pieces of the thin nodes: QoS, parameters -> Config, diagnostics, main()."""
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -68,6 +69,9 @@ class SpacebotNode(Node):
         # they start only with SPACEBOT_INTROSPECTION=1 in the environment (e.g. for
         # `ros2 param` on a full ROS install).
         introspect = os.environ.get("SPACEBOT_INTROSPECTION", "0") not in ("", "0")
+        # (before Node.__init__, which creates the /parameter_events publisher)
+        self.published: dict[str, int] = {}      # messages sent per topic (create_publisher)
+        self.resent: dict[str, int] = {}         # lock-step re-sends (not in published)
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
                          allow_undeclared_parameters=True, start_parameter_services=introspect,
                          parameter_overrides=[] if introspect else
@@ -101,9 +105,27 @@ class SpacebotNode(Node):
     # all of them on every wake: in the plant (20 publishers) that was most of the
     # per-tick cost. A mismatch still shows: the launcher's readiness check (every
     # input matched) names the topic that never matches.
+    #
+    # Every publisher counts what it sends (``published``, per topic; ``resent``: lock-step
+    # re-sends of a tick already sent, which the recorder drops as duplicates), written
+    # at exit to the ``stats_file`` parameter's path: the launcher compares the counts
+    # with the bag's ("loses nothing", issue 6).
     def create_publisher(self, *args, **kwargs):
         kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
-        return super().create_publisher(*args, **kwargs)
+        pub = super().create_publisher(*args, **kwargs)
+        send, topic = pub.publish, pub.topic_name
+        published, resent = self.published, self.resent
+        published.setdefault(topic, 0)
+
+        def publish(msg):
+            send(msg)
+            published[topic] += 1
+
+        def resend(msg):
+            send(msg)
+            resent[topic] = resent.get(topic, 0) + 1
+        pub.publish, pub.resend = publish, resend
+        return pub
 
     def create_subscription(self, *args, **kwargs):
         kwargs.setdefault("event_callbacks", SubscriptionEventCallbacks(use_default_callbacks=False))
@@ -120,7 +142,19 @@ class SpacebotNode(Node):
 
     def republish(self) -> None:
         for pub, msg in getattr(self, "_last_out", []):
-            pub.publish(msg)
+            pub.resend(msg)
+
+    def write_stats(self) -> None:
+        """The publish counts (and :meth:`extra_stats`) as JSON to ``stats_file``, if set."""
+        path = self.param("stats_file", "")
+        if path:
+            stats = {"node": self.get_name(), "published": self.published, "resent": self.resent,
+                     **self.extra_stats()}
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            Path(path).write_text(json.dumps(stats, indent=1) + "\n")
+
+    def extra_stats(self) -> dict:
+        return {}
 
     def _check_ready(self) -> None:
         # (graph queries cost ~1-3 ms: once ready, only the re-sending goes on)
@@ -281,6 +315,11 @@ def run(node_cls, args=None) -> int:
         rc = 1
     finally:
         if node is not None:
+            try:
+                node.write_stats()       # (the loop has ended: the counts are final)
+            except OSError as exc:
+                print(f"[{node_cls.__name__}] error: stats_file: {exc}", file=sys.stderr)
+                rc = rc or 1
             node.destroy_node()
         rclpy.try_shutdown()
     return rc

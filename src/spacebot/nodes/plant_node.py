@@ -87,7 +87,7 @@ class PlantNode(SpacebotNode):
             self.retransmits += 1
             self.get_logger().warning(f"tick {self.k}: no command for 1 s, re-sending the truth "
                                       f"({self.retransmits} so far)")
-            self.publish_tick()
+            self.publish_tick(resend=True)
 
     def _start(self):
         if self._start_timer is not None:
@@ -100,12 +100,16 @@ class PlantNode(SpacebotNode):
             self._rt_t0, self._rt_k0 = time.monotonic(), self.k
             self._rt_timer = self.create_timer(self.time.tick / self.pace, self._realtime_tick)
 
-    def publish_tick(self):
+    def publish_tick(self, resend: bool = False):
+        """Publish the truth of tick k (``resend``: again, for lock-step self-healing; the
+        tick's diagnostics went out the first time)."""
         self._last_publish = time.monotonic()
         t_ns = self.time.tick_time_ns(self.k)
         tr = self.core.truth()
         for topic, msg in convert.plant_truth_msgs(tr, self.robot.robot.arm_joints, self.core.k).items():
-            self.pubs[topic].publish(msg)
+            (self.pubs[topic].resend if resend else self.pubs[topic].publish)(msg)
+        if resend:
+            return
         if self.realtime:
             self._published_at[t_ns] = self._last_publish
             if len(self._published_at) > self._cmd_latency.maxlen:     # (commands that never came)

@@ -89,6 +89,11 @@ class RecorderNode(SpacebotNode):
         self._last[name] = t
         self.writer.write_raw(name, t, raw)
 
+    def extra_stats(self) -> dict:
+        """For the launcher's published-vs-recorded check: what the bag holds per topic,
+        and the lock-step re-sends dropped as duplicates."""
+        return {"recorded": dict(self.writer.counts), "duplicates": self.duplicates}
+
     def destroy_node(self):
         if not self.writer.closed:
             self.writer.close()

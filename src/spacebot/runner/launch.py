@@ -161,6 +161,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
             # staggered: DDS participants started in the same instant can race for the
             # same participant id / ports and then never discover each other
             time.sleep(0.3)
+        extra += ["-p", f"stats_file:={(run_dir / 'stats' / f'{name}.json').resolve()}"]
         node_env = dict(env, **dds_profile(run_dir, name, 1 + len(procs)))
         nice = REALTIME_NICE if realtime and name not in ("plant", "recorder") else 0
         spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env, nice)
@@ -244,6 +245,13 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                    for n in stats.get("cpu_end", {})
                    if run_wall > 0 and stats["cpu_end"][n] is not None
                    and stats["cpu_start"].get(n) is not None}}
+    if record:
+        summary["messages"] = _message_counts(run_dir / "stats", names)
+        lost = summary["messages"]["lost"]
+        if lost:
+            print("spacebot launch: " + ("" if realtime else "warning: ") + "published but not in the bag: "
+                  + ", ".join(f"{t} {n}" for t, n in lost.items())
+                  + (" (best-effort streams under --realtime)" if realtime else ""), file=sys.stderr)
     (run_dir / "launch.json").write_text(json.dumps(summary, indent=2))
     if realtime and summary["deadlines"]:
         late = ", ".join(f"{n} {int(d.get('late_ticks', d.get('deadline_misses', 0)))}"
@@ -259,6 +267,27 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         if not quiet:
             print(json.dumps(m, indent=2))
     return rc
+
+
+def _message_counts(stats_dir: Path, names: list[str]) -> dict:
+    """Every node's own publish counts (its stats file, written at exit) summed per
+    recorded topic, against what the recorder wrote. ``lost``: per topic, published
+    minus recorded where they differ (in lock-step: none); ``missing_stats``: nodes of
+    ``names`` that left no stats file (killed), whose messages are not counted."""
+    from ..topics import TOPICS
+    published = {t.name: 0 for t in TOPICS}
+    recorded, seen = None, set()
+    for f in sorted(stats_dir.glob("*.json")) if stats_dir.exists() else []:
+        st = json.loads(f.read_text())
+        seen.add(st["node"])
+        for topic, n in st["published"].items():
+            if topic in published:
+                published[topic] += n
+        recorded = st.get("recorded", recorded)
+    lost = {} if recorded is None else {
+        t: n - recorded.get(t, 0) for t, n in published.items() if n != recorded.get(t, 0)}
+    return {"published": published, "recorded": recorded, "lost": lost,
+            "missing_stats": [n for n in names if n not in seen]}
 
 
 def _recover_bag(bag: Path) -> None:
