@@ -145,7 +145,55 @@ def bench_launch(cfg: Config) -> dict:
     return out
 
 
-BENCHES = {"plant": bench_plant, "components": bench_components, "sim": bench_sim, "launch": bench_launch}
+def bench_recorder(cfg: Config) -> dict:
+    """The recorder node at the suite's full rate: ``replay --rate 1`` of the 12 s
+    collision-handling golden bag (test/data; every topic, ~4200 messages per second at
+    200 Hz) into a recorder process. Its CPU while the messages flow, as a fraction of one
+    core, net of its idle rate (measured for 3 s before; the polls cost it even with no
+    traffic) and gross; and whether every message sent is in its bag."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from .bag.reader import topic_counts
+    from .nodes.replay import replay
+    from .runner.launch import _cpu_s, param_args
+    bag = Path(cfg.dir).resolve().parent / "test" / "data" / "golden_collision_handling"
+    if not bag.exists():
+        raise FileNotFoundError(f"{bag}: the golden bag this benchmark replays is missing")
+    with tempfile.TemporaryDirectory() as d:
+        cmd = [str(Path(sys.executable).parent / "spacebot"), "node", "recorder", "--ros-args",
+               *param_args(cfg), "-p", f"bag:={Path(d) / 'bag'}"]
+        env = dict(os.environ)
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        rec = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        try:
+            time.sleep(5.0)                          # import, subscribe
+            c0, w0 = _cpu_s(rec.pid), time.perf_counter()
+            time.sleep(3.0)
+            c1, w1 = _cpu_s(rec.pid), time.perf_counter()
+            timing: dict = {}
+            sent = replay(bag, rate=1.0, wait_s=20.0, timing=timing)
+            c2, w2 = _cpu_s(rec.pid), time.perf_counter()
+        finally:
+            rec.send_signal(2)
+            _, err = rec.communicate(timeout=30)
+        if rec.returncode != 0 or None in (c0, c1, c2):
+            raise RuntimeError(f"recorder failed (exit {rec.returncode}): {err.strip()[-300:]}")
+        got = topic_counts(Path(d) / "bag")
+    idle = (c1 - c0) / (w1 - w0)
+    send = timing["send_s"]
+    n = sum(sent.values())
+    return {"messages": n, "send_s": send, "messages_per_s": n / send,
+            "idle_cpu_fraction": idle,
+            "cpu_fraction_of_one_core": ((c2 - c1) - idle * ((w2 - w1) - send)) / send,
+            "cpu_fraction_gross": (c2 - c1) / (w2 - w1),
+            "lost": {t: k - got.get(t, 0) for t, k in sent.items() if k != got.get(t, 0)}}
+
+
+BENCHES = {"plant": bench_plant, "components": bench_components, "sim": bench_sim, "recorder": bench_recorder,
+           "launch": bench_launch}
 
 
 def run_bench(component: str = "all", config_dir=None) -> dict:

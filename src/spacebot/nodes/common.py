@@ -77,6 +77,9 @@ class SpacebotNode(Node):
                          parameter_overrides=[] if introspect else
                          [Parameter("start_type_description_service", value=False)])
         self.stop_requested = lambda: False      # (run() sets it: SIGINT / SIGTERM)
+        # spin_loop: 0 wakes on every arrival; > 0 sleeps this long [s] and then serves
+        # everything ready at once (the recorder: ~20 messages per wake instead of one)
+        self.poll_period = 0.0
         params = nested_parameters(self)
         config_dir = params.pop("config_dir", None) or str(default_config_dir())
         self.config_dir = Path(config_dir)
@@ -195,6 +198,7 @@ class SpacebotNode(Node):
         from contextlib import ExitStack
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         ctx = self.context
+        poll = self.poll_period
         while ctx.ok() and not self.stop_requested():
             subs, timers, srvs = list(self.subscriptions), list(self.timers), list(self.services)
             guards = list(self.guards)
@@ -219,7 +223,11 @@ class SpacebotNode(Node):
                         ws.add_service(srv.handle)
                     for gc in guards:
                         ws.add_guard_condition(gc.handle)
-                    ws.wait(50_000_000)     # [ns]: re-check for a stop request 20 times a second
+                    if poll:            # batch: sleep, then serve whatever is ready
+                        time.sleep(poll)
+                        ws.wait(0)
+                    else:
+                        ws.wait(50_000_000)     # [ns]: re-check for a stop request 20 times a second
                     for ptr in ws.get_ready_entities("timer"):
                         tmr = tmr_ptr[ptr]
                         if tmr.handle.is_timer_ready():     # (rcl: a cancelled timer may show ready)

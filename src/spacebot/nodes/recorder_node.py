@@ -19,11 +19,8 @@ import copy
 import json
 import struct
 import sys
-import time
 
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 
 from ..bag.writer import BagWriter
 from ..topics import TOPICS
@@ -48,7 +45,7 @@ class RecorderNode(SpacebotNode):
         for t in TOPICS:
             self.writer.add_topic(t.name, t.type, t.qos)
             qos = copy.copy(qos_for(t.name))
-            qos.depth = max(qos.depth, 100)        # room for the polls of spin_loop
+            qos.depth = max(qos.depth, 100)        # room for the polls (poll_period)
             self._subs.append((t.name, self.create_subscription(
                 msg_class(t.type), t.name, lambda raw, name=t.name: self._on(name, raw), qos, raw=True)))
         # a chunk closes at ~1 MiB of messages or after chunk_period wall seconds,
@@ -57,29 +54,15 @@ class RecorderNode(SpacebotNode):
         if period > 0:
             self.create_timer(period, self.writer.close_chunk,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # spin_loop in batches: every poll_period (5 ms) take every queued message of every
+        # ready topic and run the due timers. Woken for each message, as the other nodes
+        # are, the recorder would pay one wake (~0.1 ms of CPU) per message; a 5 ms poll
+        # takes ~20 messages per wake. Every subscription queues at least 100 messages,
+        # 0.5 s at 200 Hz, before one could be lost.
+        self.poll_period = float(self.param("poll_period", 0.005))
         self.get_logger().info(f"recording {len(TOPICS)} topics to {self.writer.path}")
         chain = [t.name for t in TOPICS if t.name not in ("/diagnostics", "/observer/alarm", "/control/mode")]
         self.ready_check = lambda: all(self.count_publishers(t) >= 1 for t in chain)
-
-    def spin_loop(self) -> None:
-        """Poll: every ``poll_period`` (5 ms) take every queued message of every topic,
-        then run what else is due (the chunk timer). rclpy's executor rebuilds its wait
-        set (~30 entities here) for each single message it hands out, ~0.5 ms of CPU per
-        message; a 5 ms poll takes ~20 messages per rebuild. The subscriptions queue at
-        least 100 messages each, i.e. 0.5 s at 200 Hz before one could be lost."""
-        ex = SingleThreadedExecutor()
-        ex.add_node(self)
-        poll = float(self.param("poll_period", 0.005))
-        while rclpy.ok() and not self.stop_requested():
-            time.sleep(poll)
-            for name, sub in self._subs:
-                while True:
-                    with sub.handle:
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                    if taken is None:
-                        break
-                    self._on(name, taken[0])
-            ex.spin_once(timeout_sec=0.0)
 
     def _on(self, name: str, raw: bytes) -> None:
         t = stamp_ns(raw)

@@ -26,13 +26,15 @@ REPLAY_QOS_DEPTH = 1000      # reliable topics: keep-last depth of the replay's 
 
 def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, clock: bool = False,
            wait_s: float = 5.0, progress: bool = False, sync: str | None = None,
-           sync_timeout: float = 0.5) -> dict[str, int]:
+           sync_timeout: float = 0.5, timing: dict | None = None) -> dict[str, int]:
     """Re-publish ``bag`` (module docstring). With ``sync`` (a topic the replayed nodes
     publish, e.g. /isolator/contact) the replay is lock-step like the plant: after the
     messages of one instant it waits for ``sync`` stamped at that instant, and re-sends
     them every ``sync_timeout`` s until it comes (the nodes' TickSync fills a lost input,
     or re-publishes the outputs of a tick already done), so nothing is lost to best-effort
-    delivery. Returns the messages published per topic (re-sends not counted)."""
+    delivery. Returns the messages published per topic (re-sends not counted); a
+    ``timing`` dict gets ``send_s``, the wall time from the first message sent to the
+    last (subscriber wait and exit excluded)."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
@@ -85,6 +87,7 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
                 from tqdm import tqdm
                 bar = tqdm(total=total, unit="msg", desc=f"replay {bag.name}", leave=False)
             t_bag0, t_wall0 = None, time.monotonic()
+            sent = {"first": None}
             group: list = []            # the messages of one log instant
 
             def flush():
@@ -93,9 +96,12 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
                 t_g = group[0][1]
                 if clock_pub is not None:
                     clock_pub.publish(Clock(clock=time_msg(t_g)))
+                if sent["first"] is None:
+                    sent["first"] = time.monotonic()
                 for topic, _, data in group:
                     pubs[topic].publish(data)
-                    rclpy.spin_once(node, timeout_sec=0.0)
+                # (no spin per message: an executor pass costs ~0.1-0.5 ms, which held
+                # replay below the suite's 200 Hz; only --sync has a subscription to serve)
                 tries = 0
                 while sync and synced["t"] < t_g:
                     t_sent = time.monotonic()
@@ -125,6 +131,8 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
                 if bar is not None:
                     bar.update(1)
             flush()
+            if timing is not None and sent["first"] is not None:
+                timing["send_s"] = time.monotonic() - sent["first"]
             if bar is not None:
                 bar.close()
             # let reliable publishers hand their queues to the subscribers before exit

@@ -132,12 +132,8 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["PYTHONUNBUFFERED"] = "1"
     exe = str(Path(sys.executable).parent / "spacebot")
-    common = []
-    for f in PARAM_FILES:
-        if (cfg.dir / f).exists():
-            common += ["--params-file", str(cfg.dir / f)]
-    common += ["-p", f"config_dir:={cfg.dir.resolve()}", "-p", f"scenario:={Path(scenario).resolve()}",
-               "-p", f"seed:={seed}", "-p", f"duration:={dur}"]
+    common = param_args(cfg) + ["-p", f"scenario:={Path(scenario).resolve()}",
+                                "-p", f"seed:={seed}", "-p", f"duration:={dur}"]
     names = [n for n in GRAPH if n != "recorder" or record]
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
     procs: dict[str, subprocess.Popen] = {}
@@ -312,6 +308,15 @@ def _on_time(stats: dict, time_p) -> float | None:
         return None
     ticks = stats["sim_s"] * time_p.control_rate
     return max(0.0, 1.0 - d.get("deadline_misses", 0.0) / ticks) if ticks else None
+
+
+def param_args(cfg: Config) -> list[str]:
+    """The --ros-args giving a node the config: every params file and config_dir."""
+    out = []
+    for f in PARAM_FILES:
+        if (cfg.dir / f).exists():
+            out += ["--params-file", str(cfg.dir / f)]
+    return out + ["-p", f"config_dir:={cfg.dir.resolve()}"]
 
 
 def _cpu_s(pid: int) -> float | None:
