@@ -76,3 +76,23 @@ TOPICS: tuple[Topic, ...] = (
 BY_NAME = {t.name: t for t in TOPICS}
 
 PLANT_TRUTH_TOPICS = tuple(t.name for t in TOPICS if t.publisher == "plant")
+
+
+# Which nodes subscribe to each topic (besides the recorder, which takes them all): the
+# launcher waits for these matches before time starts, and each node, when launched,
+# waits until its own publishers have matched them (SpacebotNode.publishers_matched).
+CONSUMERS = {
+    "/plant/base_odometry": ["sensors"], "/plant/joint_states": ["sensors"],
+    "/plant/vscmg_state": ["sensors"], "/plant/accel": ["sensors"],
+    "/sensors/imu": ["attitude_filter", "velocity_filter"], "/sensors/star_tracker": ["attitude_filter"],
+    "/sensors/camera/target_position": ["velocity_filter"],
+    "/sensors/joint_states": ["observer", "isolator", "mode_switcher", "controller"],
+    "/sensors/vscmg": ["observer", "isolator", "mode_switcher", "controller", "allocator"],
+    "/estimation/attitude": ["observer", "isolator", "mode_switcher", "controller"],
+    "/estimation/gyro_bias": ["velocity_filter"],
+    "/estimation/velocity": ["observer", "controller", "allocator"],
+    "/estimation/target_position": ["isolator", "mode_switcher", "controller"],
+    "/observer/residual": ["isolator", "mode_switcher"], "/isolator/contact": ["mode_switcher"],
+    "/control/escape": ["controller"], "/control/wrench": ["allocator"],
+    "/actuators/command": ["plant", "observer"],
+}

@@ -19,7 +19,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
                        qos_profile_sensor_data)
 
 from ..config import Config, default_config_dir
-from ..topics import BY_NAME
+from ..topics import BY_NAME, CONSUMERS
 from .convert import time_msg
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -80,6 +80,7 @@ class SpacebotNode(Node):
         # spin_loop: 0 wakes on every arrival; > 0 sleeps this long [s] and then serves
         # everything ready at once (the recorder: ~20 messages per wake instead of one)
         self.poll_period = 0.0
+        self.stop_linger = 0.1      # [s] after a stop request, before the node goes (run())
         params = nested_parameters(self)
         config_dir = params.pop("config_dir", None) or str(default_config_dir())
         self.config_dir = Path(config_dir)
@@ -99,6 +100,7 @@ class SpacebotNode(Node):
         self._ready_pub = self.create_publisher(String, "/spacebot/ready", LATCHED)
         self._ready_msg = String(data=name)
         self._ready_waits = 0          # readiness checks failed so far (0.1 s apart)
+        self._unmatched = ""           # the last output publishers_matched() found unmatched
         self._ready_sent = 0           # timer calls since ready (re-sent every 5th)
         self._ready_timer = self.create_timer(0.1, self._check_ready,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -159,9 +161,29 @@ class SpacebotNode(Node):
     def extra_stats(self) -> dict:
         return {}
 
+    def publishers_matched(self) -> bool:
+        """Launched (the launcher sets ``launched`` and ``recording``): every publisher of
+        this node on a suite topic has matched, in DDS and from its own side, the nodes
+        that consume it (topics.CONSUMERS), the recorder when recording, and for
+        /diagnostics the launcher. The graph showing a subscriber is not enough: a
+        best-effort sample sent before the writer has matched a reader is lost to it (the
+        recorder missed 14 ticks of the sensors' topics in one launch). Standalone nodes
+        do not wait."""
+        if not self.param("launched", False):
+            return True
+        rec = 1 if self.param("recording", False) else 0
+        for pub in self.publishers:
+            topic = pub.topic_name
+            if topic in BY_NAME:
+                need = len(CONSUMERS.get(topic, ())) + rec + (1 if topic == "/diagnostics" else 0)
+                if pub.get_subscription_count() < need:
+                    self._unmatched = f"{topic} ({pub.get_subscription_count()} of {need} subscribers matched)"
+                    return False
+        return True
+
     def _check_ready(self) -> None:
         # (graph queries cost ~1-3 ms: once ready, only the re-sending goes on)
-        if self._ready_sent or self.ready_check():
+        if self._ready_sent or (self.ready_check() and self.publishers_matched()):
             # Re-sent every 0.5 s for 60 s, not once: in Fast DDS 2.14 a subscriber that
             # joins later (the launcher) sometimes never gets the transient-local sample,
             # and the launch then restarted a healthy node (README, known issues)
@@ -174,9 +196,10 @@ class SpacebotNode(Node):
         self._ready_waits += 1
         if self._ready_waits % 50 == 0:      # every 5 s: say what is missing
             sync = getattr(self, "sync", None)
-            missing = [i.topic for i in sync.inputs if self.count_publishers(i.topic) < 1] if sync else []
+            missing = sync.unmatched() if sync else []
             self.get_logger().warning(f"not ready after {self._ready_waits / 10:.0f} s; no publisher "
-                                      f"seen on: {', '.join(missing) or '(custom check)'}; "
+                                      f"matched on: {', '.join(missing) or '(custom check)'}; "
+                                      f"last unmatched output: {self._unmatched or 'none'}; "
                                       f"nodes seen: {', '.join(sorted(self.get_node_names()))}")
 
     def spin_loop(self) -> None:
@@ -315,6 +338,11 @@ def run(node_cls, args=None) -> int:
                 prof.dump_stats(str(Path(prof_dir) / f"{node.get_name()}.prof"))
         else:
             spin()
+        if stop.is_set() and node.stop_linger > 0:
+            # stopped from outside, maybe right after publishing: best-effort samples still
+            # on their way are dropped when this participant goes, so give the subscribers
+            # (the recorder polls every 5 ms) a moment to take them first
+            time.sleep(node.stop_linger)
         rc = getattr(node, "exit_code", 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

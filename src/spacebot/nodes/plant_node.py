@@ -59,10 +59,10 @@ class PlantNode(SpacebotNode):
         # over the last 60 s (reported as median and 90th percentile on /diagnostics)
         self._published_at: dict[int, float] = {}
         self._cmd_latency: collections.deque[float] = collections.deque(maxlen=60 * self.time.control_rate)
-        self.create_subscription(ActuatorCommandMsg, "/actuators/command", self.on_command,
-                                 qos_for("/actuators/command"))
-        self.ready_check = lambda: (self.count_publishers("/actuators/command") >= 1
-                                    and self.count_subscribers("/plant/joint_states") >= 1)
+        cmd_sub = self.create_subscription(ActuatorCommandMsg, "/actuators/command", self.on_command,
+                                           qos_for("/actuators/command"))
+        # the command's publisher matched in DDS (its consumers: publishers_matched)
+        self.ready_check = lambda: cmd_sub.get_publisher_count() >= 1
         from rclpy.clock import Clock, ClockType
         from std_srvs.srv import Trigger
         self._started = False

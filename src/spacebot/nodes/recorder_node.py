@@ -60,9 +60,13 @@ class RecorderNode(SpacebotNode):
         # takes ~20 messages per wake. Every subscription queues at least 100 messages,
         # 0.5 s at 200 Hz, before one could be lost.
         self.poll_period = float(self.param("poll_period", 0.005))
+        self.stop_linger = 0.0       # (stopped last: nobody waits for its messages)
         self.get_logger().info(f"recording {len(TOPICS)} topics to {self.writer.path}")
-        chain = [t.name for t in TOPICS if t.name not in ("/diagnostics", "/observer/alarm", "/control/mode")]
-        self.ready_check = lambda: all(self.count_publishers(t) >= 1 for t in chain)
+        # every stream's publisher matched in DDS, from this side (the publishers wait for
+        # the recorder from theirs when launched with recording:=true)
+        chain = [sub for name, sub in self._subs
+                 if name not in ("/diagnostics", "/observer/alarm", "/control/mode")]
+        self.ready_check = lambda: all(sub.get_publisher_count() >= 1 for sub in chain)
 
     def _on(self, name: str, raw: bytes) -> None:
         t = stamp_ns(raw)

@@ -69,6 +69,7 @@ class TickSync:
         self.realtime = bool(param("realtime", False))
         # a tick's deadline: one tick period of wall time at the --realtime pace [s]
         self.deadline_s = tick_ns * 1e-9 / float(param("pace", 1.0))
+        self._subs: dict = {}
         for inp in inputs:
             q = qos_for(inp.topic)             # (a shared profile: copied, not changed)
             # lock-step: room for a burst while the stage runs; --realtime: a short queue
@@ -77,16 +78,21 @@ class TickSync:
             depth = REALTIME_QUEUE_DEPTH if self.realtime else max(q.depth, 50)
             qos = QoSProfile(history=q.history, depth=depth, reliability=q.reliability,
                              durability=q.durability)
-            node.create_subscription(inp.msg_type, inp.topic,
-                                     lambda msg, inp=inp: self._on(inp, msg), qos)
+            self._subs[inp.topic] = node.create_subscription(inp.msg_type, inp.topic,
+                                                             lambda msg, inp=inp: self._on(inp, msg), qos)
         # a steady (wall) clock: with use_sim_time a stalled graph would never time out
         node.create_timer(0.05, self._check_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
         node.ready_check = self.matched
 
     def matched(self) -> bool:
-        """Every input topic has a publisher in this node's own view of the graph (so the
-        first tick's best-effort messages will not be lost to a late match)."""
-        return all(self.node.count_publishers(i.topic) >= 1 for i in self.inputs)
+        """Every input's subscription has matched a publisher in DDS (not only seen it in
+        the graph), so the first tick's best-effort messages are not lost to a late match
+        (the publishers check their side: SpacebotNode.publishers_matched)."""
+        return not self.unmatched()
+
+    def unmatched(self) -> list[str]:
+        """Input topics whose subscription has matched no publisher yet."""
+        return [t for t, sub in self._subs.items() if sub.get_publisher_count() < 1]
 
     def _on(self, inp: Input, msg) -> None:
         k = int(round(time_ns(msg.header.stamp) / self.tick_ns)) + inp.offset

@@ -25,27 +25,13 @@ from ..config import Config
 from ..nodes.registry import GRAPH
 from ..scenario import load_scenario
 from ..timing import TimeParams
+from ..topics import CONSUMERS
 from .sim import git_commit
 
 _RUN_DIR = [Path(".")]
 PARAM_FILES = ("robot.yaml", "actuators.yaml", "sim.yaml", "sensors.yaml", "control.yaml", "observer.yaml")
 
 # who consumes each topic of the lock-step chain (the recorder comes on top when recording)
-CONSUMERS = {
-    "/plant/base_odometry": ["sensors"], "/plant/joint_states": ["sensors"],
-    "/plant/vscmg_state": ["sensors"], "/plant/accel": ["sensors"],
-    "/sensors/imu": ["attitude_filter", "velocity_filter"], "/sensors/star_tracker": ["attitude_filter"],
-    "/sensors/camera/target_position": ["velocity_filter"],
-    "/sensors/joint_states": ["observer", "isolator", "mode_switcher", "controller"],
-    "/sensors/vscmg": ["observer", "isolator", "mode_switcher", "controller", "allocator"],
-    "/estimation/attitude": ["observer", "isolator", "mode_switcher", "controller"],
-    "/estimation/gyro_bias": ["velocity_filter"],
-    "/estimation/velocity": ["observer", "controller", "allocator"],
-    "/estimation/target_position": ["isolator", "mode_switcher", "controller"],
-    "/observer/residual": ["isolator", "mode_switcher"], "/isolator/contact": ["mode_switcher"],
-    "/control/escape": ["controller"], "/control/wrench": ["allocator"],
-    "/actuators/command": ["plant", "observer"],
-}
 
 
 class LaunchError(RuntimeError):
@@ -142,7 +128,9 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     echo = not quiet
     spawn_args: dict[str, list] = {}
     for name in names:
-        extra = ["-p", f"realtime:={str(bool(realtime)).lower()}", "-p", f"pace:={float(pace)}"]
+        extra = ["-p", f"realtime:={str(bool(realtime)).lower()}", "-p", f"pace:={float(pace)}",
+                 # ready only once its outputs have matched their consumers (and the recorder)
+                 "-p", "launched:=true", "-p", f"recording:={str(bool(record)).lower()}"]
         if name == "plant":
             extra += ["-p", "start_delay:=-1.0"]
         if name == "recorder":
@@ -175,14 +163,19 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads, restart=True)
 
     def stop_all(order):
-        for name in order:
-            p = procs.get(name)
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(timeout=15)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+        """SIGINT to each in ``order`` at once, then wait for all (15 s, then SIGKILL): each
+        node lingers ~0.1 s after its loop so that its last messages reach the recorder,
+        and stopping them one after the other would add those up."""
+        running = [procs[n] for n in order if n in procs and procs[n].poll() is None]
+        for p in running:
+            p.send_signal(signal.SIGINT)
+        t_end = time.monotonic() + 15.0
+        for p in running:
+            try:
+                p.wait(timeout=max(0.1, t_end - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=10)
 
     others = [n for n in names if n not in ("plant", "recorder")]
     rc = 0
@@ -310,6 +303,17 @@ def _on_time(stats: dict, time_p) -> float | None:
     return max(0.0, 1.0 - d.get("deadline_misses", 0.0) / ticks) if ticks else None
 
 
+def _drain_subscriptions(node) -> None:
+    """Take every queued message of ``node``'s subscriptions and run its callback."""
+    for sub in list(node.subscriptions):
+        while True:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                break
+            sub.callback(taken[0])
+
+
 def param_args(cfg: Config) -> list[str]:
     """The --ros-args giving a node the config: every params file and config_dir."""
     out = []
@@ -354,7 +358,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
 
     os.environ.update(dds_profile(_RUN_DIR[0], "launcher", 0))
     rclpy.init()
-    node = Node("spacebot_launcher")
+    node = Node("spacebot_launcher", start_parameter_services=False)
     ready: set[str] = set()
     def on_ready(m):
         if m.data not in ready:       # seconds from the first spawn (start-up diagnostics)
@@ -431,7 +435,11 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
         plant = procs["plant"]
         last_t, last_change = -1.0, time.monotonic()
         while plant.poll() is None:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            # 10 Hz: sleep, then take what came (/clock, /diagnostics) straight from the
+            # queues. An executor pass per /clock message cost the launcher ~1.6 ms each,
+            # 8 % of a core at lock-step's 0.25x (a third of one at 1x), taken from the chain.
+            time.sleep(0.1)
+            _drain_subscriptions(node)
             if state["t"] != last_t:
                 last_t, last_change = state["t"], time.monotonic()
             elif time.monotonic() - last_change > 30.0:
