@@ -167,9 +167,14 @@ def bench_recorder(cfg: Config) -> dict:
                *param_args(cfg), "-p", f"bag:={Path(d) / 'bag'}"]
         env = dict(os.environ)
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        rec = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        log = Path(d) / "recorder.log"
+        with open(log, "w") as out:
+            rec = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, text=True, env=env)
         try:
-            time.sleep(5.0)                          # import, subscribe
+            t_up = time.monotonic() + 60.0           # import, subscribe (its log line says so)
+            while "recording" not in log.read_text() and time.monotonic() < t_up and rec.poll() is None:
+                time.sleep(0.1)
+            time.sleep(1.0)
             c0, w0 = _cpu_s(rec.pid), time.perf_counter()
             time.sleep(3.0)
             c1, w1 = _cpu_s(rec.pid), time.perf_counter()
@@ -178,9 +183,9 @@ def bench_recorder(cfg: Config) -> dict:
             c2, w2 = _cpu_s(rec.pid), time.perf_counter()
         finally:
             rec.send_signal(2)
-            _, err = rec.communicate(timeout=30)
+            rec.wait(timeout=30)
         if rec.returncode != 0 or None in (c0, c1, c2):
-            raise RuntimeError(f"recorder failed (exit {rec.returncode}): {err.strip()[-300:]}")
+            raise RuntimeError(f"recorder failed (exit {rec.returncode}): {log.read_text().strip()[-300:]}")
         got = topic_counts(Path(d) / "bag")
     idle = (c1 - c0) / (w1 - w0)
     send = timing["send_s"]

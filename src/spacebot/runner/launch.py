@@ -31,8 +31,6 @@ from .sim import git_commit
 _RUN_DIR = [Path(".")]
 PARAM_FILES = ("robot.yaml", "actuators.yaml", "sim.yaml", "sensors.yaml", "control.yaml", "observer.yaml")
 
-# who consumes each topic of the lock-step chain (the recorder comes on top when recording)
-
 
 class LaunchError(RuntimeError):
     pass
@@ -111,6 +109,8 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     seed = sc.seed if seed is None else int(seed)
     run_dir = Path(run_dir) if run_dir else Path("runs") / f"launch-{datetime.now():%Y%m%d-%H%M%S}"
     run_dir.mkdir(parents=True, exist_ok=True)
+    import shutil
+    shutil.rmtree(run_dir / "stats", ignore_errors=True)     # (a reused --run-dir: not last run's counts)
     _RUN_DIR[0] = run_dir
     if metrics and not record:
         record = str(run_dir / "bag")
