@@ -195,7 +195,7 @@ def _children(pid: int) -> dict[int, str]:
     return out
 
 
-def _launch_and_act(tmp_path, act, t_sim=0.5):
+def _launch_and_act(tmp_path, act, t_sim=0.5, quiet=True):
     """Start a recorded 20 s VI.C.1 ``launch`` in its own session, wait until simulated
     time passes ``t_sim``, call ``act(proc, children)``, and return (proc, stderr,
     children): children are the launcher's node processes, {pid: command line}."""
@@ -205,7 +205,8 @@ def _launch_and_act(tmp_path, act, t_sim=0.5):
     from rosgraph_msgs.msg import Clock
 
     proc = subprocess.Popen([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "20", "--record",
-                             str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
+                             str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run")]
+                            + (["--quiet"] if quiet else []),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     rclpy.init()
@@ -280,9 +281,15 @@ def test_interrupt_stops_every_node_cleanly(tmp_path, how):
             os.killpg(proc.pid, signal.SIGINT)
         else:
             proc.send_signal(signal.SIGTERM)
-    proc, err, kids = _launch_and_act(tmp_path, interrupt)
+    # (the SIGTERM run also streams the node logs: each line with its node's name)
+    proc, err, kids = _launch_and_act(tmp_path, interrupt, quiet=how == "ctrl-c")
     assert proc.returncode == 130, err[-2000:]
     assert "interrupted, stopping the nodes" in err and "error" not in err, err[-2000:]
+    if how == "sigterm":
+        streamed = [ln for ln in err.splitlines() if ln.startswith("[recorder] ")]
+        logged = (tmp_path / "run" / "recorder.log").read_text().splitlines()
+        assert streamed and [ln.removeprefix("[recorder] ") for ln in streamed] == logged, (streamed, logged)
+        assert any("recording" in ln for ln in logged) and any("bag closed" in ln for ln in logged)
     assert not [p for p in kids if Path(f"/proc/{p}").exists()], "nodes left running"
     s = json.loads((tmp_path / "run" / "launch.json").read_text())
     assert s["exit"] == 130 and set(s["nodes"].values()) == {0}, s["nodes"]
