@@ -262,10 +262,9 @@ def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path):
     assert s["exit"] == 1 and s["nodes"].pop("observer") == -9
     assert set(s["nodes"].values()) == {0}, s["nodes"]          # the rest stopped cleanly
     _finished_bag(tmp_path)
-    # every other node's messages are in the bag (the dead one left no count)
+    # every other node's messages are in the bag (the dead one left no count to compare)
     own = s["messages"]
-    assert own["missing_stats"] == ["observer"]
-    assert set(own["lost"]) <= {"/observer/residual", "/observer/alarm", "/diagnostics"}, own["lost"]
+    assert own["missing_stats"] == ["observer"] and own["lost"] == {}, own
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])

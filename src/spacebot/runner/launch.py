@@ -262,7 +262,8 @@ def _message_counts(stats_dir: Path, names: list[str]) -> dict:
     """Every node's own publish counts (its stats file, written at exit) summed per
     recorded topic, against what the recorder wrote. ``lost``: per topic, published
     minus recorded where they differ (in lock-step: none); ``missing_stats``: nodes of
-    ``names`` that left no stats file (killed), whose messages are not counted."""
+    ``names`` that left no stats file (killed): their topics (and /diagnostics, which
+    every node publishes) have no count to compare and are left out of ``lost``."""
     from ..topics import TOPICS
     published = {t.name: 0 for t in TOPICS}
     recorded, seen = None, set()
@@ -273,10 +274,12 @@ def _message_counts(stats_dir: Path, names: list[str]) -> dict:
             if topic in published:
                 published[topic] += n
         recorded = st.get("recorded", recorded)
+    missing = [n for n in names if n not in seen]
+    uncounted = {t.name for t in TOPICS if t.publisher in missing or (missing and t.name == "/diagnostics")}
     lost = {} if recorded is None else {
-        t: n - recorded.get(t, 0) for t, n in published.items() if n != recorded.get(t, 0)}
-    return {"published": published, "recorded": recorded, "lost": lost,
-            "missing_stats": [n for n in names if n not in seen]}
+        t: n - recorded.get(t, 0) for t, n in published.items()
+        if t not in uncounted and n != recorded.get(t, 0)}
+    return {"published": published, "recorded": recorded, "lost": lost, "missing_stats": missing}
 
 
 def _recover_bag(bag: Path) -> None:
