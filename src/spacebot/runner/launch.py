@@ -163,19 +163,19 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads, restart=True)
 
     def stop_all(order):
-        """SIGINT to each in ``order`` at once, then wait for all (15 s, then SIGKILL): each
-        node lingers ~0.1 s after its loop so that its last messages reach the recorder,
-        and stopping them one after the other would add those up."""
-        running = [procs[n] for n in order if n in procs and procs[n].poll() is None]
-        for p in running:
-            p.send_signal(signal.SIGINT)
-        t_end = time.monotonic() + 15.0
-        for p in running:
-            try:
-                p.wait(timeout=max(0.1, t_end - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=10)
+        """SIGINT to each in ``order``, one after the other (15 s each, then SIGKILL).
+        Each lingers 0.1 s after its loop so that its last messages reach the recorder.
+        Stopping them all at once was tried: in 2 of ~10 launches of a CI run one node
+        then took over 15 s to go (nine DDS participants leaving together) and was killed."""
+        for name in order:
+            p = procs.get(name)
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=15)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(timeout=10)
 
     others = [n for n in names if n not in ("plant", "recorder")]
     rc = 0
