@@ -80,7 +80,7 @@ PLANT_TRUTH_TOPICS = tuple(t.name for t in TOPICS if t.publisher == "plant")
 
 # Which nodes subscribe to each topic (besides the recorder, which takes them all): the
 # launcher waits for these matches before time starts, and each node, when launched,
-# waits until its own publishers have matched them (SpacebotNode.publishers_matched).
+# waits until its own publishers have matched them (SpacebotNode.unmatched_outputs).
 CONSUMERS = {
     "/plant/base_odometry": ["sensors"], "/plant/joint_states": ["sensors"],
     "/plant/vscmg_state": ["sensors"], "/plant/accel": ["sensors"],

@@ -100,7 +100,6 @@ class SpacebotNode(Node):
         self._ready_pub = self.create_publisher(String, "/spacebot/ready", LATCHED)
         self._ready_msg = String(data=name)
         self._ready_waits = 0          # readiness checks failed so far (0.1 s apart)
-        self._unmatched = ""           # the last output publishers_matched() found unmatched
         self._ready_sent = 0           # timer calls since ready (re-sent every 5th)
         self._ready_timer = self.create_timer(0.1, self._check_ready,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -161,29 +160,30 @@ class SpacebotNode(Node):
     def extra_stats(self) -> dict:
         return {}
 
-    def publishers_matched(self) -> bool:
-        """Launched (the launcher sets ``launched`` and ``recording``): every publisher of
-        this node on a suite topic has matched, in DDS and from its own side, the nodes
-        that consume it (topics.CONSUMERS), the recorder when recording, and for
-        /diagnostics the launcher. The graph showing a subscriber is not enough: a
-        best-effort sample sent before the writer has matched a reader is lost to it (the
-        recorder missed 14 ticks of the sensors' topics in one launch). Standalone nodes
-        do not wait."""
+    def unmatched_outputs(self) -> list[str]:
+        """Launched (the launcher sets ``launched`` and ``recording``): this node's
+        publishers on suite topics that have not yet matched, in DDS and from their own
+        side, the nodes that consume them (topics.CONSUMERS), the recorder when
+        recording, and for /diagnostics the launcher. The graph showing a subscriber is
+        not enough: a best-effort sample sent before the writer has matched a reader is
+        lost to it (the recorder missed 14 ticks of the sensors' topics in one launch).
+        Standalone nodes do not wait (empty list)."""
         if not self.param("launched", False):
-            return True
+            return []
         rec = 1 if self.param("recording", False) else 0
+        out = []
         for pub in self.publishers:
             topic = pub.topic_name
             if topic in BY_NAME:
                 need = len(CONSUMERS.get(topic, ())) + rec + (1 if topic == "/diagnostics" else 0)
-                if pub.get_subscription_count() < need:
-                    self._unmatched = f"{topic} ({pub.get_subscription_count()} of {need} subscribers matched)"
-                    return False
-        return True
+                have = pub.get_subscription_count()
+                if have < need:
+                    out.append(f"{topic} ({have} of {need} subscribers matched)")
+        return out
 
     def _check_ready(self) -> None:
         # (graph queries cost ~1-3 ms: once ready, only the re-sending goes on)
-        if self._ready_sent or (self.ready_check() and self.publishers_matched()):
+        if self._ready_sent or (self.ready_check() and not self.unmatched_outputs()):
             # Re-sent every 0.5 s for 60 s, not once: in Fast DDS 2.14 a subscriber that
             # joins later (the launcher) sometimes never gets the transient-local sample,
             # and the launch then restarted a healthy node (README, known issues)
@@ -199,7 +199,7 @@ class SpacebotNode(Node):
             missing = sync.unmatched() if sync else []
             self.get_logger().warning(f"not ready after {self._ready_waits / 10:.0f} s; no publisher "
                                       f"matched on: {', '.join(missing) or '(custom check)'}; "
-                                      f"last unmatched output: {self._unmatched or 'none'}; "
+                                      f"unmatched outputs: {', '.join(self.unmatched_outputs()) or 'none'}; "
                                       f"nodes seen: {', '.join(sorted(self.get_node_names()))}")
 
     def spin_loop(self) -> None:
@@ -262,12 +262,7 @@ class SpacebotNode(Node):
                         if header is not None:
                             srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
                     for ptr in ws.get_ready_entities("subscription"):
-                        sub = by_ptr[ptr]
-                        while True:
-                            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                            if taken is None:
-                                break
-                            sub.callback(taken[0])
+                        drain(by_ptr[ptr])
 
     def param(self, name: str, default):
         return self.params.get(name, default)
@@ -302,6 +297,13 @@ class SpacebotNode(Node):
         st.values = [KeyValue(key=k, value=v) for k, v in kv.items()]
         arr.status = [st]
         self._diag_pub.publish(arr)
+
+
+def drain(sub) -> None:
+    """Take every queued message of ``sub`` and run its callback on each (the caller
+    holds the subscription's handle)."""
+    while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+        sub.callback(taken[0])
 
 
 def run(node_cls, args=None) -> int:

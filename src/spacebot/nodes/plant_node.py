@@ -61,7 +61,7 @@ class PlantNode(SpacebotNode):
         self._cmd_latency: collections.deque[float] = collections.deque(maxlen=60 * self.time.control_rate)
         cmd_sub = self.create_subscription(ActuatorCommandMsg, "/actuators/command", self.on_command,
                                            qos_for("/actuators/command"))
-        # the command's publisher matched in DDS (its consumers: publishers_matched)
+        # the command's publisher matched in DDS (its consumers: unmatched_outputs)
         self.ready_check = lambda: cmd_sub.get_publisher_count() >= 1
         from rclpy.clock import Clock, ClockType
         from std_srvs.srv import Trigger

@@ -87,7 +87,7 @@ class TickSync:
     def matched(self) -> bool:
         """Every input's subscription has matched a publisher in DDS (not only seen it in
         the graph), so the first tick's best-effort messages are not lost to a late match
-        (the publishers check their side: SpacebotNode.publishers_matched)."""
+        (the publishers check their side: SpacebotNode.unmatched_outputs)."""
         return not self.unmatched()
 
     def unmatched(self) -> list[str]:

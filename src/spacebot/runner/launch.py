@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -109,7 +110,6 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     seed = sc.seed if seed is None else int(seed)
     run_dir = Path(run_dir) if run_dir else Path("runs") / f"launch-{datetime.now():%Y%m%d-%H%M%S}"
     run_dir.mkdir(parents=True, exist_ok=True)
-    import shutil
     shutil.rmtree(run_dir / "stats", ignore_errors=True)     # (a reused --run-dir: not last run's counts)
     _RUN_DIR[0] = run_dir
     if metrics and not record:
@@ -158,7 +158,6 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
             p.wait(timeout=10)
         if name == "recorder" and record and Path(record).exists():
             # the killed recorder's bag holds no data yet (time has not started): a fresh one
-            import shutil
             shutil.rmtree(record)
         procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads, restart=True)
 
@@ -308,13 +307,10 @@ def _on_time(stats: dict, time_p) -> float | None:
 
 def _drain_subscriptions(node) -> None:
     """Take every queued message of ``node``'s subscriptions and run its callback."""
+    from ..nodes.common import drain
     for sub in list(node.subscriptions):
-        while True:
-            with sub.handle:
-                taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            if taken is None:
-                break
-            sub.callback(taken[0])
+        with sub.handle:
+            drain(sub)
 
 
 def param_args(cfg: Config) -> list[str]:
