@@ -9,8 +9,6 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config"
-PARAM_FILES = ["robot.yaml", "actuators.yaml", "sim.yaml", "sensors.yaml", "control.yaml",
-               "observer.yaml"]
 
 
 def dds_env() -> dict:
@@ -21,11 +19,12 @@ def dds_env() -> dict:
 
 
 def node_cmd(name: str, params: dict) -> list[str]:
-    cmd = [str(Path(sys.executable).parent / "spacebot"), "node", name, "--ros-args"]
-    for f in PARAM_FILES:
-        if (CONFIG / f).exists():
-            cmd += ["--params-file", str(CONFIG / f)]
-    cmd += ["-p", f"config_dir:={CONFIG}"]
+    """The node's command line as the launcher builds it (its params files, config_dir),
+    plus ``params``."""
+    from spacebot.config import Config
+    from spacebot.runner.launch import param_args
+    cmd = [str(Path(sys.executable).parent / "spacebot"), "node", name, "--ros-args",
+           *param_args(Config(CONFIG))]
     for k, v in params.items():
         cmd += ["-p", f"{k}:={v}"]
     return cmd
