@@ -23,5 +23,9 @@
       # kept every episode_period, the point fixed on the link and the force free per sample.
       episode_window: 1.0       # [s]
       episode_period: 0.025     # [s]
+      # Model each sample's lag (beyond the paper): the force maps low-passed by the
+      # observer's own filter (eq. 21, gains above), so a robot moving during the contact
+      # does not bias the point. false: the current maps, as in eq. (30).
+      episode_lagged_maps: true
       thrust_sigma: 0.5         # std of one thruster's force deviation from its command [N] (0: ignore)
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient

@@ -212,3 +212,39 @@ def test_cramer_rao_bound_matches_the_episode_curvature(cfg, robot):
     crb = isolation_crb(iso, q, link, p_l, f, n, np.full(3 + robot.n_arm, a))
     assert crb == pytest.approx(crb_gn, rel=1e-4)
     assert isolation_crb(iso, q, link, p_l, f, 4 * n, np.full(3 + robot.n_arm, a)) == pytest.approx(crb / 2, rel=1e-9)
+
+
+@pytest.mark.parametrize("lagged", [True, False])
+def test_lagged_maps_remove_the_bias_of_a_moving_robot(cfg, lagged):
+    """Noise and non-idealities off, hold: an 18 N push on link 5 (contact 16 of the
+    seed-1 isolation sweep) makes the robot recoil during the contact, and the filtered
+    residual lags the current force maps by ~d(J^T f)/dt / K. With the maps low-passed as
+    the residual is (episode_lagged_maps, the default) the point is within 1 mm of the
+    truth over the whole settled window; with the current maps (eq. 30 as written) the
+    same episode is biased by more than 5 mm -- the error this option exists for."""
+    contact = {"link": "link5", "point": np.array([0.028380015639694445, 0.02818820165052568, 0.13938218760400364]),
+               "force": np.array([-11.852663878957134, -10.03454856124755, -9.00215075261103])}
+    sc = dataclasses.replace(load_scenario(REPO / "config/scenarios/observer_validation.yaml"),
+                             noise=False, actuator_nonidealities=False, controller="hold", duration=2.2)
+    c0 = sc.applied_forces[0]
+    sc = dataclasses.replace(sc, applied_forces=(dataclasses.replace(
+        c0, link=contact["link"], point=contact["point"], force=contact["force"], frame="world",
+        start=0.975, duration=1.0),))
+    sim = Simulation(cfg, sc)
+    core = sim.pipeline.isolator.core
+    core.p = dataclasses.replace(core.p, residual_gain=core.p.residual_gain if lagged else None)
+    sim.keep_outputs = True
+    sim.run()
+    robot = sim.pipeline.robot
+    err = []
+    for tr, o in sim.outputs:
+        if 1.25 <= tr.t_ns * 1e-9 <= 1.97 and o.contact is not None and o.contact.valid:
+            assert o.contact.link == "link5"
+            X = robot.link_placements(robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))["link5"]
+            err.append(np.linalg.norm(X.act(o.contact.point_link) - tr.contacts[0].point_world))
+    assert len(err) > 100
+    print(f'lagged={lagged}: max error {max(err) * 1e3:.2f} mm')
+    if lagged:
+        assert max(err) < 0.001
+    else:
+        assert max(err) > 0.005

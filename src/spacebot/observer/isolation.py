@@ -35,6 +35,11 @@ this sample's eq. (27)-(29) entry point; a point where the force would pull the 
 constraint. The link of least D_L wins: every link has the same two surface
 coordinates, so this is the generalised likelihood-ratio choice, and one noisy sample
 cannot flip it. The evidence restarts when the alarm clears.
+
+The residual is the external force low-passed by eq. (21), so each sample's model is
+the force map low-passed the same way (``episode_lagged_maps``, see
+:meth:`Isolator._lagged_maps`): with the current map instead, a robot that moves during
+the contact biases the point (7.5 mm -> 0.4 mm on a noise-free 18 N link-5 push).
 """
 from __future__ import annotations
 
@@ -58,17 +63,23 @@ class IsolatorParams:
     episode_period: float = 0.025  # [s] spacing of the samples kept in that window
     thrust_sigma: float = 0.0      # [N] std of one thruster's force deviation from command (0: ignore)
     thruster_wrench_b: np.ndarray | None = None   # (6, N_thr) force and torque about B per unit thrust
+    # (3 + n,) K of eq. (21) per residual component [1/s] (the observer's gains): when
+    # given, the episode's force maps are low-passed as the residual is (Isolator._lagged_maps)
+    residual_gain: np.ndarray | None = None
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "IsolatorParams":
         from ..plant.thrusters import ThrusterParams
         s = cfg.section("isolator")
+        obs = cfg.section("observer")
+        gain = np.r_[[obs.float("gain_m", positive=True)] * 3, [obs.float("gain_tau", positive=True)] * n_arm]
         return cls(residual_sigma=s.vector("residual_sigma", 3 + n_arm, positive=True),
                    rank_tol=s.float("rank_tol", positive=True),
                    episode_window=s.float("episode_window", nonneg=True),
                    episode_period=s.float("episode_period", positive=True),
                    thrust_sigma=s.float("thrust_sigma", nonneg=True),
-                   thruster_wrench_b=ThrusterParams.from_config(cfg).wrench_matrix())
+                   thruster_wrench_b=ThrusterParams.from_config(cfg).wrench_matrix(),
+                   residual_gain=gain if s.bool("episode_lagged_maps") else None)
 
     @classmethod
     def unweighted(cls, n_arm: int) -> "IsolatorParams":
@@ -139,6 +150,7 @@ class Surfaces:
 
 
 _E = np.stack([skew(e) for e in np.eye(3)])        # [e_j]^, so that [p]^ = sum_j p_j _E[j]
+_EYE = np.eye(3)
 
 
 class _Episode:
@@ -243,6 +255,31 @@ class Isolator:
         """Forget the episode (call when the alarm clears)."""
         self._ep = _Episode(len(self.links), self._n_max)
         self._points = np.full((len(self.links), 3), np.nan)     # per link, link frame [m]
+        self._maps = None       # (t_ns, lagged AfR, AmR, this sample's AfR, AmR): _lagged_maps
+
+    def _lagged_maps(self, t_ns: int, AfR: np.ndarray, AmR: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The force maps of this sample (L, 3 + n, 3), link axes, low-passed by the
+        residual's own filter (eq. 21): ``M_k = a M_{k-1} + (1 - a) (M_k' + M_{k-1}') / 2``,
+        ``a = exp(-K dt)`` per residual component, started at the episode's first sample.
+
+        Why: the residual is the external force low-passed at K (50 ms at 20 1/s), so
+        while the robot moves under a contact (the hold controller recoils, the arm
+        yields) it lags the current map by about d(J^T f)/dt / K -- over a sigma of
+        m_ext_c on a 20 N push. Fitting filtered samples with current maps biases the
+        point (7.5 mm on a noise-free link-5 contact of the isolation sweep). For a force
+        constant in link axes over the filter's memory the residual is exactly the
+        lagged map times the force, as the filter is linear. Before the episode the
+        force was zero, so starting the filter at the first sample's map only assumes
+        the map did not change over the few ms between contact and detection."""
+        if self._maps is None:
+            self._maps = (t_ns, AfR, AmR, AfR, AmR)
+            return AfR, AmR
+        t0, Lf, Lm, Pf, Pm = self._maps
+        a = np.exp(-self.p.residual_gain * (t_ns - t0) * 1e-9)[None, :, None]
+        Lf = a * Lf + (1.0 - a) * 0.5 * (AfR + Pf)
+        Lm = a * Lm + (1.0 - a) * 0.5 * (AmR + Pm)
+        self._maps = (t_ns, Lf, Lm, AfR, AmR)
+        return Lf, Lm
 
     def _force_at(self, A_o: np.ndarray, r_w: np.ndarray, r: np.ndarray):
         """Weighted pure-force LSQ at offset r_w (world-aligned, from the joint origin):
@@ -389,7 +426,11 @@ class Isolator:
         best = min(cands, key=lambda k: k.delta)                  # eq. (30), per sample
         if self.p.episode_window > 0.0 and t_ns is not None:
             t = t_ns * 1e-9
-            self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W @ r, Rs)
+            if self.p.residual_gain is None:
+                self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W @ r, Rs)
+            else:       # the maps lagged as the residual is, in link axes
+                Lf, Lm = self._lagged_maps(t_ns, A_os[:, :, 0:3] @ Rs, A_os[:, :, 3:6] @ Rs)
+                self._ep.add(t, self.p.episode_period, W @ Lf, W @ Lm, W @ r, _EYE)
             D = self._episode_step(entries)
             if np.isfinite(D).any():       # else no link has an inward point yet: per sample
                 for i, k in enumerate(cands):          # each link at its episode point

@@ -26,9 +26,19 @@ from ..timing import TimeParams
 
 
 def git_commit() -> str:
+    """The checkout's commit, with ``+changes`` when its code or config differ from it
+    (src/, config/, msg_defs/: what the recorded values depend on), for bag metadata."""
+    here = Path(__file__).parent
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent, timeout=5).stdout.strip() or "unknown"
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=here, timeout=5).stdout.strip()
+        if not sha:
+            return "unknown"
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True,
+                             cwd=here, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--", "src", "config", "msg_defs"],
+                               cwd=top or here, timeout=5).returncode != 0
+        return sha + ("+changes" if dirty else "")
     except Exception:
         return "unknown"
 
