@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: 4149831248e588f2d72d6ebc567acbc69e7cde62
+    spacebot.commit: a28dbb636b5d4afed69b0a30b29f436a6ce5665f
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -80,18 +80,25 @@ rosbag2_bagfile_information:
       of eq. (20c) [1/s]\n      # Detection thresholds, eq. (22): [m_ext_c x y z]
       [N m] then tau_ext_star per joint [N m].\n      thresholds: [0.5, 0.5, 0.5,
       0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]\n      clear_hold_time: 0.5      # all components
-      below threshold this long before the alarm clears [s]\n      use_wrist_wrench:
-      false   # subtract the measured wrist F/T wrench (planned EE contact, section
-      VII; needs sensors.wrist_ft)\n    isolator:\n      # Expected noise std of each
-      residual component [m_ext_c (3), tau_ext_star (n)]\n      # [N m]; isolation
-      weights every component by its inverse (gyro-based m_ext_c is\n      # much
-      quieter than the torque-sensor-based tau*). `spacebot calibrate` measures it.\n\
-      \      residual_sigma: [0.006, 0.006, 0.006, 0.045, 0.045, 0.045, 0.045, 0.045,
-      0.045, 0.045]\n      # Episode likelihood (beyond the paper; 0 = the paper's
-      per-sample choice): every link\n      # scored by eq. (30) summed over the samples
-      of the last episode_window seconds, one\n      # kept every episode_period,
-      the point fixed on the link and the force free per sample.\n      episode_window:
-      1.0       # [s]\n      episode_period: 0.025     # [s]\n      thrust_sigma:
+      below threshold this long before the alarm clears [s]\n      # A longer gap
+      in the input stream (dropped samples, a --realtime node behind) is not\n   \
+      \   # integrated on held inputs: the residuals decay over it and restart from
+      its end [s]\n      # (1/K: the filter has forgotten most of its past by then
+      anyway)\n      max_gap: 0.05\n      use_wrist_wrench: false   # subtract the
+      measured wrist F/T wrench (planned EE contact, section VII; needs sensors.wrist_ft)\n\
+      \    isolator:\n      # Expected noise std of each residual component [m_ext_c
+      (3), tau_ext_star (n)]\n      # [N m]; isolation weights every component by
+      its inverse (gyro-based m_ext_c is\n      # much quieter than the torque-sensor-based
+      tau*). `spacebot calibrate` measures it.\n      residual_sigma: [0.006, 0.006,
+      0.006, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045]\n      # Episode likelihood
+      (beyond the paper; 0 = the paper's per-sample choice): every link\n      # scored
+      by eq. (30) summed over the samples of the last episode_window seconds, one\n\
+      \      # kept every episode_period, the point fixed on the link and the force
+      free per sample.\n      episode_window: 1.0       # [s]\n      episode_period:
+      0.025     # [s]\n      # Model each sample's lag (beyond the paper): the force
+      maps low-passed by the\n      # observer's own filter (eq. 21, gains above),
+      so a robot moving during the contact\n      # does not bias the point. false:
+      the current maps, as in eq. (30).\n      episode_lagged_maps: true\n      thrust_sigma:
       0.5         # std of one thruster's force deviation from its command [N] (0:
       ignore)\n      rank_tol: 1.0e-6          # relative singular value below which
       eq. (25) is rank deficient\n"
@@ -164,8 +171,12 @@ rosbag2_bagfile_information:
       200         # control tick: fast sensors, filters, observer, controller [Hz]\n\
       \      slow_rate: 3              # star tracker and camera [Hz]\n      alarm_rate:
       10            # re-publication of /observer/alarm and /control/mode [Hz]\n \
-      \     diagnostics_rate: 1       # [Hz]\n    plant:\n      initial:         \
-      \         # defaults; a scenario's `initial` overrides\n        joint_positions:
+      \     diagnostics_rate: 1       # [Hz]\n    plant:\n      # --realtime only:
+      on a deadline miss the actuators hold the last command that came\n      # in
+      time (no new thruster pulse) for at most this long after its tick, then go safe\n\
+      \      # (zero joint torques and wheel accelerations, gimbals held, thrusters
+      off) [s]\n      realtime_command_timeout: 0.05\n      initial:             \
+      \     # defaults; a scenario's `initial` overrides\n        joint_positions:
       [0.0, 0.6, 0.0, -1.2, 0.0, 0.6, 0.0]   # [rad]\n        attitude: [0.0, 0.0,
       0.0, 1.0]                        # x y z w, R_tb\n        joint_velocities:
       [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] # [rad/s]\n        base_angular_velocity:
