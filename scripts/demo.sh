@@ -31,6 +31,13 @@ print(f"[demo] contact with reaction:    {r['contact_episodes']} episode(s), pea
       f" impulse {r['contact_impulse_Ns']:.3f} N s")
 print(f"[demo] contact without reaction: {n['contact_episodes']} episode(s), peak {n['peak_contact_force_N']:.1f} N,"
       f" impulse {n['contact_impulse_Ns']:.3f} N s")
+def settled(m):
+    if m["isolation_error_max_m"] is None:
+        return "n/a (the contact ended before detection + 0.25 s)"
+    return (f"point error {m['isolation_error_max_m'] * 1e3:.1f} mm max, force error {m['force_error_rms_N']:.2f} N RMS"
+            f" over {m['settled_window_s']:.2f} s")
+print(f"[demo] settled window (detection + 0.25 s to contact end): with reaction {settled(r)};"
+      f" without reaction {settled(n)}")
 d = r["com_displacement_m"]
 print(f"[demo] CoM moved {sum(x*x for x in d) ** 0.5:.3f} m away; max attitude error {r['max_attitude_error_rad']:.2e} rad;"
       f" false alarms {r['false_alarms']}")

@@ -192,3 +192,37 @@ def test_metrics_hold_the_alarm_over_dropped_samples(tmp_path):
     for key in ("detected", "detection_delay_s", "false_alarms", "isolated_link", "contact_episodes"):
         assert gappy[key] == full[key], key
     assert gappy["isolation_error_max_m"] == pytest.approx(full["isolation_error_max_m"], rel=0.05)
+
+
+def test_settled_window_metrics_on_a_synthetic_trace():
+    """Analytic values: a 1 s contact from t = 1 s whose force fades linearly from 10 N to
+    0, an estimate 0.5 N off along x and 2 mm off the point, the alarm 10 ms after the
+    contact starts. The settled window runs from detection + 0.25 s to the contact's end;
+    the absolute force error is 0.5 N there, while the contract's relative error grows
+    without bound as the force fades; a contact shorter than 0.25 s after detection
+    leaves the window empty (length 0, window metrics null)."""
+    from spacebot.bag.metrics import Trace, compute_metrics
+
+    def trace(contact_s):
+        tr = Trace()
+        dt = 0.005
+        for k in range(int(3.0 / dt)):
+            t = (k + 1) * dt
+            on = 1.0 < t <= 1.0 + contact_s + 1e-9
+            f = np.array([10.0 * (1.0 + contact_s - t) / contact_s + 1e-3, 0.0, 0.0])
+            p = np.array([0.1, 0.2, 0.3])
+            alarm = on and t >= 1.0 + 0.01 - 1e-9
+            est = ("link5", p + [0.002, 0.0, 0.0], f + [0.5, 0.0, 0.0]) if alarm else None
+            tr.add(t, np.zeros(3), [0, 0, 0, 1], [0, 0, 0, 1], ("link5", p, f) if on else None, alarm, est,
+                   est_point_true_kin=p + [0.002, 0.0, 0.0] if alarm else None)
+        return compute_metrics(tr, "synthetic", 0, 3.0)
+
+    m = trace(1.0)
+    assert m["detection_delay_s"] == pytest.approx(0.01, abs=1e-9)
+    assert m["settled_window_s"] == pytest.approx(1.0 - 0.01 - 0.25, abs=0.006)
+    assert m["isolation_error_max_m"] == pytest.approx(0.002, rel=1e-9)
+    assert m["force_error_rms_N"] == pytest.approx(0.5, rel=1e-9)
+    assert m["force_error_rel_rms"] > 10.0          # 0.5 N over a force that reaches ~0
+    short = trace(0.2)
+    assert short["detected"] and short["settled_window_s"] == 0.0
+    assert short["force_error_rms_N"] is None and short["isolation_error_max_m"] is None

@@ -77,7 +77,12 @@ def compute_metrics(tr: Trace, scenario: str, seed: int, duration: float,
     point (in its link's frame) is placed in T with the true kinematics and compared
     with the true point, so they measure *where on the robot* the contact was found.
     ``isolation_error_world_max_m`` (an extra key) compares the estimated T-frame point
-    itself, which also carries the base-position navigation error (camera, 5 mm)."""
+    itself, which also carries the base-position navigation error (camera, 5 mm).
+    ``force_error_rms_N`` (extra) is the RMS of norm(f_hat - f) over the settled window:
+    the contract's relative error divides by norm(f), which grows without bound where a
+    contact force fades to zero at the contact's end. ``settled_window_s`` (extra) is the
+    window's length (0: the contact ended before detection + ``settle``, so the
+    window's metrics are None)."""
     t = np.asarray(tr.t)
     active = np.asarray(tr.contact_active, bool)
     alarm = np.asarray(tr.alarm_active, bool)
@@ -121,7 +126,11 @@ def compute_metrics(tr: Trace, scenario: str, seed: int, duration: float,
             fe = np.asarray(tr.est_force_w)[win] - force[win]
             rel = np.linalg.norm(fe, axis=1) / np.maximum(fnorm[win], 1e-12)
             f_rel = float(np.sqrt(np.mean(rel ** 2)))
+            m["force_error_rms_N"] = float(np.sqrt(np.mean(np.sum(fe ** 2, axis=1))))
+        m["settled_window_s"] = float(np.count_nonzero(win) * dt)
     m.setdefault("isolation_error_world_max_m", None)
+    m.setdefault("force_error_rms_N", None)
+    m.setdefault("settled_window_s", None)
     m["isolation_error_max_m"] = err_max
     m["isolation_error_rms_m"] = err_rms
     m["force_error_rel_rms"] = f_rel
