@@ -81,8 +81,8 @@ def compute_metrics(tr: Trace, scenario: str, seed: int, duration: float,
     ``force_error_rms_N`` (extra) is the RMS of norm(f_hat - f) over the settled window:
     the contract's relative error divides by norm(f), which grows without bound where a
     contact force fades to zero at the contact's end. ``settled_window_s`` (extra) is the
-    window's length (0: the contact ended before detection + ``settle``, so the
-    window's metrics are None)."""
+    time in the window with a valid estimate, i.e. what those metrics cover (0: the
+    contact ended before detection + ``settle``, and the window's metrics are None)."""
     t = np.asarray(tr.t)
     active = np.asarray(tr.contact_active, bool)
     alarm = np.asarray(tr.alarm_active, bool)

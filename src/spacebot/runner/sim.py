@@ -27,7 +27,8 @@ from ..timing import TimeParams
 
 def git_commit() -> str:
     """The checkout's commit, with ``+changes`` when its code or config differ from it
-    (src/, config/, msg_defs/: what the recorded values depend on), for bag metadata."""
+    (src/, config/, msg_defs/, untracked files included: what the recorded values
+    depend on), for bag metadata."""
     here = Path(__file__).parent
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
@@ -36,8 +37,8 @@ def git_commit() -> str:
             return "unknown"
         top = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True,
                              cwd=here, timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--", "src", "config", "msg_defs"],
-                               cwd=top or here, timeout=5).returncode != 0
+        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--", "src", "config", "msg_defs"],
+                                    capture_output=True, text=True, cwd=top or here, timeout=5).stdout.strip())
         return sha + ("+changes" if dirty else "")
     except Exception:
         return "unknown"
