@@ -248,3 +248,32 @@ def test_lagged_maps_remove_the_bias_of_a_moving_robot(cfg, lagged):
         assert max(err) < 0.001
     else:
         assert max(err) > 0.005
+
+
+def test_lagged_maps_follow_the_observer_filter(cfg, robot):
+    """The lagged maps are eq. (21)'s filter applied to the maps: a constant map passes
+    unchanged (unit DC gain), a step of the map is approached as 1 - exp(-K t) (the
+    residual's own response to a step of the force), and over an input gap longer than
+    the observer's max_gap they only decay by exp(-K gap), as the residual does."""
+    p = IsolatorParams.from_config(cfg, robot.n_arm)
+    iso = Isolator(robot, p)
+    L, m = len(iso.links), iso.rows.size
+    rng = np.random.default_rng(3)
+    A, B = rng.normal(size=(L, m, 3)), rng.normal(size=(L, m, 3))
+    tick = 5_000_000
+    for k in range(5):
+        Lf, Lm = iso._lagged_maps(k * tick, A, B)
+        np.testing.assert_allclose(Lf, A, rtol=1e-12)
+        np.testing.assert_allclose(Lm, B, rtol=1e-12)
+    K = p.residual_gain[None, :, None]
+    A2 = A + 1.0
+    for j in range(1, 41):                  # a step of the map at the 5th tick
+        Lf, _ = iso._lagged_maps((4 + j) * tick, A2, B)
+    # the trapezoid puts half of the step in the first interval: the response to a step
+    # between samples, as the observer's x (the interval mean) sees it
+    t = 40 * tick * 1e-9
+    expect = A + 1.0 - 0.5 * (1 + np.exp(K * tick * 1e-9)) * np.exp(-K * t)
+    np.testing.assert_allclose(Lf, expect, rtol=1e-9)
+    gap = 2.0 * p.max_gap
+    Lg, _ = iso._lagged_maps(44 * tick + int(gap * 1e9), A2, B)
+    np.testing.assert_allclose(Lg, np.exp(-K * gap) * Lf, rtol=1e-9)

@@ -66,6 +66,7 @@ class IsolatorParams:
     # (3 + n,) K of eq. (21) per residual component [1/s] (the observer's gains): when
     # given, the episode's force maps are low-passed as the residual is (Isolator._lagged_maps)
     residual_gain: np.ndarray | None = None
+    max_gap: float = float("inf")  # [s] the observer's max_gap: over a longer interval its residual only decays
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "IsolatorParams":
@@ -79,7 +80,8 @@ class IsolatorParams:
                    episode_period=s.float("episode_period", positive=True),
                    thrust_sigma=s.float("thrust_sigma", nonneg=True),
                    thruster_wrench_b=ThrusterParams.from_config(cfg).wrench_matrix(),
-                   residual_gain=gain if s.bool("episode_lagged_maps") else None)
+                   residual_gain=gain if s.bool("episode_lagged_maps") else None,
+                   max_gap=obs.float("max_gap", positive=True))
 
     @classmethod
     def unweighted(cls, n_arm: int) -> "IsolatorParams":
@@ -270,14 +272,18 @@ class Isolator:
         constant in link axes over the filter's memory the residual is exactly the
         lagged map times the force, as the filter is linear. Before the episode the
         force was zero, so starting the filter at the first sample's map only assumes
-        the map did not change over the few ms between contact and detection."""
+        the map did not change over the few ms between contact and detection. Over an
+        input gap longer than ``max_gap`` the observer's residual only decays (x = 0,
+        MomentumObserver.step), and so do the maps."""
         if self._maps is None:
             self._maps = (t_ns, AfR, AmR, AfR, AmR)
             return AfR, AmR
         t0, Lf, Lm, Pf, Pm = self._maps
-        a = np.exp(-self.p.residual_gain * (t_ns - t0) * 1e-9)[None, :, None]
-        Lf = a * Lf + (1.0 - a) * 0.5 * (AfR + Pf)
-        Lm = a * Lm + (1.0 - a) * 0.5 * (AmR + Pm)
+        dt = (t_ns - t0) * 1e-9
+        a = np.exp(-self.p.residual_gain * dt)[None, :, None]
+        b = 0.0 if dt > self.p.max_gap else 0.5 * (1.0 - a)
+        Lf = a * Lf + b * (AfR + Pf)
+        Lm = a * Lm + b * (AmR + Pm)
         self._maps = (t_ns, Lf, Lm, AfR, AmR)
         return Lf, Lm
 
