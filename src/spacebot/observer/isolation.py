@@ -152,7 +152,6 @@ class Surfaces:
 
 
 _E = np.stack([skew(e) for e in np.eye(3)])        # [e_j]^, so that [p]^ = sum_j p_j _E[j]
-_EYE = np.eye(3)
 
 
 class _Episode:
@@ -186,16 +185,16 @@ class _Episode:
         self.t_commit = -np.inf     # time of the last committed sample [s]
         self.slot = -1              # slot of the newest sample
 
-    def add(self, t: float, period: float, Af, Am, b, R) -> None:
-        """Store a sample (Af, Am (L, m, 3), b (m,), R (L, 3, 3)); it is kept (committed)
-        when ``period`` has passed since the last kept one, otherwise it only stands in as
-        the newest sample until the next."""
+    def add(self, t: float, period: float, Af, Am, b, R=None) -> None:
+        """Store a sample (Af, Am (L, m, 3), b (m,), R (L, 3, 3); R None: Af, Am are
+        already in link axes); it is kept (committed) when ``period`` has passed since the
+        last kept one, otherwise it only stands in as the newest sample until the next."""
         if t - self.t_commit >= period - 1e-9 or self.slot < 0:
             self.slot = self.next
             self.next = (self.next + 1) % self.t.size
             self.t_commit = t
         k = self.slot
-        AfR, AmR = Af @ R, Am @ R
+        AfR, AmR = (Af, Am) if R is None else (Af @ R, Am @ R)
         AfT, AmT = AfR.swapaxes(1, 2), AmR.swapaxes(1, 2)
         Gff, Gfm, Gmm = AfT @ AfR, AfT @ AmR, AmT @ AmR
         cf, cm = AfT @ b, AmT @ b
@@ -436,7 +435,7 @@ class Isolator:
                 self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W @ r, Rs)
             else:       # the maps lagged as the residual is, in link axes
                 Lf, Lm = self._lagged_maps(t_ns, A_os[:, :, 0:3] @ Rs, A_os[:, :, 3:6] @ Rs)
-                self._ep.add(t, self.p.episode_period, W @ Lf, W @ Lm, W @ r, _EYE)
+                self._ep.add(t, self.p.episode_period, W @ Lf, W @ Lm, W @ r)
             D = self._episode_step(entries)
             if np.isfinite(D).any():       # else no link has an inward point yet: per sample
                 for i, k in enumerate(cands):          # each link at its episode point

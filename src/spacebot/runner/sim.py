@@ -29,19 +29,18 @@ def git_commit() -> str:
     """The checkout's commit, with ``+changes`` when its code or config differ from it
     (src/, config/, msg_defs/, untracked files included: what the recorded values
     depend on), for bag metadata."""
-    here = Path(__file__).parent
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=here, timeout=5).stdout.strip()
-        if not sha:
-            return "unknown"
-        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True,
-                             cwd=here, timeout=5).stdout.strip()
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--", "src", "config", "msg_defs"],
-                                    capture_output=True, text=True, cwd=top or here, timeout=5).stdout.strip())
-        return sha + ("+changes" if dirty else "")
+        # one call: the commit ("# branch.oid" header) and the changed paths (":/": from
+        # the repository's top, wherever this file sits in it)
+        out = subprocess.run(["git", "status", "--porcelain=v2", "--branch", "--", ":/src", ":/config",
+                              ":/msg_defs"], capture_output=True, text=True, cwd=Path(__file__).parent,
+                             timeout=5).stdout.splitlines()
     except Exception:
         return "unknown"
+    sha = next((line.split()[2] for line in out if line.startswith("# branch.oid ")), "")
+    if len(sha) != 40:          # not a checkout, or no commit yet ("(initial)")
+        return "unknown"
+    return sha + ("+changes" if any(not line.startswith("#") for line in out) else "")
 
 
 @dataclass
