@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 
 from spacebot.actuation.allocation import AllocationParams, ThrusterAllocator, VscmgSteering
+from spacebot.actuation.allocator import CommandedThrust
 from spacebot.control.controller import Controller
 from spacebot.control.law import ControlParams, RobotState
 from spacebot.control.mode import HOLD, ModeState, ModeSwitcher, REACTION
@@ -68,6 +69,31 @@ def test_thruster_allocation_delivers_the_command(cfg, f):
     R = pin.Quaternion(plant.q[3:7]).toRotationMatrix()
     delivered = R.T @ (plant.momentum_world()[0] - p0) / (periods * 0.05)
     np.testing.assert_allclose(delivered, f, atol=0.02 * np.linalg.norm(f))
+
+
+def test_commanded_thrust_mean_is_the_pulse_train_integral(cfg):
+    """The observer's commanded thrust (CommandedThrust.mean_wrench): the mean base wrench
+    over an interval is the integral of the ideal pulse train (f_max on [t0, t0 + t_on)
+    of each period) divided by the interval, for intervals inside one pulse, across a
+    valve closing, across a period start, and before any command (zero)."""
+    tp = ThrusterParams.from_config(cfg)
+    ct = CommandedThrust(tp)
+    A = tp.wrench_matrix()
+    f0, m0 = ct.mean_wrench(0.0, 0.005)
+    assert not f0.any() and not m0.any()
+    rng = np.random.default_rng(3)
+    T = tp.pwm_period
+    on = [rng.uniform(0.0, T, tp.count) for _ in range(4)]
+    for k, o in enumerate(on):
+        ct.command(k * T, o)
+    fine = np.arange(0.0, 4 * T, 1e-5) + 0.5e-5            # midpoints of a 10 us grid
+    open_ = np.array([(fine[:, None] >= k * T) & (fine[:, None] < k * T + on[k][None, :])
+                      for k in range(4)]).any(axis=0)      # (samples, thrusters)
+    for t_a, t_b in [(3 * T + 0.001, 3 * T + 0.006), (2.6 * T, 3.4 * T), (1.9 * T, 3.9 * T)]:
+        sel = (fine >= t_a) & (fine < t_b)
+        expected = A @ (open_[sel].sum(axis=0) * 1e-5 * tp.f_max) / (t_b - t_a)
+        f, m = ct.mean_wrench(t_a, t_b)
+        np.testing.assert_allclose(np.r_[f, m], expected, atol=2e-4 * tp.f_max * np.abs(A).max() / (t_b - t_a) * 2)
 
 
 def test_infeasible_force_is_clipped_along_itself(cfg):

@@ -29,20 +29,23 @@ class CommandedThrust:
         self.tp = tp
         self.A = tp.wrench_matrix()
         self.periods: list[tuple[float, np.ndarray]] = []    # (t0 [s], on-times [s])
+        self._t0 = np.zeros((0, 1))               # the kept periods stacked: starts (P, 1) [s]
+        self._t1 = np.zeros((0, tp.count))        # and valve-closing times (P, N_thr) [s]
 
     def command(self, t0: float, on_time) -> None:
         on = np.asarray(on_time, float)
         self.periods.append((t0, on))
         self.periods = self.periods[-3:]
+        self._t0 = np.array([[p[0]] for p in self.periods])
+        self._t1 = self._t0 + np.array([p[1] for p in self.periods])
 
     def mean_wrench(self, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndarray]:
         """Mean (force, torque about B) in B over [t_a, t_b] [N, N m]."""
-        dt = t_b - t_a
-        u = np.zeros(self.tp.count)
-        for t0, on in self.periods:
-            lo, hi = np.maximum(t0, t_a), np.minimum(t0 + on, t_b)
-            u += np.clip(hi - lo, 0.0, None)
-        w = self.A @ (u * self.tp.f_max / dt)
+        if not self.periods:
+            return np.zeros(3), np.zeros(3)
+        # open time of each thruster within [t_a, t_b], summed over the kept periods
+        u = (np.minimum(self._t1, t_b) - np.maximum(self._t0, t_a)).clip(0.0, None).sum(axis=0)
+        w = self.A @ (u * self.tp.f_max / (t_b - t_a))
         return w[0:3], w[3:6]
 
 

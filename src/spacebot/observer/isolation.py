@@ -49,7 +49,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config
-from ..model.robot import RobotModel, skew
+from ..model.robot import RobotModel, cross_rows, skew
 from .contact import ContactEstimate  # noqa: F401  (the isolator's output; light module for its users)
 from .episode_kernel import (episode_cost, episode_derivatives, surface_entry, surface_frame,
                              surface_project, warm_up)
@@ -247,6 +247,7 @@ class Isolator:
         self.arm = robot.idx_v_arm
         self.rows = np.r_[3:6, self.arm]      # m_ext_c and tau*_ext rows of Gamma^-T tau
         self.surfaces = Surfaces([self.geoms[l] for l in self.links])
+        self.jids = [robot.link_joint[link] for link in self.links]     # pinocchio joint of each candidate
         warm_up()           # compile or load the kernels now, not at the first alarm
         # the ring holds the evidence window: window / period samples plus the newest
         self._n_max = int(np.floor(self.p.episode_window / self.p.episode_period + 1e-9)) + 1
@@ -402,7 +403,7 @@ class Isolator:
         ct = robot.com_terms(q_full, robot.mass_matrix(q_full))
         GiT = self.robot.gamma_inv_T(ct)
         r = np.concatenate((m_ext_c, tau_ext_star))
-        jids = [robot.link_joint[link] for link in self.links]
+        jids = self.jids
         # J_tilde*^T at each joint origin (eq. 24 with r = 0), one stacked product
         Js = np.stack([pin.getJointJacobian(self.model, self.data, jid, pin.LOCAL_WORLD_ALIGNED)
                        for jid in jids])
@@ -417,14 +418,14 @@ class Isolator:
         fn = np.linalg.norm(f_w, axis=1)
         ok = fn > 1e-9
         u_w = f_w / np.where(ok, fn, 1.0)[:, None]
-        s_perp = np.cross(f_w, m_w) / np.where(ok, fn ** 2, 1.0)[:, None]
+        s_perp = cross_rows(f_w, m_w) / np.where(ok, fn ** 2, 1.0)[:, None]
         RsT = Rs.swapaxes(1, 2)
         p_ls, hits = self.surfaces.entry((RsT @ s_perp[..., None])[..., 0], (RsT @ u_w[..., None])[..., 0])
         hits &= ok
         entries = self.surfaces.project(p_ls[:, None])[:, 0]
         r_ls = (Rs @ p_ls[..., None])[..., 0]
         # eq. (30), weighted: the force f at p is f plus (p - o) x f at the origin
-        pred = (A_os[:, :, 0:3] @ f_w[..., None])[..., 0] + (A_os[:, :, 3:6] @ np.cross(r_ls, f_w)[..., None])[..., 0]
+        pred = (A_os[:, :, 0:3] @ f_w[..., None])[..., 0] + (A_os[:, :, 3:6] @ cross_rows(r_ls, f_w)[..., None])[..., 0]
         deltas = np.linalg.norm((W @ (pred - r)[..., None])[..., 0], axis=1)
         cands = [Candidate(link, float(deltas[i]), p_ls[i], self.data.oMi[jids[i]].act(p_ls[i]), f_w[i],
                            bool(hits[i]), bool(oks[i])) for i, link in enumerate(self.links)]

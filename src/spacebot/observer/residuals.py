@@ -182,10 +182,10 @@ class MomentumObserver:
             checks += [("gamma", u.gamma, k), ("gamma_dot", u.gamma_dot, k), ("omega_w", u.omega_w, k)]
         if self.p.use_wrist_wrench and u.wrench_ee is not None:
             checks.append(("wrench_ee", u.wrench_ee, 6))
-        try:      # fast path: one size check per field, one isfinite over all of them
-            ok = all(np.ndim(v) == 1 and len(v) == size for _, v, size in checks)
+        try:      # fast path: float arrays of the right shapes, one isfinite over all of them
+            ok = all(v.shape == (size,) for _, v, size in checks)
             ok = ok and bool(np.isfinite(np.concatenate([v for _, v, _ in checks])).all())
-        except TypeError:
+        except (AttributeError, TypeError):     # lists, None, objects: the slow path decides
             ok = False
         if not ok:       # slow path names the offending field
             for name, v, size in checks:
