@@ -16,8 +16,11 @@
     isolator:
       # Expected noise std of each residual component [m_ext_c (3), tau_ext_star (n)]
       # [N m]; isolation weights every component by its inverse (gyro-based m_ext_c is
-      # much quieter than the torque-sensor-based tau*). `spacebot calibrate` measures it.
-      residual_sigma: [0.006, 0.006, 0.006, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045]
+      # quieter than the torque-sensor-based tau*). Measured by `make calibrate` (its
+      # "residual_sigma": the std over four contact-free 30 s bags, hold and motion, noise
+      # and thrusters on). m_ext_c is 0.008-0.013 N m without the thrusters; their
+      # deviation from command adds ~0.03 N m about x and y while they hold station.
+      residual_sigma: [0.016, 0.018, 0.014, 0.044, 0.046, 0.045, 0.045, 0.045, 0.045, 0.045]
       # Episode likelihood (beyond the paper; 0 = the paper's per-sample choice): every link
       # scored by eq. (30) summed over the samples of the last episode_window seconds, one
       # kept every episode_period, the point fixed on the link and the force free per sample.
@@ -27,5 +30,15 @@
       # observer's own filter (eq. 21, gains above), so a robot moving during the contact
       # does not bias the point. false: the current maps, as in eq. (30).
       episode_lagged_maps: true
-      thrust_sigma: 0.5         # std of one thruster's force deviation from its command [N] (0: ignore)
+      # Std of one thruster's force deviation from its command [N] (0: ignore), whitened out
+      # of the residual along the thrusters' columns (Isolator._whitening). Chosen by the
+      # isolation sweep (4 seeds x 50 contacts, right link; the first three with the
+      # former m_ext_c sigma of 0.006): 0: 90 %, 0.2: 92.5 %, 1.0: 94 %, 0.5: 95 % with
+      # either sigma. 0.5 N is ~10x the m_ext_c deviation the thrusters cause (0.36 N m
+      # modelled about x against 0.03 measured): the deviation is correlated over a PWM
+      # period and the episode takes its samples as independent, so a smaller value
+      # over-trusts m_ext_c and picks a wrong link more often (mostly link1 contacts taken
+      # for link2), although it places points on link3-link6 closer (0.06 N, m_ext_c sigma
+      # 0.010-0.013: 92 % right link; median max error per link 3-9 mm against 3-17 mm).
+      thrust_sigma: 0.5
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient
