@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: a28dbb636b5d4afed69b0a30b29f436a6ce5665f
+    spacebot.commit: 9c135dd01daed0b7081a4f06f0d61a616b284c29
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -88,20 +88,34 @@ rosbag2_bagfile_information:
       measured wrist F/T wrench (planned EE contact, section VII; needs sensors.wrist_ft)\n\
       \    isolator:\n      # Expected noise std of each residual component [m_ext_c
       (3), tau_ext_star (n)]\n      # [N m]; isolation weights every component by
-      its inverse (gyro-based m_ext_c is\n      # much quieter than the torque-sensor-based
-      tau*). `spacebot calibrate` measures it.\n      residual_sigma: [0.006, 0.006,
-      0.006, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045, 0.045]\n      # Episode likelihood
-      (beyond the paper; 0 = the paper's per-sample choice): every link\n      # scored
-      by eq. (30) summed over the samples of the last episode_window seconds, one\n\
-      \      # kept every episode_period, the point fixed on the link and the force
-      free per sample.\n      episode_window: 1.0       # [s]\n      episode_period:
-      0.025     # [s]\n      # Model each sample's lag (beyond the paper): the force
-      maps low-passed by the\n      # observer's own filter (eq. 21, gains above),
-      so a robot moving during the contact\n      # does not bias the point. false:
-      the current maps, as in eq. (30).\n      episode_lagged_maps: true\n      thrust_sigma:
-      0.5         # std of one thruster's force deviation from its command [N] (0:
-      ignore)\n      rank_tol: 1.0e-6          # relative singular value below which
-      eq. (25) is rank deficient\n"
+      its inverse (gyro-based m_ext_c is\n      # quieter than the torque-sensor-based
+      tau*). Measured by `make calibrate` (its\n      # \"residual_sigma\": the std
+      over four contact-free 30 s bags, hold and motion, noise\n      # and thrusters
+      on). m_ext_c is 0.008-0.013 N m without the thrusters; their\n      # deviation
+      from command adds ~0.03 N m about x and y while they hold station.\n      residual_sigma:
+      [0.016, 0.018, 0.014, 0.044, 0.046, 0.045, 0.045, 0.045, 0.045, 0.045]\n   \
+      \   # Episode likelihood (beyond the paper; 0 = the paper's per-sample choice):
+      every link\n      # scored by eq. (30) summed over the samples of the last episode_window
+      seconds, one\n      # kept every episode_period, the point fixed on the link
+      and the force free per sample.\n      episode_window: 1.0       # [s]\n    \
+      \  episode_period: 0.025     # [s]\n      # Model each sample's lag (beyond
+      the paper): the force maps low-passed by the\n      # observer's own filter
+      (eq. 21, gains above), so a robot moving during the contact\n      # does not
+      bias the point. false: the current maps, as in eq. (30).\n      episode_lagged_maps:
+      true\n      # Std of one thruster's force deviation from its command [N] (0:
+      ignore), whitened out\n      # of the residual along the thrusters' columns
+      (Isolator._whitening). Chosen by the\n      # isolation sweep (4 seeds x 50
+      contacts, right link; the first three with the\n      # former m_ext_c sigma
+      of 0.006): 0: 90 %, 0.2: 92.5 %, 1.0: 94 %, 0.5: 95 % with\n      # either sigma.
+      0.5 N is ~10x the m_ext_c deviation the thrusters cause (0.36 N m\n      # modelled
+      about x against 0.03 measured): the deviation is correlated over a PWM\n   \
+      \   # period and the episode takes its samples as independent, so a smaller
+      value\n      # over-trusts m_ext_c and picks a wrong link more often (mostly
+      link1 contacts taken\n      # for link2), although it places points on link3-link6
+      closer (0.06 N, m_ext_c sigma\n      # 0.010-0.013: 92 % right link; median
+      max error per link 3-9 mm against 3-17 mm).\n      thrust_sigma: 0.5\n     \
+      \ rank_tol: 1.0e-6          # relative singular value below which eq. (25) is
+      rank deficient\n"
     spacebot.config.robot.yaml: "# Robot model used by every node (ROS 2 params file;
       the cores read the same file).\n/**:\n  ros__parameters:\n    robot:\n     \
       \ urdf: robot.urdf              # relative to this file's directory\n      base_link:
