@@ -41,6 +41,6 @@ if ! step_done pkg "$s"; then
   "$venv/bin/python" -m pip install -q --no-deps --no-build-isolation -e .
   mark pkg "$s"
 fi
-# compile the isolator's numba kernels once (cached next to the source; ~10 s)
-"$venv/bin/python" -c "from spacebot.observer.episode_kernel import warm_up; warm_up()"
+# compile the observer's and the isolator's numba kernels once (cached next to the source; ~12 s)
+"$venv/bin/python" -c "from spacebot.observer import episode_kernel, momentum_kernel; episode_kernel.warm_up(); momentum_kernel.warm_up()"
 echo "[setup] ready: $venv"

@@ -49,6 +49,31 @@ def test_dTdq_is_the_paper_term(robot, rng):
     np.testing.assert_allclose(dTdq, fd, rtol=1e-5, atol=1e-6)
 
 
+def test_compiled_terms_match_the_numpy_forms(robot, rng):
+    """observer/momentum_kernel.py against the same quantities from RobotModel's numpy
+    forms (mass_matrix, com_terms; eqs. 9-11, 20c, 72-73), at random samples."""
+    from spacebot.model.robot import cross
+    obs = MomentumObserver(ObserverParams(20, 20, 20, np.ones(10), 0.5), robot)
+    arm = robot.idx_v_arm
+    for _ in range(5):
+        u = _input(robot, rng)
+        got = obs.momenta(u)
+        q = robot.configuration(np.zeros(3), u.quat_tb, u.q, u.gamma)
+        M = robot.mass_matrix(q)
+        m, p_bc, R, Jv_bar = robot.com_terms(q, M)
+        nu = robot.velocity(u.v_b, u.omega_b, u.qdot, u.gamma_dot, u.omega_w)
+        v_c = R @ (u.v_b + cross(u.omega_b, p_bc) + Jv_bar @ nu[6:])
+        nu[0:3] = cross(p_bc, u.omega_b) - Jv_bar @ nu[6:]
+        p_bar = M @ nu
+        C = pin.computeCoriolisMatrix(robot.model, robot.model.createData(), q, nu)
+        want = {"h_c": p_bar[3:6], "h_j": p_bar[arm], "h_t": m * v_c, "gyro_r": -cross(u.omega_b, p_bar[3:6]),
+                "dTdq": nu @ C[:, arm], "m_thr_c": u.m_thr_b - cross(p_bc, u.f_thr_b),
+                "tau_star": u.tau - Jv_bar[:, arm - 6].T @ u.f_thr_b, "f_t": R @ u.f_thr_b}
+        assert set(got) == set(want)
+        for k, v in want.items():
+            np.testing.assert_allclose(got[k], v, rtol=1e-12, atol=1e-12 * (1.0 + np.abs(v).max()), err_msg=k)
+
+
 def test_residuals_do_not_depend_on_v_b(robot, rng):
     """m_ext_c and tau_ext_star are the same to the last bit whatever v_b is fed."""
     outs = []

@@ -40,7 +40,8 @@ import pinocchio as pin
 
 from ..config import Config
 from ..estimation.common import Rejections, check_vector
-from ..model.robot import RobotModel, cross
+from ..model.robot import RobotModel
+from .momentum_kernel import com_velocity, momentum_terms, term_slices, warm_up
 
 
 @dataclass(frozen=True)
@@ -116,6 +117,11 @@ class MomentumObserver:
         self.arm = robot.idx_v_arm
         self.int_cols = np.arange(6, robot.nv)
         self.ee_joint = robot.link_joint.get(robot.robot.ee_link)
+        self.arm_i = np.ascontiguousarray(self.arm, dtype=np.int64)
+        self.slices = term_slices(self.n)
+        self._R, self._p_bc, self._v_c = np.zeros((3, 3)), np.zeros(3), np.zeros(3)
+        self._nu_bar = np.zeros(robot.nv)
+        warm_up()           # compile or load the kernels now, not at the first sample
         self.rej = Rejections()
         self.gaps = 0                  # input gaps longer than max_gap (re-anchored)
         self.last_gap_s = 0.0          # [s]
@@ -125,51 +131,44 @@ class MomentumObserver:
         self.r_m = np.zeros(3)
         self.r_tau = np.zeros(self.n)
         self.r_f = np.zeros(3)
-        self.prev = None               # (t_ns, h_c, h_j, h_t, beta_r, beta_j)
+        self.prev = None               # (t_ns, terms vector of that sample: momentum_kernel layout)
         self.alarm = False
         self.detection_ns: int | None = None
         self.below_since_ns: int | None = None
         self.triggering: list[str] = []
 
     def momenta(self, u: ObserverInput) -> dict:
-        """Momenta and integrand terms at one sample (see the module docstring).
+        """Momenta and integrand terms at one sample (see the module docstring), by name:
+        h_c (3, C), h_j (n), h_t (3, T), gyro_r = -[omega]^ h_c, dTdq (n), the held terms
+        m_thr_c (3) and tau_star (n) of the interval ending now, f_t = R_tb f_thr_b."""
+        terms, _ = self._terms(u)
+        return {name: terms[sl] for name, sl in self.slices.items()}
 
-        Returns h_c (3, C), h_j (n), h_t (3, T), gyro_r = -[omega]^ h_c, dTdq (n), the held
-        terms m_thr_c (3) and tau_star (n) of the interval ending now, f_t = R_tb f_thr_b,
-        and the wrist-wrench term (f_t, m_c, tau*) or None.
-        """
+    def _terms(self, u: ObserverInput):
+        """(terms vector, wrist-wrench term (f_t, m_c, tau*) or None) of one sample; the
+        vector's layout is observer/momentum_kernel.py's. Two pinocchio calls (crba, the
+        Coriolis matrix at nu_bar) and the compiled arithmetic around them."""
         r = self.robot
         q = r.configuration(np.zeros(3), u.quat_tb, u.q, u.gamma if r.idx_q_gimbal.size else None)
-        M = r.mass_matrix(q)
-        m_tot, p_bc, R_tb, Jv_bar = r.com_terms(q, M)
         nu = r.velocity(u.v_b, u.omega_b, u.qdot,
                         u.gamma_dot if r.idx_v_gimbal.size else None,
                         u.omega_w if r.idx_v_wheel.size else None)
-        # eq. (9), from the velocity estimate: v_c = R (v_b - [p_bc]^ omega_b + Jv_bar qdot)
-        v_c = R_tb @ (u.v_b + cross(u.omega_b, p_bc) + Jv_bar @ nu[6:])
-        # v_bar_b: the CoM at rest, R (v_b - [p_bc]^ omega_b + Jv_bar qdot) = 0 (eq. 9)
-        nu[0:3] = cross(p_bc, u.omega_b) - Jv_bar @ nu[6:]
-        p_bar = M @ nu
-        h_c = p_bar[3:6]
-        Cmat = pin.computeCoriolisMatrix(self.model, self.data, q, nu)
-        Jv_arm = Jv_bar[:, self.arm - 6]
-        out = {
-            "h_c": h_c, "h_j": p_bar[self.arm], "h_t": m_tot * v_c,
-            "gyro_r": -cross(u.omega_b, h_c),
-            "dTdq": nu @ Cmat[:, self.arm],                             # (C^T nu)_arm
-            "m_thr_c": u.m_thr_b - cross(p_bc, u.f_thr_b),
-            "tau_star": u.tau - Jv_arm.T @ u.f_thr_b,                  # eq. (11)
-            "f_t": R_tb @ u.f_thr_b,
-            "extra": None,
-        }
+        M_u = pin.crba(self.model, self.data, q)      # upper triangle (all the kernels read)
+        m_tot = com_velocity(M_u, q[3:7], nu, self._R, self._p_bc, self._v_c, self._nu_bar)
+        Cmat = pin.computeCoriolisMatrix(self.model, self.data, q, self._nu_bar)
+        terms = np.empty(15 + 3 * self.n)
+        momentum_terms(M_u, Cmat, self._nu_bar, self._R, self._p_bc, m_tot, self._v_c, self.arm_i,
+                       np.asarray(u.tau, float), np.asarray(u.f_thr_b, float), np.asarray(u.m_thr_b, float), terms)
+        extra = None
         if self.p.use_wrist_wrench and u.wrench_ee is not None:
             # the measured wrench's generalized force J_ee^T w (LOCAL frame of the EE link,
             # eq. 3) in the residuals' coordinates (Gamma^-T, eq. 12): [f_t; m_c; tau*]
+            ct = r.com_terms(q, r.mass_matrix(q))
             pin.computeJointJacobians(self.model, self.data, q)
             J = pin.getJointJacobian(self.model, self.data, self.ee_joint, pin.LOCAL)
-            z = r.gamma_inv_T((m_tot, p_bc, R_tb, Jv_bar)) @ (J.T @ np.asarray(u.wrench_ee, float))
-            out["extra"] = (z[0:3], z[3:6], z[self.arm])
-        return out
+            z = r.gamma_inv_T(ct) @ (J.T @ np.asarray(u.wrench_ee, float))
+            extra = (z[0:3], z[3:6], z[self.arm])
+        return terms, extra
 
     def _valid(self, u: ObserverInput) -> bool:
         """Sizes and finiteness of every input, and a stamp newer than the last one;
@@ -212,7 +211,7 @@ class MomentumObserver:
         data the observer has)."""
         if not self._valid(u):
             return self._detect(self.prev[0] if self.prev is not None else u.t_ns)
-        m = self.momenta(u)
+        m, extra = self._terms(u)
         if self.prev is not None:
             t0, m0 = self.prev
             dt = (u.t_ns - t0) * 1e-9
@@ -225,11 +224,12 @@ class MomentumObserver:
             else:
                 # mean external force over the interval (trapezoid for the state-dependent
                 # terms, the held torque and thrust of the interval), then the exact filter
-                x_m = (m["h_c"] - m0["h_c"]) / dt - 0.5 * (m0["gyro_r"] + m["gyro_r"]) - m["m_thr_c"]
-                x_tau = (m["h_j"] - m0["h_j"]) / dt - 0.5 * (m0["dTdq"] + m["dTdq"]) - m["tau_star"]
-                x_f = (m["h_t"] - m0["h_t"]) / dt - m["f_t"]
-                if m["extra"] is not None:      # planned wrist contact: not an unexpected one
-                    x_f, x_m, x_tau = x_f - m["extra"][0], x_m - m["extra"][1], x_tau - m["extra"][2]
+                S = self.slices
+                x_m = (m[S["h_c"]] - m0[S["h_c"]]) / dt - 0.5 * (m0[S["gyro_r"]] + m[S["gyro_r"]]) - m[S["m_thr_c"]]
+                x_tau = (m[S["h_j"]] - m0[S["h_j"]]) / dt - 0.5 * (m0[S["dTdq"]] + m[S["dTdq"]]) - m[S["tau_star"]]
+                x_f = (m[S["h_t"]] - m0[S["h_t"]]) / dt - m[S["f_t"]]
+                if extra is not None:      # planned wrist contact: not an unexpected one
+                    x_f, x_m, x_tau = x_f - extra[0], x_m - extra[1], x_tau - extra[2]
                 self.r_m = a_m * self.r_m + (1.0 - a_m) * x_m
                 self.r_tau = a_t * self.r_tau + (1.0 - a_t) * x_tau
                 self.r_f = a_f * self.r_f + (1.0 - a_f) * x_f

@@ -81,7 +81,7 @@ class ObserverStage:
 class IsolatorStage:
     def __init__(self, cfg: Config, robot: RobotModel):
         self.robot = robot
-        from ..observer.isolation import Isolator, IsolatorParams    # (numba kernels: only the isolator needs them)
+        from ..observer.isolation import Isolator, IsolatorParams    # (its numba kernels load only where an isolator runs)
         self.core = Isolator(robot, IsolatorParams.from_config(cfg, robot.n_arm))
         self.k_vs = robot.idx_q_gimbal.size
         self._episode_open = False

@@ -114,7 +114,11 @@ def isolation_crb(iso, q_full: np.ndarray, link: str, p_link: np.ndarray, f_worl
     innovations y_k carry all the information of the residual stream; their noise w_k is
     white with the std sigma_raw = residual_sigma sqrt((1 + a) / (1 - a)) that makes the
     filtered residual's std ``residual_sigma`` (the isolator's measured noise model; the
-    thrusters' deviation is left out, so the bound is optimistic). With
+    thrusters' deviation is left out, so the bound is optimistic). That is exact for
+    tau*, whose noise is the torque sensors' (an input of the filter). Most of m_ext_c's
+    is gyro and VSCMG noise in the momentum itself, white in the residual: counted that
+    way (sigma_raw = residual_sigma, a = 0 for those rows) the sweep's median bound moves
+    by under 3 % (seed 0: 26.3 mm both ways, seed 1: 7.5 -> 7.3 mm): tau* sets it. With
     G = [dA f / du_1, dA f / du_2, A] / sigma_raw (u: the two surface tangents), the
     Fisher information of u with f unknown is n (G_u^T G_u - G_u^T G_f (G_f^T G_f)^-1
     G_f^T G_u); the bound is the root of the trace of its inverse. Evaluation only: it
