@@ -155,10 +155,13 @@ class MomentumObserver:
                         u.omega_w if r.idx_v_wheel.size else None)
         M_u = pin.crba(self.model, self.data, q)      # upper triangle (all the kernels read)
         m_tot = com_velocity(M_u, q[3:7], nu, self._R, self._p_bc, self._v_c, self._nu_bar)
+        # (the Coriolis pass leaves data.M as crba left it: the kernel test would see otherwise)
         Cmat = pin.computeCoriolisMatrix(self.model, self.data, q, self._nu_bar)
         terms = np.empty(15 + 3 * self.n)
+        # contiguous float64 inputs: the kernels' compiled (cached) signature
+        c64 = np.ascontiguousarray
         momentum_terms(M_u, Cmat, self._nu_bar, self._R, self._p_bc, m_tot, self._v_c, self.arm_i,
-                       np.asarray(u.tau, float), np.asarray(u.f_thr_b, float), np.asarray(u.m_thr_b, float), terms)
+                       c64(u.tau, float), c64(u.f_thr_b, float), c64(u.m_thr_b, float), terms)
         extra = None
         if self.p.use_wrist_wrench and u.wrench_ee is not None:
             # the measured wrench's generalized force J_ee^T w (LOCAL frame of the EE link,
