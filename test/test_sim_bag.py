@@ -226,3 +226,25 @@ def test_settled_window_metrics_on_a_synthetic_trace():
     short = trace(0.2)
     assert short["detected"] and short["settled_window_s"] == 0.0
     assert short["force_error_rms_N"] is None and short["isolation_error_max_m"] is None
+
+
+def test_isolated_link_is_the_most_frequent_and_ties_go_to_the_latest():
+    """isolated_link (interfaces.md section 5): the link estimated most often over the
+    contact; a tie goes to the link estimated last, whatever the process's string-hash
+    salt (a set's order decided it before: one sweep contact flipped between runs)."""
+    import os
+    import subprocess
+    import sys
+
+    from spacebot.bag.metrics import most_frequent
+
+    assert most_frequent(["link3", "link4", "link4", "link2"]) == "link4"
+    assert most_frequent(["link3", "link2", "link4", "link2", "link4"]) == "link4"
+    assert most_frequent(["link4", "link2", "link4", "link2"]) == "link2"
+    # the sweep contact's counts: link2 96, link4 96 (estimated last), link3 6
+    code = ("from spacebot.bag.metrics import most_frequent; "
+            "print(most_frequent(['link3'] * 6 + ['link2'] * 96 + ['link4'] * 96))")
+    seen = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": str(seed)}).stdout.strip()
+            for seed in range(6)}
+    assert seen == {"link4"}

@@ -11,6 +11,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def most_frequent(links: list[str]) -> str:
+    """The link estimated most often; among equally frequent ones, the one estimated last
+    (the isolator's latest verdict). Deterministic: a set's order (string hashes are
+    salted per process) decided ties before, so one sweep contact, 96 ticks link2 and 96
+    link4, was counted right in one run and wrong in the next."""
+    counts: dict[str, int] = {}
+    last: dict[str, int] = {}
+    for k, link in enumerate(links):
+        counts[link] = counts.get(link, 0) + 1
+        last[link] = k
+    return max(counts, key=lambda link: (counts[link], last[link]))
+
+
 @dataclass
 class Trace:
     t: list = field(default_factory=list)                 # [s]
@@ -110,8 +123,7 @@ def compute_metrics(tr: Trace, scenario: str, seed: int, duration: float,
         c_start, c_end = contacts[0]
         ok = np.nonzero(est_valid[c_start:c_end])[0]
         if ok.size:
-            links = [tr.est_link[c_start + i] for i in ok]
-            iso = max(set(links), key=links.count)
+            iso = most_frequent([tr.est_link[c_start + i] for i in ok])
     m["isolated_link"] = iso
     err_max = err_rms = f_rel = None
     if contacts and det_time is not None:
