@@ -33,8 +33,9 @@
       # Std of one thruster's force deviation from its command [N] (0: ignore), whitened out
       # of the residual along the thrusters' columns (Isolator._whitening). Chosen by the
       # isolation sweep (4 seeds x 50 contacts, right link; the first three with the
-      # former m_ext_c sigma of 0.006): 0: 90 %, 0.2: 92.5 %, 1.0: 94 %, 0.5: 95 % with
-      # either sigma. 0.5 N is ~10x the m_ext_c deviation the thrusters cause (0.36 N m
+      # former m_ext_c sigma of 0.006; each +-1 contact, counted before a tie between two
+      # equally frequent links was broken deterministically): 0: 90 %, 0.2: 92.5 %,
+      # 1.0: 94 %, 0.5: 95 % with either sigma. 0.5 N is ~10x the m_ext_c deviation the thrusters cause (0.36 N m
       # modelled about x against 0.03 measured): the deviation is correlated over a PWM
       # period and the episode takes its samples as independent, so a smaller value
       # over-trusts m_ext_c and picks a wrong link more often (mostly link1 contacts taken
