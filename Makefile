@@ -25,7 +25,7 @@ calibrate: setup  ## record 4 contact-free bags (30 s) and calibrate thresholds 
 	@for s in 101 102; do for sc in contact_free_motion contact_free_hold; do \
 	  rm -rf runs/calib/$$sc-$$s; $(SB) sim --scenario config/scenarios/$$sc.yaml --seed $$s --duration 30 \
 	  --record runs/calib/$$sc-$$s --quiet; done; done
-	@$(SB) calibrate runs/calib/* --out runs/calib/observer_calibrated.yaml
+	@$(SB) calibrate runs/calib/*/ --out runs/calib/observer_calibrated.yaml
 
 sweeps: setup     ## the long observer checks: 20 x 60 s false alarms, 50-contact isolation sweep
 	@$(SB) sweep false-alarms --seeds 10 --out runs/false_alarms.json

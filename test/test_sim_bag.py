@@ -111,6 +111,7 @@ def test_cli_errors_are_one_line(tmp_path):
                          (["filters", "--seeds", "3-1"], "--seeds: expected"),
                          (["analyze", str(tmp_path / "nobag")], "no such bag"),
                          (["analyze", str(unfinished)], "spacebot recover"),
+                         (["calibrate", str(bad), "--out", str(tmp_path / "o.yaml")], "not a bag"),
                          (["sim", "--scenario", scen, "--config", str(cfg)], "observer.gain_m: missing key")):
         r = subprocess.run([SPACEBOT, *args, "--quiet"] if args[0] in ("sim", "launch") else [SPACEBOT, *args],
                            capture_output=True, text=True, timeout=60)

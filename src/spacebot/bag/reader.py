@@ -16,6 +16,8 @@ def bag_path(bag: str | Path) -> Path:
     if bag.is_dir() and not (bag / "metadata.yaml").exists():
         hint = " (its recorder did not finish it: `spacebot recover` rebuilds it)" if any(bag.glob("*.mcap")) else ""
         raise FileNotFoundError(f"{bag}: not a rosbag2 directory, no metadata.yaml{hint}")
+    if bag.is_file() and bag.suffix not in (".mcap", ".db3", ".bag"):
+        raise FileNotFoundError(f"{bag}: not a bag (a rosbag2 directory, or one .mcap, .db3 or .bag file)")
     return bag
 
 
