@@ -242,7 +242,7 @@ def test_isolated_link_is_the_most_frequent_and_ties_go_to_the_latest():
     assert most_frequent(["link3", "link4", "link4", "link2"]) == "link4"
     assert most_frequent(["link3", "link2", "link4", "link2", "link4"]) == "link4"
     assert most_frequent(["link4", "link2", "link4", "link2"]) == "link2"
-    # the sweep contact's counts: link2 96, link4 96 (estimated last), link3 6
+    # counts like the sweep contact's (link2 96, link4 96, link3 6), link4 estimated last here
     code = ("from spacebot.bag.metrics import most_frequent; "
             "print(most_frequent(['link3'] * 6 + ['link2'] * 96 + ['link4'] * 96))")
     seen = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
