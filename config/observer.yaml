@@ -35,11 +35,12 @@
       # isolation sweep (4 seeds x 50 contacts, right link; the first three with the
       # former m_ext_c sigma of 0.006; each +-1 contact, counted before a tie between two
       # equally frequent links was broken deterministically): 0: 90 %, 0.2: 92.5 %,
-      # 1.0: 94 %, 0.5: 95 % with either sigma. 0.5 N is ~10x the m_ext_c deviation the thrusters cause (0.36 N m
-      # modelled about x against 0.03 measured): the deviation is correlated over a PWM
-      # period and the episode takes its samples as independent, so a smaller value
-      # over-trusts m_ext_c and picks a wrong link more often (mostly link1 contacts taken
-      # for link2), although it places points on link3-link6 closer (0.06 N, m_ext_c sigma
-      # 0.010-0.013: 92 % right link; median max error per link 3-9 mm against 3-17 mm).
+      # 1.0: 94 %, 0.5: 95 % with either sigma. 0.5 N is ~10x the m_ext_c deviation the
+      # thrusters cause (0.36 N m modelled about x against 0.03 measured): the deviation
+      # is correlated over a PWM period and the episode takes its samples as independent,
+      # so a smaller value over-trusts m_ext_c and picks a wrong link more often (mostly
+      # link1 contacts taken for link2), although it places points on link3-link6 closer
+      # (0.06 N, m_ext_c sigma 0.010-0.013: 92 % right link; median max error per link
+      # 3-9 mm against 3-17 mm).
       thrust_sigma: 0.5
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient
