@@ -25,24 +25,23 @@ from .allocation import AllocationParams, ThrusterAllocator, VscmgSteering
 class CommandedThrust:
     """Commanded (ideal-valve) thruster force profile; mean base force/torque over intervals."""
 
+    KEPT_PERIODS = 3       # PWM periods kept: the intervals asked about end in the newest
+
     def __init__(self, tp: ThrusterParams):
         self.tp = tp
         self.A = tp.wrench_matrix()
-        self.periods: list[tuple[float, np.ndarray]] = []    # (t0 [s], on-times [s])
-        self._t0 = np.zeros((0, 1))               # the kept periods stacked: starts (P, 1) [s]
-        self._t1 = np.zeros((0, tp.count))        # and valve-closing times (P, N_thr) [s]
+        # the last KEPT_PERIODS commanded periods, stacked: starts (P, 1) and valve-closing
+        # times (P, N_thr) [s]; P = 0 before the first command (the mean is then zero)
+        self._t0 = np.zeros((0, 1))
+        self._t1 = np.zeros((0, tp.count))
 
     def command(self, t0: float, on_time) -> None:
         on = np.asarray(on_time, float)
-        self.periods.append((t0, on))
-        self.periods = self.periods[-3:]
-        self._t0 = np.array([[p[0]] for p in self.periods])
-        self._t1 = self._t0 + np.array([p[1] for p in self.periods])
+        self._t0 = np.vstack([self._t0, [[t0]]])[-self.KEPT_PERIODS:]
+        self._t1 = np.vstack([self._t1, t0 + on[None, :]])[-self.KEPT_PERIODS:]
 
     def mean_wrench(self, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndarray]:
         """Mean (force, torque about B) in B over [t_a, t_b] [N, N m]."""
-        if not self.periods:
-            return np.zeros(3), np.zeros(3)
         # open time of each thruster within [t_a, t_b], summed over the kept periods
         u = (np.minimum(self._t1, t_b) - np.maximum(self._t0, t_a)).clip(0.0, None).sum(axis=0)
         w = self.A @ (u * self.tp.f_max / (t_b - t_a))

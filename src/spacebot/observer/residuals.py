@@ -115,7 +115,6 @@ class MomentumObserver:
         self.data = robot.model.createData()
         self.n = robot.n_arm
         self.arm = robot.idx_v_arm
-        self.int_cols = np.arange(6, robot.nv)
         self.ee_joint = robot.link_joint.get(robot.robot.ee_link)
         self.arm_i = np.ascontiguousarray(self.arm, dtype=np.int64)
         self.slices = term_slices(self.n)
@@ -166,7 +165,7 @@ class MomentumObserver:
         if self.p.use_wrist_wrench and u.wrench_ee is not None:
             # the measured wrench's generalized force J_ee^T w (LOCAL frame of the EE link,
             # eq. 3) in the residuals' coordinates (Gamma^-T, eq. 12): [f_t; m_c; tau*]
-            ct = r.com_terms(q, r.mass_matrix(q))
+            ct = (m_tot, self._p_bc, self._R, M_u[0:3, 6:] / m_tot)    # com_terms, from the kernel's pass
             pin.computeJointJacobians(self.model, self.data, q)
             J = pin.getJointJacobian(self.model, self.data, self.ee_joint, pin.LOCAL)
             z = r.gamma_inv_T(ct) @ (J.T @ np.asarray(u.wrench_ee, float))
