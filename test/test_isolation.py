@@ -154,6 +154,57 @@ def test_episode_gradient_and_gauss_newton(iso, rng):
     assert D_per[0] < 1e-12 and np.argmin(D_per) == 0
 
 
+def test_whitening_inverts_the_residual_covariance(iso, robot, rng):
+    """The compiled whitening W of Sigma = diag(residual_sigma^2) + thrust_sigma^2 G G^T
+    (G: the thrusters' columns in [m_ext_c; tau*], built here with numpy from the
+    thrusters' unit wrenches) is lower triangular with W Sigma W^T = E, i.e. numpy's
+    inverse Cholesky factor."""
+    q = robot.configuration(rng.normal(size=3), rng.normal(size=4), rng.uniform(-1.0, 1.0, robot.n_arm))
+    ct = robot.com_terms(q, robot.mass_matrix(q))
+    _, p_bc, _, Jv_bar = ct
+    D = iso.p.thruster_wrench_b
+    G = np.vstack([D[3:6] - skew(p_bc) @ D[0:3], -Jv_bar[:, iso.arm - 6].T @ D[0:3]])
+    Sigma = np.diag(iso.p.residual_sigma ** 2) + iso.p.thrust_sigma ** 2 * (G @ G.T)
+    assert iso.p.thrust_sigma > 0.0
+    W = iso._whitening(ct)
+    np.testing.assert_allclose(np.triu(W, 1), 0.0, atol=0.0)
+    np.testing.assert_allclose(W @ Sigma @ W.T, np.eye(Sigma.shape[0]), atol=1e-10)
+    np.testing.assert_allclose(W, np.linalg.inv(np.linalg.cholesky(Sigma)), rtol=1e-9, atol=1e-9 * np.abs(W).max())
+
+
+def test_candidate_lines_match_eqs_25_to_30(iso, robot, rng):
+    """The compiled per-sample candidates (eq. 27 wrench, eqs. 28-29 line and entry
+    point, eq. 30 delta) equal their numpy forms: lstsq of the whitened map, the line's
+    entry from Surfaces.entry, the whitened residual of a pure force there; and a map with
+    a dead column is flagged rank-deficient with the minimum-norm solution (pinv)."""
+    from spacebot.observer.episode_kernel import candidate_lines
+    L, m = len(iso.links), iso.rows.size
+    A_os = rng.normal(size=(L, m, 6))
+    A_os[-1, :, 4] = 0.0                       # the last candidate cannot see a moment about y
+    W = np.tril(rng.normal(size=(m, m))) + 5.0 * np.eye(m)
+    r = rng.normal(size=m)
+    Rs = np.stack([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(L)])
+    Rs *= np.sign(np.linalg.det(Rs))[:, None, None]
+    S = iso.surfaces
+    F, ok, p_ls, entries, hit, delta = candidate_lines(A_os, W, r, Rs, 1e-6, S.kind, S.center, S.radius,
+                                                       S.hl, S.half)
+    assert ok[:-1].all() and not ok[-1]
+    for i in range(L):
+        F_ref = np.linalg.pinv(W @ A_os[i], rcond=1e-6) @ (W @ r)
+        np.testing.assert_allclose(F[i], F_ref, rtol=1e-9, atol=1e-12)
+    f, mo = F[:, 0:3], F[:, 3:6]
+    u = f / np.linalg.norm(f, axis=1)[:, None]
+    s_perp = np.cross(f, mo) / np.sum(f ** 2, axis=1)[:, None]
+    E_ref, hit_ref = S.entry(np.einsum("lji,lj->li", Rs, s_perp), np.einsum("lji,lj->li", Rs, u))
+    np.testing.assert_allclose(p_ls, E_ref, atol=1e-12)
+    np.testing.assert_array_equal(hit, hit_ref)
+    np.testing.assert_allclose(entries, S.project(E_ref[:, None])[:, 0], atol=1e-12)
+    for i in range(L):
+        rw = Rs[i] @ p_ls[i]
+        pred = A_os[i] @ np.r_[f[i], np.cross(rw, f[i])]
+        assert delta[i] == pytest.approx(np.linalg.norm(W @ (pred - r)), rel=1e-10)
+
+
 @pytest.mark.parametrize("link, point, force", [
     ("base_link", [0.6, 0.1, -0.2], [-8.0, 1.0, 2.0]),         # +x face, pushed in
     ("link1", [0.0, 0.04, 0.12], [3.0, -6.0, 1.5]),             # inward, tangential and axial parts

@@ -49,10 +49,11 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config
-from ..model.robot import RobotModel, cross_rows, skew
+from ..model.robot import RobotModel, skew
 from .contact import ContactEstimate  # noqa: F401  (the isolator's output; light module for its users)
-from .episode_kernel import (episode_cost, episode_derivatives, surface_entry, surface_frame,
-                             surface_project, warm_up)
+from .episode_kernel import (candidate_lines, episode_cost, episode_derivatives, episode_sample,
+                             episode_step, surface_entry, surface_frame, surface_project, warm_up,
+                             whitening)
 
 
 @dataclass(frozen=True)
@@ -151,8 +152,6 @@ class Surfaces:
                              np.ascontiguousarray(O, float), np.ascontiguousarray(Dv, float))
 
 
-_E = np.stack([skew(e) for e in np.eye(3)])        # [e_j]^, so that [p]^ = sum_j p_j _E[j]
-
 
 class _Episode:
     """Ring buffer of the samples of the episode likelihood, all candidate links.
@@ -169,7 +168,8 @@ class _Episode:
     c1_j = -E_j cm (Gff = (Af R)^T Af R, Gfm = (Af R)^T Am R, Gmm = (Am R)^T Am R,
     cf = (Af R)^T b, cm = (Am R)^T b, E_j = [e_j]^). The buffer stores them as
     C (L, N, 13, 9) against phi(p) = [1, p, p (x) p] and c (L, N, 4, 3) against [1, p]
-    (evaluated by the compiled loops of observer/episode_kernel.py); Gfm, Gmm (L, N, 3, 3),
+    (filled by ``episode_sample`` and evaluated by the other compiled loops of
+    observer/episode_kernel.py); Gfm, Gmm (L, N, 3, 3),
     cm (L, N, 3) and bb = b^T b (N,) serve the gradient and the Gauss-Newton matrix."""
 
     def __init__(self, n_links: int, n_max: int):
@@ -193,21 +193,10 @@ class _Episode:
             self.slot = self.next
             self.next = (self.next + 1) % self.t.size
             self.t_commit = t
-        k = self.slot
         AfR, AmR = (Af, Am) if R is None else (Af @ R, Am @ R)
-        AfT, AmT = AfR.swapaxes(1, 2), AmR.swapaxes(1, 2)
-        Gff, Gfm, Gmm = AfT @ AfR, AfT @ AmR, AmT @ AmR
-        cf, cm = AfT @ b, AmT @ b
-        L = Af.shape[0]
-        GfmE = Gfm[:, None] @ _E                                   # (L, 3, 3, 3)
-        C1 = GfmE + GfmE.swapaxes(-1, -2)
-        C2 = -(_E[None, :, None] @ Gmm[:, None, None] @ _E[None, None, :])   # (L, 3, 3, 3, 3)
-        self.C[:, k, 0] = Gff.reshape(L, 9)
-        self.C[:, k, 1:4] = C1.reshape(L, 3, 9)
-        self.C[:, k, 4:13] = C2.reshape(L, 9, 9)
-        self.c[:, k, 0] = cf
-        self.c[:, k, 1:4] = -(_E[None] @ cm[:, None, :, None])[..., 0]
-        self.Gfm[:, k], self.Gmm[:, k], self.cm[:, k], self.bb[k], self.t[k] = Gfm, Gmm, cm, b @ b, t
+        episode_sample(self.C, self.c, self.Gfm, self.Gmm, self.cm, self.slot, np.ascontiguousarray(AfR),
+                       np.ascontiguousarray(AmR), np.ascontiguousarray(b))
+        self.bb[self.slot], self.t[self.slot] = b @ b, t
 
     @property
     def count(self) -> int:
@@ -248,6 +237,8 @@ class Isolator:
         self.rows = np.r_[3:6, self.arm]      # m_ext_c and tau*_ext rows of Gamma^-T tau
         self.surfaces = Surfaces([self.geoms[l] for l in self.links])
         self.jids = [robot.link_joint[link] for link in self.links]     # pinocchio joint of each candidate
+        self._line_search = np.array(self.LINE_SEARCH, float)
+        self._thr_D = None if self.p.thruster_wrench_b is None else np.ascontiguousarray(self.p.thruster_wrench_b, float)
         warm_up()           # compile or load the kernels now, not at the first alarm
         # the ring holds the evidence window: window / period samples plus the newest
         self._n_max = int(np.floor(self.p.episode_window / self.p.episode_period + 1e-9)) + 1
@@ -315,16 +306,6 @@ class Isolator:
         Jp = np.vstack([J[0:3] - skew(r) @ J[3:6], J[3:6]])
         return (GiT @ Jp.T)[self.rows]
 
-    def wrench_at(self, A: np.ndarray, r: np.ndarray):
-        """Eq. (25): least-squares wrench; (wrench, rank_ok). A may be a stack (k, 3+n, 6)
-        (one batched SVD); the solution is the minimum-norm one on the rank kept (singular
-        values above ``rank_tol`` times the largest), and rank_ok says whether all were."""
-        U, sv, Vt = np.linalg.svd(A, full_matrices=False)
-        keep = sv > self.rank_tol * sv[..., :1]
-        inv = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
-        F = np.einsum("...ji,...j->...i", Vt, inv * np.einsum("...ji,j->...i", U, r))
-        return F, keep.all(axis=-1)
-
     def _whitening(self, ct) -> np.ndarray:
         """W with W Sigma W^T = E for the residual covariance
         Sigma = diag(residual_sigma^2) + thrust_sigma^2 G G^T. The observer integrates the
@@ -336,10 +317,8 @@ class Isolator:
         if self.p.thrust_sigma <= 0.0 or self.p.thruster_wrench_b is None:
             return np.diag(self.w)
         _, p_bc, _, Jv_bar = ct
-        D = self.p.thruster_wrench_b
-        G = np.vstack([D[3:6] - skew(p_bc) @ D[0:3], -Jv_bar[:, self.arm - 6].T @ D[0:3]])
-        Sigma = np.diag(self.p.residual_sigma ** 2) + self.p.thrust_sigma ** 2 * (G @ G.T)
-        return np.linalg.inv(np.linalg.cholesky(Sigma))
+        return whitening(self.p.residual_sigma, self.p.thrust_sigma, self._thr_D, np.ascontiguousarray(p_bc),
+                         np.ascontiguousarray(Jv_bar[:, self.arm - 6]))
 
     # -- episode likelihood ---------------------------------------------------------
     def _episode_eval(self, P: np.ndarray, derivatives: bool = False):
@@ -375,26 +354,11 @@ class Isolator:
         """One Gauss-Newton iteration of every link's D_L on its surface from its point,
         this sample's entry point (L, 3) offered as a fresh start; the least D_L where
         the force pushes in wins. Returns D_L per sample held (L,) (inf: no such point)."""
-        L = len(self.links)
-        idx = np.arange(L)
-        P0 = np.where(np.isnan(self._points), entries, self._points)
-        D0, push0, g0, H0 = self._episode_eval(P0[:, None], derivatives=True)
-        D0 = np.where(push0[:, 0] <= 0.0, D0[:, 0], np.inf)
-        g0, H0 = g0[:, 0], H0[:, 0]
-        lam = 1e-9 * np.trace(H0, axis1=1, axis2=2)[:, None, None] + 1e-300
-        dx = -np.linalg.solve(H0 + lam * np.eye(2), g0[..., None])[..., 0]
-        dx *= np.minimum(1.0, self.MAX_STEP / np.maximum(np.linalg.norm(dx, axis=1), 1e-300))[:, None]
-        _, T0 = self.surfaces.frame(P0[:, None])
-        steps = np.einsum("lij,lj->li", T0[:, 0], dx)
-        P_try = self.surfaces.project(P0[:, None] + np.array(self.LINE_SEARCH)[None, :, None] * steps[:, None])
-        P_try = np.concatenate([P_try, entries[:, None]], axis=1)
-        Dt, push = self._episode_eval(P_try)
-        Dt = np.where(push <= 0.0, Dt, np.inf)
-        j = np.argmin(Dt, axis=1)
-        better = Dt[idx, j] < D0
-        self._points = np.where(better[:, None], P_try[idx, j], P0)
-        D = np.where(better, Dt[idx, j], D0)
-        return D / max(self._ep.count, 1)
+        E, S = self._ep, self.surfaces
+        self._points, D = episode_step(E.C, E.c, E.bb, E.Gfm, E.Gmm, E.cm, S.kind, S.center, S.radius, S.hl,
+                                       S.half, self._points, np.ascontiguousarray(entries),
+                                       self._line_search, self.MAX_STEP)
+        return D / max(E.count, 1)
 
     def isolate(self, q_full: np.ndarray, m_ext_c: np.ndarray, tau_ext_star: np.ndarray,
                 t_ns: int | None = None) -> ContactEstimate:
@@ -409,30 +373,19 @@ class Isolator:
                        for jid in jids])
         A_os = GiT[self.rows] @ Js.transpose(0, 2, 1)            # (L, 3 + n, 6)
         Rs = np.stack([self.data.oMi[jid].rotation for jid in jids])
-        # eq. (27) for all candidates at once: one batched SVD of the weighted maps
+        # eqs. (27)-(30) for all candidates at once (compiled: episode_kernel.candidate_lines)
         W = self.W = self._whitening(ct)
-        WA = W @ A_os
-        Fs, oks = self.wrench_at(WA, W @ r)
-        # eqs. (28)-(29): each candidate's line of action and its entry point
-        f_w, m_w = Fs[:, 0:3], Fs[:, 3:6]
-        fn = np.linalg.norm(f_w, axis=1)
-        ok = fn > 1e-9
-        u_w = f_w / np.where(ok, fn, 1.0)[:, None]
-        s_perp = cross_rows(f_w, m_w) / np.where(ok, fn ** 2, 1.0)[:, None]
-        RsT = Rs.swapaxes(1, 2)
-        p_ls, hits = self.surfaces.entry((RsT @ s_perp[..., None])[..., 0], (RsT @ u_w[..., None])[..., 0])
-        hits &= ok
-        entries = self.surfaces.project(p_ls[:, None])[:, 0]
-        r_ls = (Rs @ p_ls[..., None])[..., 0]
-        # eq. (30), weighted: the force f at p is f plus (p - o) x f at the origin
-        pred = (A_os[:, :, 0:3] @ f_w[..., None])[..., 0] + (A_os[:, :, 3:6] @ cross_rows(r_ls, f_w)[..., None])[..., 0]
-        deltas = np.linalg.norm((W @ (pred - r)[..., None])[..., 0], axis=1)
+        S = self.surfaces
+        Fs, oks, p_ls, entries, hits, deltas = candidate_lines(
+            A_os, W, r, Rs, self.rank_tol, S.kind, S.center, S.radius, S.hl, S.half)
+        f_w = Fs[:, 0:3]
         cands = [Candidate(link, float(deltas[i]), p_ls[i], self.data.oMi[jids[i]].act(p_ls[i]), f_w[i],
                            bool(hits[i]), bool(oks[i])) for i, link in enumerate(self.links)]
         best = min(cands, key=lambda k: k.delta)                  # eq. (30), per sample
         if self.p.episode_window > 0.0 and t_ns is not None:
             t = t_ns * 1e-9
             if self.p.residual_gain is None:
+                WA = W @ A_os
                 self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W @ r, Rs)
             else:       # the maps lagged as the residual is, in link axes
                 Lf, Lm = self._lagged_maps(t_ns, A_os[:, :, 0:3] @ Rs, A_os[:, :, 3:6] @ Rs)
