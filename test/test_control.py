@@ -150,6 +150,14 @@ def test_non_finite_estimate_holds_then_zeroes(cfg, robot):
     assert held.fault
     zero = ctl.step(0.010, bad, mode)
     assert np.all(zero.f_b == 0) and np.all(zero.tau == 0)
+    # inputs refused before a state exists (the node's conversions): the same policy
+    ctl.step(0.015, good, mode)
+    out = ctl.step(0.020, good, mode)
+    held = ctl.reject("JointState.position: expected 7 values, got 6")
+    np.testing.assert_array_equal(held.m_b, out.m_b)
+    assert "expected 7 values" in held.fault
+    zero = ctl.reject("JointState.position: expected 7 values, got 6")
+    assert np.all(zero.f_b == 0) and np.all(zero.tau == 0)
 
 
 def test_non_finite_setpoint_zero_force_attitude_held(cfg, robot):

@@ -90,3 +90,19 @@ def test_realtime_waiting_for_the_command_stalls():
     for k in range(1, 6):
         node.feed("/sensors/joint_states", k)
     assert ran == [(0, None)] and sync.next_k == 1
+
+
+def test_a_refused_message_is_a_fault_not_a_dead_node():
+    """A tick whose conversions raise ValueError (wrong length, non-finite) is counted
+    as a bad_input fault, and the next tick runs as usual."""
+    node = FakeNode(realtime=False)
+    ran = []
+
+    def on_tick(k, t_ns, m):
+        if k == 1:
+            raise ValueError("JointState.position: expected 7 values, got 6")
+        ran.append(k)
+    TickSync(node, TICK_NS, [Input("/sensors/joint_states", object)], on_tick)
+    for k in range(3):
+        node.feed("/sensors/joint_states", k)
+    assert ran == [0, 2] and node.faults == {"bad_input": 1}

@@ -66,6 +66,12 @@ class Controller:
                                  self.quat_d if self.quat_d is not None else np.r_[0, 0, 0, 1.0], None, reason)
         return None
 
+    def reject(self, reason: str) -> ControlOutput:
+        """The command for a tick whose inputs were refused before a state could be
+        built (e.g. a JointState of the wrong length): the last command while within
+        ``bad_input_hold_ticks``, then zero force and torque."""
+        return self._fallback(reason)
+
     def _fallback(self, reason: str) -> ControlOutput:
         held = self._held(reason)
         if held is not None:

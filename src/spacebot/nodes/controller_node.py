@@ -29,12 +29,16 @@ class ControllerNode(SpacebotNode):
             Input("/sensors/vscmg", VscmgState), Input("/control/escape", EscapeDirections)], self.on_tick)
 
     def on_tick(self, k, t_ns, m):
-        js = convert.joints_from_msg(m["/sensors/joint_states"], self.robot.n_arm)
-        vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.robot.vscmg.count)
-        vel = m["/estimation/velocity"].twist
-        out = self.stage.step(t_ns, convert.quat(m["/estimation/attitude"].quaternion), convert.vec(vel.angular),
-                              convert.vec(vel.linear), convert.vec(m["/estimation/target_position"].point),
-                              js, vs, convert.mode_state_from_msgs(m["/control/escape"]))
+        try:
+            js = convert.joints_from_msg(m["/sensors/joint_states"], self.robot.n_arm)
+            vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.robot.vscmg.count)
+        except ValueError as exc:      # still a command this tick: the held or zero one
+            out = self.stage.reject(str(exc))
+        else:
+            vel = m["/estimation/velocity"].twist
+            out = self.stage.step(t_ns, convert.quat(m["/estimation/attitude"].quaternion), convert.vec(vel.angular),
+                                  convert.vec(vel.linear), convert.vec(m["/estimation/target_position"].point),
+                                  js, vs, convert.mode_state_from_msgs(m["/control/escape"]))
         if out is not None and out.fault:
             self.fault("controller", out.fault, t_ns)
         self.emit(self.pub, convert.wrench_msg(t_ns, out, self.robot.n_arm))

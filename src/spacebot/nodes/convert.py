@@ -263,11 +263,25 @@ def residual_msg(r: ResidualSample, thresholds) -> Residual:
     return m
 
 
-def residual_from_msg(m: Residual) -> ResidualSample:
+def residual_from_msg(m: Residual, n: int | None = None) -> ResidualSample:
+    """ResidualSample of a Residual message; with ``n`` (arm joints) the residuals that
+    the isolator and the mode switcher use are checked: 3 and n finite values
+    (ValueError naming the field)."""
     det = time_ns(m.detection_time) if m.alarm_active else None
-    return ResidualSample(time_ns(m.header.stamp), np.asarray(m.m_ext_c, float),
-                          np.asarray(m.tau_ext_star, float), np.asarray(m.f_ext_t, float),
+    m_c, tau = np.asarray(m.m_ext_c, float), np.asarray(m.tau_ext_star, float)
+    if n is not None:
+        for name, a, size in (("m_ext_c", m_c, 3), ("tau_ext_star", tau, n)):
+            if a.shape != (size,) or not np.all(np.isfinite(a)):
+                raise ValueError(f"Residual.{name}: expected {size} finite values, got {a.tolist()}")
+    return ResidualSample(time_ns(m.header.stamp), m_c, tau, np.asarray(m.f_ext_t, float),
                           np.asarray(m.exceeded, bool), bool(m.alarm_active), bool(m.alarm_changed), det)
+
+
+def finite(a: np.ndarray, what: str) -> np.ndarray:
+    """``a``, or ValueError naming ``what`` when any value is not finite."""
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what}: non-finite value in {a.tolist()}")
+    return a
 
 
 def alarm_msg(r: ResidualSample) -> CollisionAlarm:
@@ -297,8 +311,9 @@ def contact_msg(t_ns: int, e: ContactEstimate) -> ContactEstimateMsg:
 def contact_from_msg(m: ContactEstimateMsg) -> ContactEstimate:
     if not m.valid:
         return ContactEstimate(False)
-    f = vec(m.force_world)
-    return ContactEstimate(True, m.link, vec(m.point_link), vec(m.point_world), f, m.residual_norm,
+    f = finite(vec(m.force_world), "ContactEstimate.force_world")
+    return ContactEstimate(True, m.link, finite(vec(m.point_link), "ContactEstimate.point_link"),
+                           finite(vec(m.point_world), "ContactEstimate.point_world"), f, m.residual_norm,
                            list(zip(m.candidate_links, m.candidate_residuals)), f.copy(), None)
 
 

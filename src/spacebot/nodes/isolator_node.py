@@ -31,12 +31,13 @@ class IsolatorNode(SpacebotNode):
         try:
             js = convert.joints_from_msg(m["/sensors/joint_states"], self.robot.n_arm)
             vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.robot.vscmg.count)
-        except ValueError as exc:
+            res = convert.residual_from_msg(m["/observer/residual"], self.robot.n_arm)
+            quat_tb = convert.finite(convert.quat(m["/estimation/attitude"].quaternion), "attitude")
+            p_bt = convert.finite(convert.vec(m["/estimation/target_position"].point), "target_position")
+        except ValueError as exc:      # no estimate this tick (the episode is kept)
             self.fault("bad_input", str(exc), t_ns)
             return
-        res = convert.residual_from_msg(m["/observer/residual"])
-        est = self.stage.step(res, convert.quat(m["/estimation/attitude"].quaternion),
-                              convert.vec(m["/estimation/target_position"].point), js.q, vs.gamma)
+        est = self.stage.step(res, quat_tb, p_bt, js.q, vs.gamma)
         self.emit(self.pub, convert.contact_msg(t_ns, est))
 
 

@@ -45,13 +45,18 @@ class ModeSwitcherNode(SpacebotNode):
 
     def on_tick(self, k, t_ns, m):
         self.t_ns = t_ns
-        res = convert.residual_from_msg(m["/observer/residual"])
-        js = convert.joints_from_msg(m["/sensors/joint_states"], self.robot.n_arm)
-        vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.robot.vscmg.count)
-        st = self.stage.step(t_ns, res.alarm_active, res.detection_time_ns,
-                             convert.contact_from_msg(m["/isolator/contact"]), res.tau_ext_star,
-                             convert.quat(m["/estimation/attitude"].quaternion),
-                             convert.vec(m["/estimation/target_position"].point), js.q, vs.gamma)
+        try:
+            res = convert.residual_from_msg(m["/observer/residual"], self.robot.n_arm)
+            js = convert.joints_from_msg(m["/sensors/joint_states"], self.robot.n_arm)
+            vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.robot.vscmg.count)
+            quat_tb = convert.finite(convert.quat(m["/estimation/attitude"].quaternion), "attitude")
+            p_bt = convert.finite(convert.vec(m["/estimation/target_position"].point), "target_position")
+            contact = convert.contact_from_msg(m["/isolator/contact"])
+        except ValueError as exc:      # no mode decision this tick (the mode is kept)
+            self.fault("bad_input", str(exc), t_ns)
+            return
+        st = self.stage.step(t_ns, res.alarm_active, res.detection_time_ns, contact, res.tau_ext_star,
+                             quat_tb, p_bt, js.q, vs.gamma)
         self.emit(self.pub_esc, convert.escape_msg(t_ns, st))
         if st.changed or self.time.every(k, self.time.alarm_rate):
             self.emit(self.pub_mode, convert.mode_msg(t_ns, st))

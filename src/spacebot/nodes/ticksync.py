@@ -171,7 +171,13 @@ class TickSync:
             msgs = self._forget(k)
             self.next_k += 1
             self.node.begin_tick()
-            self.on_tick(k, k * self.tick_ns, msgs)
+            try:
+                self.on_tick(k, k * self.tick_ns, msgs)
+            except ValueError as exc:
+                # a message the node's conversions refuse (wrong length, non-finite, ...):
+                # a diagnostic and no output this tick, never a dead node (nodes that
+                # must answer every tick, the controller, catch it themselves)
+                self.node.fault("bad_input", f"tick {k}: {exc}", k * self.tick_ns)
             self._account(k, t_first)
             force = False
 

@@ -133,6 +133,10 @@ class ControllerStage:
                            vs.gamma, vs.gamma_dot, vs.omega_w)
         return self.core.step(t_ns * 1e-9, state, mode)
 
+    def reject(self, reason: str) -> ControlOutput | None:
+        """The command of a tick whose inputs were refused (Controller.reject)."""
+        return None if self.core is None else self.core.reject(reason)
+
 
 class Excitation:
     """Scenario ``excitation``: sinusoidal commands added to the allocator's output."""

@@ -1,0 +1,39 @@
+"""Message conversions refuse bad input with one-line errors naming the field (the
+nodes turn them into bad_input diagnostics, never a crash or a NaN passed on)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from spacebot.nodes import convert
+from spacebot_msgs.msg import ContactEstimate, Residual
+
+
+def _residual(m_c, tau):
+    m = Residual()
+    m.m_ext_c, m.tau_ext_star, m.f_ext_t = list(m_c), list(tau), [0.0] * 3
+    m.alarm_active = True
+    return m
+
+
+def test_residual_checked_for_the_isolator():
+    ok = convert.residual_from_msg(_residual([0.1, 0.2, 0.3], [0.0] * 7), 7)
+    np.testing.assert_array_equal(ok.m_ext_c, [0.1, 0.2, 0.3])
+    with pytest.raises(ValueError, match=r"Residual.tau_ext_star: expected 7 finite values"):
+        convert.residual_from_msg(_residual([0.1, 0.2, 0.3], [0.0] * 6), 7)
+    with pytest.raises(ValueError, match=r"Residual.m_ext_c: expected 3 finite values"):
+        convert.residual_from_msg(_residual([0.1, float("nan"), 0.3], [0.0] * 7), 7)
+    # without n (the recorder's analysis, the metrics): read as it is
+    assert convert.residual_from_msg(_residual([0.1, 0.2, 0.3], [0.0] * 6)).tau_ext_star.size == 6
+
+
+def test_contact_estimate_with_a_non_finite_force_is_refused():
+    m = ContactEstimate()
+    m.valid, m.link = True, "link5"
+    m.force_world.x = float("inf")
+    with pytest.raises(ValueError, match="ContactEstimate.force_world: non-finite"):
+        convert.contact_from_msg(m)
+    m.force_world.x = 1.0
+    assert convert.contact_from_msg(m).link == "link5"
+    with pytest.raises(ValueError, match="attitude: non-finite"):
+        convert.finite(np.r_[0.0, np.nan, 0.0, 1.0], "attitude")
