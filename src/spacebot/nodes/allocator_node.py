@@ -30,13 +30,19 @@ class AllocatorNode(SpacebotNode):
             Input("/sensors/vscmg", VscmgState)], self.on_tick)
 
     def on_tick(self, k, t_ns, m):
-        vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.k_vs)
-        out = convert.wrench_from_msg(m["/control/wrench"])
+        omega_b = convert.vec(m["/estimation/velocity"].twist.angular)
         try:
-            cmd = self.stage.step(k, out, convert.vec(m["/estimation/velocity"].twist.angular), vs)
-        except ValueError as exc:
-            self.fault("allocation", str(exc), t_ns)
-            cmd = self.stage.step(k, None, convert.vec(m["/estimation/velocity"].twist.angular), vs)
+            vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.k_vs)
+        except ValueError as exc:      # still a command this tick: the zero one
+            self.fault("bad_input", str(exc), t_ns)
+            cmd = self.stage.step(k, None, omega_b, None)
+        else:
+            out = convert.wrench_from_msg(m["/control/wrench"])
+            try:
+                cmd = self.stage.step(k, out, omega_b, vs)
+            except ValueError as exc:
+                self.fault("allocation", str(exc), t_ns)
+                cmd = self.stage.step(k, None, omega_b, vs)
         self.emit(self.pub, convert.actuator_command_msg(t_ns, cmd))
 
 

@@ -163,7 +163,9 @@ class AllocatorStage:
         self.core = Allocator(cfg, time, robot.n_arm)
         self.excitation = Excitation(scenario)
 
-    def step(self, k: int, out: ControlOutput | None, omega_b, vs: VscmgSample) -> ActuatorCommand:
+    def step(self, k: int, out: ControlOutput | None, omega_b, vs: VscmgSample | None) -> ActuatorCommand:
+        """The actuator command of tick k; no control output (no controller, or refused
+        inputs): the zero command (vs unused then)."""
         if out is None:
             cmd = ActuatorCommand.zero(self.n_arm, self.k_vs)
         else:
