@@ -43,4 +43,14 @@
       # (0.06 N, m_ext_c sigma 0.010-0.013: 92 % right link; median max error per link
       # 3-9 mm against 3-17 mm).
       thrust_sigma: 0.5
+      # Fit f_ext_t too in the episode likelihood (beyond the paper, which leaves the
+      # translational residual out as noisy): its noise per axis [N] (T), or null (m_ext_c
+      # and tau* only). f_ext_t, from the velocity filter, is 2-3 N off the true force
+      # during a contact (std; 1.5-2.5 N over 50 ms: correlated by the PWM thrusters).
+      # Isolation sweep, 4 seeds x 50 contacts, right link (pooled) / median max error
+      # per seed: null 95.0 % / 28.9 10.5 14.9 9.4 mm; 2 N 94.0 % / 11.2 8.7 11.9 9.0;
+      # 3 N 95.0 % / 13.0 7.9 11.9 8.7 (9.8 mm over all 200); 4 N 95.0 % / 14.9 8.8
+      # 12.7 7.5; 6 N 94.0 % / 17.3 8.9 13.7 8.5. A lower value over-trusts f_ext_t
+      # (link1 contacts taken for the base or link2).
+      f_ext_t_sigma: [3.0, 3.0, 3.0]
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient

@@ -23,6 +23,12 @@ def test_residual_checked_for_the_isolator():
         convert.residual_from_msg(_residual([0.1, 0.2, 0.3], [0.0] * 6), 7)
     with pytest.raises(ValueError, match=r"Residual.m_ext_c: expected 3 finite values"):
         convert.residual_from_msg(_residual([0.1, float("nan"), 0.3], [0.0] * 7), 7)
+    # f_ext_t is checked only for an isolator that fits it (isolator.f_ext_t_sigma)
+    bad_f = _residual([0.1, 0.2, 0.3], [0.0] * 7)
+    bad_f.f_ext_t = [0.0, float("nan"), 0.0]
+    assert convert.residual_from_msg(bad_f, 7).m_ext_c.size == 3
+    with pytest.raises(ValueError, match=r"Residual.f_ext_t: expected 3 finite values"):
+        convert.residual_from_msg(bad_f, 7, f_ext_t=True)
     # without n (the recorder's analysis, the metrics): read as it is
     assert convert.residual_from_msg(_residual([0.1, 0.2, 0.3], [0.0] * 6)).tau_ext_star.size == 6
 

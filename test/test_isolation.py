@@ -170,6 +170,12 @@ def test_whitening_inverts_the_residual_covariance(iso, robot, rng):
     np.testing.assert_allclose(np.triu(W, 1), 0.0, atol=0.0)
     np.testing.assert_allclose(W @ Sigma @ W.T, np.eye(Sigma.shape[0]), atol=1e-10)
     np.testing.assert_allclose(W, np.linalg.inv(np.linalg.cholesky(Sigma)), rtol=1e-9, atol=1e-9 * np.abs(W).max())
+    # with the f_ext_t rows (T) in front: a deviation enters them as R_tb d_i
+    sig_f = np.array([2.0, 2.5, 3.0])
+    G_f = np.vstack([ct[2] @ D[0:3], G])
+    Sigma_f = np.diag(np.r_[sig_f, iso.p.residual_sigma] ** 2) + iso.p.thrust_sigma ** 2 * (G_f @ G_f.T)
+    W_f = iso._whiten(ct, 3, np.r_[sig_f, iso.p.residual_sigma])
+    np.testing.assert_allclose(W_f @ Sigma_f @ W_f.T, np.eye(Sigma_f.shape[0]), atol=1e-10)
 
 
 def test_candidate_lines_match_eqs_25_to_30(iso, robot, rng):
@@ -210,16 +216,21 @@ def test_candidate_lines_match_eqs_25_to_30(iso, robot, rng):
     ("link1", [0.0, 0.04, 0.12], [3.0, -6.0, 1.5]),             # inward, tangential and axial parts
     ("link2", [-0.04, 0.0, 0.05], [7.0, 2.0, -1.0]),
 ])
-def test_proximal_contacts_without_noise(cfg, link, point, force):
+@pytest.mark.parametrize("f_rows", [False, True])
+def test_proximal_contacts_without_noise(cfg, link, point, force, f_rows):
     """Noise and non-idealities off, hold: a contact on the base or the first arm links
     (short lever arms; the paper's per-sample choice has only its line of action) is
-    isolated on the right link within 2 mm once 0.25 s of evidence is in."""
+    isolated on the right link within 2 mm once 0.25 s of evidence is in, with and
+    without the f_ext_t rows in the episode likelihood."""
     sc = dataclasses.replace(load_scenario(REPO / "config/scenarios/observer_validation.yaml"),
                              noise=False, actuator_nonidealities=False, duration=2.2)
     c0 = sc.applied_forces[0]
     sc = dataclasses.replace(sc, applied_forces=(dataclasses.replace(
         c0, link=link, point=np.array(point), force=np.array(force), frame="link", start=1.0, duration=1.0),))
     sim = Simulation(cfg, sc)
+    core = sim.pipeline.isolator.core
+    sim.pipeline.isolator.core = Isolator(core.robot, dataclasses.replace(
+        core.p, force_sigma=np.full(3, 2.0) if f_rows else None))
     sim.keep_outputs = True
     sim.run()
     robot = sim.pipeline.robot
@@ -234,15 +245,18 @@ def test_proximal_contacts_without_noise(cfg, link, point, force):
     assert n_checked > 100
 
 
-def test_cramer_rao_bound_matches_the_episode_curvature(cfg, robot):
+@pytest.mark.parametrize("f_rows", [False, True])
+def test_cramer_rao_bound_matches_the_episode_curvature(cfg, robot, f_rows):
     """The sweep's Cramer-Rao bound (pinocchio maps, finite differences on the surface)
     equals the one read from the isolator's own Gauss-Newton matrix (compiled Gram
     polynomials) on a noise-free episode of one fixed point and force: with W =
     diag(1 / residual_sigma), H / 2 sums each kept sample's Fisher information, and the
     innovations of n raw samples carry n (1 - a) / (1 + a) times one filtered sample's.
-    It also falls as 1 / sqrt(n)."""
+    It also falls as 1 / sqrt(n). With the f_ext_t rows in the episode (f_rows) both
+    count them, and the bound is lower."""
     from spacebot.runner.sweeps import isolation_crb
-    p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), thrust_sigma=0.0)
+    p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), thrust_sigma=0.0,
+                            force_sigma=np.array([2.0, 2.5, 3.0]) if f_rows else None)
     iso = Isolator(robot, p)
     q = robot.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.3, -0.5, 0.2, 1.1, -0.4, 0.6, 0.1]),
                             np.zeros(robot.idx_q_gimbal.size) if robot.idx_q_gimbal.size else None)
@@ -252,7 +266,7 @@ def test_cramer_rao_bound_matches_the_episode_curvature(cfg, robot):
         iso.links.index(link), 0]
     r = iso.force_map(q, link, p_l) @ f
     for k in range(41):                      # 0.2 s at 200 Hz: one sample kept every 25 ms
-        iso.isolate(q, r[:3], r[3:], t_ns=k * 5_000_000)
+        iso.isolate(q, r[:3], r[3:], t_ns=k * 5_000_000, f_ext_t=f)       # (f_ext_t = f, eq. 12)
     n_kept = iso._ep.count
     P = np.tile(p_l, (len(iso.links), 1, 1))
     _, _, _, H = iso._episode_eval(P, derivatives=True)
@@ -260,9 +274,14 @@ def test_cramer_rao_bound_matches_the_episode_curvature(cfg, robot):
     n = 50
     info = H[iso.links.index(link), 0] / 2 / n_kept * n * (1 - a) / (1 + a)
     crb_gn = float(np.sqrt(np.trace(np.linalg.inv(info))))
-    crb = isolation_crb(iso, q, link, p_l, f, n, np.full(3 + robot.n_arm, a))
+    rows = iso.ep_rows.size
+    crb = isolation_crb(iso, q, link, p_l, f, n, np.full(rows, a))
     assert crb == pytest.approx(crb_gn, rel=1e-4)
-    assert isolation_crb(iso, q, link, p_l, f, 4 * n, np.full(3 + robot.n_arm, a)) == pytest.approx(crb / 2, rel=1e-9)
+    assert isolation_crb(iso, q, link, p_l, f, 4 * n, np.full(rows, a)) == pytest.approx(crb / 2, rel=1e-9)
+    if f_rows:
+        assert rows == 3 + 3 + robot.n_arm
+        without = Isolator(robot, dataclasses.replace(p, force_sigma=None))
+        assert crb < isolation_crb(without, q, link, p_l, f, n, np.full(3 + robot.n_arm, a))
 
 
 @pytest.mark.parametrize("lagged", [True, False])
@@ -305,10 +324,12 @@ def test_lagged_maps_follow_the_observer_filter(cfg, robot):
     """The lagged maps are eq. (21)'s filter applied to the maps: a constant map passes
     unchanged (unit DC gain), a step of the map is approached as 1 - exp(-K t) (the
     residual's own response to a step of the force), and over an input gap longer than
-    the observer's max_gap they only decay by exp(-K gap), as the residual does."""
+    the observer's max_gap they only decay by exp(-K gap), as the residual does. Each
+    episode row by its own gain (K_f for f_ext_t's rows when they are fitted)."""
     p = IsolatorParams.from_config(cfg, robot.n_arm)
     iso = Isolator(robot, p)
-    L, m = len(iso.links), iso.rows.size
+    L, m = len(iso.links), iso.ep_rows.size
+    assert iso.nf == 3 and iso.ep_gain[0] == cfg.section("observer").float("gain_f")
     rng = np.random.default_rng(3)
     A, B = rng.normal(size=(L, m, 3)), rng.normal(size=(L, m, 3))
     tick = 5_000_000
@@ -316,7 +337,7 @@ def test_lagged_maps_follow_the_observer_filter(cfg, robot):
         Lf, Lm = iso._lagged_maps(k * tick, A, B)
         np.testing.assert_allclose(Lf, A, rtol=1e-12)
         np.testing.assert_allclose(Lm, B, rtol=1e-12)
-    K = p.residual_gain[None, :, None]
+    K = np.r_[[p.force_gain] * iso.nf, p.residual_gain][None, :, None]
     A2 = A + 1.0
     for j in range(1, 41):                  # a step of the map at the 5th tick
         Lf, _ = iso._lagged_maps((4 + j) * tick, A2, B)

@@ -263,17 +263,19 @@ def residual_msg(r: ResidualSample, thresholds) -> Residual:
     return m
 
 
-def residual_from_msg(m: Residual, n: int | None = None) -> ResidualSample:
+def residual_from_msg(m: Residual, n: int | None = None, f_ext_t: bool = False) -> ResidualSample:
     """ResidualSample of a Residual message; with ``n`` (arm joints) the residuals that
-    the isolator and the mode switcher use are checked: 3 and n finite values
-    (ValueError naming the field)."""
+    the isolator and the mode switcher use are checked: 3 and n finite values, and 3
+    finite f_ext_t values too when ``f_ext_t`` (an isolator that fits them) (ValueError
+    naming the field)."""
     det = time_ns(m.detection_time) if m.alarm_active else None
-    m_c, tau = np.asarray(m.m_ext_c, float), np.asarray(m.tau_ext_star, float)
+    m_c, tau, f_t = (np.asarray(x, float) for x in (m.m_ext_c, m.tau_ext_star, m.f_ext_t))
     if n is not None:
-        for name, a, size in (("m_ext_c", m_c, 3), ("tau_ext_star", tau, n)):
+        checks = (("m_ext_c", m_c, 3), ("tau_ext_star", tau, n)) + ((("f_ext_t", f_t, 3),) if f_ext_t else ())
+        for name, a, size in checks:
             if a.shape != (size,) or not np.all(np.isfinite(a)):
                 raise ValueError(f"Residual.{name}: expected {size} finite values, got {a.tolist()}")
-    return ResidualSample(time_ns(m.header.stamp), m_c, tau, np.asarray(m.f_ext_t, float),
+    return ResidualSample(time_ns(m.header.stamp), m_c, tau, f_t,
                           np.asarray(m.exceeded, bool), bool(m.alarm_active), bool(m.alarm_changed), det)
 
 

@@ -31,7 +31,8 @@ class IsolatorNode(SpacebotNode):
         try:
             js = convert.joints_from_msg(m["/sensors/joint_states"], self.robot.n_arm)
             vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.robot.vscmg.count)
-            res = convert.residual_from_msg(m["/observer/residual"], self.robot.n_arm)
+            res = convert.residual_from_msg(m["/observer/residual"], self.robot.n_arm,
+                                            f_ext_t=self.stage.core.nf > 0)
             quat_tb = convert.finite(convert.quat(m["/estimation/attitude"].quaternion), "attitude")
             p_bt = convert.finite(convert.vec(m["/estimation/target_position"].point), "target_position")
         except ValueError as exc:      # no estimate this tick (the episode is kept)

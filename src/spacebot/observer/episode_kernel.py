@@ -433,21 +433,26 @@ def _neg_cross_e(j, v):
 
 
 @njit(cache=True)
-def whitening(sigma, thrust_sigma, D, p_bc, Jv_arm):
+def whitening(sigma, thrust_sigma, D, p_bc, Jv_arm, R_tb, nf):
     """W = L^-1 with L L^T = Sigma = diag(sigma^2) + thrust_sigma^2 G G^T (``Isolator.
-    _whitening``): G (3 + n, N_thr) = [D_m - [p_bc]^ D_f; -Jv_arm^T D_f] from the thrusters'
-    unit wrenches D (6, N_thr) about B, the CoM offset p_bc (3,) and the arm's CoM
-    Jacobian Jv_arm (3, n). Cholesky and the triangular inverse by hand (m <= ~20)."""
+    _whitening``) for the residual rows [f_ext_t (nf = 3, T) or none (nf = 0); m_ext_c;
+    tau*]: G (nf + 3 + n, N_thr) = [R_tb D_f; D_m - [p_bc]^ D_f; -Jv_arm^T D_f] from the
+    thrusters' unit wrenches D (6, N_thr) about B, the CoM offset p_bc (3,), the attitude
+    R_tb and the arm's CoM Jacobian Jv_arm (3, n). Cholesky and the triangular inverse
+    by hand (m <= ~20)."""
     n = Jv_arm.shape[1]
-    m, nt = 3 + n, D.shape[1]
+    m, nt = nf + 3 + n, D.shape[1]
     G = np.empty((m, nt))
     for t in range(nt):
         f0, f1, f2 = D[0, t], D[1, t], D[2, t]
-        G[0, t] = D[3, t] - (p_bc[1] * f2 - p_bc[2] * f1)
-        G[1, t] = D[4, t] - (p_bc[2] * f0 - p_bc[0] * f2)
-        G[2, t] = D[5, t] - (p_bc[0] * f1 - p_bc[1] * f0)
+        if nf:
+            for i in range(3):
+                G[i, t] = R_tb[i, 0] * f0 + R_tb[i, 1] * f1 + R_tb[i, 2] * f2
+        G[nf, t] = D[3, t] - (p_bc[1] * f2 - p_bc[2] * f1)
+        G[nf + 1, t] = D[4, t] - (p_bc[2] * f0 - p_bc[0] * f2)
+        G[nf + 2, t] = D[5, t] - (p_bc[0] * f1 - p_bc[1] * f0)
         for j in range(n):
-            G[3 + j, t] = -(Jv_arm[0, j] * f0 + Jv_arm[1, j] * f1 + Jv_arm[2, j] * f2)
+            G[nf + 3 + j, t] = -(Jv_arm[0, j] * f0 + Jv_arm[1, j] * f1 + Jv_arm[2, j] * f2)
     S = np.empty((m, m))
     ts2 = thrust_sigma * thrust_sigma
     for i in range(m):
@@ -529,7 +534,9 @@ def candidate_lines(A_os, W, r, Rs, rank_tol, kind, center, radius, hl, half):
     for l in range(L):
         hit[l] = hit[l] and f_ok[l]
         f0, f1, f2 = F[l, 0], F[l, 1], F[l, 2]
-        rw = Rs[l] @ p_ls[l]                                   # the point from the origin, T axes
+        rw = (Rs[l, 0, 0] * p_ls[l, 0] + Rs[l, 0, 1] * p_ls[l, 1] + Rs[l, 0, 2] * p_ls[l, 2],   # the point from
+              Rs[l, 1, 0] * p_ls[l, 0] + Rs[l, 1, 1] * p_ls[l, 1] + Rs[l, 1, 2] * p_ls[l, 2],   # the origin,
+              Rs[l, 2, 0] * p_ls[l, 0] + Rs[l, 2, 1] * p_ls[l, 1] + Rs[l, 2, 2] * p_ls[l, 2])   # T axes
         mc = (rw[1] * f2 - rw[2] * f1, rw[2] * f0 - rw[0] * f2, rw[0] * f1 - rw[1] * f0)
         for q in range(m):        # the force at p: f at the origin plus (p - o) x f
             e[q] = (A_os[l, q, 0] * f0 + A_os[l, q, 1] * f1 + A_os[l, q, 2] * f2
@@ -565,6 +572,6 @@ def warm_up() -> None:
     episode_sample(C, c, G.copy(), G.copy(), cm.copy(), 0, Af, Af, np.ones(4))
     episode_step(C, c, bb, G, G, cm, kind, center, radius, hl, half, np.full((L, 3), np.nan),
                  np.ascontiguousarray(P[:, 0]), np.array([1.0, 0.5]), 0.05)
-    W = whitening(np.ones(4), 0.5, np.ones((6, 2)), np.zeros(3), np.ones((3, 1)))
+    W = whitening(np.ones(4), 0.5, np.ones((6, 2)), np.zeros(3), np.ones((3, 1)), np.eye(3), 0)
     candidate_lines(np.ones((L, 4, 6)), W, np.ones(4), np.tile(np.eye(3), (L, 1, 1)), 1e-6,
                     kind, center, radius, hl, half)

@@ -68,6 +68,10 @@ class IsolatorParams:
     # given, the episode's force maps are low-passed as the residual is (Isolator._lagged_maps)
     residual_gain: np.ndarray | None = None
     max_gap: float = float("inf")  # [s] the observer's max_gap: over a longer interval its residual only decays
+    # (3,) [N] noise of f_ext_t (T) when the episode likelihood also fits it (beyond the
+    # paper, which leaves the translational residual out); None: m_ext_c and tau* only
+    force_sigma: np.ndarray | None = None
+    force_gain: float = 20.0       # K_f of eq. (20a) [1/s], for the f_ext_t rows' lag
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "IsolatorParams":
@@ -82,7 +86,10 @@ class IsolatorParams:
                    thrust_sigma=s.float("thrust_sigma", nonneg=True),
                    thruster_wrench_b=ThrusterParams.from_config(cfg).wrench_matrix(),
                    residual_gain=gain if s.bool("episode_lagged_maps") else None,
-                   max_gap=obs.float("max_gap", positive=True))
+                   max_gap=obs.float("max_gap", positive=True),
+                   force_sigma=(None if s.raw("f_ext_t_sigma") is None
+                                else s.vector("f_ext_t_sigma", 3, positive=True)),
+                   force_gain=obs.float("gain_f", positive=True))
 
     @classmethod
     def unweighted(cls, n_arm: int) -> "IsolatorParams":
@@ -235,6 +242,12 @@ class Isolator:
         self.rank_tol = self.p.rank_tol
         self.arm = robot.idx_v_arm
         self.rows = np.r_[3:6, self.arm]      # m_ext_c and tau*_ext rows of Gamma^-T tau
+        # the episode's rows: f_ext_t too when force_sigma is set (nf = 3 leading rows)
+        self.nf = 0 if self.p.force_sigma is None else 3
+        self.ep_rows = np.r_[0:3, self.rows] if self.nf else self.rows
+        self.ep_sigma = np.r_[self.p.force_sigma, self.p.residual_sigma] if self.nf else self.p.residual_sigma
+        g = self.p.residual_gain
+        self.ep_gain = None if g is None else (np.r_[[self.p.force_gain] * 3, g] if self.nf else g)
         self.surfaces = Surfaces([self.geoms[l] for l in self.links])
         self.jids = [robot.link_joint[link] for link in self.links]     # pinocchio joint of each candidate
         self._line_search = np.array(self.LINE_SEARCH, float)
@@ -251,7 +264,7 @@ class Isolator:
         self._maps = None       # (t_ns, lagged AfR, AmR, this sample's AfR, AmR): _lagged_maps
 
     def _lagged_maps(self, t_ns: int, AfR: np.ndarray, AmR: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The force maps of this sample (L, 3 + n, 3), link axes, low-passed by the
+        """The force maps of this sample (L, rows, 3), link axes, low-passed by the
         residual's own filter (eq. 21): ``M_k = a M_{k-1} + (1 - a) (M_k' + M_{k-1}') / 2``,
         ``a = exp(-K dt)`` per residual component, started at the episode's first sample.
 
@@ -271,7 +284,7 @@ class Isolator:
             return AfR, AmR
         t0, Lf, Lm, Pf, Pm = self._maps
         dt = (t_ns - t0) * 1e-9
-        a = np.exp(-self.p.residual_gain * dt)[None, :, None]
+        a = np.exp(-self.ep_gain * dt)[None, :, None]
         b = 0.0 if dt > self.p.max_gap else 0.5 * (1.0 - a)
         Lf = a * Lf + b * (AfR + Pf)
         Lm = a * Lm + b * (AmR + Pm)
@@ -290,21 +303,21 @@ class Isolator:
         f = np.linalg.solve(A_f.T @ A_f, A_f.T @ b_w)
         return f, A_f @ f - b_w
 
-    def force_map(self, q_full: np.ndarray, link: str, p_link: np.ndarray) -> np.ndarray:
+    def force_map(self, q_full: np.ndarray, link: str, p_link: np.ndarray, rows=None) -> np.ndarray:
         """Force columns (3 + n, 3) of J_tilde_p*^T (eq. 24) at a point of ``link`` given in
         its frame: the steady residual [m_ext_c; tau_ext_star] of a force f (in T) there
-        is force_map @ f."""
+        is force_map @ f (``rows``: other rows of eq. 12, e.g. ``ep_rows``)."""
         pin.computeJointJacobians(self.model, self.data, q_full)
         GiT = self.robot.gamma_inv_T(self.robot.com_terms(q_full, self.robot.mass_matrix(q_full)))
         jid = self.robot.link_joint[link]
-        return self.residual_map(jid, self.data.oMi[jid].act(np.asarray(p_link, float)), GiT)[:, 0:3]
+        return self.residual_map(jid, self.data.oMi[jid].act(np.asarray(p_link, float)), GiT, rows)[:, 0:3]
 
-    def residual_map(self, jid: int, p_world: np.ndarray, GiT: np.ndarray) -> np.ndarray:
+    def residual_map(self, jid: int, p_world: np.ndarray, GiT: np.ndarray, rows=None) -> np.ndarray:
         """J_tilde_p*^T (eq. 24): (3 + n) x 6 map of a world-aligned wrench at p_world."""
         J = pin.getJointJacobian(self.model, self.data, jid, pin.LOCAL_WORLD_ALIGNED)
         r = p_world - self.data.oMi[jid].translation
         Jp = np.vstack([J[0:3] - skew(r) @ J[3:6], J[3:6]])
-        return (GiT @ Jp.T)[self.rows]
+        return (GiT @ Jp.T)[self.rows if rows is None else rows]
 
     def _whitening(self, ct) -> np.ndarray:
         """W with W Sigma W^T = E for the residual covariance
@@ -314,11 +327,16 @@ class Isolator:
         and so enters m_ext_c as (r_i x d_i - p_bc x d_i) df_i and tau*_ext as
         -Jv_arm^T d_i df_i (eqs. 11, 72): G has one such column per thruster, a subspace
         the isolation should not trust."""
+        return self._whiten(ct, 0, self.p.residual_sigma)
+
+    def _whiten(self, ct, nf: int, sigma: np.ndarray) -> np.ndarray:
+        """_whitening for the rows [f_ext_t (nf = 3); m_ext_c; tau*] of noise ``sigma``: a
+        deviation df_i also enters f_ext_t, as R_tb d_i df_i (eq. 20a)."""
         if self.p.thrust_sigma <= 0.0 or self.p.thruster_wrench_b is None:
-            return np.diag(self.w)
-        _, p_bc, _, Jv_bar = ct
-        return whitening(self.p.residual_sigma, self.p.thrust_sigma, self._thr_D, np.ascontiguousarray(p_bc),
-                         np.ascontiguousarray(Jv_bar[:, self.arm - 6]))
+            return np.diag(1.0 / sigma)
+        _, p_bc, R_tb, Jv_bar = ct
+        return whitening(sigma, self.p.thrust_sigma, self._thr_D, np.ascontiguousarray(p_bc),
+                         np.ascontiguousarray(Jv_bar[:, self.arm - 6]), np.ascontiguousarray(R_tb), nf)
 
     # -- episode likelihood ---------------------------------------------------------
     def _episode_eval(self, P: np.ndarray, derivatives: bool = False):
@@ -361,7 +379,14 @@ class Isolator:
         return D / max(E.count, 1)
 
     def isolate(self, q_full: np.ndarray, m_ext_c: np.ndarray, tau_ext_star: np.ndarray,
-                t_ns: int | None = None) -> ContactEstimate:
+                t_ns: int | None = None, f_ext_t: np.ndarray | None = None) -> ContactEstimate:
+        """Eqs. (25)-(31) at this sample (m_ext_c, tau_ext_star: the observer's residuals)
+        and, with ``t_ns`` and ``episode_window`` > 0, the episode likelihood; f_ext_t (T)
+        is needed when ``force_sigma`` is set (its rows enter the episode only)."""
+        if self.nf and t_ns is not None and self.p.episode_window > 0.0 and (
+                f_ext_t is None or np.shape(f_ext_t) != (3,) or not np.all(np.isfinite(f_ext_t))):
+            raise ValueError(f"isolator: f_ext_t_sigma is set, so each sample needs 3 finite f_ext_t values, "
+                             f"got {None if f_ext_t is None else np.asarray(f_ext_t).tolist()}")
         robot = self.robot
         pin.computeJointJacobians(self.model, self.data, q_full)
         ct = robot.com_terms(q_full, robot.mass_matrix(q_full))
@@ -371,7 +396,8 @@ class Isolator:
         # J_tilde*^T at each joint origin (eq. 24 with r = 0), one stacked product
         Js = np.stack([pin.getJointJacobian(self.model, self.data, jid, pin.LOCAL_WORLD_ALIGNED)
                        for jid in jids])
-        A_os = GiT[self.rows] @ Js.transpose(0, 2, 1)            # (L, 3 + n, 6)
+        A_ep = GiT[self.ep_rows] @ Js.transpose(0, 2, 1)         # (L, nf + 3 + n, 6)
+        A_os = np.ascontiguousarray(A_ep[:, self.nf:])            # (L, 3 + n, 6): eqs. (24)-(30)
         Rs = np.stack([self.data.oMi[jid].rotation for jid in jids])
         # eqs. (27)-(30) for all candidates at once (compiled: episode_kernel.candidate_lines)
         W = self.W = self._whitening(ct)
@@ -384,12 +410,16 @@ class Isolator:
         best = min(cands, key=lambda k: k.delta)                  # eq. (30), per sample
         if self.p.episode_window > 0.0 and t_ns is not None:
             t = t_ns * 1e-9
+            if self.nf:
+                W_ep, r_ep = self._whiten(ct, self.nf, self.ep_sigma), np.concatenate((f_ext_t, r))
+            else:
+                W_ep, r_ep = W, r
             if self.p.residual_gain is None:
-                WA = W @ A_os
-                self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W @ r, Rs)
+                WA = W_ep @ A_ep
+                self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W_ep @ r_ep, Rs)
             else:       # the maps lagged as the residual is, in link axes
-                Lf, Lm = self._lagged_maps(t_ns, A_os[:, :, 0:3] @ Rs, A_os[:, :, 3:6] @ Rs)
-                self._ep.add(t, self.p.episode_period, W @ Lf, W @ Lm, W @ r)
+                Lf, Lm = self._lagged_maps(t_ns, A_ep[:, :, 0:3] @ Rs, A_ep[:, :, 3:6] @ Rs)
+                self._ep.add(t, self.p.episode_period, W_ep @ Lf, W_ep @ Lm, W_ep @ r_ep)
             D = self._episode_step(entries)
             if np.isfinite(D).any():       # else no link has an inward point yet: per sample
                 for i, k in enumerate(cands):          # each link at its episode point

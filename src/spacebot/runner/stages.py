@@ -100,7 +100,7 @@ class IsolatorStage:
             return ContactEstimate(False)
         self._episode_open = True
         return self.core.isolate(self.configuration(quat_tb, p_bt, q, gamma), res.m_ext_c,
-                                 res.tau_ext_star, res.t_ns)
+                                 res.tau_ext_star, res.t_ns, res.f_ext_t)
 
 
 class ModeStage:

@@ -128,10 +128,11 @@ def isolation_crb(iso, q_full: np.ndarray, link: str, p_link: np.ndarray, f_worl
     _, T = iso.surfaces.frame(np.tile(p, (len(iso.links), 1, 1)))
     t = T[iso.links.index(link), 0]            # (3, 2) unit tangents, link frame
     h = 1e-6
-    du = [(iso.force_map(q_full, link, p + h * t[:, j]) - iso.force_map(q_full, link, p - h * t[:, j])) @ f / (2 * h)
-          for j in range(2)]
-    sigma_raw = iso.p.residual_sigma * np.sqrt((1 + a) / (1 - a))
-    G = np.column_stack(du + [iso.force_map(q_full, link, p)]) / sigma_raw[:, None]
+    rows = iso.ep_rows
+    du = [(iso.force_map(q_full, link, p + h * t[:, j], rows) - iso.force_map(q_full, link, p - h * t[:, j], rows))
+          @ f / (2 * h) for j in range(2)]
+    sigma_raw = iso.ep_sigma * np.sqrt((1 + a) / (1 - a))
+    G = np.column_stack(du + [iso.force_map(q_full, link, p, rows)]) / sigma_raw[:, None]
     Gu, Gf = G[:, :2], G[:, 2:]
     info = n_samples * (Gu.T @ Gu - Gu.T @ Gf @ np.linalg.solve(Gf.T @ Gf, Gf.T @ Gu))
     return float(np.sqrt(np.trace(np.linalg.inv(info))))
@@ -152,7 +153,7 @@ def _isolation_run(args):
     t_start_ns = int(round(contact["start"] * 1e9))
     obs = sim.pipeline.observer.core.p
     n = sim.pipeline.robot.n_arm
-    a = np.exp(-np.r_[[obs.gain_m] * 3, [obs.gain_tau] * n] * sim.time.tick)
+    a = np.exp(-np.r_[[obs.gain_f] * iso.nf, [obs.gain_m] * 3, [obs.gain_tau] * n] * sim.time.tick)   # per episode row
     robot = sim.pipeline.robot
     gap, settle = {}, {}
 
