@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: 9c135dd01daed0b7081a4f06f0d61a616b284c29
+    spacebot.commit: 47033f5a4dfe89f4919b42fc0dbb115f87261062
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -106,16 +106,27 @@ rosbag2_bagfile_information:
       ignore), whitened out\n      # of the residual along the thrusters' columns
       (Isolator._whitening). Chosen by the\n      # isolation sweep (4 seeds x 50
       contacts, right link; the first three with the\n      # former m_ext_c sigma
-      of 0.006): 0: 90 %, 0.2: 92.5 %, 1.0: 94 %, 0.5: 95 % with\n      # either sigma.
-      0.5 N is ~10x the m_ext_c deviation the thrusters cause (0.36 N m\n      # modelled
-      about x against 0.03 measured): the deviation is correlated over a PWM\n   \
-      \   # period and the episode takes its samples as independent, so a smaller
-      value\n      # over-trusts m_ext_c and picks a wrong link more often (mostly
-      link1 contacts taken\n      # for link2), although it places points on link3-link6
-      closer (0.06 N, m_ext_c sigma\n      # 0.010-0.013: 92 % right link; median
-      max error per link 3-9 mm against 3-17 mm).\n      thrust_sigma: 0.5\n     \
-      \ rank_tol: 1.0e-6          # relative singular value below which eq. (25) is
-      rank deficient\n"
+      of 0.006; each +-1 contact, counted before a tie between two\n      # equally
+      frequent links was broken deterministically): 0: 90 %, 0.2: 92.5 %,\n      #
+      1.0: 94 %, 0.5: 95 % with either sigma. 0.5 N is ~10x the m_ext_c deviation
+      the\n      # thrusters cause (0.36 N m modelled about x against 0.03 measured):
+      the deviation\n      # is correlated over a PWM period and the episode takes
+      its samples as independent,\n      # so a smaller value over-trusts m_ext_c
+      and picks a wrong link more often (mostly\n      # link1 contacts taken for
+      link2), although it places points on link3-link6 closer\n      # (0.06 N, m_ext_c
+      sigma 0.010-0.013: 92 % right link; median max error per link\n      # 3-9 mm
+      against 3-17 mm).\n      thrust_sigma: 0.5\n      # Fit f_ext_t too in the episode
+      likelihood (beyond the paper, which leaves the\n      # translational residual
+      out as noisy): its noise per axis [N] (T), or null (m_ext_c\n      # and tau*
+      only). f_ext_t, from the velocity filter, is 2-3 N off the true force\n    \
+      \  # during a contact (std; 1.5-2.5 N over 50 ms: correlated by the PWM thrusters).\n\
+      \      # Isolation sweep, 4 seeds x 50 contacts, right link (pooled) / median
+      max error\n      # per seed: null 95.0 % / 28.9 10.5 14.9 9.4 mm; 2 N 94.0 %
+      / 11.2 8.7 11.9 9.0;\n      # 3 N 95.0 % / 13.0 7.9 11.9 8.7 (9.8 mm over all
+      200); 4 N 95.0 % / 14.9 8.8\n      # 12.7 7.5; 6 N 94.0 % / 17.3 8.9 13.7 8.5.
+      A lower value over-trusts f_ext_t\n      # (link1 contacts taken for the base
+      or link2).\n      f_ext_t_sigma: [3.0, 3.0, 3.0]\n      rank_tol: 1.0e-6   \
+      \       # relative singular value below which eq. (25) is rank deficient\n"
     spacebot.config.robot.yaml: "# Robot model used by every node (ROS 2 params file;
       the cores read the same file).\n/**:\n  ros__parameters:\n    robot:\n     \
       \ urdf: robot.urdf              # relative to this file's directory\n      base_link:
