@@ -63,3 +63,30 @@ def test_recorder_sigkill_loses_at_most_one_chunk_period(tmp_path):
     assert set(must) <= set(ticks), f"lost {len(set(must) - set(ticks))} of {len(must)}"
     assert topic_counts(rec)["/plant/joint_states"] == len(ticks) == len(set(ticks))
     assert ticks == sorted(ticks)
+
+
+def test_replay_into_the_recorder_loses_nothing(tmp_path):
+    """``replay`` at rate 1 (every topic of the 4 s observer-validation golden bag, ~4200
+    messages/s, best effort for the sensor streams) into a recorder process, as `spacebot
+    bench recorder` does: the new bag holds every message the replay sent, with the same
+    stamps. (The bench itself, replaying the 12 s bag, lost 0.1-2.4 s of some topics in 7
+    of 16 runs before the replay waited ``settle_s`` for the subscribers' side of
+    discovery, and none in 8 after; this test did not show that race in 19 runs without
+    the settle, so it checks the lossless path, not the race.)"""
+    from spacebot.nodes.replay import replay
+    src = Path(__file__).parent / "data" / "golden_observer_validation"
+    bag = tmp_path / "bag"
+    proc = start_node("recorder", {"bag": str(bag)}, tmp_path / "recorder.log")
+    try:
+        t0 = time.time()
+        while "recording" not in (tmp_path / "recorder.log").read_text() and time.time() - t0 < 60:
+            time.sleep(0.1)
+        sent = replay(src, rate=1.0, wait_s=60.0)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+    assert proc.returncode == 0, (tmp_path / "recorder.log").read_text()[-2000:]
+    got = topic_counts(bag)
+    assert {t: n for t, n in got.items() if n} == {t: n for t, n in sent.items() if n}
+    stamps = lambda b: sorted((t, s) for t, s, _ in read_messages(b, ["/plant/com", "/actuators/command"]))  # noqa: E731
+    assert stamps(bag) == stamps(src)

@@ -123,7 +123,7 @@ def cmd_sweep(args) -> int:
 def cmd_replay(args) -> int:
     from .nodes.replay import replay
     counts = replay(args.bag, args.topics, args.rate, args.clock, args.wait, progress=sys.stderr.isatty(),
-                    sync=args.sync)
+                    sync=args.sync, settle_s=args.settle)
     print(json.dumps({"published": counts}, indent=2))
     return 0
 
@@ -207,6 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1.0, help="speed factor of bag time (0: as fast as possible)")
     p.add_argument("--clock", action="store_true", help="also publish /clock from bag time")
     p.add_argument("--wait", type=float, default=5.0, metavar="S", help="wait this long for subscribers first")
+    p.add_argument("--settle", type=float, default=1.0, metavar="S", help="then this long for the subscribers "
+                   "to finish matching the replay's publishers (DDS discovery; samples sent before may be dropped)")
     p.add_argument("--sync", default=None, metavar="TOPIC", help="lock-step: wait for TOPIC stamped at each "
                    "instant before the next, re-sending until it comes (lossless replay into the nodes)")
     p.set_defaults(func=cmd_replay)

@@ -6,7 +6,11 @@ does not know). Pacing follows the bag's log time divided by ``rate`` (0: as fas
 possible); with ``--clock`` a rosgraph_msgs/Clock carrying the bag time is published
 before the messages of each instant, so nodes with use_sim_time follow the recording.
 Before the first message the replay waits (``--wait`` seconds at most) until every topic
-has a subscriber, so a node started just before is not missed.
+has a subscriber, so a node started just before is not missed, and then ``--settle``
+seconds more (default 1): a publisher sees a subscription before the subscriber's side
+of DDS discovery is done, and a subscriber busy matching the new endpoints dropped the
+samples that came meanwhile (without it, a recorder lost 0.1-2.4 s of some or all of its
+topics in 7 of 16 replays of the golden bag at rate 1, after the first 0.12 s).
 
 Typical use: run the observer and isolator nodes on recorded sensor streams::
 
@@ -26,7 +30,7 @@ REPLAY_QOS_DEPTH = 1000      # reliable topics: keep-last depth of the replay's 
 
 def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, clock: bool = False,
            wait_s: float = 5.0, progress: bool = False, sync: str | None = None,
-           sync_timeout: float = 0.5, timing: dict | None = None) -> dict[str, int]:
+           sync_timeout: float = 0.5, timing: dict | None = None, settle_s: float = 1.0) -> dict[str, int]:
     """Re-publish ``bag`` (module docstring). With ``sync`` (a topic the replayed nodes
     publish, e.g. /isolator/contact) the replay is lock-step like the plant: after the
     messages of one instant it waits for ``sync`` stamped at that instant, and re-sends
@@ -50,6 +54,8 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
     bag = bag_path(bag)
     if rate < 0:
         raise ValueError(f"--rate: expected >= 0, got {rate}")
+    if settle_s < 0:
+        raise ValueError(f"--settle: expected >= 0 s, got {settle_s}")
     rclpy.init()
     node = rclpy.create_node("spacebot_replay")
     counts: dict[str, int] = {}
@@ -80,6 +86,9 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
                                          qos_for(sync), raw=True)
             deadline = time.monotonic() + wait_s
             while time.monotonic() < deadline and any(p.get_subscription_count() == 0 for p in pubs.values()):
+                rclpy.spin_once(node, timeout_sec=0.05)
+            settled = time.monotonic() + settle_s        # the subscribers' side of discovery
+            while time.monotonic() < settled:
                 rclpy.spin_once(node, timeout_sec=0.05)
             total = sum(c.msgcount for c in conns)
             bar = None
