@@ -8,9 +8,10 @@ before the messages of each instant, so nodes with use_sim_time follow the recor
 Before the first message the replay waits (``--wait`` seconds at most) until every topic
 has a subscriber, so a node started just before is not missed, and then ``--settle``
 seconds more (default 1): a publisher sees a subscription before the subscriber's side
-of DDS discovery is done, and a subscriber busy matching the new endpoints dropped the
-samples that came meanwhile (without it, a recorder lost 0.1-2.4 s of some or all of its
-topics in 7 of 16 replays of the golden bag at rate 1, after the first 0.12 s).
+of DDS discovery is done, and a subscriber still matching the new endpoints can drop
+the samples that come meanwhile (without the settle, a recorder lost 0.1-2.4 s of some
+or all of its topics in 7 of 16 replays of the 12 s golden bag at rate 1, after the
+first 0.12 s, in DDS: none reached its callback; with 1 s, none in 8).
 
 Typical use: run the observer and isolator nodes on recorded sensor streams::
 
