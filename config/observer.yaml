@@ -51,6 +51,7 @@
       # per seed: null 95.0 % / 28.9 10.5 14.9 9.4 mm; 2 N 94.0 % / 11.2 8.7 11.9 9.0;
       # 3 N 95.0 % / 13.0 7.9 11.9 8.7 (9.8 mm over all 200); 4 N 95.0 % / 14.9 8.8
       # 12.7 7.5; 6 N 94.0 % / 17.3 8.9 13.7 8.5. A lower value over-trusts f_ext_t
-      # (link1 contacts taken for the base or link2).
+      # (link1 contacts taken for the base or link2). Held-out seeds 4 / 5 with 3 N:
+      # 96 % 9.9 mm / 96 % 11.4 mm (null: 92 % 8.5 mm / 92 % 13.6 mm).
       f_ext_t_sigma: [3.0, 3.0, 3.0]
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient
