@@ -174,7 +174,8 @@ def test_whitening_inverts_the_residual_covariance(iso, robot, rng):
     sig_f = np.array([2.0, 2.5, 3.0])
     G_f = np.vstack([ct[2] @ D[0:3], G])
     Sigma_f = np.diag(np.r_[sig_f, iso.p.residual_sigma] ** 2) + iso.p.thrust_sigma ** 2 * (G_f @ G_f.T)
-    W_f = iso._whiten(ct, 3, np.r_[sig_f, iso.p.residual_sigma])
+    iso_f = Isolator(robot, dataclasses.replace(iso.p, force_sigma=sig_f))
+    W_f = iso_f._whitening(ct, episode=True)
     np.testing.assert_allclose(W_f @ Sigma_f @ W_f.T, np.eye(Sigma_f.shape[0]), atol=1e-10)
 
 

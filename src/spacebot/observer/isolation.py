@@ -319,19 +319,17 @@ class Isolator:
         Jp = np.vstack([J[0:3] - skew(r) @ J[3:6], J[3:6]])
         return (GiT @ Jp.T)[self.rows if rows is None else rows]
 
-    def _whitening(self, ct) -> np.ndarray:
+    def _whitening(self, ct, episode: bool = False) -> np.ndarray:
         """W with W Sigma W^T = E for the residual covariance
         Sigma = diag(residual_sigma^2) + thrust_sigma^2 G G^T. The observer integrates the
         thrusters' commanded force and torque (Fig. 8); a deviation df_i of thruster i
         (valve delay, lag, dead zone) changes the base wrench by (d_i, r_i x d_i) df_i in B
         and so enters m_ext_c as (r_i x d_i - p_bc x d_i) df_i and tau*_ext as
         -Jv_arm^T d_i df_i (eqs. 11, 72): G has one such column per thruster, a subspace
-        the isolation should not trust."""
-        return self._whiten(ct, 0, self.p.residual_sigma)
-
-    def _whiten(self, ct, nf: int, sigma: np.ndarray) -> np.ndarray:
-        """_whitening for the rows [f_ext_t (nf = 3); m_ext_c; tau*] of noise ``sigma``: a
-        deviation df_i also enters f_ext_t, as R_tb d_i df_i (eq. 20a)."""
+        the isolation should not trust. With ``episode``, for the episode's rows
+        (``ep_rows``, noise ``ep_sigma``): with the f_ext_t rows in front, a deviation
+        also enters f_ext_t, as R_tb d_i df_i (eq. 20a)."""
+        nf, sigma = (self.nf, self.ep_sigma) if episode else (0, self.p.residual_sigma)
         if self.p.thrust_sigma <= 0.0 or self.p.thruster_wrench_b is None:
             return np.diag(1.0 / sigma)
         _, p_bc, R_tb, Jv_bar = ct
@@ -411,7 +409,7 @@ class Isolator:
         if self.p.episode_window > 0.0 and t_ns is not None:
             t = t_ns * 1e-9
             if self.nf:
-                W_ep, r_ep = self._whiten(ct, self.nf, self.ep_sigma), np.concatenate((f_ext_t, r))
+                W_ep, r_ep = self._whitening(ct, episode=True), np.concatenate((f_ext_t, r))
             else:
                 W_ep, r_ep = W, r
             if self.p.residual_gain is None:
