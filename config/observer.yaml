@@ -45,13 +45,26 @@
       thrust_sigma: 0.5
       # Fit f_ext_t too in the episode likelihood (beyond the paper, which leaves the
       # translational residual out as noisy): its noise per axis [N] (T), or null (m_ext_c
-      # and tau* only). f_ext_t, from the velocity filter, is 2-3 N off the true force
-      # during a contact (std; 1.5-2.5 N over 50 ms: correlated by the PWM thrusters).
-      # Isolation sweep, 4 seeds x 50 contacts, right link (pooled) / median max error
-      # per seed: null 95.0 % / 28.9 10.5 14.9 9.4 mm; 2 N 94.0 % / 11.2 8.7 11.9 9.0;
-      # 3 N 95.0 % / 13.0 7.9 11.9 8.7 (9.8 mm over all 200); 4 N 95.0 % / 14.9 8.8
-      # 12.7 7.5; 6 N 94.0 % / 17.3 8.9 13.7 8.5. A lower value over-trusts f_ext_t
-      # (link1 contacts taken for the base or link2). Held-out seeds 4 / 5 with 3 N:
-      # 96 % 9.9 mm / 96 % 11.4 mm (null: 92 % 8.5 mm / 92 % 13.6 mm).
-      f_ext_t_sigma: [3.0, 3.0, 3.0]
+      # and tau* only). What its rows hold, f_ext_t_rows:
+      #   period_mean: the mean external force over each whole thruster PWM period that
+      #     holds no camera update, recovered exactly from the residual stream
+      #     (isolation._PeriodMeans), times the residual's rise since the onset. Over a
+      #     period the thrusters' PWM deviation cancels (0.01-0.2 N, sensor noise off);
+      #     between camera updates the velocity filter dead-reckons on the accelerometer:
+      #     the mean is 0.15-0.8 N off the true force (RMS per axis over 8 sweep contacts;
+      #     mostly a bias, the accelerometer's, not yet estimated), against 1.3-3.6 N for
+      #     one filtered sample. f_ext_t_sigma is then that mean's noise. Needs
+      #     episode_period <= actuators.thrusters.pwm_period. Isolation sweep, seeds 0-3
+      #     x 50 contacts, right link / median max error per seed (pooled over the 200):
+      #     0.5 N: 98 98 100 94 % / 9.1 8.6 8.7 7.0 mm (97.5 %, 7.9 mm);
+      #     0.75 N: 98 98 100 94 % / 9.7 7.1 9.8 6.2 mm (97.5 %, 7.5 mm);
+      #     1 N: 98 96 100 94 % / 7.2 6.6 10.0 6.4 mm (97.0 %, 7.3 mm).
+      #     Held-out seeds 4 / 5 with 0.75 N: 96 % 6.9 mm / 98 % 8.6 mm. All wrong links
+      #     are at the likelihood limit (seed 3's third, contact 9, link1 taken for link2:
+      #     likelihood gap +0.36, the data favour link2).
+      #   filtered: each filtered residual sample, lagged like the others (session 10;
+      #     3 N then: seeds 0-3 95.0 % pooled, median 13.0 7.9 11.9 8.7 mm). A lower value
+      #     over-trusts f_ext_t there (link1 contacts taken for the base or link2).
+      f_ext_t_sigma: [0.75, 0.75, 0.75]
+      f_ext_t_rows: period_mean
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient

@@ -102,3 +102,18 @@ def test_scenario_errors(doc, key):
     with pytest.raises(ConfigError) as e:
         parse_scenario(doc, "s.yaml", link_names=links)
     assert _one_line(e).startswith(f"s.yaml: {key}:")
+
+
+def test_period_mean_f_rows_need_a_short_episode_period(tmp_path):
+    """f_ext_t_rows: period_mean keeps one PWM-period mean per kept episode sample, so a
+    kept sample spanning more than a PWM period would lose some: refused, naming the key."""
+    from spacebot.observer.isolation import IsolatorParams
+    d = _copy_config(tmp_path)
+    _edit(d / "observer.yaml", lambda p: p["isolator"].update(f_ext_t_rows="period_mean", episode_period=0.06))
+    with pytest.raises(ConfigError) as e:
+        IsolatorParams.from_config(Config(d), 7)
+    assert "isolator.episode_period" in _one_line(e) and "pwm_period" in str(e.value)
+    _edit(d / "observer.yaml", lambda p: p["isolator"].update(f_ext_t_rows="mean", episode_period=0.025))
+    with pytest.raises(ConfigError) as e:
+        IsolatorParams.from_config(Config(d), 7)
+    assert "isolator.f_ext_t_rows" in _one_line(e) and "period_mean" in str(e.value)

@@ -174,7 +174,7 @@ def test_whitening_inverts_the_residual_covariance(iso, robot, rng):
     sig_f = np.array([2.0, 2.5, 3.0])
     G_f = np.vstack([ct[2] @ D[0:3], G])
     Sigma_f = np.diag(np.r_[sig_f, iso.p.residual_sigma] ** 2) + iso.p.thrust_sigma ** 2 * (G_f @ G_f.T)
-    iso_f = Isolator(robot, dataclasses.replace(iso.p, force_sigma=sig_f))
+    iso_f = Isolator(robot, dataclasses.replace(iso.p, force_sigma=sig_f, force_rows="filtered"))
     W_f = iso_f._whitening(ct, episode=True)
     np.testing.assert_allclose(W_f @ Sigma_f @ W_f.T, np.eye(Sigma_f.shape[0]), atol=1e-10)
 
@@ -217,12 +217,12 @@ def test_candidate_lines_match_eqs_25_to_30(iso, robot, rng):
     ("link1", [0.0, 0.04, 0.12], [3.0, -6.0, 1.5]),             # inward, tangential and axial parts
     ("link2", [-0.04, 0.0, 0.05], [7.0, 2.0, -1.0]),
 ])
-@pytest.mark.parametrize("f_rows", [False, True])
+@pytest.mark.parametrize("f_rows", [None, "filtered", "period_mean"])
 def test_proximal_contacts_without_noise(cfg, link, point, force, f_rows):
     """Noise and non-idealities off, hold: a contact on the base or the first arm links
     (short lever arms; the paper's per-sample choice has only its line of action) is
-    isolated on the right link within 2 mm once 0.25 s of evidence is in, with and
-    without the f_ext_t rows in the episode likelihood."""
+    isolated on the right link within 2 mm once 0.25 s of evidence is in, without the
+    f_ext_t rows in the episode likelihood and with either kind of them."""
     sc = dataclasses.replace(load_scenario(REPO / "config/scenarios/observer_validation.yaml"),
                              noise=False, actuator_nonidealities=False, duration=2.2)
     c0 = sc.applied_forces[0]
@@ -231,7 +231,7 @@ def test_proximal_contacts_without_noise(cfg, link, point, force, f_rows):
     sim = Simulation(cfg, sc)
     core = sim.pipeline.isolator.core
     sim.pipeline.isolator.core = Isolator(core.robot, dataclasses.replace(
-        core.p, force_sigma=np.full(3, 2.0) if f_rows else None))
+        core.p, force_sigma=np.full(3, 2.0) if f_rows else None, force_rows=f_rows or "filtered"))
     sim.keep_outputs = True
     sim.run()
     robot = sim.pipeline.robot
@@ -246,6 +246,17 @@ def test_proximal_contacts_without_noise(cfg, link, point, force, f_rows):
     assert n_checked > 100
 
 
+def _link3_push(robot, iso):
+    """A fixed configuration and a 10 N push on link3's surface: (q, link, p_link, f)."""
+    q = robot.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.3, -0.5, 0.2, 1.1, -0.4, 0.6, 0.1]),
+                            np.zeros(robot.idx_q_gimbal.size) if robot.idx_q_gimbal.size else None)
+    link, f = "link3", np.array([4.0, -9.0, 3.0])
+    geo = link_geometries(robot)[link]
+    p_l = iso.surfaces.project(np.tile(geo.center + np.array([geo.radius, 0.0, 0.02]), (len(iso.links), 1, 1)))[
+        iso.links.index(link), 0]
+    return q, link, p_l, f
+
+
 @pytest.mark.parametrize("f_rows", [False, True])
 def test_cramer_rao_bound_matches_the_episode_curvature(cfg, robot, f_rows):
     """The sweep's Cramer-Rao bound (pinocchio maps, finite differences on the surface)
@@ -257,14 +268,9 @@ def test_cramer_rao_bound_matches_the_episode_curvature(cfg, robot, f_rows):
     count them, and the bound is lower."""
     from spacebot.runner.sweeps import isolation_crb
     p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), thrust_sigma=0.0,
-                            force_sigma=np.array([2.0, 2.5, 3.0]) if f_rows else None)
+                            force_sigma=np.array([2.0, 2.5, 3.0]) if f_rows else None, force_rows="filtered")
     iso = Isolator(robot, p)
-    q = robot.configuration(np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]), np.array([0.3, -0.5, 0.2, 1.1, -0.4, 0.6, 0.1]),
-                            np.zeros(robot.idx_q_gimbal.size) if robot.idx_q_gimbal.size else None)
-    link, f = "link3", np.array([4.0, -9.0, 3.0])
-    geo = link_geometries(robot)[link]
-    p_l = iso.surfaces.project(np.tile(geo.center + np.array([geo.radius, 0.0, 0.02]), (len(iso.links), 1, 1)))[
-        iso.links.index(link), 0]
+    q, link, p_l, f = _link3_push(robot, iso)
     r = iso.force_map(q, link, p_l) @ f
     for k in range(41):                      # 0.2 s at 200 Hz: one sample kept every 25 ms
         iso.isolate(q, r[:3], r[3:], t_ns=k * 5_000_000, f_ext_t=f)       # (f_ext_t = f, eq. 12)
@@ -283,6 +289,66 @@ def test_cramer_rao_bound_matches_the_episode_curvature(cfg, robot, f_rows):
         assert rows == 3 + 3 + robot.n_arm
         without = Isolator(robot, dataclasses.replace(p, force_sigma=None))
         assert crb < isolation_crb(without, q, link, p_l, f, n, np.full(3 + robot.n_arm, a))
+
+
+def test_cramer_rao_bound_with_period_means(cfg, robot):
+    """With f_ext_t_rows: period_mean the bound counts the PWM-period means as direct
+    measurements of the force: none gives the bound without f_ext_t; each adds
+    diag(1 / force_sigma^2) to the force information, so the bound falls with their
+    number, towards the bound of a known force."""
+    from spacebot.runner.sweeps import isolation_crb
+    p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), thrust_sigma=0.0,
+                            force_sigma=np.full(3, 0.75), force_rows="period_mean")
+    iso = Isolator(robot, p)
+    without = Isolator(robot, dataclasses.replace(p, force_sigma=None))
+    assert iso.nf == 3 and iso.nf_lagged == 0
+    q, link, p_l, f = _link3_push(robot, iso)
+    a = np.full(3 + robot.n_arm, np.exp(-20.0 * 0.005))
+    n = 50
+    b0 = isolation_crb(without, q, link, p_l, f, n, a)
+    bs = [isolation_crb(iso, q, link, p_l, f, n, a, k) for k in (0, 1, 5, 25, 10**9)]
+    assert bs[0] == pytest.approx(b0, rel=1e-12)
+    assert all(x > y for x, y in zip(bs, bs[1:]))
+    # a known force: the information of u alone
+    h = 1e-6
+    _, T = iso.surfaces.frame(np.tile(p_l, (len(iso.links), 1, 1)))
+    t = T[iso.links.index(link), 0]
+    sig = iso.p.residual_sigma * np.sqrt((1 + a) / (1 - a))
+    Gu = np.column_stack([(iso.force_map(q, link, p_l + h * t[:, j]) - iso.force_map(q, link, p_l - h * t[:, j])) @ f
+                          / (2 * h) for j in range(2)]) / sig[:, None]
+    assert bs[-1] == pytest.approx(float(np.sqrt(np.trace(np.linalg.inv(n * Gu.T @ Gu)))), rel=1e-5)
+
+
+def test_period_means_recover_the_mean_force(cfg, rng):
+    """_PeriodMeans inverts the observer's exact filter (eq. 21), each component by its
+    own gain: fed r_k = a r_{k-1} + (1 - a) x_k, it returns at each PWM start the mean of
+    x over the period just ended (ticks j N + 1 .. j N + N), exactly, except for a period
+    holding a camera tick (TimeParams.is_slow_sample: its velocity update steps f_ext_t)
+    or a missing tick."""
+    from spacebot.observer.isolation import _PeriodMeans
+    from spacebot.timing import TimeParams
+    tp = TimeParams.from_config(cfg)
+    N = 10
+    gain = np.array([20.0, 20.0, 20.0, 15.0, 30.0])
+    pm = _PeriodMeans(gain, tp, N)
+    a = np.exp(-gain * tp.tick)
+    x = rng.normal(scale=3.0, size=(301, 5)) + np.array([5.0, -2.0, 1.0, 0.5, -0.3])
+    r = np.zeros(5)
+    got = {}
+    for k in range(1, 301):
+        r = a * r + (1.0 - a) * x[k]
+        if k == 105:
+            continue                       # a dropped sample
+        out = pm.add(k * tp.tick_ns, r)
+        if out is not None:
+            assert k % N == 0
+            got[k // N - 1] = out
+    slow = [j for j in range(30) if any(tp.is_slow_sample(k) for k in range(j * N + 1, j * N + N + 1))]
+    assert slow == [6, 13, 19, 26]
+    expected = set(range(1, 30)) - set(slow) - {10}          # period 0 has no tick before its first
+    assert set(got) == expected
+    for j in expected:
+        np.testing.assert_allclose(got[j], x[j * N + 1:j * N + N + 1].mean(axis=0), rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize("lagged", [True, False])
@@ -326,8 +392,10 @@ def test_lagged_maps_follow_the_observer_filter(cfg, robot):
     unchanged (unit DC gain), a step of the map is approached as 1 - exp(-K t) (the
     residual's own response to a step of the force), and over an input gap longer than
     the observer's max_gap they only decay by exp(-K gap), as the residual does. Each
-    episode row by its own gain (K_f for f_ext_t's rows when they are fitted)."""
-    p = IsolatorParams.from_config(cfg, robot.n_arm)
+    episode row by its own gain (K_f for f_ext_t's rows when they are fitted as filtered
+    samples; as PWM-period means they are not lagged, and only the 3 + n others are)."""
+    p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), force_rows="filtered")
+    assert Isolator(robot, dataclasses.replace(p, force_rows="period_mean")).ep_gain.size == 3 + robot.n_arm
     iso = Isolator(robot, p)
     L, m = len(iso.links), iso.ep_rows.size
     assert iso.nf == 3 and iso.ep_gain[0] == cfg.section("observer").float("gain_f")

@@ -40,6 +40,12 @@ The residual is the external force low-passed by eq. (21), so each sample's mode
 the force map low-passed the same way (``episode_lagged_maps``, see
 :meth:`Isolator._lagged_maps`): with the current map instead, a robot that moves during
 the contact biases the point (7.5 mm -> 0.4 mm on a noise-free 18 N link-5 push).
+
+The episode can also fit f_ext_t (``f_ext_t_sigma``; the paper leaves it out as noisy),
+which pins the force that m_ext_c and tau* alone can only trade against the lever arm:
+either each filtered sample (``f_ext_t_rows: filtered``) or, the default, its mean over
+each whole thruster PWM period, in which the thrusters' PWM deviation cancels
+(``period_mean``, :class:`_PeriodMeans`). Per sample, eqs. (25)-(30) keep the paper's rows.
 """
 from __future__ import annotations
 
@@ -50,6 +56,7 @@ import pinocchio as pin
 
 from ..config import Config
 from ..model.robot import RobotModel, skew
+from ..timing import TimeParams
 from .contact import ContactEstimate  # noqa: F401  (the isolator's output; light module for its users)
 from .episode_kernel import (candidate_lines, episode_cost, episode_derivatives, episode_sample,
                              episode_step, surface_entry, surface_frame, surface_project, warm_up,
@@ -72,24 +79,39 @@ class IsolatorParams:
     # paper, which leaves the translational residual out); None: m_ext_c and tau* only
     force_sigma: np.ndarray | None = None
     force_gain: float = 20.0       # K_f of eq. (20a) [1/s], for the f_ext_t rows' lag
+    # What the f_ext_t rows hold: "filtered" (the residual sample, noise force_sigma) or
+    # "period_mean" (the mean external force over each whole PWM period free of a camera
+    # update, recovered from the residual stream; noise force_sigma): _PeriodMeans
+    force_rows: str = "filtered"
+    pwm_ticks: int = 10            # control ticks per thruster PWM period (period_mean)
+    time: TimeParams | None = None  # the suite's time scheme (period_mean: tick, camera ticks)
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "IsolatorParams":
         from ..plant.thrusters import ThrusterParams
         s = cfg.section("isolator")
         obs = cfg.section("observer")
+        time = TimeParams.from_config(cfg)
+        thr = ThrusterParams.from_config(cfg)
+        pwm_ticks = int(round(thr.pwm_period * time.control_rate))
+        if (s.str("f_ext_t_rows", choices=("filtered", "period_mean")) == "period_mean"
+                and s.float("episode_period", positive=True) > thr.pwm_period + 1e-12):
+            raise s.error("episode_period", "must not exceed actuators.thrusters.pwm_period with "
+                                            "f_ext_t_rows: period_mean (one period mean per kept sample)")
         gain = np.r_[[obs.float("gain_m", positive=True)] * 3, [obs.float("gain_tau", positive=True)] * n_arm]
         return cls(residual_sigma=s.vector("residual_sigma", 3 + n_arm, positive=True),
                    rank_tol=s.float("rank_tol", positive=True),
                    episode_window=s.float("episode_window", nonneg=True),
                    episode_period=s.float("episode_period", positive=True),
                    thrust_sigma=s.float("thrust_sigma", nonneg=True),
-                   thruster_wrench_b=ThrusterParams.from_config(cfg).wrench_matrix(),
+                   thruster_wrench_b=thr.wrench_matrix(),
                    residual_gain=gain if s.bool("episode_lagged_maps") else None,
                    max_gap=obs.float("max_gap", positive=True),
                    force_sigma=(None if s.raw("f_ext_t_sigma") is None
                                 else s.vector("f_ext_t_sigma", 3, positive=True)),
-                   force_gain=obs.float("gain_f", positive=True))
+                   force_gain=obs.float("gain_f", positive=True),
+                   force_rows=s.str("f_ext_t_rows", choices=("filtered", "period_mean")),
+                   pwm_ticks=pwm_ticks, time=time)
 
     @classmethod
     def unweighted(cls, n_arm: int) -> "IsolatorParams":
@@ -192,11 +214,15 @@ class _Episode:
         self.t_commit = -np.inf     # time of the last committed sample [s]
         self.slot = -1              # slot of the newest sample
 
+    def starts_sample(self, t: float, period: float) -> bool:
+        """Whether a sample added at ``t`` opens a new kept sample (else it replaces the newest)."""
+        return t - self.t_commit >= period - 1e-9 or self.slot < 0
+
     def add(self, t: float, period: float, Af, Am, b, R=None) -> None:
         """Store a sample (Af, Am (L, m, 3), b (m,), R (L, 3, 3); R None: Af, Am are
         already in link axes); it is kept (committed) when ``period`` has passed since the
         last kept one, otherwise it only stands in as the newest sample until the next."""
-        if t - self.t_commit >= period - 1e-9 or self.slot < 0:
+        if self.starts_sample(t, period):
             self.slot = self.next
             self.next = (self.next + 1) % self.t.size
             self.t_commit = t
@@ -209,6 +235,62 @@ class _Episode:
     def count(self) -> int:
         """Samples held (the ring keeps the last n_max: the evidence window)."""
         return int(np.isfinite(self.t).sum())
+
+
+class _PeriodMeans:
+    """The mean external force over each whole thruster PWM period, from f_ext_t (beyond
+    the paper).
+
+    The translational residual (eq. 20a) is fed the thrusters' commanded force, and their
+    real force follows it only as PWM pulses delayed by the valves (8 ms) and smoothed by
+    their lag: per sample f_ext_t is 1.3-3.6 N off the true force during the isolation
+    sweep's contacts. Over a whole PWM period the allocator gives the commanded impulse
+    (its lag compensation), so the period's mean of the residual's innovation cancels the
+    deviation (0.01-0.2 N off with sensor noise off). What remains is the velocity
+    estimate's error: small while the filter dead-reckons on the accelerometer (0.15-0.8
+    N RMS per axis with noise, mostly a bias: the accelerometer's, not yet estimated),
+    but a camera update (3 Hz) steps v_b by ~1 mm/s, 1-5 N over a period for a 150 kg
+    base, so a period holding a camera tick (TimeParams.is_slow_sample) is dropped. The
+    innovation is recovered exactly from the residual stream, as the observer's filter is
+    exact (eq. 21): ``x_k = (r_k - a r_{k-1}) / (1 - a)``, ``a = exp(-K dt)``; a period
+    whose ticks are not all consecutive (dropped or repeated samples) is dropped too.
+    Any stack of residual components can be fed, each with its gain K (the isolator also
+    takes m_ext_c and tau* along, for the residual's rise: Isolator._add_with_period_mean).
+
+    Tick k's innovation is the mean over (t_{k-1}, t_k]; period j (started at tick j N
+    by the allocator, N = ``pwm_ticks``) holds ticks j N + 1 .. j N + N."""
+
+    def __init__(self, gain, time: TimeParams, pwm_ticks: int):
+        self.time, self.n = time, int(pwm_ticks)
+        self.a = np.exp(-np.asarray(gain, float) * time.tick)   # per component
+        self.prev: tuple[int, np.ndarray] | None = None     # (tick, r) of the last sample
+        self.period = None             # PWM period being summed
+        self.sum = np.zeros(self.a.shape)
+        self.count = 0
+        self.clean = False
+
+    def add(self, t_ns: int, r_f: np.ndarray) -> np.ndarray | None:
+        """Feed one residual sample (f_ext_t, T frame [N], or any stack of residual
+        components filtered by ``gain``); returns the period's mean innovation (the mean
+        external force [N], T) when this sample completes a clean period, else None."""
+        tick_ns = self.time.tick_ns
+        k, rem = divmod(int(t_ns), tick_ns)
+        prev, self.prev = self.prev, (k, np.asarray(r_f, float))
+        if rem or prev is None or k != prev[0] + 1:
+            self.period = None            # not the next tick: the period in progress is lost
+            return None
+        x = (self.prev[1] - self.a * prev[1]) / (1.0 - self.a)
+        j = (k - 1) // self.n
+        if j != self.period:
+            self.period, self.count, self.clean = j, 0, True
+            self.sum = np.zeros(self.a.shape)
+        self.sum += x
+        self.count += 1
+        if self.time.is_slow_sample(k):
+            self.clean = False
+        if k % self.n == 0 and self.clean and self.count == self.n:
+            return self.sum / self.n
+        return None
 
 
 @dataclass
@@ -246,8 +328,15 @@ class Isolator:
         self.nf = 0 if self.p.force_sigma is None else 3
         self.ep_rows = np.r_[0:3, self.rows] if self.nf else self.rows
         self.ep_sigma = np.r_[self.p.force_sigma, self.p.residual_sigma] if self.nf else self.p.residual_sigma
+        # f_ext_t rows as PWM-period means (_PeriodMeans): whitened on their own, and the
+        # residual's filter (the lagged maps) only applies to the m_ext_c and tau* rows
+        self.period_means = bool(self.nf) and self.p.force_rows == "period_mean"
+        if self.period_means and self.p.time is None:
+            raise ValueError("isolator: f_ext_t_rows period_mean needs the time scheme (IsolatorParams.time)")
+        self.nf_lagged = 0 if self.period_means else self.nf      # f rows low-passed with the others
         g = self.p.residual_gain
-        self.ep_gain = None if g is None else (np.r_[[self.p.force_gain] * 3, g] if self.nf else g)
+        self._rise_gain = float(np.min(g) if g is not None else self.p.force_gain)   # slowest residual filter [1/s]
+        self.ep_gain = None if g is None else (np.r_[[self.p.force_gain] * 3, g] if self.nf_lagged else g)
         self.surfaces = Surfaces([self.geoms[l] for l in self.links])
         self.jids = [robot.link_joint[link] for link in self.links]     # pinocchio joint of each candidate
         self._line_search = np.array(self.LINE_SEARCH, float)
@@ -262,6 +351,15 @@ class Isolator:
         self._ep = _Episode(len(self.links), self._n_max)
         self._points = np.full((len(self.links), 3), np.nan)     # per link, link frame [m]
         self._maps = None       # (t_ns, lagged AfR, AmR, this sample's AfR, AmR): _lagged_maps
+        if self.period_means:      # (f_ext_t, then m_ext_c and tau*: for the rise, below)
+            g = self.p.residual_gain
+            self._pm = _PeriodMeans(np.r_[[self.p.force_gain] * self.nf,
+                                          g if g is not None else [self.p.force_gain] * self.rows.size],
+                                    self.p.time, self.p.pwm_ticks)
+        self._rise_0 = None     # the residual's rise at the episode's first sample (period_mean)
+        self._f_rows = None     # period_mean: the f rows (Af, Am, b) of the newest kept sample
+        self._t_first = None    # time of the episode's first sample [s]
+        self.f_periods = 0      # period means in the episode so far (period_mean)
 
     def _lagged_maps(self, t_ns: int, AfR: np.ndarray, AmR: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The force maps of this sample (L, rows, 3), link axes, low-passed by the
@@ -336,6 +434,57 @@ class Isolator:
         return whitening(sigma, self.p.thrust_sigma, self._thr_D, np.ascontiguousarray(p_bc),
                          np.ascontiguousarray(Jv_bar[:, self.arm - 6]), np.ascontiguousarray(R_tb), nf)
 
+    def _add_with_period_mean(self, t_ns: int, A_ep: np.ndarray, Rs: np.ndarray, W: np.ndarray,
+                              r: np.ndarray, f_ext_t: np.ndarray) -> None:
+        """Add this tick's sample to the episode with f_ext_t_rows: period_mean. The m_ext_c
+        and tau* rows are as without f_ext_t (whitened by W, maps lagged); the f rows hold
+        the PWM-period mean of _PeriodMeans times the residual's rise since the onset
+        (below), whitened by 1 / force_sigma (independent of the others: in a period mean
+        the thrusters' deviation has cancelled), with the maps of the tick that ended the
+        period, in the kept sample whose span (episode_period) saw the period end; in the
+        other kept samples they are zero (no information)."""
+        nf = self.nf
+        z_mean = self._pm.add(t_ns, np.concatenate((f_ext_t, r)))
+        t = t_ns * 1e-9
+        if self._t_first is None:
+            self._t_first, self._r_first = t, r.copy()
+        f_mean = None
+        if z_mean is not None:
+            f_mean = z_mean[0:nf]
+            if self._rise_0 is None:
+                # the residual's rise at the episode's first sample: its m_ext_c and tau*
+                # there against their steady value, the mean innovation of this first
+                # whole period (a step of the force: r_0 = s_0 v, x = v); whitened
+                wv = z_mean[nf:] * self.w
+                self._rise_0 = float(np.clip((self._r_first * self.w) @ wv / max(wv @ wv, 1e-300), 0.0, 1.0))
+        if self._ep.starts_sample(t, self.p.episode_period):
+            self._f_rows = None
+        Mf, Mm = A_ep[:, :, 0:3] @ Rs, A_ep[:, :, 3:6] @ Rs          # link axes
+        if f_mean is not None:
+            w_f = (1.0 / self.p.force_sigma)[None, :, None]
+            self._f_rows = (w_f * Mf[:, 0:nf], w_f * Mm[:, 0:nf], f_mean / self.p.force_sigma)
+            self.f_periods += 1
+        if self.p.residual_gain is None:
+            Lf, Lm = Mf[:, nf:], Mm[:, nf:]
+        else:
+            Lf, Lm = self._lagged_maps(t_ns, Mf[:, nf:], Mm[:, nf:])
+        L = len(self.links)
+        if self._f_rows is None:
+            Ff, Fm, bf = np.zeros((L, nf, 3)), np.zeros((L, nf, 3)), np.zeros(nf)
+        else:
+            # The m_ext_c and tau* rows fit the filtered residual with a free force per
+            # sample, which follows the filter's rise after the onset (their maps are
+            # lagged from the episode's first sample on, as if steady): for a step,
+            # r(t) = (1 - (1 - s_0) e^-K(t - t_0)) A f, s_0 the rise at the first sample
+            # t_0 (the onset is some ticks before the detection). A period mean is the raw
+            # force, so it is compared with f times that rise. Without it, 8 N measured
+            # exactly against a residual at 63 % of it pulled a noise-free base-link point
+            # 7.5 mm off.
+            Ff, Fm, bf = self._f_rows
+            bf = bf * (1.0 - (1.0 - self._rise_0) * np.exp(-self._rise_gain * (t - self._t_first)))
+        self._ep.add(t, self.p.episode_period, np.concatenate((Ff, W @ Lf), axis=1),
+                     np.concatenate((Fm, W @ Lm), axis=1), np.concatenate((bf, W @ r)))
+
     # -- episode likelihood ---------------------------------------------------------
     def _episode_eval(self, P: np.ndarray, derivatives: bool = False):
         """D_L at trial points P (L, k, 3) (link frames) over the samples of the window
@@ -408,16 +557,19 @@ class Isolator:
         best = min(cands, key=lambda k: k.delta)                  # eq. (30), per sample
         if self.p.episode_window > 0.0 and t_ns is not None:
             t = t_ns * 1e-9
-            if self.nf:
-                W_ep, r_ep = self._whitening(ct, episode=True), np.concatenate((f_ext_t, r))
+            if self.period_means:
+                self._add_with_period_mean(t_ns, A_ep, Rs, W, r, f_ext_t)
             else:
-                W_ep, r_ep = W, r
-            if self.p.residual_gain is None:
-                WA = W_ep @ A_ep
-                self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W_ep @ r_ep, Rs)
-            else:       # the maps lagged as the residual is, in link axes
-                Lf, Lm = self._lagged_maps(t_ns, A_ep[:, :, 0:3] @ Rs, A_ep[:, :, 3:6] @ Rs)
-                self._ep.add(t, self.p.episode_period, W_ep @ Lf, W_ep @ Lm, W_ep @ r_ep)
+                if self.nf:
+                    W_ep, r_ep = self._whitening(ct, episode=True), np.concatenate((f_ext_t, r))
+                else:
+                    W_ep, r_ep = W, r
+                if self.p.residual_gain is None:
+                    WA = W_ep @ A_ep
+                    self._ep.add(t, self.p.episode_period, WA[:, :, 0:3], WA[:, :, 3:6], W_ep @ r_ep, Rs)
+                else:       # the maps lagged as the residual is, in link axes
+                    Lf, Lm = self._lagged_maps(t_ns, A_ep[:, :, 0:3] @ Rs, A_ep[:, :, 3:6] @ Rs)
+                    self._ep.add(t, self.p.episode_period, W_ep @ Lf, W_ep @ Lm, W_ep @ r_ep)
             D = self._episode_step(entries)
             if np.isfinite(D).any():       # else no link has an inward point yet: per sample
                 for i, k in enumerate(cands):          # each link at its episode point

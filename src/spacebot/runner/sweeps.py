@@ -104,7 +104,7 @@ def random_contacts(n: int, seed: int, cfg: Config) -> list[dict]:
 
 
 def isolation_crb(iso, q_full: np.ndarray, link: str, p_link: np.ndarray, f_world: np.ndarray,
-                  n_samples: int, a: np.ndarray) -> float:
+                  n_samples: int, a: np.ndarray, n_periods: int = 0) -> float:
     """Cramer-Rao lower bound [m] on the RMS error of an unbiased estimate of a contact
     point on ``link``'s surface (link frame ``p_link``; force ``f_world`` in T, held)
     from ``n_samples`` 200 Hz residual samples.
@@ -122,19 +122,27 @@ def isolation_crb(iso, q_full: np.ndarray, link: str, p_link: np.ndarray, f_worl
     G = [dA f / du_1, dA f / du_2, A] / sigma_raw (u: the two surface tangents), the
     Fisher information of u with f unknown is n (G_u^T G_u - G_u^T G_f (G_f^T G_f)^-1
     G_f^T G_u); the bound is the root of the trace of its inverse. Evaluation only: it
-    uses the true configuration, point and force."""
+    uses the true configuration, point and force.
+
+    With ``iso.period_means`` (f_ext_t_rows: period_mean) the f_ext_t rows are not
+    residual samples but ``n_periods`` PWM-period means of the force itself (T), each of
+    noise ``force_sigma``: they add n_periods diag(1 / force_sigma^2) to the force block
+    of the information, and ``a`` covers the m_ext_c and tau* rows only."""
     p = np.asarray(p_link, float)
     f = np.asarray(f_world, float)
     _, T = iso.surfaces.frame(np.tile(p, (len(iso.links), 1, 1)))
     t = T[iso.links.index(link), 0]            # (3, 2) unit tangents, link frame
     h = 1e-6
-    rows = iso.ep_rows
+    k0 = iso.nf - iso.nf_lagged                # leading f rows that are period means
+    rows, sigma = iso.ep_rows[k0:], iso.ep_sigma[k0:]
     du = [(iso.force_map(q_full, link, p + h * t[:, j], rows) - iso.force_map(q_full, link, p - h * t[:, j], rows))
           @ f / (2 * h) for j in range(2)]
-    sigma_raw = iso.ep_sigma * np.sqrt((1 + a) / (1 - a))
+    sigma_raw = sigma * np.sqrt((1 + a) / (1 - a))
     G = np.column_stack(du + [iso.force_map(q_full, link, p, rows)]) / sigma_raw[:, None]
-    Gu, Gf = G[:, :2], G[:, 2:]
-    info = n_samples * (Gu.T @ Gu - Gu.T @ Gf @ np.linalg.solve(Gf.T @ Gf, Gf.T @ Gu))
+    J = n_samples * (G.T @ G)                  # Fisher information of (u1, u2, f)
+    if k0:
+        J[2:, 2:] += n_periods * np.diag(1.0 / iso.p.force_sigma ** 2)
+    info = J[:2, :2] - J[:2, 2:] @ np.linalg.solve(J[2:, 2:], J[2:, :2])
     return float(np.sqrt(np.trace(np.linalg.inv(info))))
 
 
@@ -153,7 +161,8 @@ def _isolation_run(args):
     t_start_ns = int(round(contact["start"] * 1e9))
     obs = sim.pipeline.observer.core.p
     n = sim.pipeline.robot.n_arm
-    a = np.exp(-np.r_[[obs.gain_f] * iso.nf, [obs.gain_m] * 3, [obs.gain_tau] * n] * sim.time.tick)   # per episode row
+    # the residual filter's pole per row of the per-sample likelihood (eq. 21 gains)
+    a = np.exp(-np.r_[[obs.gain_f] * iso.nf_lagged, [obs.gain_m] * 3, [obs.gain_tau] * n] * sim.time.tick)
     robot = sim.pipeline.robot
     gap, settle = {}, {}
 
@@ -173,7 +182,8 @@ def _isolation_run(args):
             settle["err"] = (float(np.linalg.norm(X.act(est.point_link) - X.act(np.asarray(contact["point"]))))
                              if est.link == contact["link"] else None)
             settle["crb"] = isolation_crb(iso, q, contact["link"], contact["point"], tr.contacts[0].force_world,
-                                          -(-(tr.t_ns - t_start_ns) // sim.time.tick_ns), a)   # innovations since the start (a partial first one counted whole: the bound errs low)
+                                          -(-(tr.t_ns - t_start_ns) // sim.time.tick_ns), a,   # innovations since the start (a partial first one counted whole: the bound errs low)
+                                          iso.f_periods)        # (period_mean: the PWM-period means the isolator had)
     sim.on_tick = watch
     m = sim.run().metrics
     return {"i": i, "link": contact["link"], "force_N": float(np.linalg.norm(contact["force"])),
