@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: 47033f5a4dfe89f4919b42fc0dbb115f87261062
+    spacebot.commit: d7a40e029f096dc94f44fb1bda8e77e68fd9384e
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -118,15 +118,29 @@ rosbag2_bagfile_information:
       against 3-17 mm).\n      thrust_sigma: 0.5\n      # Fit f_ext_t too in the episode
       likelihood (beyond the paper, which leaves the\n      # translational residual
       out as noisy): its noise per axis [N] (T), or null (m_ext_c\n      # and tau*
-      only). f_ext_t, from the velocity filter, is 2-3 N off the true force\n    \
-      \  # during a contact (std; 1.5-2.5 N over 50 ms: correlated by the PWM thrusters).\n\
-      \      # Isolation sweep, 4 seeds x 50 contacts, right link (pooled) / median
-      max error\n      # per seed: null 95.0 % / 28.9 10.5 14.9 9.4 mm; 2 N 94.0 %
-      / 11.2 8.7 11.9 9.0;\n      # 3 N 95.0 % / 13.0 7.9 11.9 8.7 (9.8 mm over all
-      200); 4 N 95.0 % / 14.9 8.8\n      # 12.7 7.5; 6 N 94.0 % / 17.3 8.9 13.7 8.5.
-      A lower value over-trusts f_ext_t\n      # (link1 contacts taken for the base
-      or link2).\n      f_ext_t_sigma: [3.0, 3.0, 3.0]\n      rank_tol: 1.0e-6   \
-      \       # relative singular value below which eq. (25) is rank deficient\n"
+      only). What its rows hold, f_ext_t_rows:\n      #   period_mean: the mean external
+      force over each whole thruster PWM period that\n      #     holds no camera
+      update, recovered exactly from the residual stream\n      #     (isolation._PeriodMeans),
+      times the residual's rise since the onset. Over a\n      #     period the thrusters'
+      PWM deviation cancels (0.01-0.2 N, sensor noise off);\n      #     between camera
+      updates the velocity filter dead-reckons on the accelerometer:\n      #    \
+      \ the mean is 0.15-0.8 N off the true force (RMS per axis over 8 sweep contacts;\n\
+      \      #     mostly a bias, the accelerometer's, not yet estimated), against
+      1.3-3.6 N for\n      #     one filtered sample. f_ext_t_sigma is then that mean's
+      noise. Needs\n      #     episode_period <= actuators.thrusters.pwm_period.
+      Isolation sweep, seeds 0-3\n      #     x 50 contacts, right link / median max
+      error per seed (pooled over the 200):\n      #     0.5 N: 98 98 100 94 % / 9.1
+      8.6 8.7 7.0 mm (97.5 %, 7.9 mm);\n      #     0.75 N: 98 98 100 94 % / 9.7 7.1
+      9.8 6.2 mm (97.5 %, 7.5 mm);\n      #     1 N: 98 96 100 94 % / 7.2 6.6 10.0
+      6.4 mm (97.0 %, 7.3 mm).\n      #     Held-out seeds 4 / 5 with 0.75 N: 96 %
+      6.9 mm / 98 % 8.6 mm. All wrong links\n      #     are at the likelihood limit
+      (seed 3's third, contact 9, link1 taken for link2:\n      #     likelihood gap
+      +0.36, the data favour link2).\n      #   filtered: each filtered residual sample,
+      lagged like the others (session 10;\n      #     3 N then: seeds 0-3 95.0 %
+      pooled, median 13.0 7.9 11.9 8.7 mm). A lower value\n      #     over-trusts
+      f_ext_t there (link1 contacts taken for the base or link2).\n      f_ext_t_sigma:
+      [0.75, 0.75, 0.75]\n      f_ext_t_rows: period_mean\n      rank_tol: 1.0e-6\
+      \          # relative singular value below which eq. (25) is rank deficient\n"
     spacebot.config.robot.yaml: "# Robot model used by every node (ROS 2 params file;
       the cores read the same file).\n/**:\n  ros__parameters:\n    robot:\n     \
       \ urdf: robot.urdf              # relative to this file's directory\n      base_link:
