@@ -117,3 +117,7 @@ def test_period_mean_f_rows_need_a_short_episode_period(tmp_path):
     with pytest.raises(ConfigError) as e:
         IsolatorParams.from_config(Config(d), 7)
     assert "isolator.f_ext_t_rows" in _one_line(e) and "period_mean" in str(e.value)
+    _edit(d / "observer.yaml", lambda p: p["isolator"].update(f_ext_t_rows="period_mean", f_ext_t_bias_window=[0.1, 0.6]))
+    with pytest.raises(ConfigError) as e:
+        IsolatorParams.from_config(Config(d), 7)
+    assert "isolator.f_ext_t_bias_window" in _one_line(e) and "start > end" in str(e.value)

@@ -351,6 +351,37 @@ def test_period_means_recover_the_mean_force(cfg, rng):
         np.testing.assert_allclose(got[j], x[j * N + 1:j * N + N + 1].mean(axis=0), rtol=1e-9, atol=1e-9)
 
 
+def test_f_ext_t_bias_is_taken_from_before_the_alarm(cfg, robot):
+    """period_mean with a bias window: f_ext_t carrying a constant bias b (the velocity
+    filter's accelerometer bias) before and during a steady push, the bias is the mean of
+    the quiet period means in the window, and taking it off places the point on the
+    truth; with the bias kept (no window) the same episode is pulled off it."""
+    p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), thrust_sigma=0.0)
+    assert p.force_rows == "period_mean" and p.force_bias_window == (0.6, 0.1)
+    b = np.array([0.4, -0.45, 0.35])
+    err = {}
+    for window in ((0.6, 0.1), None):
+        iso = Isolator(robot, dataclasses.replace(p, force_bias_window=window))
+        q, link, p_l, _ = _link3_push(robot, iso)
+        # 8 N into the surface and 2 N along the link (a point the force would pull is refused)
+        n_out = iso.surfaces.normals(np.tile(p_l, (len(iso.links), 1, 1)))[iso.links.index(link), 0]
+        f = robot.link_placements(q)[link].rotation @ (-8.0 * n_out + np.array([0.0, 0.0, 2.0]))
+        r = iso.force_map(q, link, p_l) @ f
+        tick = iso.p.time.tick_ns
+        for k in range(1, 201):                      # 1 s without a contact
+            iso.observe_quiet(k * tick, b)
+        for k in range(201, 301):                    # 0.5 s of a steady push
+            est = iso.isolate(q, r[:3], r[3:], t_ns=k * tick, f_ext_t=f + b)
+        X = iso.data.oMi[robot.link_joint[link]]
+        err[window] = np.linalg.norm(X.act(est.point_link) - X.act(p_l))
+        assert est.link == link
+        if window:
+            np.testing.assert_allclose(iso.f_bias, b, atol=1e-9)
+        else:
+            assert np.all(iso.f_bias == 0.0)
+    assert err[(0.6, 0.1)] < 1e-6 and err[None] > 2e-3
+
+
 @pytest.mark.parametrize("lagged", [True, False])
 def test_lagged_maps_remove_the_bias_of_a_moving_robot(cfg, lagged):
     """Noise and non-idealities off, hold: an 18 N push on link 5 (contact 16 of the

@@ -49,6 +49,7 @@ each whole thruster PWM period, in which the thrusters' PWM deviation cancels
 """
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -84,6 +85,9 @@ class IsolatorParams:
     # update, recovered from the residual stream; noise force_sigma): _PeriodMeans
     force_rows: str = "filtered"
     pwm_ticks: int = 10            # control ticks per thruster PWM period (period_mean)
+    # (start, end) [s] before the episode's first sample: f_ext_t's period means there,
+    # with no contact acting, are its bias, taken off the episode's (period_mean); None: kept
+    force_bias_window: tuple[float, float] | None = None
     time: TimeParams | None = None  # the suite's time scheme (period_mean: tick, camera ticks)
 
     @classmethod
@@ -98,6 +102,13 @@ class IsolatorParams:
                 and s.float("episode_period", positive=True) > thr.pwm_period + 1e-12):
             raise s.error("episode_period", "must not exceed actuators.thrusters.pwm_period with "
                                             "f_ext_t_rows: period_mean (one period mean per kept sample)")
+        bias_window = None
+        if s.raw("f_ext_t_bias_window") is not None:
+            w = s.vector("f_ext_t_bias_window", 2, nonneg=True)
+            if not w[0] > w[1]:
+                raise s.error("f_ext_t_bias_window", f"expected [start, end] before the alarm, start > end [s], "
+                                                     f"got {w.tolist()}")
+            bias_window = (float(w[0]), float(w[1]))
         gain = np.r_[[obs.float("gain_m", positive=True)] * 3, [obs.float("gain_tau", positive=True)] * n_arm]
         return cls(residual_sigma=s.vector("residual_sigma", 3 + n_arm, positive=True),
                    rank_tol=s.float("rank_tol", positive=True),
@@ -111,7 +122,7 @@ class IsolatorParams:
                                 else s.vector("f_ext_t_sigma", 3, positive=True)),
                    force_gain=obs.float("gain_f", positive=True),
                    force_rows=s.str("f_ext_t_rows", choices=("filtered", "period_mean")),
-                   pwm_ticks=pwm_ticks, time=time)
+                   pwm_ticks=pwm_ticks, time=time, force_bias_window=bias_window)
 
     @classmethod
     def unweighted(cls, n_arm: int) -> "IsolatorParams":
@@ -341,6 +352,13 @@ class Isolator:
         self.jids = [robot.link_joint[link] for link in self.links]     # pinocchio joint of each candidate
         self._line_search = np.array(self.LINE_SEARCH, float)
         self._thr_D = None if self.p.thruster_wrench_b is None else np.ascontiguousarray(self.p.thruster_wrench_b, float)
+        # f_ext_t's period means while no alarm is active (observe_quiet): (t [s], mean (3,))
+        # over the bias window's span; they outlive the episodes
+        self._quiet = (_PeriodMeans([self.p.force_gain] * 3, self.p.time, self.p.pwm_ticks)
+                       if self.period_means and self.p.force_bias_window is not None else None)
+        self._quiet_means: deque = deque(
+            maxlen=int(np.ceil(self.p.force_bias_window[0] / (self.p.time.tick * self.p.pwm_ticks))) + 1
+            if self._quiet is not None else 1)
         warm_up()           # compile or load the kernels now, not at the first alarm
         # the ring holds the evidence window: window / period samples plus the newest
         self._n_max = int(np.floor(self.p.episode_window / self.p.episode_period + 1e-9)) + 1
@@ -357,9 +375,28 @@ class Isolator:
                                           g if g is not None else [self.p.force_gain] * self.rows.size],
                                     self.p.time, self.p.pwm_ticks)
         self._rise_0 = None     # the residual's rise at the episode's first sample (period_mean)
+        self.f_bias = np.zeros(3)   # f_ext_t's bias taken off this episode's period means [N] (T)
         self._f_rows = None     # period_mean: the f rows (Af, Am, b) of the newest kept sample
         self._t_first = None    # time of the episode's first sample [s]
         self.f_periods = 0      # period means in the episode so far (period_mean)
+
+    def observe_quiet(self, t_ns: int, f_ext_t) -> None:
+        """A residual sample while no alarm is active (with f_ext_t_rows: period_mean and
+        a ``force_bias_window``; else nothing to do). With no contact acting, f_ext_t's
+        PWM-period means are its bias: mostly the velocity filter's, the accelerometer
+        bias not yet estimated (0.3-0.5 N per axis at 1-2 s into the isolation sweep's
+        runs, 150 kg x 3 mm/s^2). The episode takes their mean over the window off its
+        own (_add_with_period_mean). A non-finite or mis-sized f_ext_t is skipped (its
+        period then too)."""
+        if self._quiet is None:
+            return
+        f = np.asarray(f_ext_t, float) if f_ext_t is not None else None
+        if f is None or f.shape != (3,) or not np.all(np.isfinite(f)):
+            self._quiet.prev = None
+            return
+        m = self._quiet.add(t_ns, f)
+        if m is not None:
+            self._quiet_means.append((t_ns * 1e-9, m))
 
     def _lagged_maps(self, t_ns: int, AfR: np.ndarray, AmR: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The force maps of this sample (L, rows, 3), link axes, low-passed by the
@@ -448,9 +485,17 @@ class Isolator:
         t = t_ns * 1e-9
         if self._t_first is None:
             self._t_first, self._r_first = t, r.copy()
+            if self._quiet is not None:
+                # the bias: the quiet period means of the window before this first sample
+                # (its end keeps a slow detection's onset out); none (too few, e.g. right
+                # after the start): no correction
+                t0, t1 = self.p.force_bias_window
+                q = [m for tq, m in self._quiet_means if t - t0 <= tq <= t - t1]
+                self.f_bias = np.mean(q, axis=0) if len(q) >= 3 else np.zeros(3)
+                self._quiet.prev = None          # (the episode breaks the quiet stream)
         f_mean = None
         if z_mean is not None:
-            f_mean = z_mean[0:nf]
+            f_mean = z_mean[0:nf] - self.f_bias
             if self._rise_0 is None:
                 # the residual's rise at the episode's first sample: its m_ext_c and tau*
                 # there against their steady value, the mean innovation of this first

@@ -97,6 +97,7 @@ class IsolatorStage:
             if self._episode_open:
                 self.core.reset()
                 self._episode_open = False
+            self.core.observe_quiet(res.t_ns, res.f_ext_t)     # (f_ext_t's bias, period_mean)
             return ContactEstimate(False)
         self._episode_open = True
         return self.core.isolate(self.configuration(quat_tb, p_bt, q, gamma), res.m_ext_c,
