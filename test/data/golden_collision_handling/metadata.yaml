@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: d7a40e029f096dc94f44fb1bda8e77e68fd9384e
+    spacebot.commit: c4005fab444c89adecbd9b23ba0a38d638d68bc9
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -121,26 +121,31 @@ rosbag2_bagfile_information:
       only). What its rows hold, f_ext_t_rows:\n      #   period_mean: the mean external
       force over each whole thruster PWM period that\n      #     holds no camera
       update, recovered exactly from the residual stream\n      #     (isolation._PeriodMeans),
-      times the residual's rise since the onset. Over a\n      #     period the thrusters'
-      PWM deviation cancels (0.01-0.2 N, sensor noise off);\n      #     between camera
-      updates the velocity filter dead-reckons on the accelerometer:\n      #    \
-      \ the mean is 0.15-0.8 N off the true force (RMS per axis over 8 sweep contacts;\n\
-      \      #     mostly a bias, the accelerometer's, not yet estimated), against
-      1.3-3.6 N for\n      #     one filtered sample. f_ext_t_sigma is then that mean's
-      noise. Needs\n      #     episode_period <= actuators.thrusters.pwm_period.
+      less the bias (f_ext_t_bias_window), times the\n      #     residual's rise
+      since the onset. Over a period the thrusters' PWM deviation\n      #     cancels
+      (0.01-0.2 N, sensor noise off); between camera updates the velocity\n      #\
+      \     filter dead-reckons on the accelerometer: the mean is 0.15-0.8 N off the
+      true\n      #     force (RMS per axis over 8 sweep contacts), mostly a bias
+      (the accelerometer's,\n      #     not yet estimated: 0.3-0.5 N per axis), 0.16-0.5
+      N without it, against 1.3-3.6\n      #     N for one filtered sample. f_ext_t_sigma
+      is then that mean's noise. Needs\n      #     episode_period <= actuators.thrusters.pwm_period.
       Isolation sweep, seeds 0-3\n      #     x 50 contacts, right link / median max
-      error per seed (pooled over the 200):\n      #     0.5 N: 98 98 100 94 % / 9.1
-      8.6 8.7 7.0 mm (97.5 %, 7.9 mm);\n      #     0.75 N: 98 98 100 94 % / 9.7 7.1
-      9.8 6.2 mm (97.5 %, 7.5 mm);\n      #     1 N: 98 96 100 94 % / 7.2 6.6 10.0
-      6.4 mm (97.0 %, 7.3 mm).\n      #     Held-out seeds 4 / 5 with 0.75 N: 96 %
-      6.9 mm / 98 % 8.6 mm. All wrong links\n      #     are at the likelihood limit
-      (seed 3's third, contact 9, link1 taken for link2:\n      #     likelihood gap
-      +0.36, the data favour link2).\n      #   filtered: each filtered residual sample,
-      lagged like the others (session 10;\n      #     3 N then: seeds 0-3 95.0 %
-      pooled, median 13.0 7.9 11.9 8.7 mm). A lower value\n      #     over-trusts
-      f_ext_t there (link1 contacts taken for the base or link2).\n      f_ext_t_sigma:
-      [0.75, 0.75, 0.75]\n      f_ext_t_rows: period_mean\n      rank_tol: 1.0e-6\
-      \          # relative singular value below which eq. (25) is rank deficient\n"
+      error per seed (pooled over the 200):\n      #     with the bias taken off,
+      0.2 N: 100 100 100 96 % / 5.7 8.0 7.9 6.6 mm;\n      #     0.3 N: 100 100 100
+      96 % / 5.3 6.5 7.4 6.0 mm (99.0 %, 6.1 mm); 0.5 N:\n      #     100 98 100 96
+      % / 5.4 6.5 7.2 5.6 (98.5 %, 6.2); 0.75 N: 100 98 100 96 % /\n      #     5.9
+      6.5 7.5 5.9 (98.5 %, 6.2). Held-out seeds 4 / 5 with 0.3 N: 96 % 6.7 mm /\n\
+      \      #     98 % 7.1 mm. With the bias kept (f_ext_t_bias_window: null), 0.75
+      N: 98 98 100\n      #     94 % / 9.7 7.1 9.8 6.2 mm (97.5 %, 7.5 mm).\n    \
+      \  #   filtered: each filtered residual sample, lagged like the others (session
+      10;\n      #     3 N then: seeds 0-3 95.0 % pooled, median 13.0 7.9 11.9 8.7
+      mm). A lower value\n      #     over-trusts f_ext_t there (link1 contacts taken
+      for the base or link2).\n      f_ext_t_sigma: [0.3, 0.3, 0.3]\n      f_ext_t_rows:
+      period_mean\n      # period_mean: f_ext_t's bias, the mean of its period means
+      over this window before\n      # the alarm [start, end] [s] (no contact acts
+      then; the end keeps a slow\n      # detection's onset out), taken off the episode's;
+      null: kept\n      f_ext_t_bias_window: [0.6, 0.1]\n      rank_tol: 1.0e-6  \
+      \        # relative singular value below which eq. (25) is rank deficient\n"
     spacebot.config.robot.yaml: "# Robot model used by every node (ROS 2 params file;
       the cores read the same file).\n/**:\n  ros__parameters:\n    robot:\n     \
       \ urdf: robot.urdf              # relative to this file's directory\n      base_link:
