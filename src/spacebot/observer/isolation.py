@@ -387,7 +387,9 @@ class Isolator:
         bias not yet estimated (0.3-0.5 N per axis at 1-2 s into the isolation sweep's
         runs, 150 kg x 3 mm/s^2). The episode takes their mean over the window off its
         own (_add_with_period_mean). A non-finite or mis-sized f_ext_t is skipped (its
-        period then too)."""
+        period then too). The means outlive an episode: when an alarm follows another one
+        within the window, means from before the first may be used (the quiet stream
+        restarts after each episode)."""
         if self._quiet is None:
             return
         f = np.asarray(f_ext_t, float) if f_ext_t is not None else None
