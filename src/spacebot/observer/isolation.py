@@ -98,8 +98,9 @@ class IsolatorParams:
         time = TimeParams.from_config(cfg)
         thr = ThrusterParams.from_config(cfg)
         pwm_ticks = int(round(thr.pwm_period * time.control_rate))
-        if (s.str("f_ext_t_rows", choices=("filtered", "period_mean")) == "period_mean"
-                and s.float("episode_period", positive=True) > thr.pwm_period + 1e-12):
+        force_rows = s.str("f_ext_t_rows", choices=("filtered", "period_mean"))
+        episode_period = s.float("episode_period", positive=True)
+        if force_rows == "period_mean" and episode_period > thr.pwm_period + 1e-12:
             raise s.error("episode_period", "must not exceed actuators.thrusters.pwm_period with "
                                             "f_ext_t_rows: period_mean (one period mean per kept sample)")
         bias_window = None
@@ -113,7 +114,7 @@ class IsolatorParams:
         return cls(residual_sigma=s.vector("residual_sigma", 3 + n_arm, positive=True),
                    rank_tol=s.float("rank_tol", positive=True),
                    episode_window=s.float("episode_window", nonneg=True),
-                   episode_period=s.float("episode_period", positive=True),
+                   episode_period=episode_period,
                    thrust_sigma=s.float("thrust_sigma", nonneg=True),
                    thruster_wrench_b=thr.wrench_matrix(),
                    residual_gain=gain if s.bool("episode_lagged_maps") else None,
@@ -121,7 +122,7 @@ class IsolatorParams:
                    force_sigma=(None if s.raw("f_ext_t_sigma") is None
                                 else s.vector("f_ext_t_sigma", 3, positive=True)),
                    force_gain=obs.float("gain_f", positive=True),
-                   force_rows=s.str("f_ext_t_rows", choices=("filtered", "period_mean")),
+                   force_rows=force_rows,
                    pwm_ticks=pwm_ticks, time=time, force_bias_window=bias_window)
 
     @classmethod
@@ -280,13 +281,13 @@ class _PeriodMeans:
         self.count = 0
         self.clean = False
 
-    def add(self, t_ns: int, r_f: np.ndarray) -> np.ndarray | None:
+    def add(self, t_ns: int, r: np.ndarray) -> np.ndarray | None:
         """Feed one residual sample (f_ext_t, T frame [N], or any stack of residual
         components filtered by ``gain``); returns the period's mean innovation (the mean
         external force [N], T) when this sample completes a clean period, else None."""
         tick_ns = self.time.tick_ns
         k, rem = divmod(int(t_ns), tick_ns)
-        prev, self.prev = self.prev, (k, np.asarray(r_f, float))
+        prev, self.prev = self.prev, (k, np.asarray(r, float))
         if rem or prev is None or k != prev[0] + 1:
             self.period = None            # not the next tick: the period in progress is lost
             return None
