@@ -85,6 +85,22 @@ def test_launch_equals_sim(bags):
     assert worst[0] == 0.0, worst
 
 
+def test_cpu_per_tick_is_reported_per_node(bags):
+    """``launch.json`` says where each node's CPU went per tick (nodes.common.TickCpu),
+    over exactly the ticks it served (1.8 s: 361 ticks; the plant's 360 steps), in nested
+    intervals: core <= tick <= main thread <= process; no thread uses more CPU than the
+    wall time per tick."""
+    _, _, d = bags
+    s = json.loads((d / "run" / "launch.json").read_text())
+    cpu = s["cpu_ms_per_tick"]
+    assert set(cpu) == {"plant", "sensors", "attitude_filter", "velocity_filter", "observer", "isolator",
+                        "mode_switcher", "controller", "allocator"}, cpu
+    for name, c in cpu.items():
+        assert c["ticks"] == (360 if name == "plant" else 361), (name, c)
+        assert 0 < c["core"] <= c["tick"] <= c["main_thread"] <= c["process"], (name, c)
+        assert c["main_thread"] <= s["wall_ms_per_tick"], (name, c, s["wall_ms_per_tick"])
+
+
 def test_launch_bag_metrics(bags):
     launch, _, d = bags
     r = subprocess.run([SPACEBOT, "analyze", str(launch), "--metrics", str(d / "m.json")],

@@ -2,10 +2,12 @@
 lock-step and in ``--realtime`` (a stand-in node records subscriptions and faults)."""
 from __future__ import annotations
 
+import time
 from types import SimpleNamespace
 
 import pytest
 
+from spacebot.nodes.common import TickCpu
 from spacebot.nodes.ticksync import Input, TickSync
 from spacebot.timing import ns_to_stamp
 
@@ -106,3 +108,38 @@ def test_a_refused_message_is_a_fault_not_a_dead_node():
     for k in range(3):
         node.feed("/sensors/joint_states", k)
     assert ran == [0, 2] and node.faults == {"bad_input": 1}
+
+
+def _busy(cpu_s: float) -> None:
+    """Spin until this thread has used ``cpu_s`` more CPU seconds."""
+    end = time.thread_time() + cpu_s
+    while time.thread_time() < end:
+        pass
+
+
+def test_cpu_per_tick_splits_core_tick_and_main_thread():
+    """TickCpu puts each CPU interval where it belongs: the core's step in ``core``, the
+    rest of a tick's handling in ``tick`` only, work between ticks (taking messages,
+    waking) in ``main_thread`` only; one count per tick run. Per tick here: core 1.0 ms,
+    0.5 ms more in the tick, 0.7 ms between ticks."""
+    node = FakeNode(realtime=False)
+    node.cpu = TickCpu()
+    core = SimpleNamespace(step=lambda: _busy(1.0e-3))
+    node.stage = core
+    core.step = node.cpu.timed(core.step)
+
+    def on_tick(k, t_ns, m):
+        node.stage.step()
+        _busy(0.5e-3)
+    TickSync(node, TICK_NS, [Input("/sensors/joint_states", object)], on_tick)
+    n = 40
+    for k in range(n):
+        node.feed("/sensors/joint_states", k)
+        if k < n - 1:
+            _busy(0.7e-3)
+    c = node.cpu.per_tick_ms()
+    assert c["ticks"] == n
+    assert 1.0 <= c["core"] < 1.15
+    assert 0.5 <= c["tick"] - c["core"] < 0.65
+    assert 0.7 * (n - 1) / n <= c["main_thread"] - c["tick"] < 0.7 + 0.15
+    assert c["process"] >= c["main_thread"]

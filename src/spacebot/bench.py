@@ -141,8 +141,19 @@ def bench_launch(cfg: Config) -> dict:
                       "command_latency_ms": {q: s["deadlines"].get("plant", {}).get(f"command_latency_ms_{q}")
                                              for q in ("p50", "p90")} if rt else None,
                       "safe_ticks": s["deadlines"].get("plant", {}).get("safe_ticks") if rt else None,
-                      "cpu_fraction_of_one_core": s.get("cpu_fraction_of_one_core")}
+                      "cpu_fraction_of_one_core": s.get("cpu_fraction_of_one_core"),
+                      # where the time goes (lock-step: a tick's wall time is about the
+                      # sum of the chain's main-thread CPU; the cores' own work a part)
+                      "wall_ms_per_tick": s.get("wall_ms_per_tick"),
+                      "cpu_ms_per_tick": s.get("cpu_ms_per_tick"),
+                      "chain_cpu_ms_per_tick": _chain_sums(s.get("cpu_ms_per_tick") or {})}
     return out
+
+
+def _chain_sums(per_node: dict) -> dict:
+    """The nodes' ``cpu_ms_per_tick`` summed over the chain, per part [ms]."""
+    parts = ("core", "tick", "main_thread", "process")
+    return {p: round(sum(d.get(p, 0.0) for d in per_node.values()), 3) for p in parts} if per_node else {}
 
 
 def bench_recorder(cfg: Config) -> dict:

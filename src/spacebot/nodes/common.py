@@ -59,9 +59,66 @@ def nested_parameters(node: Node) -> dict:
     return out
 
 
+class TickCpu:
+    """Where a node's CPU goes per tick: ``core`` is its pure core's step (the same code
+    `spacebot sim` runs), ``tick`` a tick's whole handling (converting the inputs, the
+    core, converting and publishing the outputs), ``main_thread`` the main thread from
+    the start of the first tick to the end of the last (``tick`` plus taking messages,
+    waking, TickSync's bookkeeping, timers), ``process`` every thread of the process over
+    the same window (plus the DDS threads). CPU time, not wall time: what a node costs
+    whether or not it waited (``time.thread_time`` / ``time.process_time``; ~1 us per
+    call). Written to the stats file (``SpacebotNode.write_stats``) and gathered by the
+    launcher into ``launch.json``'s ``cpu_ms_per_tick``."""
+
+    def __init__(self):
+        self.core_s = 0.0          # [s] CPU in the core's step
+        self.tick_s = 0.0          # [s] CPU in whole ticks
+        self.ticks = 0
+        self._first: tuple[float, float] | None = None     # (thread, process) CPU at the first tick's start [s]
+        self._last: tuple[float, float] | None = None      # ... at the last tick's end
+
+    def timed(self, fn):
+        """``fn`` with its CPU time added to ``core_s``."""
+        clock = time.thread_time
+
+        def core(*args, **kwargs):
+            c0 = clock()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.core_s += clock() - c0
+        return core
+
+    def begin(self) -> float:
+        # (the process's window encloses the thread's: read first here, last in end())
+        p0 = time.process_time() if self._first is None else 0.0
+        c0 = time.thread_time()
+        if self._first is None:
+            self._first = (c0, p0)
+        return c0
+
+    def end(self, c0: float) -> None:
+        c1 = time.thread_time()
+        self.tick_s += c1 - c0
+        self.ticks += 1
+        self._last = (c1, time.process_time())
+
+    def per_tick_ms(self) -> dict | None:
+        """Mean CPU per tick [ms] of each part, None before any tick."""
+        if not self.ticks or self._first is None or self._last is None:
+            return None
+        per = 1e3 / self.ticks
+        return {"ticks": self.ticks, "core": self.core_s * per, "tick": self.tick_s * per,
+                "main_thread": (self._last[0] - self._first[0]) * per,
+                "process": (self._last[1] - self._first[1]) * per}
+
+
 class SpacebotNode(Node):
     """Node base: parameters from --params-file (config/*.yaml), a Config built from
     them, and a /diagnostics publisher."""
+
+    # the node's pure core and the methods a tick calls on it (TickCpu's ``core``)
+    CORE = ("stage", ("step",))
 
     def __init__(self, name: str):
         # The parameter services (6 per node) and the type-description service are
@@ -77,6 +134,7 @@ class SpacebotNode(Node):
                          parameter_overrides=[] if introspect else
                          [Parameter("start_type_description_service", value=False)])
         self.stop_requested = lambda: False      # (run() sets it: SIGINT / SIGTERM)
+        self.cpu = TickCpu()                     # CPU per tick (run() times the core)
         # spin_loop: 0 wakes on every arrival; > 0 sleeps this long [s] and then serves
         # everything ready at once (the recorder: ~20 messages per wake instead of one)
         self.poll_period = 0.0
@@ -153,12 +211,21 @@ class SpacebotNode(Node):
         path = self.param("stats_file", "")
         if path:
             stats = {"node": self.get_name(), "published": self.published, "resent": self.resent,
-                     **self.extra_stats()}
+                     "cpu_ms_per_tick": self.cpu.per_tick_ms(), **self.extra_stats()}
             Path(path).parent.mkdir(parents=True, exist_ok=True)
             Path(path).write_text(json.dumps(stats, indent=1) + "\n")
 
     def extra_stats(self) -> dict:
         return {}
+
+    def time_core(self) -> None:
+        """Count the CPU of the core's per-tick methods (``CORE``) in ``cpu.core_s``
+        (instance attributes over the bound methods; a node without a core: nothing)."""
+        obj_name, methods = self.CORE
+        obj = getattr(self, obj_name, None)
+        for method in methods if obj is not None else ():
+            if callable(getattr(obj, method, None)):
+                setattr(obj, method, self.cpu.timed(getattr(obj, method)))
 
     def unmatched_outputs(self) -> list[str]:
         """Launched (the launcher sets ``launched`` and ``recording``): this node's
@@ -326,6 +393,7 @@ def run(node_cls, args=None) -> int:
     try:
         node = node_cls()
         node.stop_requested = stop.is_set
+        node.time_core()
         # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
         # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
         spin = node.spin_loop

@@ -30,6 +30,8 @@ from ..topics import TOPICS
 
 
 class PlantNode(SpacebotNode):
+    CORE = ("core", ("step_tick",))     # (a tick: the step and publishing the truth)
+
     def __init__(self):
         super().__init__("plant")
         robot = load_robot(self.cfg)
@@ -153,9 +155,11 @@ class PlantNode(SpacebotNode):
     def _advance(self, cmd: ActuatorCommand):
         if self.k >= self.n_ticks:
             return
+        c0 = self.cpu.begin()
         self.core.step_tick(cmd)
         self.k += 1
         self.publish_tick()
+        self.cpu.end(c0)
         if self.k >= self.n_ticks:
             self.get_logger().info(f"simulated {self.k * self.time.tick:.3f} s; done")
             self.create_timer(0.5, self._finish)

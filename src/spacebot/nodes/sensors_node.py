@@ -18,6 +18,8 @@ from .ticksync import Input, TickSync
 
 
 class SensorsNode(SpacebotNode):
+    CORE = ("core", ("sample", "wrist"))
+
     def __init__(self):
         super().__init__("sensors")
         sc = load_scenario(self.param("scenario", ""))

@@ -171,6 +171,8 @@ class TickSync:
             msgs = self._forget(k)
             self.next_k += 1
             self.node.begin_tick()
+            cpu = getattr(self.node, "cpu", None)
+            c0 = cpu.begin() if cpu else 0.0
             try:
                 self.on_tick(k, k * self.tick_ns, msgs)
             except ValueError as exc:
@@ -178,6 +180,8 @@ class TickSync:
                 # a diagnostic and no output this tick, never a dead node (nodes that
                 # must answer every tick, the controller, catch it themselves)
                 self.node.fault("bad_input", f"tick {k}: {exc}", k * self.tick_ns)
+            if cpu:
+                cpu.end(c0)
             self._account(k, t_first)
             force = False
 

@@ -232,7 +232,13 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                    n: (stats["cpu_end"][n] - stats["cpu_start"][n]) / run_wall
                    for n in stats.get("cpu_end", {})
                    if run_wall > 0 and stats["cpu_end"][n] is not None
-                   and stats["cpu_start"].get(n) is not None}}
+                   and stats["cpu_start"].get(n) is not None},
+               # where each node's CPU goes per tick it served [ms] (nodes.common.TickCpu:
+               # core, tick, main_thread, process), from its stats file; and the run's wall
+               # time per tick: in lock-step about the sum of the chain's main_thread
+               "cpu_ms_per_tick": _cpu_per_tick(run_dir / "stats"),
+               "wall_ms_per_tick": (1e3 * run_wall / (stats["sim_s"] * time_p.control_rate))
+               if run_wall > 0 and stats.get("sim_s") else None}
     if record:
         summary["messages"] = _message_counts(run_dir / "stats", names)
         lost = summary["messages"]["lost"]
@@ -279,6 +285,18 @@ def _message_counts(stats_dir: Path, names: list[str]) -> dict:
         t: n - recorded.get(t, 0) for t, n in published.items()
         if t not in uncounted and n != recorded.get(t, 0)}
     return {"published": published, "recorded": recorded, "lost": lost, "missing_stats": missing}
+
+
+def _cpu_per_tick(stats_dir: Path) -> dict:
+    """Each node's ``cpu_ms_per_tick`` (its stats file, written at exit; nodes that served
+    no tick, the recorder, and killed nodes have none)."""
+    out = {}
+    for f in sorted(stats_dir.glob("*.json")) if stats_dir.exists() else []:
+        st = json.loads(f.read_text())
+        if st.get("cpu_ms_per_tick"):
+            out[st["node"]] = {k: (round(v, 4) if isinstance(v, float) else v)
+                               for k, v in st["cpu_ms_per_tick"].items()}
+    return out
 
 
 def _recover_bag(bag: Path) -> None:
