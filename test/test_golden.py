@@ -6,7 +6,7 @@ change of those outputs.
 
 Tolerances: residuals 1e-9 N m / N (in-process the arithmetic is the same, so they agree
 to the last bit in practice; over DDS the values cross CDR as float64, exactly), contact
-point 1e-9 m; alarm state, isolated link and validity exactly.
+point 1e-9 m, point_sigma 1e-9 (absolute and relative); alarm state, isolated link and validity exactly.
 """
 from __future__ import annotations
 
@@ -59,6 +59,7 @@ def _compare(rec: dict, got_res: dict, got_con: dict):
             n_valid += 1
             np.testing.assert_allclose([gc.point_world.x, gc.point_world.y, gc.point_world.z],
                                        [c.point_world.x, c.point_world.y, c.point_world.z], atol=1e-9, rtol=0)
+            np.testing.assert_allclose(gc.point_sigma, c.point_sigma, atol=1e-9, rtol=1e-9)   # (inf = inf)
     return n_alarm, n_valid
 
 

@@ -449,3 +449,45 @@ def test_lagged_maps_follow_the_observer_filter(cfg, robot):
     gap = 2.0 * p.max_gap
     Lg, _ = iso._lagged_maps(44 * tick + int(gap * 1e9), A2, B)
     np.testing.assert_allclose(Lg, np.exp(-K * gap) * Lf, rtol=1e-9)
+
+
+@pytest.mark.parametrize("f_rows", [False, True])
+def test_point_sigma_is_the_inverse_curvature_of_the_episode_likelihood(cfg, robot, f_rows):
+    """ContactEstimate.point_sigma is the root of the trace of the inverse Fisher
+    information of the point's two surface coordinates, H / 2 with H the curvature of the
+    episode's D_L (the samples held times ``episode_cost``). On a noise-free link3 push the
+    residuals vanish at the estimate, so the Gauss-Newton matrix is the Hessian: checked
+    against a finite-difference Hessian of the likelihood itself on the surface. Identical
+    samples add equal information: sigma falls as 1 / sqrt(samples held)."""
+    p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), thrust_sigma=0.0, residual_gain=None,
+                            force_sigma=np.array([2.0, 2.5, 3.0]) if f_rows else None, force_rows="filtered")
+    iso = Isolator(robot, p)
+    q, link, p_l, _ = _link3_push(robot, iso)
+    # mostly along the inward normal (-x of link3 at this point): _link3_push's force is
+    # nearly tangent in link axes, and its line of action meets the surface again 3.8 mm
+    # away, an equally exact second solution
+    f = robot.link_placements(q)[link].rotation @ np.array([-8.0, 2.0, 1.0])
+    r = iso.force_map(q, link, p_l) @ f
+
+    def run(ticks):
+        iso.reset()
+        for k in range(ticks):
+            est = iso.isolate(q, r[:3], r[3:], t_ns=k * 5_000_000, f_ext_t=f)
+        return est, iso._ep.count
+    est, n = run(41)
+    assert est.link == link and np.linalg.norm(est.point_link - p_l) < 1e-6, est.point_link - p_l
+    i = iso.links.index(link)
+    _, T = iso.surfaces.frame(np.tile(est.point_link, (len(iso.links), 1, 1)))
+    t = T[i, 0]                                  # (3, 2) unit tangents at the estimate
+
+    def D(u):
+        P = np.tile(est.point_link + t @ u, (len(iso.links), 1, 1))
+        return n * iso.episode_cost(link, iso.surfaces.project(P)[i, 0])
+    h, E = 2e-4, np.eye(2)
+    H = np.array([[(D(h * (E[a] + E[b])) - D(h * (E[a] - E[b])) - D(h * (E[b] - E[a])) + D(-h * (E[a] + E[b])))
+                   / (4 * h * h) for b in range(2)] for a in range(2)])
+    sigma_fd = float(np.sqrt(np.trace(np.linalg.inv(H / 2))))
+    assert est.point_sigma == pytest.approx(sigma_fd, rel=1e-3)
+    assert 1e-4 < est.point_sigma < 0.05
+    est4, n4 = run(161)
+    assert n4 > n and est4.point_sigma == pytest.approx(est.point_sigma * np.sqrt(n / n4), rel=1e-6)

@@ -106,7 +106,8 @@ def cmd_sweep(args) -> int:
         res = sweeps.isolation_sweep(args.contacts, args.seed, args.config, args.jobs, prog, noise=not args.no_noise)
         print(sweeps.table(res["rows"], ["i", "link", "force_N", "isolated_link", "detection_delay_s",
                                          "isolation_error_max_m", "isolation_error_rms_m", "force_error_rel_rms",
-                                         "likelihood_gap", "error_at_settle_m", "crb_at_settle_m"]))
+                                         "likelihood_gap", "error_at_settle_m", "crb_at_settle_m",
+                                         "point_sigma_at_settle_m"]))
         print(f"wrong link: {res['wrong_link']}, of which {res['wrong_link_at_likelihood_limit']} at the likelihood limit "
               "(likelihood_gap >= 0: the estimate explains the data at least as well as the true point)")
         print(f"right link: {100 * res['right_link_fraction']:.0f} %, detected: {100 * res['detected_fraction']:.0f} %, "
@@ -114,6 +115,11 @@ def cmd_sweep(args) -> int:
               f"(RMS: {1e3 * res['median_isolation_error_rms_m']:.2f} mm), median force error {100 * res['median_force_error_rel_rms']:.1f} %")
         print(f"at the start of the settled window (detection + 0.25 s): median error {1e3 * res['median_error_at_settle_m']:.2f} mm, "
               f"median Cramer-Rao bound {1e3 * res['median_crb_at_settle_m']:.2f} mm (the least RMS error the residual noise allows)")
+        cal = res["normalized_error_at_settle"]
+        if cal:
+            print(f"the isolator's point_sigma at settle: median {1e3 * res['median_point_sigma_at_settle_m']:.2f} mm; "
+                  f"error / point_sigma over {cal['contacts']} contacts: median {cal['median']:.2f}, RMS {cal['rms']:.2f}, "
+                  f"90th percentile {cal['p90']:.2f} (a calibrated sigma: RMS 1)")
         print("per link (median max error / median bound at settle):  " + ",  ".join(
             f"{k} {1e3 * v['median_error_max_m']:.1f}/{1e3 * v['median_crb_at_settle_m']:.1f} mm" for k, v in res["per_link"].items()))
     _write_metrics(res, args.out)

@@ -307,6 +307,9 @@ def contact_msg(t_ns: int, e: ContactEstimate) -> ContactEstimateMsg:
         m.residual_norm = float(e.residual_norm)
         m.candidate_links = [c[0] for c in e.candidates]
         m.candidate_residuals = [float(c[1]) for c in e.candidates]
+        m.point_sigma = float(e.point_sigma)
+    else:
+        m.point_sigma = float("nan")
     return m
 
 
@@ -316,7 +319,8 @@ def contact_from_msg(m: ContactEstimateMsg) -> ContactEstimate:
     f = finite(vec(m.force_world), "ContactEstimate.force_world")
     return ContactEstimate(True, m.link, finite(vec(m.point_link), "ContactEstimate.point_link"),
                            finite(vec(m.point_world), "ContactEstimate.point_world"), f, m.residual_norm,
-                           list(zip(m.candidate_links, m.candidate_residuals)), f.copy(), None)
+                           list(zip(m.candidate_links, m.candidate_residuals)), f.copy(), None,
+                           point_sigma=float(m.point_sigma))
 
 
 def mode_msg(t_ns: int, s: ModeState) -> ControlMode:

@@ -15,7 +15,9 @@ class ContactEstimate:
     point_link [m] in the link frame, point_world [m] and force_world [N] in T;
     residual_norm: this sample's whitened eq. (30) delta at the point; candidates:
     (link, delta) per candidate link; f_hat_t (eq. 59 input, T [N]); tau_hat_ext
-    (eq. 61) [N m]; note: e.g. a rank-deficient map."""
+    (eq. 61) [N m]; note: e.g. a rank-deficient map; point_sigma [m]: the point's 1-sigma
+    RMS uncertainty along the link surface from the episode likelihood
+    (:meth:`Isolator.point_sigma`), NaN without an episode (per-sample isolation)."""
 
     valid: bool
     link: str = ""
@@ -27,3 +29,4 @@ class ContactEstimate:
     f_hat_t: np.ndarray | None = None        # eq. (59) input, T [N]
     tau_hat_ext: np.ndarray | None = None    # eq. (61) [N m]
     note: str = ""
+    point_sigma: float = float("nan")        # [m]

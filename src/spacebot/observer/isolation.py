@@ -563,6 +563,35 @@ class Isolator:
         D, _ = self._episode_eval(self.surfaces.project(P))
         return float(D[i, 0]) / max(self._ep.count, 1)
 
+    def point_sigma(self, link: str) -> float:
+        """The 1-sigma RMS uncertainty [m] of ``link``'s episode point along its surface:
+        the root of the trace of the inverse Fisher information of the point's two surface
+        tangent coordinates with the force eliminated, H / 2 with H the Gauss-Newton matrix
+        of D_L over the samples held (:meth:`_episode_eval`; the residuals are whitened, so
+        of unit variance; the kept samples are taken as independent). Inf when the
+        information is singular (e.g. one sample), NaN without an episode.
+
+        It is what the likelihood itself says, not a calibrated error. On the isolation
+        sweep (``spacebot sweep isolation``, seed 0, 50 contacts) the link-frame error
+        over it at detection + 0.25 s has a median of 0.84, an RMS of 1.20 and a 90th
+        percentile of 1.98 (median sigma 4.4 mm, as the Cramer-Rao bound). Later it grows
+        optimistic, the likelihood leaving out model errors (the thrusters' deviation,
+        the residual's rise): median 1.18 and RMS 1.68 at + 0.9 s (30 contacts); in the
+        first 50 ms the median is 0.8 but the RMS ~2, and a wrong link's sigma is not
+        always large (the candidates' residuals tell the links apart)."""
+        E = self._ep
+        if E.count == 0:
+            return float("nan")
+        i = self.links.index(link)
+        n_out, T = self.surfaces.frame(self._points[:, None])
+        j = slice(i, i + 1)          # (that link only; ~55 us per call in all, 6 % of a tick)
+        _, _, _, H = episode_derivatives(E.C[j], E.c[j], E.bb, E.Gfm[j], E.Gmm[j], E.cm[j], self._points[j],
+                                         n_out[j, 0], T[j, 0])
+        info = 0.5 * H[0]
+        if not np.all(np.isfinite(info)) or np.linalg.det(info) <= 0.0:
+            return float("inf")
+        return float(np.sqrt(np.trace(np.linalg.inv(info))))
+
     def _episode_step(self, entries: np.ndarray) -> np.ndarray:
         """One Gauss-Newton iteration of every link's D_L on its surface from its point,
         this sample's entry point (L, 3) offered as a fresh start; the least D_L where
@@ -603,6 +632,7 @@ class Isolator:
         cands = [Candidate(link, float(deltas[i]), p_ls[i], self.data.oMi[jids[i]].act(p_ls[i]), f_w[i],
                            bool(hits[i]), bool(oks[i])) for i, link in enumerate(self.links)]
         best = min(cands, key=lambda k: k.delta)                  # eq. (30), per sample
+        sigma = float("nan")
         if self.p.episode_window > 0.0 and t_ns is not None:
             t = t_ns * 1e-9
             if self.period_means:
@@ -625,6 +655,7 @@ class Isolator:
                     k.point_world = self.data.oMi[jids[i]].act(self._points[i])
                     k.delta = float(np.sqrt(max(D[i], 0.0))) if np.isfinite(D[i]) else float("inf")   # D >= 0 (rounding)
                 best = cands[int(np.argmin(D))]
+                sigma = self.point_sigma(best.link)
         i = self.links.index(best.link)
         X = self.data.oMi[jids[i]]
         p_l = best.point_link
@@ -634,4 +665,4 @@ class Isolator:
         tau_hat = tau_ext_star + Jv_arm.T @ R_tb.T @ f_best       # eq. (61)
         return ContactEstimate(True, best.link, p_l, X.act(p_l), f_best, float(np.linalg.norm(res_w)),
                                [(k.link, k.delta) for k in cands], f_best.copy(), tau_hat,
-                               "" if best.rank_ok else "rank-deficient map at the chosen link")
+                               "" if best.rank_ok else "rank-deficient map at the chosen link", sigma)

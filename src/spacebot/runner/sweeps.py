@@ -181,6 +181,7 @@ def _isolation_run(args):
             X = robot.link_placements(q)[contact["link"]]      # (a wrong link: no error, counted as inf)
             settle["err"] = (float(np.linalg.norm(X.act(est.point_link) - X.act(np.asarray(contact["point"]))))
                              if est.link == contact["link"] else None)
+            settle["sigma"] = float(est.point_sigma)        # the isolator's own uncertainty there
             settle["crb"] = isolation_crb(iso, q, contact["link"], contact["point"], tr.contacts[0].force_world,
                                           -(-(tr.t_ns - t_start_ns) // sim.time.tick_ns), a,   # innovations since the start (a partial first one counted whole: the bound errs low)
                                           iso.f_periods)        # (period_mean: the PWM-period means the isolator had)
@@ -189,6 +190,7 @@ def _isolation_run(args):
     return {"i": i, "link": contact["link"], "force_N": float(np.linalg.norm(contact["force"])),
             "likelihood_gap": gap.get("v"),
             "error_at_settle_m": settle.get("err"), "crb_at_settle_m": settle.get("crb"),
+            "point_sigma_at_settle_m": settle.get("sigma"),
             "isolated_link": m["isolated_link"], "detected": m["detected"],
             "detection_delay_s": m["detection_delay_s"], "isolation_error_max_m": m["isolation_error_max_m"],
             "isolation_error_rms_m": m["isolation_error_rms_m"], "force_error_rel_rms": m["force_error_rel_rms"]}
@@ -222,7 +224,24 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
             "median_crb_at_settle_m": float(np.median([r["crb_at_settle_m"] if r["crb_at_settle_m"] is not None else np.inf for r in rows])),
             "median_error_at_settle_m": float(np.median([r["error_at_settle_m"] if r["error_at_settle_m"] is not None else np.inf for r in rows])),
             "median_force_error_rel_rms": float(np.median([r["force_error_rel_rms"] if r["force_error_rel_rms"] is not None else np.inf for r in rows])),
+            # ContactEstimate.point_sigma against the error at the settled window's start
+            # (right link): a calibrated uncertainty gives a normalized error of RMS 1
+            **_sigma_calibration(rows),
             "per_link": per_link}
+
+
+def _sigma_calibration(rows: list[dict]) -> dict:
+    """Median point_sigma and the error / point_sigma statistics at settle (right link, finite sigma)."""
+    z = [(r["error_at_settle_m"], r["point_sigma_at_settle_m"]) for r in rows
+         if r.get("error_at_settle_m") is not None and r.get("point_sigma_at_settle_m") is not None
+         and np.isfinite(r["point_sigma_at_settle_m"]) and r["point_sigma_at_settle_m"] > 0.0]
+    if not z:
+        return {"median_point_sigma_at_settle_m": None, "normalized_error_at_settle": None}
+    e, sig = np.array(z).T
+    u = e / sig
+    return {"median_point_sigma_at_settle_m": float(np.median(sig)),
+            "normalized_error_at_settle": {"contacts": int(u.size), "median": float(np.median(u)),
+                                           "rms": float(np.sqrt(np.mean(u ** 2))), "p90": float(np.quantile(u, 0.9))}}
 
 
 def table(rows: list[dict], cols: list[str]) -> str:

@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: c4005fab444c89adecbd9b23ba0a38d638d68bc9
+    spacebot.commit: 2a0e90b668fce055cecce533b1b3d93de8518fbd+changes
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -764,7 +764,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: spacebot_msgs/msg/ContactEstimate
       type_description_hash: 
-        RIHS01_1e9d5e9f1888da6882f9012834fa5a2643cbebc6acc801aa714270c40fabcc55
+        RIHS01_a9e265ae4f3a99dd70d08be93564590fc6930c30522d268f2ff7f5c1549cbead
   - message_count: 41
     topic_metadata:
       name: /control/mode
