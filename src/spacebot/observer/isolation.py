@@ -574,7 +574,8 @@ class Isolator:
         It is what the likelihood itself says, not a calibrated error. On the isolation
         sweep (``spacebot sweep isolation``, seed 0, 50 contacts) the link-frame error
         over it at detection + 0.25 s has a median of 0.84, an RMS of 1.20 and a 90th
-        percentile of 1.98 (median sigma 4.4 mm, as the Cramer-Rao bound). Later it grows
+        percentile of 1.98 (median sigma 4.4 mm, as the Cramer-Rao bound; seeds 1-3:
+        RMS 1.13-1.29). Later it grows
         optimistic, the likelihood leaving out model errors (the thrusters' deviation,
         the residual's rise): median 1.18 and RMS 1.68 at + 0.9 s (30 contacts); in the
         first 50 ms the median is 0.8 but the RMS ~2, and a wrong link's sigma is not
