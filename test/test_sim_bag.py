@@ -120,6 +120,16 @@ def test_cli_errors_are_one_line(tmp_path):
         assert len(lines) == 1 and needle in lines[0], (args, r.stderr)
 
 
+def test_closed_stdout_is_not_an_error():
+    """A reader that stops early (``spacebot analyze BAG | head``): exit 141 (SIGPIPE's
+    status) and nothing on stderr, not a BrokenPipeError traceback."""
+    p = subprocess.Popen([SPACEBOT, "analyze", str(REPO / "test/data/golden_contact_free")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 141 and err == "", err
+
+
 def test_analyze_writes_figures(free_floating_bag, tmp_path):
     """``spacebot analyze BAG --out DIR`` writes the metrics and the PNG figures."""
     bag, metrics = free_floating_bag

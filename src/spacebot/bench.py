@@ -89,8 +89,30 @@ def bench_components(cfg: Config, seconds: float = 4.0) -> dict:
     wall = time.perf_counter() - t0
     out = {k: {"median_ms": 1e3 * float(np.median(v)), "p99_ms": 1e3 * float(np.percentile(v, 99)),
                "ticks": len(v)} for k, v in timings.items()}
+    # each stage's median in plant ticks: a figure that moves far less than the
+    # milliseconds as the machine's speed drifts (up to 2x within a day here)
+    plant = out["plant_tick"]["median_ms"]
+    for k, v in out.items():
+        if k != "plant_tick":
+            v["median_plant_ticks"] = v["median_ms"] / plant
     out["sim_real_time_factor"] = seconds / wall
     return out
+
+
+def reference_us(iterations: int = 3000, repeats: int = 5) -> float:
+    """The machine's speed now, on work like the suite's (small numpy operations from
+    Python): one iteration of a 3-vector cross product, a 6x6 matrix-vector product and a
+    dict store [us], median over ``repeats`` loops. The plant tick stays at 11-12 of these
+    while both drift by 1.8x here (6 runs back to back); a compiled loop (one
+    ``pinocchio.aba``) follows the drift less closely (61-74 per plant tick)."""
+    a, b, M, x, d = np.arange(3.0), np.ones(3), np.eye(6), np.ones(6), {}
+
+    def loop():
+        for i in range(iterations):
+            c = np.cross(a, b)
+            y = M @ x
+            d[i % 64] = float(c[0] + y[1])
+    return 1e6 * float(np.median(_timeit(loop, repeats))) / iterations
 
 
 def bench_sim(cfg: Config) -> dict:
@@ -218,8 +240,13 @@ def run_bench(component: str = "all", config_dir=None) -> dict:
     unknown = [n for n in names if n not in BENCHES]
     if unknown:
         raise ValueError(f"unknown benchmark {unknown[0]!r} (available: all, {', '.join(BENCHES)})")
-    result = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                          "processor": platform.processor() or platform.machine()}}
+    # the machine's speed before and after (reference_us): compare figures of runs whose
+    # references agree, or scale them by the reference
+    machine = {"cpus": os.cpu_count(), "python": platform.python_version(),
+               "processor": platform.processor() or platform.machine(),
+               "reference_us": {"start": reference_us()}}
+    result = {"machine": machine}
     for n in names:
         result[n] = BENCHES[n](cfg)
+    machine["reference_us"]["end"] = reference_us()
     return result

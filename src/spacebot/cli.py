@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -242,6 +243,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"spacebot {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:       # stdout closed by the reader (e.g. `spacebot bench | head`)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())   # (no second error at exit)
+        return 141
 
 
 if __name__ == "__main__":
