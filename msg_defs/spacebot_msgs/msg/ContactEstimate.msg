@@ -8,4 +8,4 @@ geometry_msgs/Vector3 force_world  # estimated contact force in T [N]
 float64 residual_norm            # delta of eq. (30) for the chosen candidate
 string[] candidate_links
 float64[] candidate_residuals
-float64 point_sigma              # 1-sigma RMS uncertainty of the point along the link surface [m], from the episode likelihood (NaN: per-sample isolation, inf: not yet determined)
+float64 point_sigma              # 1-sigma RMS uncertainty of the point along the link surface [m], from the episode likelihood (NaN: no episode point, per-sample isolation; inf: the data do not fix the point)

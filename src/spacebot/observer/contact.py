@@ -17,7 +17,9 @@ class ContactEstimate:
     (link, delta) per candidate link; f_hat_t (eq. 59 input, T [N]); tau_hat_ext
     (eq. 61) [N m]; note: e.g. a rank-deficient map; point_sigma [m]: the point's 1-sigma
     RMS uncertainty along the link surface from the episode likelihood
-    (:meth:`Isolator.point_sigma`), NaN without an episode (per-sample isolation)."""
+    (:meth:`Isolator.point_sigma`), NaN without an episode (per-sample isolation, or no
+    link with a point where the fitted force pushes in yet), inf where the data cannot
+    fix the point."""
 
     valid: bool
     link: str = ""

@@ -569,7 +569,8 @@ class Isolator:
         tangent coordinates with the force eliminated, H / 2 with H the Gauss-Newton matrix
         of D_L over the samples held (:meth:`_episode_eval`; the residuals are whitened, so
         of unit variance; the kept samples are taken as independent). Inf when the
-        information is singular (e.g. one sample), NaN without an episode.
+        information is singular (a direction the data cannot fix the point along), NaN
+        without an episode.
 
         It is what the likelihood itself says, not a calibrated error. On the isolation
         sweep (``spacebot sweep isolation``, seed 0, 50 contacts) the link-frame error
@@ -585,7 +586,7 @@ class Isolator:
             return float("nan")
         i = self.links.index(link)
         n_out, T = self.surfaces.frame(self._points[:, None])
-        j = slice(i, i + 1)          # (that link only; ~55 us per call in all, 6 % of a tick)
+        j = slice(i, i + 1)          # (that link only; the whole call ~55 us in a loop)
         _, _, _, H = episode_derivatives(E.C[j], E.c[j], E.bb, E.Gfm[j], E.Gmm[j], E.cm[j], self._points[j],
                                          n_out[j, 0], T[j, 0])
         info = 0.5 * H[0]
