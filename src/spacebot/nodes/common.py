@@ -105,7 +105,7 @@ class TickCpu:
 
     def per_tick_ms(self) -> dict | None:
         """Mean CPU per tick [ms] of each part, None before any tick."""
-        if not self.ticks or self._first is None or self._last is None:
+        if not self.ticks:           # (a tick sets both _first and _last)
             return None
         per = 1e3 / self.ticks
         return {"ticks": self.ticks, "core": self.core_s * per, "tick": self.tick_s * per,

@@ -586,7 +586,7 @@ class Isolator:
             return float("nan")
         i = self.links.index(link)
         n_out, T = self.surfaces.frame(self._points[:, None])
-        j = slice(i, i + 1)          # (that link only; the whole call ~55 us in a loop)
+        j = slice(i, i + 1)          # (that link only: its kernel ~20 us, all eight ~70 us)
         _, _, _, H = episode_derivatives(E.C[j], E.c[j], E.bb, E.Gfm[j], E.Gmm[j], E.cm[j], self._points[j],
                                          n_out[j, 0], T[j, 0])
         info = 0.5 * H[0]

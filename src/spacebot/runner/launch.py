@@ -272,8 +272,7 @@ def _message_counts(stats_dir: Path, names: list[str]) -> dict:
     from ..topics import TOPICS
     published = {t.name: 0 for t in TOPICS}
     recorded, seen = None, set()
-    for f in sorted(stats_dir.glob("*.json")) if stats_dir.exists() else []:
-        st = json.loads(f.read_text())
+    for st in _node_stats(stats_dir):
         seen.add(st["node"])
         for topic, n in st["published"].items():
             if topic in published:
@@ -287,12 +286,16 @@ def _message_counts(stats_dir: Path, names: list[str]) -> dict:
     return {"published": published, "recorded": recorded, "lost": lost, "missing_stats": missing}
 
 
+def _node_stats(stats_dir: Path) -> list[dict]:
+    """The nodes' stats files (``stats/NAME.json``, written at exit), in name order."""
+    return [json.loads(f.read_text()) for f in sorted(stats_dir.glob("*.json"))] if stats_dir.exists() else []
+
+
 def _cpu_per_tick(stats_dir: Path) -> dict:
     """Each node's ``cpu_ms_per_tick`` (its stats file, written at exit; nodes that served
     no tick, the recorder, and killed nodes have none)."""
     out = {}
-    for f in sorted(stats_dir.glob("*.json")) if stats_dir.exists() else []:
-        st = json.loads(f.read_text())
+    for st in _node_stats(stats_dir):
         if st.get("cpu_ms_per_tick"):
             out[st["node"]] = {k: (round(v, 4) if isinstance(v, float) else v)
                                for k, v in st["cpu_ms_per_tick"].items()}
