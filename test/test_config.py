@@ -61,6 +61,20 @@ def test_nan(tmp_path):
     assert "sim.yaml" in _one_line(e) and "plant.initial.joint_positions" in str(e.value)
 
 
+def test_actuation_delay_out_of_range(tmp_path):
+    """time.actuation_delay_ticks: negative, or not under one PWM period (the observer's
+    commanded-thrust model keeps three periods), is one line naming sim.yaml and the key."""
+    from spacebot.runner.stages import ObserverStage
+    from spacebot.timing import TimeParams
+    d = _copy_config(tmp_path)
+    for bad, needle in ((-1, "must be 0 or more"), (10, "not under one thruster PWM period")):
+        _edit(d / "sim.yaml", lambda p: p["time"].update(actuation_delay_ticks=bad))
+        with pytest.raises(ConfigError) as e:
+            cfg = Config(d)
+            ObserverStage(cfg, load_robot(cfg), TimeParams.from_config(cfg))
+        assert "sim.yaml" in _one_line(e) and "time.actuation_delay_ticks" in str(e.value) and needle in str(e.value)
+
+
 def test_non_positive_mass():
     desc = yaml.safe_load((REPO / "config" / "robot_description.yaml").read_text())
     desc["links"][4]["mass"] = 0.0

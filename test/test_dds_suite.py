@@ -69,8 +69,9 @@ def test_same_topics_and_counts(bags):
     assert a["/observer/residual"] == 361 and a["/sensors/star_tracker"] == 6   # t = 0, 1/3, ..., 5/3 s
 
 
-def test_launch_equals_sim(bags):
-    launch, sim, _ = bags
+def _worst_difference(launch, sim):
+    """The largest difference of any numeric field over every message of every topic of
+    ``sim``'s bag, and where (the two bags must hold the same messages)."""
     topics = sorted(set(topic_counts(sim)))
     A = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(launch, topics)}
     B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics)}
@@ -81,7 +82,38 @@ def test_launch_equals_sim(bags):
         with np.errstate(invalid="ignore"):
             d = np.where(same, 0.0, np.abs(a - b))
         return float(np.nan_to_num(d, nan=np.inf).max())
-    worst = max((diff(A[k], B[k]), k) for k in A if A[k])
+    return max((diff(A[k], B[k]), k) for k in A if A[k])
+
+
+def test_launch_equals_sim(bags):
+    launch, sim, _ = bags
+    worst = _worst_difference(launch, sim)
+    assert worst[0] == 0.0, worst
+
+
+def test_delayed_actuation_launch_equals_sim(tmp_path):
+    """time.actuation_delay_ticks = 1: the plant steps on the command of the tick before,
+    so two ticks are in flight along the chain at once (the observer waits for the command
+    one tick later too); the run is still deterministic and equals ``sim``'s, every field."""
+    import shutil
+
+    import yaml
+    cfg = tmp_path / "config"
+    shutil.copytree(REPO / "config", cfg)
+    doc = yaml.safe_load((cfg / "sim.yaml").read_text())
+    doc["/**"]["ros__parameters"]["time"]["actuation_delay_ticks"] = 1
+    (cfg / "sim.yaml").write_text(yaml.safe_dump(doc))
+    common = ["--scenario", SCENARIO, "--duration", "1.0", "--config", str(cfg), "--quiet"]
+    r = subprocess.run([SPACEBOT, "launch", *common, "--record", str(tmp_path / "launch"),
+                        "--run-dir", str(tmp_path / "run")], capture_output=True, text=True, timeout=400)
+    assert r.returncode == 0, r.stderr[-3000:]
+    r = subprocess.run([SPACEBOT, "sim", *common, "--record", str(tmp_path / "sim")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    a = topic_counts(tmp_path / "launch")
+    a.pop("/diagnostics")
+    assert a == topic_counts(tmp_path / "sim") and a["/actuators/command"] == 201
+    worst = _worst_difference(tmp_path / "launch", tmp_path / "sim")
     assert worst[0] == 0.0, worst
 
 

@@ -133,43 +133,65 @@ def bench_launch(cfg: Config) -> dict:
     """``spacebot launch`` on the 12 s collision-handling scenario: lock-step real-time
     factor (simulated time / wall time of the run, start-up excluded), then ``--realtime``:
     the fraction of plant ticks whose command arrived in time, and each node's late ticks;
-    then ``--realtime --pace 0.1`` on its first 2 s."""
+    then ``--realtime --pace 0.1`` on its first 2 s; then lock-step again with
+    ``time.actuation_delay_ticks`` = 1 (two ticks in flight along the chain)."""
     import json
+    import shutil
     import tempfile
     from pathlib import Path
 
     from .runner.launch import launch
     sc = str(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
     out = {}
-    # (label, realtime, pace, duration): the last one paced at a tenth of the wall clock,
-    # the fastest pace this 2-core machine keeps (its first 2 s)
-    for label, rt, pace, dur in (("lockstep", False, 1.0, None), ("realtime", True, 1.0, None),
-                                 ("realtime_pace_0.1", True, 0.1, 2.0)):
-        with tempfile.TemporaryDirectory() as d:
-            rc = launch(sc, realtime=rt, pace=pace, duration=dur, config_dir=cfg.dir, run_dir=d, quiet=True,
-                        progress=False)
-            s = json.loads((Path(d) / "launch.json").read_text())
-        out[label] = {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],
-                      "on_time_fraction": s.get("on_time_fraction"),
-                      "late_ticks": {n: d.get("late_ticks", d.get("deadline_misses")) for n, d in s["deadlines"].items()},
-                      # ticks each node had done, and skipped, at its last /diagnostics (once
-                      # per 200-tick block and at the final tick): in --realtime, how much of
-                      # the plant's pace the chain kept
-                      "ticks_done": {n: d.get("ticks_done", d.get("tick")) for n, d in s["deadlines"].items()},
-                      "dropped_ticks": {n: d["dropped_ticks"] for n, d in s["deadlines"].items()
-                                        if "dropped_ticks" in d},
-                      "drain_s": s.get("drain_s"),
-                      # --realtime: truth published -> its command back at the plant [ms]
-                      "command_latency_ms": {q: s["deadlines"].get("plant", {}).get(f"command_latency_ms_{q}")
-                                             for q in ("p50", "p90")} if rt else None,
-                      "safe_ticks": s["deadlines"].get("plant", {}).get("safe_ticks") if rt else None,
-                      "cpu_fraction_of_one_core": s.get("cpu_fraction_of_one_core"),
-                      # where the time goes (lock-step: a tick's wall time is about the
-                      # sum of the chain's main-thread CPU; the cores' own work a part)
-                      "wall_ms_per_tick": s.get("wall_ms_per_tick"),
-                      "cpu_ms_per_tick": s.get("cpu_ms_per_tick"),
-                      "chain_cpu_ms_per_tick": _chain_sums(s.get("cpu_ms_per_tick") or {})}
+    with tempfile.TemporaryDirectory() as delayed:
+        # the config with a one-tick actuation delay (sim.yaml's key edited in place)
+        shutil.copytree(cfg.dir, delayed, dirs_exist_ok=True)
+        sim_yaml = Path(delayed) / "sim.yaml"
+        text = sim_yaml.read_text()
+        if "actuation_delay_ticks: 0" not in text:
+            raise ValueError(f"{cfg.dir}/sim.yaml: bench launch needs time.actuation_delay_ticks: 0 to vary it")
+        sim_yaml.write_text(text.replace("actuation_delay_ticks: 0", "actuation_delay_ticks: 1"))
+        # (label, realtime, pace, duration, config): realtime_pace_0.1 is paced at a tenth
+        # of the wall clock, the fastest pace this 2-core machine keeps (its first 2 s)
+        for label, rt, pace, dur, cdir in (("lockstep", False, 1.0, None, cfg.dir),
+                                           ("realtime", True, 1.0, None, cfg.dir),
+                                           ("realtime_pace_0.1", True, 0.1, 2.0, cfg.dir),
+                                           ("lockstep_delay_1", False, 1.0, None, delayed)):
+            out[label] = _launch_figures(sc, rt, pace, dur, cdir)
     return out
+
+
+def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir) -> dict:
+    """One ``launch`` run of bench_launch and its figures from launch.json."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from .runner.launch import launch
+    with tempfile.TemporaryDirectory() as d:
+        rc = launch(sc, realtime=rt, pace=pace, duration=dur, config_dir=config_dir, run_dir=d, quiet=True,
+                    progress=False)
+        s = json.loads((Path(d) / "launch.json").read_text())
+    dl = s["deadlines"]
+    return {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],
+            "on_time_fraction": s.get("on_time_fraction"),
+            "late_ticks": {n: v.get("late_ticks", v.get("deadline_misses")) for n, v in dl.items()},
+            # ticks each node had done, and skipped, at its last /diagnostics (once per
+            # 200-tick block and at the final tick): in --realtime, how much of the plant's
+            # pace the chain kept
+            "ticks_done": {n: v.get("ticks_done", v.get("tick")) for n, v in dl.items()},
+            "dropped_ticks": {n: v["dropped_ticks"] for n, v in dl.items() if "dropped_ticks" in v},
+            "drain_s": s.get("drain_s"),
+            # --realtime: truth published -> its command back at the plant [ms]
+            "command_latency_ms": {q: dl.get("plant", {}).get(f"command_latency_ms_{q}")
+                                   for q in ("p50", "p90")} if rt else None,
+            "safe_ticks": dl.get("plant", {}).get("safe_ticks") if rt else None,
+            "cpu_fraction_of_one_core": s.get("cpu_fraction_of_one_core"),
+            # where the time goes (lock-step: a tick's wall time is about the sum of the
+            # chain's main-thread CPU; the cores' own work a part)
+            "wall_ms_per_tick": s.get("wall_ms_per_tick"),
+            "cpu_ms_per_tick": s.get("cpu_ms_per_tick"),
+            "chain_cpu_ms_per_tick": _chain_sums(s.get("cpu_ms_per_tick") or {})}
 
 
 def _chain_sums(per_node: dict) -> dict:

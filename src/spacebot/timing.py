@@ -8,6 +8,12 @@ stamped t_k releases the plant, which then integrates ``plant_steps_per_tick`` R
 steps (1 kHz) to t_{k+1}. Nothing advances before the command of the current tick has
 arrived (lock-step), so a run is a pure function of scenario and seed.
 
+``actuation_delay_ticks`` = D > 0 models a flight computer's output latency: the
+command computed from the samples of t_k is applied over [t_{k+D}, t_{k+D+1}] (zero
+before t_D), so the plant steps to t_{k+1} once the command of t_{k+1-D} is in, and D + 1
+ticks are in flight along the chain at once (in lock-step too: the run is still a pure
+function of scenario, seed and D).
+
 Slow sensors (star tracker, camera at ``slow_rate`` = 3 Hz) sample at the first tick at
 or after each ``j / slow_rate``; with 200 / 3 not an integer their spacing alternates
 between 66 and 67 ticks, and their count over any whole second is exactly 3.
@@ -31,16 +37,21 @@ class TimeParams:
     slow_rate: int
     alarm_rate: int
     diagnostics_rate: int
+    actuation_delay_ticks: int = 0     # [ticks] command computed at t_k applied from t_{k+D}
 
     @classmethod
     def from_config(cls, cfg: Config) -> "TimeParams":
         s = cfg.section("time")
-        s.check_keys(["plant_rate", "control_rate", "slow_rate", "alarm_rate", "diagnostics_rate"])
+        s.check_keys(["plant_rate", "control_rate", "slow_rate", "alarm_rate", "diagnostics_rate",
+                      "actuation_delay_ticks"])
         p = cls(plant_rate=s.int("plant_rate", positive=True),
                 control_rate=s.int("control_rate", positive=True),
                 slow_rate=s.int("slow_rate", positive=True),
                 alarm_rate=s.int("alarm_rate", positive=True),
-                diagnostics_rate=s.int("diagnostics_rate", positive=True))
+                diagnostics_rate=s.int("diagnostics_rate", positive=True),
+                actuation_delay_ticks=s.int("actuation_delay_ticks"))
+        if p.actuation_delay_ticks < 0:
+            raise s.error("actuation_delay_ticks", f"must be 0 or more, got {p.actuation_delay_ticks}")
         if p.plant_rate % p.control_rate:
             raise s.error("plant_rate", "must be a multiple of control_rate")
         if NS % p.plant_rate:

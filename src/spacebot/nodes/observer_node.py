@@ -36,8 +36,12 @@ class ObserverNode(SpacebotNode):
         self.sync = TickSync(self, self.time.tick_ns, [
             Input("/estimation/attitude", QuaternionStamped), Input("/estimation/velocity", TwistStamped),
             Input("/sensors/joint_states", JointState), Input("/sensors/vscmg", VscmgState),
-            # (--realtime: used when it came before the tick, as the plant uses it; never waited for)
-            Input("/actuators/command", ActuatorCommandMsg, offset=1, wait_in_realtime=False)]
+            # (--realtime: used when it came before the tick, as the plant uses it; never waited
+            # for). The command of t_k acts over [t_{k+D}, t_{k+D+1}] (D: actuation_delay_ticks),
+            # so it is needed from tick k + D + 1 on: waiting for it no sooner keeps D + 1 ticks
+            # in flight along the chain
+            Input("/actuators/command", ActuatorCommandMsg, offset=1 + self.time.actuation_delay_ticks,
+                  wait_in_realtime=False)]
             + ([Input("/sensors/wrist_wrench", WrenchStamped)] if self.stage.core.p.use_wrist_wrench else []),
             self.on_tick)
         self.last = None

@@ -1,7 +1,9 @@
 """plant node: the simulator core behind topics, in lock-step with the allocator.
 
 Publishes /clock and the truth topics of tick k, then waits for /actuators/command
-stamped t_k, steps the plant to t_{k+1} and publishes again (lock-step). With
+stamped t_k, steps the plant to t_{k+1} and publishes again (lock-step); with
+``time.actuation_delay_ticks`` = D it waits for the command of t_{k-D} instead (zero
+before t_D), so the chain works on D + 1 ticks at once. With
 ``realtime: true`` it instead advances on a wall-clock timer with the latest command,
 counting the ticks whose command was late (deadline misses, on /diagnostics).
 
@@ -53,6 +55,10 @@ class PlantNode(SpacebotNode):
         self._cmd_timeout_ns = int(round(1e9 * self.cfg.section("plant").float(
             "realtime_command_timeout", nonneg=True)))
         self._cmd_tick_ns = 0          # the tick the held command was for
+        self.delay_ns = self.time.actuation_delay_ticks * self.time.tick_ns   # (see timing.py)
+        # the truth messages of the ticks whose command is still awaited (the oldest: the
+        # one a lock-step re-send repeats)
+        self._sent: collections.deque = collections.deque(maxlen=self.time.actuation_delay_ticks + 1)
         self.pubs = {t.name: self.create_publisher(msg_class(t.type), t.name, qos_for(t.name))
                      for t in TOPICS if t.publisher == "plant"}
         self.cmd = ActuatorCommand.zero(robot.n_arm, self.core.k)
@@ -83,12 +89,12 @@ class PlantNode(SpacebotNode):
         return resp
 
     def _retransmit(self):
-        """Lock-step self-healing: the command of this tick is late, re-send its truth."""
+        """Lock-step self-healing: the command awaited is late, re-send the truth it comes from."""
         if self._started and not self.realtime and self.k < self.n_ticks \
                 and time.monotonic() - self._last_publish > 1.0:
             self.retransmits += 1
-            self.get_logger().warning(f"tick {self.k}: no command for 1 s, re-sending the truth "
-                                      f"({self.retransmits} so far)")
+            self.get_logger().warning(f"tick {self.k}: no command for 1 s, re-sending the truth of tick "
+                                      f"{self.k - len(self._sent) + 1} ({self.retransmits} so far)")
             self.publish_tick(resend=True)
 
     def _start(self):
@@ -98,6 +104,7 @@ class PlantNode(SpacebotNode):
             return
         self._started = True
         self.publish_tick()
+        self._advance_undelayed()
         if self.realtime:
             self._rt_t0, self._rt_k0 = time.monotonic(), self.k
             self._rt_timer = self.create_timer(self.time.tick / self.pace, self._realtime_tick)
@@ -107,11 +114,14 @@ class PlantNode(SpacebotNode):
         tick's diagnostics went out the first time)."""
         self._last_publish = time.monotonic()
         t_ns = self.time.tick_time_ns(self.k)
-        tr = self.core.truth()
-        for topic, msg in convert.plant_truth_msgs(tr, self.robot.robot.arm_joints, self.core.k).items():
-            (self.pubs[topic].resend if resend else self.pubs[topic].publish)(msg)
         if resend:
+            for topic, msg in self._sent[0].items():
+                self.pubs[topic].resend(msg)
             return
+        msgs = convert.plant_truth_msgs(self.core.truth(), self.robot.robot.arm_joints, self.core.k)
+        for topic, msg in msgs.items():
+            self.pubs[topic].publish(msg)
+        self._sent.append(msgs)
         if self.realtime:
             self._published_at[t_ns] = self._last_publish
             if len(self._published_at) > self._cmd_latency.maxlen:     # (commands that never came)
@@ -147,10 +157,18 @@ class PlantNode(SpacebotNode):
                     self._cmd_latency.append(time.monotonic() - sent)
             self._pending[t_ns] = cmd
             return
-        if t_ns != self.time.tick_time_ns(self.k):
-            self.fault("stale_command", f"command stamped {t_ns} ns, plant at tick {self.k}", t_ns)
+        if t_ns != self.time.tick_time_ns(self.k) - self.delay_ns:
+            self.fault("stale_command", f"command stamped {t_ns} ns, plant at tick {self.k} "
+                       f"(waiting for the command of {self.time.tick_time_ns(self.k) - self.delay_ns} ns)", t_ns)
             return
         self._advance(cmd)
+        self._advance_undelayed()
+
+    def _advance_undelayed(self):
+        """Lock-step, the first actuation_delay_ticks ticks: no command is due yet, the
+        actuators are at zero."""
+        while not self.realtime and self.k < self.n_ticks and self.time.tick_time_ns(self.k) < self.delay_ns:
+            self._advance(ActuatorCommand.zero(self.robot.n_arm, self.core.k))
 
     def _advance(self, cmd: ActuatorCommand):
         if self.k >= self.n_ticks:
@@ -176,7 +194,9 @@ class PlantNode(SpacebotNode):
         due = self._rt_k0 + int((time.monotonic() - self._rt_t0) * self.pace / self.time.tick)
         while self.k < min(due, self.n_ticks):
             t_ns = self.time.tick_time_ns(self.k)
-            cmd = self._pending.pop(t_ns, None)
+            t_cmd = t_ns - self.delay_ns         # the command due now (actuation_delay_ticks)
+            cmd = self._pending.pop(t_cmd, None) if t_cmd >= 0 else ActuatorCommand.zero(
+                self.robot.n_arm, self.core.k)
             if cmd is None:
                 self.deadline_misses += 1
                 if self.first_miss < 0:
@@ -189,7 +209,7 @@ class PlantNode(SpacebotNode):
             else:
                 self._cmd_tick_ns = t_ns
             self.cmd = cmd
-            self._pending = {t: c for t, c in self._pending.items() if t > t_ns}
+            self._pending = {t: c for t, c in self._pending.items() if t > t_cmd}
             self._advance(cmd)
 
     def _finish(self):

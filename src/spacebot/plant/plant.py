@@ -17,6 +17,7 @@ every thruster pulse delivers its exact impulse.
 """
 from __future__ import annotations
 
+import collections
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -312,6 +313,23 @@ class Plant:
 
     def momentum_world(self):
         return self.robot.momentum_world(self.q, self.v)
+
+
+class ActuationDelay:
+    """The flight computer's output latency (``time.actuation_delay_ticks`` = D): ``push``
+    takes the command computed at tick k and returns the one to apply over the coming
+    tick, the command of tick k - D (zero for the first D ticks). D = 0 returns ``cmd``."""
+
+    def __init__(self, delay_ticks: int, n_arm: int, k_vscmg: int):
+        self.d = int(delay_ticks)
+        self._queue: collections.deque[ActuatorCommand] = collections.deque(
+            ActuatorCommand.zero(n_arm, k_vscmg) for _ in range(self.d))
+
+    def push(self, cmd: ActuatorCommand) -> ActuatorCommand:
+        if not self.d:
+            return cmd
+        self._queue.append(cmd)
+        return self._queue.popleft()
 
 
 def make_plant(cfg: Config, scenario: Scenario, lock_vscmg: bool = False) -> Plant:

@@ -18,7 +18,7 @@ import numpy as np
 from ..bag.metrics import Trace, compute_metrics
 from ..config import Config
 from ..model.robot import load_robot
-from ..plant.plant import Plant, PlantParams
+from ..plant.plant import ActuationDelay, Plant, PlantParams
 from .pipeline import Pipeline
 from ..scenario import Scenario, load_scenario
 from ..timing import TimeParams
@@ -98,6 +98,7 @@ class Simulation:
         if self.progress:
             from tqdm import tqdm
             bar = tqdm(total=n, unit="tick", desc=self.scenario.name, leave=False)
+        delay = ActuationDelay(self.time.actuation_delay_ticks, self.robot.n_arm, self.plant.k)
         wall0 = time.perf_counter()
         try:
             for k in range(n + 1):
@@ -129,7 +130,7 @@ class Simulation:
                     writer.write("/actuators/command", t_ns, convert.actuator_command_msg(t_ns, cmd))
                 if k == n:
                     break
-                self.plant.step_tick(cmd)
+                self.plant.step_tick(delay.push(cmd))     # (time.actuation_delay_ticks)
                 if bar is not None:
                     bar.update(1)
         finally:

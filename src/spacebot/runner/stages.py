@@ -59,12 +59,20 @@ class ObserverStage:
     def __init__(self, cfg: Config, robot: RobotModel, time: TimeParams):
         self.time = time
         self.core = MomentumObserver(ObserverParams.from_config(cfg, robot.n_arm), robot)
-        self.thrust = CommandedThrust(ThrusterParams.from_config(cfg))
+        tp = ThrusterParams.from_config(cfg)
+        self.thrust = CommandedThrust(tp)
+        # the plant fires a command's PWM period actuation_delay_ticks after its stamp;
+        # CommandedThrust keeps 3 periods, enough while that is under one PWM period
+        self.delay_ns = time.actuation_delay_ticks * time.tick_ns
+        if time.actuation_delay_ticks * time.tick >= tp.pwm_period - 1e-12:
+            raise cfg.section("time").error("actuation_delay_ticks", f"{time.actuation_delay_ticks} ticks is not "
+                                            f"under one thruster PWM period ({tp.pwm_period} s)")
 
     def on_command(self, t_ns: int, cmd: ActuatorCommand) -> None:
-        """An allocator command (the observer integrates its commanded thrust)."""
+        """An allocator command stamped ``t_ns`` (the observer integrates its commanded
+        thrust, from when the plant applies it: t_ns + time.actuation_delay_ticks)."""
         if cmd.thruster_on_time is not None:
-            self.thrust.command(t_ns * 1e-9, cmd.thruster_on_time)
+            self.thrust.command((t_ns + self.delay_ns) * 1e-9, cmd.thruster_on_time)
 
     def step(self, t_ns: int, omega_b, quat_tb, v_b, js: JointSample, vs: VscmgSample,
              wrench_ee=None) -> ResidualSample:

@@ -1,0 +1,73 @@
+"""time.actuation_delay_ticks (timing.py): the command computed at t_k acts over
+[t_{k+D}, t_{k+D+1}], in the plant and in the observer's commanded-thrust model alike."""
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import yaml
+
+from spacebot.config import Config
+from spacebot.plant.plant import ActuationDelay, ActuatorCommand
+from spacebot.runner.sim import Simulation
+from spacebot.runner.stages import ObserverStage
+from spacebot.scenario import load_scenario
+from spacebot.timing import TimeParams
+
+from conftest import REPO
+
+
+def delayed_config(tmp_path, d: int) -> Config:
+    cfg = tmp_path / "config"
+    shutil.copytree(REPO / "config", cfg)
+    doc = yaml.safe_load((cfg / "sim.yaml").read_text())
+    doc["/**"]["ros__parameters"]["time"]["actuation_delay_ticks"] = d
+    (cfg / "sim.yaml").write_text(yaml.safe_dump(doc))
+    return Config(cfg)
+
+
+def test_delay_queue_returns_zero_then_the_command_d_ticks_back():
+    q = ActuationDelay(2, n_arm=7, k_vscmg=4)
+    cmds = [ActuatorCommand(np.full(7, float(i)), np.zeros(4), np.zeros(4)) for i in range(5)]
+    out = [q.push(c) for c in cmds]
+    assert all(not o.joint_torque.any() and o.thruster_on_time is None for o in out[:2])
+    assert [o.joint_torque[0] for o in out[2:]] == [0.0, 1.0, 2.0]
+    c = cmds[0]
+    assert ActuationDelay(0, 7, 4).push(c) is c
+
+
+def test_plant_applies_the_command_of_t_k_from_t_k_plus_d(tmp_path):
+    """sim, D = 1, collision_handling's first second: the arm torque the plant applied over
+    [t_{j+1}, t_{j+2}] (/plant/joint_states effort at t_{j+2}) is exactly the allocator's
+    command stamped t_j, and zero over the first tick."""
+    cfg = delayed_config(tmp_path, 1)
+    sim = Simulation(cfg, load_scenario(REPO / "config/scenarios/collision_handling.yaml"), duration=1.0)
+    sim.keep_outputs = True
+    sim.run()
+    tau = [tr.tau for tr, _ in sim.outputs]            # applied over the tick before each sample
+    cmd = [out.command.joint_torque for _, out in sim.outputs]
+    assert not tau[1].any() and np.abs(cmd[0]).max() > 0.0
+    assert max(np.abs(tau[j + 2] - cmd[j]).max() for j in range(len(cmd) - 2)) == 0.0
+    # (with no delay it would be the command of t_{j+1}: the two differ)
+    assert max(np.abs(tau[j + 2] - cmd[j + 1]).max() for j in range(len(cmd) - 2)) > 0.0
+
+
+def test_observer_thrust_model_starts_with_the_plant(tmp_path):
+    """The observer's commanded thrust for a command stamped t_k: nothing over
+    [t_k, t_{k+D}], then the PWM pulse from t_{k+D} on (D = 2), its mean over the pulse's
+    first tick the allocation wrench A u f_max."""
+    cfg = delayed_config(tmp_path, 2)
+    time = TimeParams.from_config(cfg)
+    from spacebot.model.robot import load_robot
+    st = ObserverStage(cfg, load_robot(cfg), time)
+    n_thr = st.thrust.tp.count
+    on = np.zeros(n_thr)
+    on[0] = time.tick                                  # thruster 0 open for one whole tick
+    k = 40
+    st.on_command(time.tick_time_ns(k), ActuatorCommand(np.zeros(7), np.zeros(4), np.zeros(4), on))
+    t = lambda j: time.tick_time_ns(j) * 1e-9                  # noqa: E731
+    f_before, m_before = st.thrust.mean_wrench(t(k), t(k + 2))
+    f, m = st.thrust.mean_wrench(t(k + 2), t(k + 3))
+    w = st.thrust.A[:, 0] * st.thrust.tp.f_max
+    assert not f_before.any() and not m_before.any()
+    np.testing.assert_allclose(np.concatenate([f, m]), w, rtol=1e-12, atol=1e-12)
