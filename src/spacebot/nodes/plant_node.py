@@ -185,7 +185,8 @@ class PlantNode(SpacebotNode):
     def _realtime_tick(self):
         """--realtime: advance every tick the wall clock has reached since the start (a
         timer that fires late advances several: the physics does not wait), each with the
-        command stamped for it if it came in time. Else (a deadline miss) the last one's
+        command due for it (stamped actuation_delay_ticks before it; none is due before
+        t_D: zero) if it came in time. Else (a deadline miss) the last one's
         joint torques and VSCMG rates are held, with no new thruster pulse (a held command
         must not fire its PWM period a second time), for at most
         ``plant.realtime_command_timeout`` after its tick; then the safe command (zero,
