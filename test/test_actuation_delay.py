@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import numpy as np
 import yaml
@@ -71,3 +72,19 @@ def test_observer_thrust_model_starts_with_the_plant(tmp_path):
     w = st.thrust.A[:, 0] * st.thrust.tp.f_max
     assert not f_before.any() and not m_before.any()
     np.testing.assert_allclose(np.concatenate([f, m]), w, rtol=1e-12, atol=1e-12)
+
+
+def test_bench_launch_runs_its_delayed_case_on_a_copy_with_one_tick(monkeypatch):
+    """``spacebot bench launch``: lock-step, realtime and paced runs on the given config,
+    then ``lockstep_delay_1`` on a copy whose sim.yaml differs only in the delay (1)."""
+    import spacebot.bench as bench
+    cfg = Config(REPO / "config")
+    original = (REPO / "config" / "sim.yaml").read_text()
+    runs = []                                 # (realtime, pace, duration, sim.yaml it saw)
+    monkeypatch.setattr(bench, "_launch_figures", lambda sc, rt, pace, dur, config_dir: runs.append(
+        (rt, pace, dur, (Path(config_dir) / "sim.yaml").read_text())) or {})
+    out = bench.bench_launch(cfg)
+    assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "lockstep_delay_1"]
+    assert [r[:3] for r in runs] == [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0), (False, 1.0, None)]
+    assert [r[3] for r in runs[:3]] == [original] * 3
+    assert runs[3][3] == original.replace("actuation_delay_ticks: 0", "actuation_delay_ticks: 1") != original

@@ -135,22 +135,22 @@ def bench_launch(cfg: Config) -> dict:
     the fraction of plant ticks whose command arrived in time, and each node's late ticks;
     then ``--realtime --pace 0.1`` on its first 2 s; then lock-step again with
     ``time.actuation_delay_ticks`` = 1 (two ticks in flight along the chain)."""
-    import json
+    import re
     import shutil
     import tempfile
     from pathlib import Path
 
-    from .runner.launch import launch
     sc = str(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
     out = {}
     with tempfile.TemporaryDirectory() as delayed:
-        # the config with a one-tick actuation delay (sim.yaml's key edited in place)
+        # the config with a one-tick actuation delay (sim.yaml's key edited in place, so
+        # its comments and every other value stay as they are)
         shutil.copytree(cfg.dir, delayed, dirs_exist_ok=True)
         sim_yaml = Path(delayed) / "sim.yaml"
-        text = sim_yaml.read_text()
-        if "actuation_delay_ticks: 0" not in text:
-            raise ValueError(f"{cfg.dir}/sim.yaml: bench launch needs time.actuation_delay_ticks: 0 to vary it")
-        sim_yaml.write_text(text.replace("actuation_delay_ticks: 0", "actuation_delay_ticks: 1"))
+        text, n = re.subn(r"(\n\s*actuation_delay_ticks:\s*)\d+", r"\g<1>1", sim_yaml.read_text())
+        if n != 1:
+            raise ValueError(f"{cfg.dir}/sim.yaml: bench launch found {n} time.actuation_delay_ticks keys, not 1")
+        sim_yaml.write_text(text)
         # (label, realtime, pace, duration, config): realtime_pace_0.1 is paced at a tenth
         # of the wall clock, the fastest pace this 2-core machine keeps (its first 2 s)
         for label, rt, pace, dur, cdir in (("lockstep", False, 1.0, None, cfg.dir),
