@@ -88,3 +88,18 @@ def test_bench_launch_runs_its_delayed_case_on_a_copy_with_one_tick(monkeypatch)
     assert [r[:3] for r in runs] == [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0), (False, 1.0, None)]
     assert [r[3] for r in runs[:3]] == [original] * 3
     assert runs[3][3] == original.replace("actuation_delay_ticks: 0", "actuation_delay_ticks: 1") != original
+
+
+def test_delay_sweep_runs_each_scenario_at_each_delay(tmp_path):
+    """``spacebot sweep delay`` on a 0.3 s station keeping: one row per (scenario, delay),
+    the delay really applied (the two runs differ), and the tolerated-delay summary."""
+    from spacebot.runner.sweeps import delay_sweep
+    sc = tmp_path / "short_hold.yaml"
+    text = (REPO / "config/scenarios/contact_free_hold.yaml").read_text()
+    sc.write_text(text.replace("duration: 60.0", "duration: 0.3"))
+    res = delay_sweep([str(sc)], [0, 1], jobs=1)
+    assert [(r["scenario"], r["delay_ticks"], r["duration_s"]) for r in res["runs"]] == \
+        [("contact_free_hold", 0, 0.3), ("contact_free_hold", 1, 0.3)]
+    a, b = (r["max_attitude_error_rad"] for r in res["runs"])
+    assert a != b and all(r["false_alarms"] == 0 for r in res["runs"])
+    assert res["tolerated_ticks"] == {"contact_free_hold": 1}

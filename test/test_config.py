@@ -75,6 +75,23 @@ def test_actuation_delay_out_of_range(tmp_path):
         assert "sim.yaml" in _one_line(e) and "time.actuation_delay_ticks" in str(e.value) and needle in str(e.value)
 
 
+def test_with_value_overrides_one_key_in_a_copy():
+    """Config.with_value (sweeps over a parameter): the copy has the new value, the
+    original keeps its own, and an unknown key is one line naming it."""
+    from spacebot.timing import TimeParams
+    cfg = Config(REPO / "config")
+    d1 = cfg.with_value("time.actuation_delay_ticks", 1)
+    assert TimeParams.from_config(d1).actuation_delay_ticks == 1
+    assert TimeParams.from_config(cfg).actuation_delay_ticks == 0
+    assert d1.section("control").vector("k_q") == pytest.approx(cfg.section("control").vector("k_q"))
+    with pytest.raises(ConfigError) as e:
+        cfg.with_value("time.actuation_delay", 1)
+    assert "time.actuation_delay: no such key" in _one_line(e) and "sim.yaml" in str(e.value)
+    with pytest.raises(ConfigError) as e:
+        TimeParams.from_config(cfg.with_value("time.actuation_delay_ticks", -2))
+    assert "overridden" in _one_line(e) and "must be 0 or more" in str(e.value)
+
+
 def test_non_positive_mass():
     desc = yaml.safe_load((REPO / "config" / "robot_description.yaml").read_text())
     desc["links"][4]["mass"] = 0.0

@@ -108,6 +108,8 @@ def test_cli_errors_are_one_line(tmp_path):
                          (["launch", "--scenario", scen, "--duration", "0"], "--duration: expected a positive"),
                          (["sweep", "isolation", "--contacts", "0"], "--contacts: expected a positive"),
                          (["sweep", "false-alarms", "--seeds", "0"], "--seeds: expected"),
+                         (["sweep", "delay", "--delays", "1,a"], "--delays: expected a comma list"),
+                         (["sweep", "delay", "--delays", "-1"], "--delays: expected ticks >= 0"),
                          (["filters", "--seeds", "3-1"], "--seeds: expected"),
                          (["analyze", str(tmp_path / "nobag")], "no such bag"),
                          (["analyze", str(unfinished)], "spacebot recover"),

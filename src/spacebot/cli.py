@@ -101,6 +101,17 @@ def cmd_sweep(args) -> int:
         print(sweeps.table(res["runs"], ["scenario", "seed", "duration_s", "alarms", "peak_ratio", "peak_component"]))
         print(f"total alarm activations: {res['total_alarms']} in {res['simulated_s']:.0f} s of contact-free "
               f"motion; largest |r|/threshold: {res['max_peak_ratio']:.3f}")
+    elif args.kind == "delay":
+        try:
+            delays = [int(x) for x in args.delays.split(",")]
+        except ValueError:
+            raise ValueError(f"--delays: expected a comma list of ticks, got {args.delays!r}") from None
+        res = sweeps.delay_sweep(args.scenarios or sweeps.default_scenarios(args.config, sweeps.DEFAULT_DELAY_SCENARIOS),
+                                 delays, args.config, args.jobs, prog)
+        print(sweeps.table(res["runs"], ["scenario", "delay_ticks", "duration_s", "false_alarms",
+                                         "max_attitude_error_rad", "detected", "isolated_link", "peak_contact_force_N"]))
+        print("no false alarm up to (ticks of actuation delay): " + ", ".join(
+            f"{k} {v if v is not None else 'none'}" for k, v in res["tolerated_ticks"].items()))
     else:
         if args.contacts < 1:
             raise ValueError(f"--contacts: expected a positive number, got {args.contacts}")
@@ -196,10 +207,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skip", type=float, default=0.5, metavar="S", help="start-up transient left out [s]")
     p.add_argument("--link", default="link5", help="link for the smallest detectable force (default link5)")
     p.set_defaults(func=cmd_calibrate)
-    p = sub.add_parser("sweep", help="long observer checks: false-alarms | isolation")
-    p.add_argument("kind", choices=["false-alarms", "isolation"])
+    p = sub.add_parser("sweep", help="long checks: false-alarms | isolation | delay")
+    p.add_argument("kind", choices=["false-alarms", "isolation", "delay"])
     p.add_argument("--scenarios", nargs="*", default=None, help="false-alarms: contact-free scenarios "
-                   "(default contact_free_motion and contact_free_hold)")
+                   "(default contact_free_motion and contact_free_hold); delay: also collision_handling")
+    p.add_argument("--delays", default="0,1,2", help="delay: time.actuation_delay_ticks values, a comma list "
+                   "(default 0,1,2)")
     p.add_argument("--seeds", default="10", help="false-alarms: N, A-B or a comma list (default 10)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="false-alarms: seconds per run")
     p.add_argument("--contacts", type=int, default=50, help="isolation: number of random contacts")

@@ -188,6 +188,28 @@ class Config:
         self._blocks = {k: (v, f"{source} ({k})") for k, v in params.items()}
         return self
 
+    def with_value(self, key: str, value: Any) -> "Config":
+        """A copy with one existing value replaced, ``key`` dotted from the top level
+        (``time.actuation_delay_ticks``): for sweeps over a parameter, in memory. The
+        copy's errors name the file the key came from, marked as overridden."""
+        import copy
+        top, *path = key.split(".")
+        if top not in self._blocks or not path:
+            raise ConfigError(f"{self.dir}: {key}: no such key to override")
+        data, source = self._blocks[top]
+        data = copy.deepcopy(data)
+        node = data
+        for k in path[:-1]:
+            if not isinstance(node.get(k), dict):
+                raise ConfigError(f"{source}: {key}: no such key to override")
+            node = node[k]
+        if path[-1] not in node:
+            raise ConfigError(f"{source}: {key}: no such key to override")
+        node[path[-1]] = value
+        new = copy.copy(self)
+        new._blocks = {**self._blocks, top: (data, f"{source} ({key} overridden)")}
+        return new
+
     def section(self, key: str) -> Section:
         if key not in self._blocks:
             raise ConfigError(f"{self.dir}: no config file defines '{key}' "

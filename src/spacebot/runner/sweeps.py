@@ -1,6 +1,7 @@
-"""``spacebot sweep false-alarms|isolation``: the long observer checks of issue 4.
+"""``spacebot sweep false-alarms|isolation|delay``: the long checks (issue 4, and the
+loop's tolerance of output latency).
 
-Both run ``spacebot sim`` (the very cores of the node graph) in worker processes.
+All run ``spacebot sim`` (the very cores of the node graph) in worker processes.
 
 false-alarms
     Contact-free scenarios (default: contact_free_motion and contact_free_hold, 60 s),
@@ -20,6 +21,13 @@ isolation
     sample held) at the true point minus that at its estimate. A gap >= 0 means the
     estimate explains the residuals at least as well as the truth does: the data cannot
     tell them apart, and no isolator using this model could.
+
+delay
+    Scenarios (default: contact_free_motion, contact_free_hold, collision_handling) at
+    each ``time.actuation_delay_ticks`` asked for (default 0, 1, 2; timing.py): per run
+    the false alarms, the largest attitude error and, where there is a contact, the
+    detection, the isolated link and the peak contact force. How much output latency the
+    controllers tolerate.
 
     Also per contact: the isolation error at the start of the settled window (detection
     + 0.25 s, where the max error mostly sits) and the Cramer-Rao bound there
@@ -73,6 +81,30 @@ def false_alarm_sweep(scenarios: list[str], seeds: list[int], duration: float | 
     return {"runs": rows, "total_alarms": int(sum(r["alarms"] for r in rows)),
             "simulated_s": float(sum(r["duration_s"] for r in rows)),
             "max_peak_ratio": float(max(r["peak_ratio"] for r in rows))}
+
+
+def _delay_run(args):
+    from .sim import Simulation
+    config_dir, path, delay = args
+    cfg = Config(config_dir).with_value("time.actuation_delay_ticks", int(delay))
+    sc = load_run_scenario(cfg, path)
+    m = Simulation(cfg, sc).run().metrics
+    return {"scenario": sc.name, "delay_ticks": int(delay), "duration_s": sc.duration,
+            "false_alarms": m["false_alarms"], "max_attitude_error_rad": m["max_attitude_error_rad"],
+            "detected": m["detected"], "isolated_link": m["isolated_link"],
+            "peak_contact_force_N": m["peak_contact_force_N"], "wall_s": m["wall_time_s"]}
+
+
+def delay_sweep(scenarios: list[str], delays: list[int], config_dir=None, jobs=None, progress=False) -> dict:
+    """Each scenario at each actuation delay [ticks] (the ``delay`` sweep of the module doc)."""
+    if not delays or min(delays) < 0:
+        raise ValueError(f"--delays: expected ticks >= 0, got {delays}")
+    rows = run_parallel(_delay_run, [(config_dir, s, d) for s in scenarios for d in delays], jobs, progress, "delay")
+    return {"runs": rows, "delays": list(delays),
+            # per scenario: the largest delay up to which no run raised a false alarm
+            "tolerated_ticks": {sc: max((d for d in delays if all(
+                r["false_alarms"] == 0 for r in rows if r["scenario"] == sc and r["delay_ticks"] <= d)), default=None)
+                for sc in dict.fromkeys(r["scenario"] for r in rows)}}
 
 
 def random_contacts(n: int, seed: int, cfg: Config) -> list[dict]:
@@ -258,8 +290,9 @@ def table(rows: list[dict], cols: list[str]) -> str:
 
 
 DEFAULT_FA_SCENARIOS = ("config/scenarios/contact_free_motion.yaml", "config/scenarios/contact_free_hold.yaml")
+DEFAULT_DELAY_SCENARIOS = DEFAULT_FA_SCENARIOS + ("config/scenarios/collision_handling.yaml",)
 
 
-def default_scenarios(config_dir=None) -> list[str]:
+def default_scenarios(config_dir=None, names=DEFAULT_FA_SCENARIOS) -> list[str]:
     base = Path(Config(config_dir).dir)
-    return [str(base / "scenarios" / Path(s).name) for s in DEFAULT_FA_SCENARIOS]
+    return [str(base / "scenarios" / Path(s).name) for s in names]
