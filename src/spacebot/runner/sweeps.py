@@ -22,18 +22,18 @@ isolation
     estimate explains the residuals at least as well as the truth does: the data cannot
     tell them apart, and no isolator using this model could.
 
+    Also per contact: the isolation error at the start of the settled window (detection
+    + 0.25 s, where the max error mostly sits) and the Cramer-Rao bound there
+    (:func:`isolation_crb`): the least RMS error any unbiased estimate of the point can
+    have from the residuals seen so far, given the residual noise. A median bound near
+    the 1 cm target says the target is out of reach of the sensors, not of the isolator.
+
 delay
     Scenarios (default: contact_free_motion, contact_free_hold, collision_handling) at
     each ``time.actuation_delay_ticks`` asked for (default 0, 1, 2; timing.py): per run
     the false alarms, the largest attitude error and, where there is a contact, the
     detection, the isolated link and the peak contact force. How much output latency the
     controllers tolerate.
-
-    Also per contact: the isolation error at the start of the settled window (detection
-    + 0.25 s, where the max error mostly sits) and the Cramer-Rao bound there
-    (:func:`isolation_crb`): the least RMS error any unbiased estimate of the point can
-    have from the residuals seen so far, given the residual noise. A median bound near
-    the 1 cm target says the target is out of reach of the sensors, not of the isolator.
 """
 from __future__ import annotations
 
