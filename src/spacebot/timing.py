@@ -70,6 +70,11 @@ class TimeParams:
         return 1.0 / self.control_rate
 
     @property
+    def actuation_delay_ns(self) -> int:
+        """How long after its stamp a command is applied [ns] (``actuation_delay_ticks``)."""
+        return self.actuation_delay_ticks * self.tick_ns
+
+    @property
     def plant_step_ns(self) -> int:
         return NS // self.plant_rate
 

@@ -55,7 +55,7 @@ class PlantNode(SpacebotNode):
         self._cmd_timeout_ns = int(round(1e9 * self.cfg.section("plant").float(
             "realtime_command_timeout", nonneg=True)))
         self._cmd_tick_ns = 0          # the tick the held command was for
-        self.delay_ns = self.time.actuation_delay_ticks * self.time.tick_ns   # (see timing.py)
+        self.delay_ns = self.time.actuation_delay_ns
         # the truth messages of the ticks whose command is still awaited (the oldest: the
         # one a lock-step re-send repeats)
         self._sent: collections.deque = collections.deque(maxlen=self.time.actuation_delay_ticks + 1)
@@ -157,16 +157,16 @@ class PlantNode(SpacebotNode):
                     self._cmd_latency.append(time.monotonic() - sent)
             self._pending[t_ns] = cmd
             return
-        if t_ns != self.time.tick_time_ns(self.k) - self.delay_ns:
+        due_ns = self.time.tick_time_ns(self.k) - self.delay_ns
+        if t_ns != due_ns:
             self.fault("stale_command", f"command stamped {t_ns} ns, plant at tick {self.k} "
-                       f"(waiting for the command of {self.time.tick_time_ns(self.k) - self.delay_ns} ns)", t_ns)
+                       f"(waiting for the command of {due_ns} ns)", t_ns)
             return
         self._advance(cmd)
-        self._advance_undelayed()
 
     def _advance_undelayed(self):
-        """Lock-step, the first actuation_delay_ticks ticks: no command is due yet, the
-        actuators are at zero."""
+        """Lock-step, the first actuation_delay_ticks ticks (from _start: every later
+        tick has its command due): no command is due yet, the actuators are at zero."""
         while not self.realtime and self.k < self.n_ticks and self.time.tick_time_ns(self.k) < self.delay_ns:
             self._advance(ActuatorCommand.zero(self.robot.n_arm, self.core.k))
 

@@ -63,7 +63,7 @@ class ObserverStage:
         self.thrust = CommandedThrust(tp)
         # the plant fires a command's PWM period actuation_delay_ticks after its stamp;
         # CommandedThrust keeps 3 periods, enough while that is under one PWM period
-        self.delay_ns = time.actuation_delay_ticks * time.tick_ns
+        self.delay_ns = time.actuation_delay_ns
         if time.actuation_delay_ticks * time.tick >= tp.pwm_period - 1e-12:
             raise cfg.section("time").error("actuation_delay_ticks", f"{time.actuation_delay_ticks} ticks is not "
                                             f"under one thruster PWM period ({tp.pwm_period} s)")
