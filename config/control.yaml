@@ -15,7 +15,12 @@
       ik_gain: 5.0              # end-effector position/orientation error feedback [1/s]
       ik_damping: 1.0e-3        # damped least squares on the circumcentroidal Jacobian [-]
       nominal_k_q: [300.0, 300.0, 200.0, 200.0, 10.0, 10.0, 2.0]   # joint tracking stiffness [N m/rad]
-      nominal_d_q: [30.0, 30.0, 20.0, 20.0, 1.0, 1.0, 0.2]         # joint tracking damping [N m s/rad]
+      # Damping ratios of joints 1-4 (free-floating effective inertias 0.21, 1.44, 0.35,
+      # 0.47 kg m^2 at the initial configuration): 0.95, 0.72, 0.59, 0.52. The earlier
+      # 30, 30, 20, 20 (ratios 1.9, 0.72, 1.2, 1.0; joint 1's damping pole d/I = 143 rad/s)
+      # made the arm oscillate at 25 Hz with one tick of actuation delay; these
+      # keep the loop stable at time.actuation_delay_ticks 1 (README "How time works").
+      nominal_d_q: [15.0, 30.0, 10.0, 10.0, 1.0, 1.0, 0.2]         # joint tracking damping [N m s/rad]
       # Bumpless switching: the commanded joint torque and base wrench change by at most
       # this rate [N m/s, N/s]; a mode switch therefore never jumps.
       joint_torque_rate_limit: 200.0

@@ -8,8 +8,9 @@
       alarm_rate: 10            # re-publication of /observer/alarm and /control/mode [Hz]
       diagnostics_rate: 1       # [Hz]
       # output latency of the flight computer [ticks]: the command computed from the
-      # samples of t_k is applied from t_{k+D} (0: at once, the paper's loop). For latency
-      # studies: the nominal controller is not stable at 1 (README "How time works").
+      # samples of t_k is applied from t_{k+D} (0: at once, the paper's loop). The loop
+      # tolerates 1 (and then lock-step launch pipelines two ticks), not 2 (README "How
+      # time works").
       actuation_delay_ticks: 0
     plant:
       # --realtime only: on a deadline miss the actuators hold the last command that came

@@ -92,6 +92,38 @@ def test_with_value_overrides_one_key_in_a_copy():
     assert "overridden" in _one_line(e) and "must be 0 or more" in str(e.value)
 
 
+def test_set_overrides_reach_the_files_and_the_metadata(tmp_path):
+    """``--set KEY=VALUE``: the value read as YAML; ``materialize`` (what ``launch`` gives
+    its nodes) writes each value into the file its key came from and copies the rest
+    unchanged; a recorded ``sim`` run lists the overrides in its bag's metadata."""
+    import json
+
+    from spacebot.config import parse_override
+    from spacebot.runner.sim import run_sim
+    from spacebot.timing import TimeParams
+    key, value = parse_override("control.nominal_d_q=[1, 2, 3, 4, 5, 6, 7.5]")
+    assert key == "control.nominal_d_q" and value == [1, 2, 3, 4, 5, 6, 7.5]
+    assert parse_override(" time.actuation_delay_ticks = 1") == ("time.actuation_delay_ticks", 1)
+    for bad in ("foo", "=1", "time.actuation_delay_ticks=", "a.b=[1,"):
+        with pytest.raises(ConfigError) as e:
+            parse_override(bad)
+        assert "--set" in _one_line(e)
+    cfg = Config(REPO / "config").with_overrides([("time.actuation_delay_ticks", 1), (key, value)])
+    out = cfg.materialize(tmp_path / "cfg")
+    again = Config(out.dir)           # as a node reads it, from the files alone
+    assert TimeParams.from_config(again).actuation_delay_ticks == 1
+    assert again.section("control").vector("nominal_d_q", 7) == pytest.approx(value)
+    assert again.section("control").float("k_c") == Config(REPO / "config").section("control").float("k_c")
+    for f in ("observer.yaml", "robot.urdf", "scenarios/collision_handling.yaml"):
+        assert (out.dir / f).read_bytes() == (REPO / "config" / f).read_bytes()
+    assert out.overrides == cfg.overrides
+    run_sim(str(REPO / "config/scenarios/free_floating.yaml"), duration=0.05, record=tmp_path / "bag",
+            overrides=[("time.actuation_delay_ticks", 1)])
+    custom = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]["custom_data"]
+    assert json.loads(custom["spacebot.config_overrides"]) == [["time.actuation_delay_ticks", 1]]
+
+
 def test_non_positive_mass():
     desc = yaml.safe_load((REPO / "config" / "robot_description.yaml").read_text())
     desc["links"][4]["mass"] = 0.0

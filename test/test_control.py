@@ -233,3 +233,37 @@ def test_collision_handling_with_and_without_reaction(handling):
     assert np.abs(np.diff(tau, axis=0)).max() <= p.joint_torque_rate_limit * 0.005 + 1e-9
     # without reaction the robot keeps pushing: the force builds up
     assert n["peak_contact_force_N"] > 4 * r["peak_contact_force_N"]
+
+
+@pytest.mark.parametrize("delay_ticks", [0, 1])
+def test_nominal_controller_tracks_the_ee_trapezoid(cfg, delay_ticks):
+    """Section V.D / ref. [29], contact_free_motion (noise on, excitation on), first 10 s
+    (the whole 0.30 m move and its stop): the true end effector relative to the true CoM
+    follows the trapezoid the controller set at its first tick within 1 mm, its
+    orientation within 3e-3 rad, and the arm moves smoothly (joint-rate change per tick,
+    RMS over the last 2 s, below 0.02 rad/s: a 25 Hz oscillation of 0.025 rad/s
+    amplitude would exceed it) with 0 and 1 tick of actuation delay. The nominal
+    damping of config/control.yaml was chosen for that margin: with the earlier
+    30, 30, 20, 20 on joints 1-4 the arm oscillated from 6.4 s at one tick of delay
+    (orientation error 1.0e-2 rad, joint-rate change 0.20 rad/s per tick)."""
+    c = cfg.with_value("time.actuation_delay_ticks", delay_ticks)
+    sim = Simulation(c, load_scenario(REPO / "config/scenarios/contact_free_motion.yaml"), duration=10.0)
+    r, ee = sim.robot, sim.robot.robot.ee_link
+    err_p, err_r, qdot = [], [], []
+
+    def on_tick(tr, out):
+        profile = sim.pipeline.controller.core.nominal.profile     # set at the first tick
+        X = r.link_placements(r.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))[ee]
+        p_d, _ = profile(tr.t_ns * 1e-9)
+        err_p.append(np.linalg.norm(X.act(r.robot.ee_offset) - tr.p_tc - p_d))
+        err_r.append(np.linalg.norm(pin.log3(profile.R0 @ X.rotation.T)))
+        qdot.append(tr.qdot.copy())
+    sim.on_tick = on_tick
+    m = sim.run().metrics
+    assert m["false_alarms"] == 0
+    assert max(err_p) < 1e-3
+    assert max(err_r) < 3e-3
+    p_end, _ = sim.pipeline.controller.core.nominal.profile(10.0)
+    assert np.linalg.norm(p_end - sim.pipeline.controller.core.nominal.profile.p0) == pytest.approx(0.30)
+    dqdot_rms = np.sqrt(np.mean(np.diff(np.array(qdot), axis=0)[-400:] ** 2, axis=0))   # [rad/s per tick]
+    assert dqdot_rms.max() < 0.02

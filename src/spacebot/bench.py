@@ -135,34 +135,24 @@ def bench_launch(cfg: Config) -> dict:
     the fraction of plant ticks whose command arrived in time, and each node's late ticks;
     then ``--realtime --pace 0.1`` on its first 2 s; then lock-step again with
     ``time.actuation_delay_ticks`` = 1 (two ticks in flight along the chain)."""
-    import re
-    import shutil
-    import tempfile
     from pathlib import Path
 
     sc = str(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
     out = {}
-    with tempfile.TemporaryDirectory() as delayed:
-        # the config with a one-tick actuation delay (sim.yaml's key edited in place, so
-        # its comments and every other value stay as they are)
-        shutil.copytree(cfg.dir, delayed, dirs_exist_ok=True)
-        sim_yaml = Path(delayed) / "sim.yaml"
-        text, n = re.subn(r"(\n\s*actuation_delay_ticks:\s*)\d+", r"\g<1>1", sim_yaml.read_text())
-        if n != 1:
-            raise ValueError(f"{cfg.dir}/sim.yaml: bench launch found {n} time.actuation_delay_ticks keys, not 1")
-        sim_yaml.write_text(text)
-        # (label, realtime, pace, duration, config): realtime_pace_0.1 is paced at a tenth
-        # of the wall clock, the fastest pace this 2-core machine keeps (its first 2 s)
-        for label, rt, pace, dur, cdir in (("lockstep", False, 1.0, None, cfg.dir),
-                                           ("realtime", True, 1.0, None, cfg.dir),
-                                           ("realtime_pace_0.1", True, 0.1, 2.0, cfg.dir),
-                                           ("lockstep_delay_1", False, 1.0, None, delayed)):
-            out[label] = _launch_figures(sc, rt, pace, dur, cdir)
+    # (label, realtime, pace, duration, --set overrides): realtime_pace_0.1 is paced at a
+    # tenth of the wall clock, the fastest pace this 2-core machine keeps (its first 2 s)
+    for label, rt, pace, dur, overrides in (("lockstep", False, 1.0, None, ()),
+                                            ("realtime", True, 1.0, None, ()),
+                                            ("realtime_pace_0.1", True, 0.1, 2.0, ()),
+                                            ("lockstep_delay_1", False, 1.0, None,
+                                             (("time.actuation_delay_ticks", 1),))):
+        out[label] = _launch_figures(sc, rt, pace, dur, cfg.dir, overrides)
     return out
 
 
-def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir) -> dict:
-    """One ``launch`` run of bench_launch and its figures from launch.json."""
+def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=()) -> dict:
+    """One ``launch`` run of bench_launch (``overrides``: as ``--set``) and its figures
+    from launch.json."""
     import json
     import tempfile
     from pathlib import Path
@@ -170,7 +160,7 @@ def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir) -> dict:
     from .runner.launch import launch
     with tempfile.TemporaryDirectory() as d:
         rc = launch(sc, realtime=rt, pace=pace, duration=dur, config_dir=config_dir, run_dir=d, quiet=True,
-                    progress=False)
+                    progress=False, overrides=overrides)
         s = json.loads((Path(d) / "launch.json").read_text())
     dl = s["deadlines"]
     return {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],

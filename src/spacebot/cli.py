@@ -10,6 +10,10 @@ from pathlib import Path
 from .config import ConfigError
 
 
+SET_HELP = ("override one config value, dotted from its top-level key, the value as YAML "
+            "(repeatable; e.g. --set time.actuation_delay_ticks=1); recorded in the bag's metadata")
+
+
 def _write_metrics(metrics: dict, path: str | None) -> None:
     text = json.dumps(metrics, indent=2)
     if path:
@@ -20,7 +24,8 @@ def _write_metrics(metrics: dict, path: str | None) -> None:
 def cmd_sim(args) -> int:
     from .runner.sim import run_sim
     res = run_sim(args.scenario, seed=args.seed, duration=args.duration, record=args.record,
-                  config_dir=args.config, progress=(not args.quiet) and sys.stderr.isatty())
+                  config_dir=args.config, progress=(not args.quiet) and sys.stderr.isatty(),
+                  overrides=_overrides(args))
     _write_metrics(res.metrics, args.metrics)
     if not args.quiet:
         print(json.dumps(res.metrics, indent=2))
@@ -31,7 +36,12 @@ def cmd_launch(args) -> int:
     from .runner.launch import launch
     return launch(args.scenario, seed=args.seed, record=args.record, metrics=args.metrics,
                   duration=args.duration, realtime=args.realtime, pace=args.pace, config_dir=args.config,
-                  run_dir=args.run_dir, quiet=args.quiet)
+                  run_dir=args.run_dir, quiet=args.quiet, overrides=_overrides(args))
+
+
+def _overrides(args) -> list:
+    from .config import parse_override
+    return [parse_override(text) for text in args.set or ()]
 
 
 def cmd_analyze(args) -> int:
@@ -168,6 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--metrics", default=None, metavar="FILE", help="write the metrics JSON")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="simulated seconds")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no metrics on stdout")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     p.set_defaults(func=cmd_sim)
     p = sub.add_parser("launch", help="every node as its own process on one ROS 2 graph")
     p.add_argument("--scenario", required=True)
@@ -181,6 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "exercises the deadlines on a machine too slow for 1)")
     p.add_argument("--run-dir", default=None, help="per-node logs (default runs/launch-<time>)")
     p.add_argument("--quiet", action="store_true", help="do not stream the node logs")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP + " (the nodes get a "
+                   "copy of the config with it, in the run directory)")
     p.set_defaults(func=cmd_launch)
     p = sub.add_parser("analyze", help="metrics (and figures) from a recorded bag")
     p.add_argument("bag")

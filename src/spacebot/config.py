@@ -31,6 +31,19 @@ def default_config_dir() -> Path:
     return Path(__file__).resolve().parents[2] / "config"
 
 
+def parse_override(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` of a ``--set`` option: the dotted key and the value read as YAML
+    (``time.actuation_delay_ticks=1``, ``control.nominal_d_q=[15, 30, 10, 10, 1, 1, 0.2]``)."""
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key or not value.strip():
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE, e.g. time.actuation_delay_ticks=1")
+    try:
+        return key, yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise ConfigError(f"--set {key}: {value!r} is not a YAML value") from None
+
+
 def _params_block(doc: Any, path: Path, node: str | None) -> dict:
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: expected a mapping at top level")
@@ -160,8 +173,11 @@ class Config:
     """All ``config/*.yaml`` files of a config directory, merged per top-level key.
 
     ``cfg.section("observer")`` returns a :class:`Section` whose errors name the file
-    the key came from.
+    the key came from. ``overrides``: the ``(dotted key, value)`` pairs applied on top of
+    the files (:meth:`with_value`, ``--set``), in order, for bag metadata.
     """
+
+    overrides: tuple = ()
 
     def __init__(self, config_dir: str | Path | None = None, node: str | None = None):
         self.dir = Path(config_dir) if config_dir is not None else default_config_dir()
@@ -208,7 +224,41 @@ class Config:
         node[path[-1]] = value
         new = copy.copy(self)
         new._blocks = {**self._blocks, top: (data, f"{source} ({key} overridden)")}
+        new.overrides = self.overrides + ((key, value),)
         return new
+
+    def with_overrides(self, pairs) -> "Config":
+        """A copy with each ``(key, value)`` of ``pairs`` applied by :meth:`with_value`."""
+        cfg = self
+        for key, value in pairs:
+            cfg = cfg.with_value(key, value)
+        return cfg
+
+    def materialize(self, dest: str | Path) -> "Config":
+        """This config as files, for processes that read params files (``launch``): the
+        config directory copied to ``dest`` (the URDF and the rest with it), each
+        overridden value written into the file its key came from (that file rewritten
+        by the YAML dumper: its comments are lost), and the Config of the copy."""
+        import shutil
+        dest = Path(dest)
+        shutil.copytree(self.dir, dest, dirs_exist_ok=True)
+        for key, value in self.overrides:
+            top, *path = key.split(".")
+            for name in CONFIG_FILES:
+                f = dest / name
+                doc = yaml.safe_load(f.read_text()) if f.exists() else None
+                params = (doc or {}).get("/**", {}).get("ros__parameters") or {}
+                if top in params:
+                    node = params[top]
+                    for k in path[:-1]:
+                        node = node[k]
+                    node[path[-1]] = value
+                    f.write_text(f"# {self.dir / name} with {key} = {value!r} (spacebot --set)\n"
+                                 + yaml.safe_dump(doc, sort_keys=False))
+                    break
+        out = Config(dest)
+        out.overrides = self.overrides
+        return out
 
     def section(self, key: str) -> Section:
         if key not in self._blocks:

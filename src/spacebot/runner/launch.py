@@ -27,7 +27,7 @@ from ..nodes.registry import GRAPH
 from ..scenario import load_scenario
 from ..timing import TimeParams
 from ..topics import CONSUMERS
-from .sim import git_commit
+from .sim import git_commit, override_metadata
 
 _RUN_DIR = [Path(".")]
 PARAM_FILES = ("robot.yaml", "actuators.yaml", "sim.yaml", "sensors.yaml", "control.yaml", "observer.yaml")
@@ -96,14 +96,15 @@ def _stream(proc, name, log_path, echo):
 
 
 def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, realtime=False,
-           config_dir=None, run_dir=None, quiet=False, progress=True, pace: float = 1.0) -> int:
+           config_dir=None, run_dir=None, quiet=False, progress=True, pace: float = 1.0,
+           overrides=()) -> int:
     """``pace`` (with ``realtime``): simulated seconds per wall second; every node's
     deadline is one tick period of wall time at that pace."""
     if not (math.isfinite(pace) and pace > 0.0):
         raise ValueError(f"--pace must be a positive number, got {pace}")
     if pace != 1.0 and not realtime:
         raise ValueError("--pace only applies with --realtime (lock-step runs as fast as it can)")
-    cfg = Config(config_dir)
+    cfg = Config(config_dir).with_overrides(overrides)     # (--set: checked before anything starts)
     sc = load_scenario(scenario)
     time_p = TimeParams.from_config(cfg)
     dur = sc.run_duration(duration)
@@ -112,6 +113,10 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     run_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(run_dir / "stats", ignore_errors=True)     # (a reused --run-dir: not last run's counts)
     _RUN_DIR[0] = run_dir
+    if cfg.overrides:
+        # the nodes read params files: the config with the --set values, in the run directory
+        shutil.rmtree(run_dir / "config", ignore_errors=True)
+        cfg = cfg.materialize(run_dir / "config")
     if metrics and not record:
         record = str(run_dir / "bag")
     env = dict(os.environ)
@@ -137,7 +142,10 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
             meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
                     "spacebot.seed": str(seed), "spacebot.runner": "launch",
                     "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime)),
-                    "spacebot.pace": str(float(pace))}
+                    "spacebot.pace": str(float(pace)), **override_metadata(cfg)}
+            for f in sorted(cfg.dir.glob("*.yaml")):      # the parameters of the run, verbatim (as sim)
+                meta[f"spacebot.config.{f.name}"] = f.read_text()
+            meta["spacebot.scenario_text"] = Path(scenario).read_text()
             meta_file = run_dir / "bag_metadata.json"
             meta_file.write_text(json.dumps(meta))
             extra += ["-p", f"bag:={Path(record).resolve()}", "-p", f"metadata_file:={meta_file.resolve()}"]

@@ -43,6 +43,13 @@ def git_commit() -> str:
     return sha + ("+changes" if any(not line.startswith("#") for line in out) else "")
 
 
+def override_metadata(cfg: Config) -> dict:
+    """Bag metadata of a run's ``--set`` overrides (none: empty): the (key, value) pairs
+    applied on top of the config files, as JSON."""
+    import json
+    return {"spacebot.config_overrides": json.dumps([[k, v] for k, v in cfg.overrides])} if cfg.overrides else {}
+
+
 @dataclass
 class SimResult:
     metrics: dict
@@ -82,6 +89,7 @@ class Simulation:
             # the parameters of the run: every config file and the scenario, verbatim
             for f in sorted(Path(self.cfg.dir).glob("*.yaml")):
                 meta[f"spacebot.config.{f.name}"] = f.read_text()
+            meta.update(override_metadata(self.cfg))
             if self.scenario.source and Path(self.scenario.source).exists():
                 meta["spacebot.scenario_text"] = Path(self.scenario.source).read_text()
             writer = BagWriter(self.record, meta)
@@ -154,6 +162,8 @@ def load_run_scenario(cfg: Config, path) -> Scenario:
 
 
 def run_sim(scenario_path: str, seed=None, duration=None, record=None, config_dir=None,
-            progress=False) -> SimResult:
-    cfg = Config(config_dir)
+            progress=False, overrides=()) -> SimResult:
+    """``spacebot sim``; ``overrides``: ``(dotted key, value)`` pairs over the config
+    files (``--set``, :meth:`Config.with_value`, recorded in the bag's metadata)."""
+    cfg = Config(config_dir).with_overrides(overrides)
     return Simulation(cfg, load_run_scenario(cfg, scenario_path), seed, duration, record, progress).run()

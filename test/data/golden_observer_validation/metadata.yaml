@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: 2a0e90b668fce055cecce533b1b3d93de8518fbd+changes
+    spacebot.commit: 9892b5f671163d5cfb6a04a1baf5c2a2d28dbc33+changes
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -58,20 +58,25 @@ rosbag2_bagfile_information:
       [29]).\n      ik_gain: 5.0              # end-effector position/orientation
       error feedback [1/s]\n      ik_damping: 1.0e-3        # damped least squares
       on the circumcentroidal Jacobian [-]\n      nominal_k_q: [300.0, 300.0, 200.0,
-      200.0, 10.0, 10.0, 2.0]   # joint tracking stiffness [N m/rad]\n      nominal_d_q:
-      [30.0, 30.0, 20.0, 20.0, 1.0, 1.0, 0.2]         # joint tracking damping [N
-      m s/rad]\n      # Bumpless switching: the commanded joint torque and base wrench
-      change by at most\n      # this rate [N m/s, N/s]; a mode switch therefore never
-      jumps.\n      joint_torque_rate_limit: 200.0\n      base_force_rate_limit: 400.0\n\
-      \      base_torque_rate_limit: 400.0\n      # Non-finite estimate or setpoint:
-      hold the last command this many ticks, then\n      # command zero base force
-      and hold the attitude.\n      bad_input_hold_ticks: 1\n    mode_switcher:\n\
-      \      escape_settle_time: 0.02      # latch the escape force estimate this
-      long after detection [s] (0: first sample)\n    allocation:\n      thruster_torque_weight:
-      1.0   # weight of the zero-torque-about-B rows in the thruster LSQ [1/m]\n \
-      \     sr_lambda0: 0.01              # singularity-robust inverse: lambda = l0
-      exp(-mu det(G G^T))\n      sr_mu: 10.0\n      wheel_speed_gain: 0.5        \
-      \ # null motion pulling wheel speeds to nominal [1/s]\n      gimbal_null_gain:
+      200.0, 10.0, 10.0, 2.0]   # joint tracking stiffness [N m/rad]\n      # Damping
+      ratios of joints 1-4 (free-floating effective inertias 0.21, 1.44, 0.35,\n \
+      \     # 0.47 kg m^2 at the initial configuration): 0.95, 0.72, 0.59, 0.52. The
+      earlier\n      # 30, 30, 20, 20 (ratios 1.9, 0.72, 1.2, 1.0; joint 1's damping
+      pole d/I = 143 rad/s)\n      # made the arm oscillate at 25 Hz with one tick
+      of actuation delay; these\n      # keep the loop stable at time.actuation_delay_ticks
+      1 (README \"How time works\").\n      nominal_d_q: [15.0, 30.0, 10.0, 10.0,
+      1.0, 1.0, 0.2]         # joint tracking damping [N m s/rad]\n      # Bumpless
+      switching: the commanded joint torque and base wrench change by at most\n  \
+      \    # this rate [N m/s, N/s]; a mode switch therefore never jumps.\n      joint_torque_rate_limit:
+      200.0\n      base_force_rate_limit: 400.0\n      base_torque_rate_limit: 400.0\n\
+      \      # Non-finite estimate or setpoint: hold the last command this many ticks,
+      then\n      # command zero base force and hold the attitude.\n      bad_input_hold_ticks:
+      1\n    mode_switcher:\n      escape_settle_time: 0.02      # latch the escape
+      force estimate this long after detection [s] (0: first sample)\n    allocation:\n\
+      \      thruster_torque_weight: 1.0   # weight of the zero-torque-about-B rows
+      in the thruster LSQ [1/m]\n      sr_lambda0: 0.01              # singularity-robust
+      inverse: lambda = l0 exp(-mu det(G G^T))\n      sr_mu: 10.0\n      wheel_speed_gain:
+      0.5         # null motion pulling wheel speeds to nominal [1/s]\n      gimbal_null_gain:
       0.05        # null motion climbing the CMG manipulability [rad/s]\n"
     spacebot.config.observer.yaml: "# Momentum observer and isolator (paper section
       IV, eqs. 20-31, 72-73). ROS 2 params file.\n/**:\n  ros__parameters:\n    observer:\n\
@@ -215,7 +220,11 @@ rosbag2_bagfile_information:
       200         # control tick: fast sensors, filters, observer, controller [Hz]\n\
       \      slow_rate: 3              # star tracker and camera [Hz]\n      alarm_rate:
       10            # re-publication of /observer/alarm and /control/mode [Hz]\n \
-      \     diagnostics_rate: 1       # [Hz]\n    plant:\n      # --realtime only:
+      \     diagnostics_rate: 1       # [Hz]\n      # output latency of the flight
+      computer [ticks]: the command computed from the\n      # samples of t_k is applied
+      from t_{k+D} (0: at once, the paper's loop). The loop\n      # tolerates 1 (and
+      then lock-step launch pipelines two ticks), not 2 (README \"How\n      # time
+      works\").\n      actuation_delay_ticks: 0\n    plant:\n      # --realtime only:
       on a deadline miss the actuators hold the last command that came\n      # in
       time (no new thruster pulse) for at most this long after its tick, then go safe\n\
       \      # (zero joint torques and wheel accelerations, gimbals held, thrusters
