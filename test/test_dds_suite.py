@@ -92,29 +92,41 @@ def test_launch_equals_sim(bags):
 
 
 def test_delayed_actuation_launch_equals_sim(tmp_path):
-    """time.actuation_delay_ticks = 1: the plant steps on the command of the tick before,
-    so two ticks are in flight along the chain at once (the observer waits for the command
-    one tick later too); the run is still deterministic and equals ``sim``'s, every field."""
-    import shutil
+    """``--set time.actuation_delay_ticks=1`` on both commands: the plant steps on the
+    command of the tick before (its applied arm torque over [t_k, t_k+1] is the command of
+    t_k-1), so two ticks are in flight along the chain at once (the observer waits for
+    the command one tick later too); the run is still deterministic and equals ``sim``'s,
+    every field; both bags name the override."""
+    import json
 
-    import yaml
-    cfg = tmp_path / "config"
-    shutil.copytree(REPO / "config", cfg)
-    doc = yaml.safe_load((cfg / "sim.yaml").read_text())
-    doc["/**"]["ros__parameters"]["time"]["actuation_delay_ticks"] = 1
-    (cfg / "sim.yaml").write_text(yaml.safe_dump(doc))
-    common = ["--scenario", SCENARIO, "--duration", "1.0", "--config", str(cfg), "--quiet"]
+    from spacebot.bag.reader import custom_data
+    common = ["--scenario", SCENARIO, "--duration", "1.0", "--set", "time.actuation_delay_ticks=1", "--quiet"]
     r = subprocess.run([SPACEBOT, "launch", *common, "--record", str(tmp_path / "launch"),
                         "--run-dir", str(tmp_path / "run")], capture_output=True, text=True, timeout=400)
     assert r.returncode == 0, r.stderr[-3000:]
     r = subprocess.run([SPACEBOT, "sim", *common, "--record", str(tmp_path / "sim")],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
+    for bag in ("launch", "sim"):
+        assert json.loads(custom_data(tmp_path / bag)["spacebot.config_overrides"]) == \
+            [["time.actuation_delay_ticks", 1]]
     a = topic_counts(tmp_path / "launch")
     a.pop("/diagnostics")
     assert a == topic_counts(tmp_path / "sim") and a["/actuators/command"] == 201
     worst = _worst_difference(tmp_path / "launch", tmp_path / "sim")
     assert worst[0] == 0.0, worst
+    # the delay acted: the plant's applied torque at t_k+1 is the command of t_k-1
+    applied, commanded = {}, {}
+    for topic, _, m in read_messages(tmp_path / "launch", ["/plant/joint_states", "/actuators/command"]):
+        stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        if topic == "/plant/joint_states":
+            applied[stamp] = np.array(m.effort)
+        else:
+            commanded[stamp] = np.array(m.joint_torque)
+    stamps = sorted(commanded)
+    assert np.abs(commanded[stamps[100]]).max() > 0 and np.all(applied[stamps[1]] == 0)
+    for k in range(1, len(stamps) - 1):
+        assert np.array_equal(applied[stamps[k + 1]], commanded[stamps[k - 1]]), k
 
 
 def test_cpu_per_tick_is_reported_per_node(bags):
