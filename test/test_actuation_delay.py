@@ -6,6 +6,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 from spacebot.config import Config
@@ -109,3 +110,19 @@ def test_delay_sweep_runs_each_scenario_at_each_delay(tmp_path):
     a, b = (r["max_attitude_error_rad"] for r in res["runs"])
     assert a != b and all(r["false_alarms"] == 0 for r in res["runs"])
     assert res["tolerated_ticks"] == {"contact_free_hold": 1}
+
+
+def test_sweeps_run_on_a_config_with_overrides(tmp_path):
+    """``spacebot sweep ... --set``: a sweep given a Config runs every worker on it, the
+    overrides included (thresholds 1000x lower: the observer's noise floor then alarms;
+    the same sweep on the files alone does not)."""
+    from spacebot.runner.sweeps import false_alarm_sweep
+    sc = tmp_path / "short_hold.yaml"
+    sc.write_text((REPO / "config/scenarios/contact_free_hold.yaml").read_text().replace(
+        "duration: 60.0", "duration: 1.0"))
+    cfg = Config(REPO / "config")
+    low = cfg.with_value("observer.thresholds", (cfg.section("observer").vector("thresholds") * 1e-3).tolist())
+    plain = false_alarm_sweep([str(sc)], [1], config_dir=cfg.dir, jobs=1)
+    lowered = false_alarm_sweep([str(sc)], [1], config_dir=low, jobs=1)
+    assert plain["total_alarms"] == 0 and lowered["total_alarms"] > 0
+    assert lowered["max_peak_ratio"] == pytest.approx(1e3 * plain["max_peak_ratio"], rel=1e-9)

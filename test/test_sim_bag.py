@@ -112,6 +112,7 @@ def test_cli_errors_are_one_line(tmp_path):
                          (["sweep", "delay", "--delays", "-1"], "--delays: expected ticks >= 0"),
                          (["sim", "--scenario", scen, "--set", "time.actuation_delay_ticks"], "expected KEY=VALUE"),
                          (["launch", "--scenario", scen, "--set", "time.nope=1"], "time.nope: no such key"),
+                         (["sweep", "false-alarms", "--set", "time.nope=1"], "time.nope: no such key"),
                          (["filters", "--seeds", "3-1"], "--seeds: expected"),
                          (["analyze", str(tmp_path / "nobag")], "no such bag"),
                          (["analyze", str(unfinished)], "spacebot recover"),

@@ -103,8 +103,11 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_sweep(args) -> int:
+    from .config import Config
     from .runner import sweeps
     prog = sys.stderr.isatty()
+    if args.set:      # every run of the sweep on the config with the overrides
+        args.config = Config(args.config).with_overrides(_overrides(args))
     if args.kind == "false-alarms":
         res = sweeps.false_alarm_sweep(args.scenarios or sweeps.default_scenarios(args.config), _seeds(args.seeds),
                                        args.duration, args.config, args.jobs, prog)
@@ -144,6 +147,8 @@ def cmd_sweep(args) -> int:
                   f"90th percentile {cal['p90']:.2f} (a calibrated sigma: RMS 1)")
         print("per link (median max error / median bound at settle):  " + ",  ".join(
             f"{k} {1e3 * v['median_error_max_m']:.1f}/{1e3 * v['median_crb_at_settle_m']:.1f} mm" for k, v in res["per_link"].items()))
+    if args.set:
+        res["config_overrides"] = [[k, v] for k, v in args.config.overrides]
     _write_metrics(res, args.out)
     return 0
 
@@ -233,6 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-noise", action="store_true", help="isolation: sensor noise off (diagnosis)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
     p.add_argument("--out", default=None, metavar="FILE", help="full JSON results")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP.replace(
+        "; recorded in the bag's metadata", ", for every run of the sweep"))
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("replay", help="re-publish recorded topics on the graph")
     p.add_argument("bag")

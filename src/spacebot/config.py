@@ -256,6 +256,8 @@ class Config:
                     f.write_text(f"# {self.dir / name} with {key} = {value!r} (spacebot --set)\n"
                                  + yaml.safe_dump(doc, sort_keys=False))
                     break
+            else:      # (a key of a node-specific block: not written by this, so refused)
+                raise ConfigError(f"{self.dir}: {key}: no '/**' block of {', '.join(CONFIG_FILES)} holds it")
         out = Config(dest)
         out.overrides = self.overrides
         return out

@@ -50,10 +50,16 @@ from .sim import contact_link_names, load_run_scenario
 SWEEP_LINKS = ("base_link", "link1", "link2", "link3", "link4", "link5", "link6")
 
 
+def _config(config_dir) -> Config:
+    """A sweep's ``config_dir``: a config directory (None: the repo's) or a Config (with
+    ``--set`` overrides, passed to the worker processes as it is)."""
+    return config_dir if isinstance(config_dir, Config) else Config(config_dir)
+
+
 def _false_alarm_run(args):
     from .sim import Simulation
     config_dir, path, seed, duration = args
-    cfg = Config(config_dir)
+    cfg = _config(config_dir)
     sc = load_run_scenario(cfg, path)
     sim = Simulation(cfg, sc, seed=seed, duration=duration)
     thr = sim.pipeline.observer.core.p.thresholds
@@ -86,7 +92,7 @@ def false_alarm_sweep(scenarios: list[str], seeds: list[int], duration: float | 
 def _delay_run(args):
     from .sim import Simulation
     config_dir, path, delay = args
-    cfg = Config(config_dir).with_value("time.actuation_delay_ticks", int(delay))
+    cfg = _config(config_dir).with_value("time.actuation_delay_ticks", int(delay))
     sc = load_run_scenario(cfg, path)
     m = Simulation(cfg, sc).run().metrics
     return {"scenario": sc.name, "delay_ticks": int(delay), "duration_s": sc.duration,
@@ -181,7 +187,7 @@ def isolation_crb(iso, q_full: np.ndarray, link: str, p_link: np.ndarray, f_worl
 def _isolation_run(args):
     from .sim import Simulation
     config_dir, i, contact, noise = args
-    cfg = Config(config_dir)
+    cfg = _config(config_dir)
     links = contact_link_names(cfg)
     doc = {"name": f"isolation_sweep_{i}", "duration": contact["start"] + contact["duration"] + 0.2,
            "seed": 1000 + i, "noise": noise, "actuator_nonidealities": True, "controller": "hold",
@@ -230,7 +236,7 @@ def _isolation_run(args):
 
 def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, progress=False,
                     noise: bool = True) -> dict:
-    cfg = Config(config_dir)
+    cfg = _config(config_dir)
     contacts = random_contacts(n, seed, cfg)
     rows = run_parallel(_isolation_run, [(config_dir, i, c, noise) for i, c in enumerate(contacts)], jobs,
                         progress, "isolation")
@@ -294,5 +300,5 @@ DEFAULT_DELAY_SCENARIOS = DEFAULT_FA_SCENARIOS + ("config/scenarios/collision_ha
 
 
 def default_scenarios(config_dir=None, names=DEFAULT_FA_SCENARIOS) -> list[str]:
-    base = Path(Config(config_dir).dir)
+    base = Path(_config(config_dir).dir)
     return [str(base / "scenarios" / Path(s).name) for s in names]
