@@ -160,7 +160,7 @@ def as_vector(v: Any, length: int | None, err, *, positive: bool = False,
     a = np.asarray(v, dtype=float)
     if length is not None and a.shape != (length,):
         raise err(f"expected {length} numbers, got {a.size}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise err(f"expected finite numbers, got {a.tolist()}")
     if positive and np.any(a <= 0.0):
         raise err(f"expected positive numbers, got {a.tolist()}")

@@ -91,7 +91,7 @@ class ThrusterAllocator:
 
     def allocate(self, f_b: np.ndarray) -> ThrusterAllocation:
         f_b = np.asarray(f_b, float)
-        if f_b.shape != (3,) or not np.all(np.isfinite(f_b)):
+        if f_b.shape != (3,) or not np.isfinite(f_b).all():
             raise ValueError(f"base force must be 3 finite numbers, got {f_b!r}")
         u, alpha = self._solve(f_b)
         T, fmax = self.tp.pwm_period, self.tp.f_max

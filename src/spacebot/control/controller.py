@@ -109,8 +109,8 @@ class Controller:
                 sp = Setpoint(None, self.quat_d, self.hold_sp.q_d, np.zeros(self.robot.n_arm))
             else:
                 sp = self.nominal.setpoint(t, kin, s, self.quat_d)
-        if not (np.all(np.isfinite(sp.q_d)) and np.all(np.isfinite(sp.quat_d))
-                and (sp.p_tc_d is None or np.all(np.isfinite(sp.p_tc_d)))):
+        if not (np.isfinite(sp.q_d).all() and np.isfinite(sp.quat_d).all()
+                and (sp.p_tc_d is None or np.isfinite(sp.p_tc_d).all())):
             held = self._held("non-finite setpoint: holding the last command")
             if held is not None:
                 return held

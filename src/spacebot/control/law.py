@@ -85,9 +85,8 @@ class RobotState:
     omega_w: np.ndarray
 
     def finite(self) -> bool:
-        return all(np.all(np.isfinite(a)) for a in (self.p_tb, self.quat_tb, self.v_b, self.omega_b,
-                                                    self.q, self.qdot, self.gamma, self.gamma_dot,
-                                                    self.omega_w))
+        return bool(np.isfinite(np.concatenate((self.p_tb, self.quat_tb, self.v_b, self.omega_b, self.q,
+                                                self.qdot, self.gamma, self.gamma_dot, self.omega_w))).all())
 
 
 @dataclass

@@ -65,7 +65,7 @@ class ModeSwitcher:
             st.changed = True
         if st.mode == REACTION and st.latch is not None and st.latch.f_hat_t is None \
                 and t >= st.latch.t_detect + self.escape_settle_time - 1e-9 \
-                and estimate_force_t is not None and np.all(np.isfinite(estimate_force_t)):
+                and estimate_force_t is not None and np.isfinite(estimate_force_t).all():
             st.latch.f_hat_t = np.asarray(estimate_force_t, float).copy()
             st.latch.tau_hat_star = None if tau_hat_star is None else np.asarray(tau_hat_star).copy()
             st.changed = True

@@ -26,7 +26,7 @@ def check_vector(rej: Rejections, name: str, v, n: int) -> np.ndarray | None:
     if a is None or a.shape != (n,):
         rej.reject(f"wrong_size: {name} expected {n} values, got {None if a is None else a.size}")
         return None
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         rej.reject(f"non_finite: {name} has NaN/Inf")
         return None
     return a

@@ -122,7 +122,7 @@ def actuator_command_from_msg(m: ActuatorCommandMsg, n_arm: int, k: int,
         raise ValueError(f"ActuatorCommand.thruster_on_time: expected 0 or {n_thrusters} values, got {on.size}")
     for name, arr in (("joint_torque", jt), ("gimbal_rate", gr), ("wheel_accel", wa),
                       ("thruster_on_time", on)):
-        if not np.all(np.isfinite(arr)):
+        if not np.isfinite(arr).all():
             raise ValueError(f"ActuatorCommand.{name}: non-finite value")
     return ActuatorCommand(jt, gr, wa, on if on.size else None,
                            np.asarray(m.base_force_b, float), np.asarray(m.base_torque_b, float))
@@ -201,7 +201,7 @@ def joints_from_msg(m: JointState, n: int) -> JointSample:
     for name, a in (("position", q), ("velocity", qd), ("effort", tau)):
         if a.shape != (n,):
             raise ValueError(f"JointState.{name}: expected {n} values, got {a.size}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"JointState.{name}: non-finite value")
     return JointSample(time_ns(m.header.stamp), q, qd, tau)
 
@@ -216,7 +216,7 @@ def vscmg_msg(s: VscmgSample) -> VscmgState:
 def vscmg_from_msg(m: VscmgState, k: int) -> VscmgSample:
     a = [np.asarray(x, float) for x in (m.gimbal_angle, m.gimbal_rate, m.wheel_speed)]
     for arr in a:
-        if arr.shape != (k,) or not np.all(np.isfinite(arr)):
+        if arr.shape != (k,) or not np.isfinite(arr).all():
             raise ValueError(f"VscmgState: expected {k} finite values per field")
     return VscmgSample(time_ns(m.header.stamp), *a)
 
@@ -273,7 +273,7 @@ def residual_from_msg(m: Residual, n: int | None = None, f_ext_t: bool = False) 
     if n is not None:
         checks = (("m_ext_c", m_c, 3), ("tau_ext_star", tau, n)) + ((("f_ext_t", f_t, 3),) if f_ext_t else ())
         for name, a, size in checks:
-            if a.shape != (size,) or not np.all(np.isfinite(a)):
+            if a.shape != (size,) or not np.isfinite(a).all():
                 raise ValueError(f"Residual.{name}: expected {size} finite values, got {a.tolist()}")
     return ResidualSample(time_ns(m.header.stamp), m_c, tau, f_t,
                           np.asarray(m.exceeded, bool), bool(m.alarm_active), bool(m.alarm_changed), det)
@@ -281,7 +281,7 @@ def residual_from_msg(m: Residual, n: int | None = None, f_ext_t: bool = False) 
 
 def finite(a: np.ndarray, what: str) -> np.ndarray:
     """``a``, or ValueError naming ``what`` when any value is not finite."""
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ValueError(f"{what}: non-finite value in {a.tolist()}")
     return a
 

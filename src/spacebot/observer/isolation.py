@@ -394,7 +394,7 @@ class Isolator:
         if self._quiet is None:
             return
         f = np.asarray(f_ext_t, float) if f_ext_t is not None else None
-        if f is None or f.shape != (3,) or not np.all(np.isfinite(f)):
+        if f is None or f.shape != (3,) or not np.isfinite(f).all():
             self._quiet.prev = None
             return
         m = self._quiet.add(t_ns, f)
@@ -590,7 +590,7 @@ class Isolator:
         _, _, _, H = episode_derivatives(E.C[j], E.c[j], E.bb, E.Gfm[j], E.Gmm[j], E.cm[j], self._points[j],
                                          n_out[j, 0], T[j, 0])
         info = 0.5 * H[0]
-        if not np.all(np.isfinite(info)) or np.linalg.det(info) <= 0.0:
+        if not np.isfinite(info).all() or np.linalg.det(info) <= 0.0:
             return float("inf")
         return float(np.sqrt(np.trace(np.linalg.inv(info))))
 
@@ -610,7 +610,7 @@ class Isolator:
         and, with ``t_ns`` and ``episode_window`` > 0, the episode likelihood; f_ext_t (T)
         is needed when ``force_sigma`` is set (its rows enter the episode only)."""
         if self.nf and t_ns is not None and self.p.episode_window > 0.0 and (
-                f_ext_t is None or np.shape(f_ext_t) != (3,) or not np.all(np.isfinite(f_ext_t))):
+                f_ext_t is None or np.shape(f_ext_t) != (3,) or not np.isfinite(f_ext_t).all()):
             raise ValueError(f"isolator: f_ext_t_sigma is set, so each sample needs 3 finite f_ext_t values, "
                              f"got {None if f_ext_t is None else np.asarray(f_ext_t).tolist()}")
         robot = self.robot
