@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import shutil
 
+import numpy as np
 import pytest
 import yaml
 
@@ -108,10 +109,13 @@ def test_set_overrides_reach_the_files_and_the_metadata(tmp_path):
         with pytest.raises(ConfigError) as e:
             parse_override(bad)
         assert "--set" in _one_line(e)
-    cfg = Config(REPO / "config").with_overrides([("time.actuation_delay_ticks", 1), (key, value)])
+    cfg = Config(REPO / "config").with_overrides([("time.actuation_delay_ticks", 1), (key, value),
+                                                  ("time.alarm_rate", 5), ("control.k_q", np.full(7, 2.0))])
     out = cfg.materialize(tmp_path / "cfg")
     again = Config(out.dir)           # as a node reads it, from the files alone
     assert TimeParams.from_config(again).actuation_delay_ticks == 1
+    assert again.section("time").int("alarm_rate") == 5        # (two overrides in one file)
+    assert again.section("control").vector("k_q", 7) == pytest.approx(np.full(7, 2.0))   # (a numpy value)
     assert again.section("control").vector("nominal_d_q", 7) == pytest.approx(value)
     assert again.section("control").float("k_c") == Config(REPO / "config").section("control").float("k_c")
     for f in ("observer.yaml", "robot.urdf", "scenarios/collision_handling.yaml"):

@@ -242,22 +242,24 @@ class Config:
         import shutil
         dest = Path(dest)
         shutil.copytree(self.dir, dest, dirs_exist_ok=True)
+        docs = {n: yaml.safe_load((dest / n).read_text()) for n in CONFIG_FILES if (dest / n).exists()}
+        applied: dict[str, list[str]] = {}          # file -> "key = value" written into it
         for key, value in self.overrides:
             top, *path = key.split(".")
-            for name in CONFIG_FILES:
-                f = dest / name
-                doc = yaml.safe_load(f.read_text()) if f.exists() else None
+            for name, doc in reversed(docs.items()):      # (the file Config reads it from: the last)
                 params = (doc or {}).get("/**", {}).get("ros__parameters") or {}
                 if top in params:
                     node = params[top]
                     for k in path[:-1]:
                         node = node[k]
-                    node[path[-1]] = value
-                    f.write_text(f"# {self.dir / name} with {key} = {value!r} (spacebot --set)\n"
-                                 + yaml.safe_dump(doc, sort_keys=False))
+                    node[path[-1]] = value.tolist() if hasattr(value, "tolist") else value   # (numpy: YAML lists)
+                    applied.setdefault(name, []).append(f"{key} = {value!r}")
                     break
             else:      # (a key of a node-specific block: not written by this, so refused)
                 raise ConfigError(f"{self.dir}: {key}: no '/**' block of {', '.join(CONFIG_FILES)} holds it")
+        for name, lines in applied.items():
+            (dest / name).write_text(f"# {self.dir / name} with spacebot --set {'; '.join(lines)}\n"
+                                     + yaml.safe_dump(docs[name], sort_keys=False))
         out = Config(dest)
         out.overrides = self.overrides
         return out

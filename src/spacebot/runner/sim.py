@@ -47,7 +47,10 @@ def override_metadata(cfg: Config) -> dict:
     """Bag metadata of a run's ``--set`` overrides (none: empty): the (key, value) pairs
     applied on top of the config files, as JSON."""
     import json
-    return {"spacebot.config_overrides": json.dumps([[k, v] for k, v in cfg.overrides])} if cfg.overrides else {}
+    if not cfg.overrides:
+        return {}
+    return {"spacebot.config_overrides": json.dumps(      # (numpy values, from code: as lists)
+        [[k, v] for k, v in cfg.overrides], default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))}
 
 
 @dataclass
