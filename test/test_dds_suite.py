@@ -239,6 +239,29 @@ def test_paced_realtime_meets_deadlines_and_equals_lockstep(bags, tmp_path):
     assert all(A[k] == B[k] for k in A), [k for k in A if A[k] != B[k]][:3]
 
 
+def test_paced_realtime_with_delay_equals_lockstep_sim(tmp_path):
+    """``--realtime --pace 0.1 --set time.actuation_delay_ticks=1`` (1 s simulated): the
+    plant applies the command of the tick before (zero over the first), due two ticks
+    after its truth; at least 90 % of the ticks get it in time, and until the first that
+    did not, every message on every /plant topic equals ``sim``'s at the same delay."""
+    common = ["--scenario", SCENARIO, "--duration", "1.0", "--set", "time.actuation_delay_ticks=1", "--quiet"]
+    r = subprocess.run([SPACEBOT, "launch", *common, "--realtime", "--pace", "0.1", "--record", str(tmp_path / "bag"),
+                        "--run-dir", str(tmp_path / "run")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    r = subprocess.run([SPACEBOT, "sim", *common, "--record", str(tmp_path / "sim")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    assert s["on_time_fraction"] >= 0.9, s["deadlines"]
+    first_miss = int(s["deadlines"]["plant"]["first_miss_tick"])
+    t_last = (first_miss if first_miss >= 0 else 200) * 5_000_000       # [ns]
+    topics = [t for t in topic_counts(tmp_path / "sim") if t.startswith("/plant/")]
+    A = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(tmp_path / "bag", topics) if t <= t_last}
+    B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(tmp_path / "sim", topics) if t <= t_last}
+    assert A.keys() == B.keys() and len(A) >= 20 * len(topics)
+    assert all(A[k] == B[k] for k in A), [k for k in A if A[k] != B[k]][:3]
+
+
 def _children(pid: int) -> dict[int, str]:
     """Direct child processes of ``pid``: {pid: command line}."""
     out = {}
