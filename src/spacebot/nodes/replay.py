@@ -57,7 +57,8 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
         raise ValueError(f"--rate: expected >= 0, got {rate}")
     if settle_s < 0:
         raise ValueError(f"--settle: expected >= 0 s, got {settle_s}")
-    rclpy.init()
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)     # (Ctrl-C: KeyboardInterrupt, as the launcher)
     node = rclpy.create_node("spacebot_replay")
     counts: dict[str, int] = {}
     try:

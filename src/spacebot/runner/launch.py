@@ -385,7 +385,11 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
     from ..nodes.common import LATCHED
 
     os.environ.update(dds_profile(_RUN_DIR[0], "launcher", 0))
-    rclpy.init()
+    # No rclpy signal handlers (as in the nodes, nodes/common.run): Ctrl-C and SIGTERM stay
+    # Python's KeyboardInterrupt, which stops the run. With rclpy's handlers a Ctrl-C was
+    # once lost (1 of ~8 interrupted test runs: the launch ran its 20 s to the end, exit 0).
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("spacebot_launcher", start_parameter_services=False)
     ready: set[str] = set()
     def on_ready(m):
