@@ -278,10 +278,13 @@ def _children(pid: int) -> dict[int, str]:
     return out
 
 
-def _launch_and_act(tmp_path, act, t_sim=0.5, quiet=True):
+def _launch_and_act(tmp_path, act, t_sim=0.5, quiet=True, sigint_ignored=False):
     """Start a recorded 20 s VI.C.1 ``launch`` in its own session, wait until simulated
     time passes ``t_sim``, call ``act(proc, children)``, and return (proc, stderr,
-    children): children are the launcher's node processes, {pid: command line}."""
+    children): children are the launcher's node processes, {pid: command line}.
+    ``sigint_ignored``: started with SIGINT ignored, as a shell script starts a
+    background job (``spacebot launch ... &``)."""
+    import signal
     import time
 
     import rclpy
@@ -291,7 +294,8 @@ def _launch_and_act(tmp_path, act, t_sim=0.5, quiet=True):
                              str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run")]
                             + (["--quiet"] if quiet else []),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint_ignored else None)
     rclpy.init()
     node = rclpy.create_node("launch_watcher")
     seen = {"t": 0.0}
@@ -355,7 +359,9 @@ def test_interrupt_stops_every_node_cleanly(tmp_path, how):
     """Ctrl-C on a terminal (SIGINT to the launcher's process group; each node runs in
     its own session, so the launcher stops them, plant first and recorder last) and a
     script's ``kill`` (SIGTERM to the launcher) both stop the run: exit 130, every node
-    exits 0 and none is left running, the bag is finished."""
+    exits 0 and none is left running, the bag is finished. The Ctrl-C case starts the
+    launcher with SIGINT ignored, as a script's background job is (Python then sets no
+    handler of its own: such a launch once ran to its end and exited 0)."""
     import signal
 
     def interrupt(proc, kids):
@@ -364,7 +370,7 @@ def test_interrupt_stops_every_node_cleanly(tmp_path, how):
         else:
             proc.send_signal(signal.SIGTERM)
     # (the SIGTERM run also streams the node logs: each line with its node's name)
-    proc, err, kids = _launch_and_act(tmp_path, interrupt, quiet=how == "ctrl-c")
+    proc, err, kids = _launch_and_act(tmp_path, interrupt, quiet=how == "ctrl-c", sigint_ignored=how == "ctrl-c")
     assert proc.returncode == 130, err[-2000:]
     assert "interrupted, stopping the nodes" in err and "error" not in err, err[-2000:]
     if how == "sigterm":

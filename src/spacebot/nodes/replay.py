@@ -57,8 +57,13 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
         raise ValueError(f"--rate: expected >= 0, got {rate}")
     if settle_s < 0:
         raise ValueError(f"--settle: expected >= 0 s, got {settle_s}")
+    import signal
+
     from rclpy.signals import SignalHandlerOptions
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)     # (Ctrl-C: KeyboardInterrupt, as the launcher)
+    # Ctrl-C is KeyboardInterrupt (exit 130), also in a script's background job, where
+    # SIGINT comes ignored (as the launcher); no rclpy handlers
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("spacebot_replay")
     counts: dict[str, int] = {}
     try:

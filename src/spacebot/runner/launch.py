@@ -127,6 +127,10 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                                 "-p", f"seed:={seed}", "-p", f"duration:={dur}"]
     names = [n for n in GRAPH if n != "recorder" or record]
     signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    # Ctrl-C stops the run even when started as a background job of a script, where the
+    # shell leaves SIGINT ignored and Python then installs no handler (the nodes set
+    # theirs explicitly too): such a launch ran its 20 s to the end and exited 0
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     procs: dict[str, subprocess.Popen] = {}
     stats: dict = {"t_spawn": time.perf_counter(), "ready_after_s": {}, "restarted": []}
     threads = []
@@ -386,8 +390,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
 
     os.environ.update(dds_profile(_RUN_DIR[0], "launcher", 0))
     # No rclpy signal handlers (as in the nodes, nodes/common.run): Ctrl-C and SIGTERM stay
-    # Python's KeyboardInterrupt, which stops the run. With rclpy's handlers a Ctrl-C was
-    # once lost (1 of ~8 interrupted test runs: the launch ran its 20 s to the end, exit 0).
+    # the KeyboardInterrupt of launch(), which stops the nodes in order
     from rclpy.signals import SignalHandlerOptions
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = Node("spacebot_launcher", start_parameter_services=False)
