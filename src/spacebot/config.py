@@ -221,6 +221,8 @@ class Config:
             node = node[k]
         if path[-1] not in node:
             raise ConfigError(f"{source}: {key}: no such key to override")
+        if hasattr(value, "tolist"):        # (numpy, from code: plain values, as YAML gives)
+            value = value.tolist()
         node[path[-1]] = value
         new = copy.copy(self)
         new._blocks = {**self._blocks, top: (data, f"{source} ({key} overridden)")}
@@ -252,7 +254,7 @@ class Config:
                     node = params[top]
                     for k in path[:-1]:
                         node = node[k]
-                    node[path[-1]] = value.tolist() if hasattr(value, "tolist") else value   # (numpy: YAML lists)
+                    node[path[-1]] = value
                     applied.setdefault(name, []).append(f"{key} = {value!r}")
                     break
             else:      # (a key of a node-specific block: not written by this, so refused)

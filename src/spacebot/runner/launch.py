@@ -27,7 +27,7 @@ from ..nodes.registry import GRAPH
 from ..scenario import load_scenario
 from ..timing import TimeParams
 from ..topics import CONSUMERS
-from .sim import git_commit, override_metadata
+from .sim import git_commit, parameters_metadata
 
 _RUN_DIR = [Path(".")]
 PARAM_FILES = ("robot.yaml", "actuators.yaml", "sim.yaml", "sensors.yaml", "control.yaml", "observer.yaml")
@@ -146,10 +146,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
             meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
                     "spacebot.seed": str(seed), "spacebot.runner": "launch",
                     "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime)),
-                    "spacebot.pace": str(float(pace)), **override_metadata(cfg)}
-            for f in sorted(cfg.dir.glob("*.yaml")):      # the parameters of the run, verbatim (as sim)
-                meta[f"spacebot.config.{f.name}"] = f.read_text()
-            meta["spacebot.scenario_text"] = Path(scenario).read_text()
+                    "spacebot.pace": str(float(pace)), **parameters_metadata(cfg, scenario)}
             meta_file = run_dir / "bag_metadata.json"
             meta_file.write_text(json.dumps(meta))
             extra += ["-p", f"bag:={Path(record).resolve()}", "-p", f"metadata_file:={meta_file.resolve()}"]

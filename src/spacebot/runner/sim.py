@@ -43,14 +43,16 @@ def git_commit() -> str:
     return sha + ("+changes" if any(not line.startswith("#") for line in out) else "")
 
 
-def override_metadata(cfg: Config) -> dict:
-    """Bag metadata of a run's ``--set`` overrides (none: empty): the (key, value) pairs
-    applied on top of the config files, as JSON."""
+def parameters_metadata(cfg: Config, scenario_path) -> dict:
+    """Bag metadata of a run's parameters (sim and launch): every config file and the
+    scenario, verbatim, and the ``--set`` overrides applied on top (as JSON), if any."""
     import json
-    if not cfg.overrides:
-        return {}
-    return {"spacebot.config_overrides": json.dumps(      # (numpy values, from code: as lists)
-        [[k, v] for k, v in cfg.overrides], default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))}
+    meta = {f"spacebot.config.{f.name}": f.read_text() for f in sorted(Path(cfg.dir).glob("*.yaml"))}
+    if cfg.overrides:
+        meta["spacebot.config_overrides"] = json.dumps([[k, v] for k, v in cfg.overrides])
+    if scenario_path and Path(scenario_path).exists():
+        meta["spacebot.scenario_text"] = Path(scenario_path).read_text()
+    return meta
 
 
 @dataclass
@@ -89,12 +91,7 @@ class Simulation:
             meta = {"spacebot.commit": git_commit(), "spacebot.scenario": self.scenario.source,
                     "spacebot.seed": str(self.seed), "spacebot.runner": "sim",
                     "spacebot.duration_s": str(self.duration)}
-            # the parameters of the run: every config file and the scenario, verbatim
-            for f in sorted(Path(self.cfg.dir).glob("*.yaml")):
-                meta[f"spacebot.config.{f.name}"] = f.read_text()
-            meta.update(override_metadata(self.cfg))
-            if self.scenario.source and Path(self.scenario.source).exists():
-                meta["spacebot.scenario_text"] = Path(self.scenario.source).read_text()
+            meta.update(parameters_metadata(self.cfg, self.scenario.source))
             writer = BagWriter(self.record, meta)
             from ..topics import TOPICS
             for t in TOPICS:          # every topic the loop has, as the recorder node does
