@@ -15,12 +15,19 @@
       ik_gain: 5.0              # end-effector position/orientation error feedback [1/s]
       ik_damping: 1.0e-3        # damped least squares on the circumcentroidal Jacobian [-]
       nominal_k_q: [300.0, 300.0, 200.0, 200.0, 10.0, 10.0, 2.0]   # joint tracking stiffness [N m/rad]
-      # Damping ratios of joints 1-4 (free-floating effective inertias 0.21, 1.44, 0.35,
-      # 0.47 kg m^2 at the initial configuration): 0.95, 0.72, 0.59, 0.52. The earlier
-      # 30, 30, 20, 20 (ratios 1.9, 0.72, 1.2, 1.0; joint 1's damping pole d/I = 143 rad/s)
-      # made the arm oscillate at 25 Hz with one tick of actuation delay; these
-      # keep the loop stable at time.actuation_delay_ticks 1 (README "How time works").
-      nominal_d_q: [15.0, 30.0, 10.0, 10.0, 1.0, 1.0, 0.2]         # joint tracking damping [N m s/rad]
+      # Joint tracking damping chosen for a delay margin of two ticks: the smallest
+      # worst-case spectral radius of the sampled joint PD loop over 0, 1 and 2 ticks of
+      # time.actuation_delay_ticks, on the free-floating arm inertia along the
+      # contact_free_motion path (control/margin.py; the model is checked against the
+      # simulation in test/test_control.py): <= 0.981 per tick up to two ticks, unstable
+      # at three. Robustness in the model: at one tick stable for arm inertia 0.6-1.2x
+      # and any one gain +-10%; at two ticks only nominally (unstable at 0.9x inertia).
+      # Joint-by-joint damping ratios mislead here (joints 3-6 couple): at the
+      # initial configuration they are 1.07, 0.67, 0.34, 0.39, 0.38, 0.40, 1.94. Earlier
+      # values: 30, 30, 20, 20, 1, 1, 0.2 (25 Hz oscillation at one tick of delay), then
+      # 15, 30, 10, 10, 1, 1, 0.2 (one tick, unstable there at 0.8x inertia; oscillation
+      # at two).
+      nominal_d_q: [17.0, 28.0, 5.7, 7.6, 0.44, 0.3, 0.3]          # joint tracking damping [N m s/rad]
       # Bumpless switching: the commanded joint torque and base wrench change by at most
       # this rate [N m/s, N/s]; a mode switch therefore never jumps.
       joint_torque_rate_limit: 200.0

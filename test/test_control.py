@@ -12,6 +12,7 @@ from spacebot.actuation.allocation import AllocationParams, ThrusterAllocator, V
 from spacebot.actuation.allocator import CommandedThrust
 from spacebot.control.controller import Controller
 from spacebot.control.law import ControlParams, RobotState
+from spacebot.control.margin import free_floating_arm_inertia, joint_pd_spectral_radius
 from spacebot.control.mode import HOLD, ModeState, ModeSwitcher, REACTION
 from spacebot.model.vscmg import VscmgParams
 from spacebot.plant.plant import ActuatorCommand, make_plant
@@ -235,17 +236,18 @@ def test_collision_handling_with_and_without_reaction(handling):
     assert n["peak_contact_force_N"] > 4 * r["peak_contact_force_N"]
 
 
-@pytest.mark.parametrize("delay_ticks", [0, 1])
+@pytest.mark.parametrize("delay_ticks", [0, 1, 2])
 def test_nominal_controller_tracks_the_ee_trapezoid(cfg, delay_ticks):
     """Section V.D / ref. [29], contact_free_motion (noise on, excitation on), first 10 s
     (the whole 0.30 m move and its stop): the true end effector relative to the true CoM
     follows the trapezoid the controller set at its first tick within 1 mm, its
     orientation within 3e-3 rad, and the arm moves smoothly (joint-rate change per tick,
     RMS over the last 2 s, below 0.02 rad/s: a 25 Hz oscillation of 0.025 rad/s
-    amplitude would exceed it) with 0 and 1 tick of actuation delay. The nominal
-    damping of config/control.yaml was chosen for that margin: with the earlier
-    30, 30, 20, 20 on joints 1-4 the arm oscillated from 6.4 s at one tick of delay
-    (orientation error 1.0e-2 rad, joint-rate change 0.20 rad/s per tick)."""
+    amplitude would exceed it) with 0, 1 and 2 ticks of actuation delay. The nominal
+    damping of config/control.yaml was chosen for that margin (control/margin.py): with
+    the earlier 30, 30, 20, 20, 1, 1, 0.2 the arm oscillated from 6.4 s at one tick of
+    delay (orientation error 1.0e-2 rad, joint-rate change 0.20 rad/s per tick), with
+    15, 30, 10, 10, 1, 1, 0.2 from 1.7 s at two ticks (false alarm at 8.7 s)."""
     c = cfg.with_value("time.actuation_delay_ticks", delay_ticks)
     sim = Simulation(c, load_scenario(REPO / "config/scenarios/contact_free_motion.yaml"), duration=10.0)
     r, ee = sim.robot, sim.robot.robot.ee_link
@@ -260,10 +262,74 @@ def test_nominal_controller_tracks_the_ee_trapezoid(cfg, delay_ticks):
         qdot.append(tr.qdot.copy())
     sim.on_tick = on_tick
     m = sim.run().metrics
+    dqdot_rms = np.sqrt(np.mean(np.diff(np.array(qdot), axis=0)[-400:] ** 2, axis=0))   # [rad/s per tick]
+    print(f"D={delay_ticks}: EE {max(err_p) * 1e3:.3f} mm, orientation {max(err_r):.2e} rad, "
+          f"joint-rate change {dqdot_rms.max():.2e} rad/s per tick")
     assert m["false_alarms"] == 0
     assert max(err_p) < 1e-3
     assert max(err_r) < 3e-3
     p_end, _ = sim.pipeline.controller.core.nominal.profile(10.0)
     assert np.linalg.norm(p_end - sim.pipeline.controller.core.nominal.profile.p0) == pytest.approx(0.30)
-    dqdot_rms = np.sqrt(np.mean(np.diff(np.array(qdot), axis=0)[-400:] ** 2, axis=0))   # [rad/s per tick]
     assert dqdot_rms.max() < 0.02
+
+
+def _joint_rate_onset(qdot: np.ndarray, h: float, level: float = 0.01) -> float | None:
+    """First time [s] a 0.5 s window's RMS joint-rate change per tick passes ``level``
+    [rad/s per tick] on any joint (the onset of a sampled-loop oscillation)."""
+    d = np.diff(qdot, axis=0)
+    w = 100
+    for i in range(0, len(d) - w + 1, w // 4):
+        if np.sqrt(np.mean(d[i:i + w] ** 2, axis=0)).max() > level:
+            return (i + w) * h
+    return None
+
+
+def _inertia_path(cfg, **overrides):
+    """contact_free_motion, first 10 s: [(t [s], S(q(t)))] every 0.25 s and the joint
+    rates of every tick."""
+    for key, value in overrides.items():
+        cfg = cfg.with_value(key.replace("__", "."), value)
+    sim = Simulation(cfg, load_scenario(REPO / "config/scenarios/contact_free_motion.yaml"), duration=10.0)
+    r = sim.robot
+    path, qdot = [], []
+
+    def on_tick(tr, out):
+        qdot.append(tr.qdot.copy())
+        if tr.t_ns % 250_000_000 == 0:
+            path.append((tr.t_ns * 1e-9, free_floating_arm_inertia(
+                r, r.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))))
+    sim.on_tick = on_tick
+    sim.run()
+    return path, np.array(qdot), sim.pipeline.controller.core.p
+
+
+def test_joint_pd_delay_model_agrees_with_the_simulation(cfg):
+    """control/margin.py, the linearised sampled joint PD loop on the free-floating arm
+    inertia S(q), against the closed loop (contact_free_motion, first 10 s):
+
+    - with the config's nominal damping it is stable up to two ticks of actuation delay
+      at every configuration of the path (spectral radius <= 0.985; the simulations of
+      test_nominal_controller_tracks_the_ee_trapezoid at 0, 1, 2 ticks are smooth) and
+      unstable at three everywhere (the margin is two ticks, not more); at one tick it
+      stays stable with the arm inertia scaled by 0.6 and 1.2 (model error, payload);
+    - with the earlier damping 30, 30, 20, 20, 1, 1, 0.2 at one tick it turns unstable
+      part-way along the path, and the simulation of those gains starts to oscillate
+      within 0.75 s after that point (not before the model's crossing - 0.25 s, and not
+      never)."""
+    h = 0.005
+    path, _, p = _inertia_path(cfg)             # the nominal motion (smooth: D = 0)
+    k_q, d_q = p.nominal_k_q, p.nominal_d_q
+    for D in (0, 1, 2):
+        assert max(joint_pd_spectral_radius(S, k_q, d_q, h, D) for _, S in path) <= 0.985, D
+    assert min(joint_pd_spectral_radius(S, k_q, d_q, h, 3) for _, S in path) > 1.0
+    for scale in (0.6, 1.2):
+        assert max(joint_pd_spectral_radius(scale * S, k_q, d_q, h, 1) for _, S in path) < 1.0, scale
+
+    old_d_q = [30.0, 30.0, 20.0, 20.0, 1.0, 1.0, 0.2]
+    old_path, qdot, _ = _inertia_path(cfg, time__actuation_delay_ticks=1, control__nominal_d_q=old_d_q)
+    # (up to the crossing the old run follows the nominal path: it has not started to oscillate)
+    t_cross = next(t for t, S in old_path if joint_pd_spectral_radius(S, k_q, np.array(old_d_q), h, 1) > 1.0)
+    t_onset = _joint_rate_onset(qdot, h)
+    print(f"old damping, one tick: model unstable from {t_cross:.2f} s, simulated oscillation from {t_onset} s")
+    assert 1.0 < t_cross < 9.0
+    assert t_onset is not None and t_cross - 0.25 <= t_onset <= t_cross + 0.75

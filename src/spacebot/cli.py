@@ -229,8 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("kind", choices=["false-alarms", "isolation", "delay"])
     p.add_argument("--scenarios", nargs="*", default=None, help="false-alarms: contact-free scenarios "
                    "(default contact_free_motion and contact_free_hold); delay: also collision_handling")
-    p.add_argument("--delays", default="0,1,2", help="delay: time.actuation_delay_ticks values, a comma list "
-                   "(default 0,1,2)")
+    p.add_argument("--delays", default="0,1,2,3", help="delay: time.actuation_delay_ticks values, a comma list "
+                   "(default 0,1,2,3: the nominal loop's margin is 2)")
     p.add_argument("--seeds", default="10", help="false-alarms: N, A-B or a comma list (default 10)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="false-alarms: seconds per run")
     p.add_argument("--contacts", type=int, default=50, help="isolation: number of random contacts")

@@ -33,7 +33,7 @@ def default_config_dir() -> Path:
 
 def parse_override(text: str) -> tuple[str, Any]:
     """``KEY=VALUE`` of a ``--set`` option: the dotted key and the value read as YAML
-    (``time.actuation_delay_ticks=1``, ``control.nominal_d_q=[15, 30, 10, 10, 1, 1, 0.2]``)."""
+    (``time.actuation_delay_ticks=1``, ``control.nominal_d_q=[17, 28, 5.7, 7.6, 0.44, 0.3, 0.3]``)."""
     key, sep, value = text.partition("=")
     key = key.strip()
     if not sep or not key or not value.strip():
