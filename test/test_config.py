@@ -121,6 +121,11 @@ def test_set_overrides_reach_the_files_and_the_metadata(tmp_path):
     for f in ("observer.yaml", "robot.urdf", "scenarios/collision_handling.yaml"):
         assert (out.dir / f).read_bytes() == (REPO / "config" / f).read_bytes()
     assert out.overrides == cfg.overrides
+    # a Config from a node's parameters has no files to write into: refused, one line
+    from_params = Config.from_params({"time": {"actuation_delay_ticks": 0}}, REPO / "config")
+    with pytest.raises(ConfigError) as e:
+        from_params.with_value("time.actuation_delay_ticks", 1).materialize(tmp_path / "p")
+    assert "not read from a file" in _one_line(e) and not (tmp_path / "p").exists()
     run_sim(str(REPO / "config/scenarios/free_floating.yaml"), duration=0.05, record=tmp_path / "bag",
             overrides=[("time.actuation_delay_ticks", 1)])
     custom = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())[

@@ -45,6 +45,8 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def _params_block(doc: Any, path: Path, node: str | None) -> dict:
+    """``{top-level key: (value, block)}`` of one params file: its ``/**`` block, then
+    the ``node`` block over it (``block``: the one the key was read from)."""
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: expected a mapping at top level")
     out: dict = {}
@@ -54,7 +56,7 @@ def _params_block(doc: Any, path: Path, node: str | None) -> dict:
         block = doc[key]
         if not isinstance(block, dict) or "ros__parameters" not in block:
             raise ConfigError(f"{path}: {key}: expected a 'ros__parameters' mapping")
-        out.update(block["ros__parameters"] or {})
+        out.update({k: (v, key) for k, v in (block["ros__parameters"] or {}).items()})
     return out
 
 
@@ -184,6 +186,7 @@ class Config:
         if not self.dir.is_dir():
             raise ConfigError(f"{self.dir}: config directory not found")
         self._blocks: dict[str, tuple[dict, str]] = {}
+        self._origin: dict[str, tuple[str, str]] = {}   # top-level key -> (file name, block)
         for name in CONFIG_FILES:
             path = self.dir / name
             if not path.exists():
@@ -192,8 +195,9 @@ class Config:
                 doc = yaml.safe_load(path.read_text())
             except yaml.YAMLError as exc:
                 raise ConfigError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
-            for key, value in _params_block(doc, path, node).items():
+            for key, (value, block) in _params_block(doc, path, node).items():
                 self._blocks[key] = (value, str(path))
+                self._origin[key] = (name, block)       # (a later file's key wins, as here)
 
     @classmethod
     def from_params(cls, params: dict, config_dir: str | Path | None = None,
@@ -202,6 +206,7 @@ class Config:
         self = cls.__new__(cls)
         self.dir = Path(config_dir) if config_dir is not None else default_config_dir()
         self._blocks = {k: (v, f"{source} ({k})") for k, v in params.items()}
+        self._origin = {}
         return self
 
     def with_value(self, key: str, value: Any) -> "Config":
@@ -243,22 +248,21 @@ class Config:
         by the YAML dumper: its comments are lost), and the Config of the copy."""
         import shutil
         dest = Path(dest)
-        shutil.copytree(self.dir, dest, dirs_exist_ok=True)
-        docs = {n: yaml.safe_load((dest / n).read_text()) for n in CONFIG_FILES if (dest / n).exists()}
         applied: dict[str, list[str]] = {}          # file -> "key = value" written into it
+        docs: dict[str, Any] = {}
         for key, value in self.overrides:
             top, *path = key.split(".")
-            for name, doc in reversed(docs.items()):      # (the file Config reads it from: the last)
-                params = (doc or {}).get("/**", {}).get("ros__parameters") or {}
-                if top in params:
-                    node = params[top]
-                    for k in path[:-1]:
-                        node = node[k]
-                    node[path[-1]] = value
-                    applied.setdefault(name, []).append(f"{key} = {value!r}")
-                    break
-            else:      # (a key of a node-specific block: not written by this, so refused)
-                raise ConfigError(f"{self.dir}: {key}: no '/**' block of {', '.join(CONFIG_FILES)} holds it")
+            if top not in self._origin:
+                raise ConfigError(f"{self.dir}: {key}: not read from a file of {self.dir}")
+            name, block = self._origin[top]
+            if name not in docs:
+                docs[name] = yaml.safe_load((self.dir / name).read_text())
+            node = docs[name][block]["ros__parameters"][top]
+            for k in path[:-1]:
+                node = node[k]
+            node[path[-1]] = value
+            applied.setdefault(name, []).append(f"{key} = {value!r}")
+        shutil.copytree(self.dir, dest, dirs_exist_ok=True)
         for name, lines in applied.items():
             (dest / name).write_text(f"# {self.dir / name} with spacebot --set {'; '.join(lines)}\n"
                                      + yaml.safe_dump(docs[name], sort_keys=False))
