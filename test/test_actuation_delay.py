@@ -75,11 +75,11 @@ def test_observer_thrust_model_starts_with_the_plant(tmp_path):
     np.testing.assert_allclose(np.concatenate([f, m]), w, rtol=1e-12, atol=1e-12)
 
 
-def test_bench_launch_runs_its_delayed_case_with_one_tick(monkeypatch, tmp_path):
+def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch, tmp_path):
     """``spacebot bench launch``: lock-step, realtime and paced runs on the given config,
-    then ``lockstep_delay_1`` with ``--set time.actuation_delay_ticks=1``: its nodes'
-    copy of the config (what ``launch`` materializes) differs from the original in that
-    one value."""
+    then ``lockstep_delay_1`` and ``lockstep_delay_2`` with ``--set
+    time.actuation_delay_ticks=1`` / ``=2``: their nodes' copy of the config (what
+    ``launch`` materializes) differs from the original in that one value."""
     import spacebot.bench as bench
     import yaml
     cfg = Config(REPO / "config")
@@ -87,14 +87,16 @@ def test_bench_launch_runs_its_delayed_case_with_one_tick(monkeypatch, tmp_path)
     monkeypatch.setattr(bench, "_launch_figures", lambda sc, rt, pace, dur, config_dir, overrides: runs.append(
         (rt, pace, dur, overrides, config_dir)) or {})
     out = bench.bench_launch(cfg)
-    assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "lockstep_delay_1"]
-    assert [r[:3] for r in runs] == [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0), (False, 1.0, None)]
+    assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "lockstep_delay_1", "lockstep_delay_2"]
+    assert [r[:3] for r in runs] == [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0), (False, 1.0, None),
+                                     (False, 1.0, None)]
     assert [r[3] for r in runs[:3]] == [()] * 3 and all(r[4] == cfg.dir for r in runs)
-    copy = cfg.with_overrides(runs[3][3]).materialize(tmp_path / "config")
-    doc = yaml.safe_load((REPO / "config" / "sim.yaml").read_text())
-    assert doc["/**"]["ros__parameters"]["time"]["actuation_delay_ticks"] == 0
-    doc["/**"]["ros__parameters"]["time"]["actuation_delay_ticks"] = 1
-    assert yaml.safe_load((copy.dir / "sim.yaml").read_text()) == doc
+    for run, ticks in ((runs[3], 1), (runs[4], 2)):
+        copy = cfg.with_overrides(run[3]).materialize(tmp_path / f"config{ticks}")
+        doc = yaml.safe_load((REPO / "config" / "sim.yaml").read_text())
+        assert doc["/**"]["ros__parameters"]["time"]["actuation_delay_ticks"] == 0
+        doc["/**"]["ros__parameters"]["time"]["actuation_delay_ticks"] = ticks
+        assert yaml.safe_load((copy.dir / "sim.yaml").read_text()) == doc
 
 
 def test_delay_sweep_runs_each_scenario_at_each_delay(tmp_path):

@@ -134,7 +134,8 @@ def bench_launch(cfg: Config) -> dict:
     factor (simulated time / wall time of the run, start-up excluded), then ``--realtime``:
     the fraction of plant ticks whose command arrived in time, and each node's late ticks;
     then ``--realtime --pace 0.1`` on its first 2 s; then lock-step again with
-    ``time.actuation_delay_ticks`` = 1 (two ticks in flight along the chain)."""
+    ``time.actuation_delay_ticks`` = 1 and 2 (two and three ticks in flight along the
+    chain; the nominal loop's margin is two ticks)."""
     from pathlib import Path
 
     sc = str(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
@@ -145,7 +146,9 @@ def bench_launch(cfg: Config) -> dict:
                                             ("realtime", True, 1.0, None, ()),
                                             ("realtime_pace_0.1", True, 0.1, 2.0, ()),
                                             ("lockstep_delay_1", False, 1.0, None,
-                                             (("time.actuation_delay_ticks", 1),))):
+                                             (("time.actuation_delay_ticks", 1),)),
+                                            ("lockstep_delay_2", False, 1.0, None,
+                                             (("time.actuation_delay_ticks", 2),))):
         out[label] = _launch_figures(sc, rt, pace, dur, cfg.dir, overrides)
     return out
 
