@@ -101,7 +101,8 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
 
 def test_delay_sweep_runs_each_scenario_at_each_delay(tmp_path):
     """``spacebot sweep delay`` on a 0.3 s station keeping: one row per (scenario, delay),
-    the delay really applied (the two runs differ), and the tolerated-delay summary."""
+    the delay really applied (the two runs differ), the tolerated-delay summary, and the
+    delay model's prediction for the nominal loop at the same delays (both stable)."""
     from spacebot.runner.sweeps import delay_sweep
     sc = tmp_path / "short_hold.yaml"
     text = (REPO / "config/scenarios/contact_free_hold.yaml").read_text()
@@ -112,6 +113,9 @@ def test_delay_sweep_runs_each_scenario_at_each_delay(tmp_path):
     a, b = (r["max_attitude_error_rad"] for r in res["runs"])
     assert a != b and all(r["false_alarms"] == 0 for r in res["runs"])
     assert res["tolerated_ticks"] == {"contact_free_hold": 1}
+    model = res["model"]
+    assert list(model["worst_spectral_radius"]) == [0, 1] and model["stable_up_to_ticks"] == 1
+    assert 0.9 < model["worst_spectral_radius"][0] < 1.0
 
 
 def test_sweeps_run_on_a_config_with_overrides(tmp_path):

@@ -12,12 +12,14 @@ from spacebot.actuation.allocation import AllocationParams, ThrusterAllocator, V
 from spacebot.actuation.allocator import CommandedThrust
 from spacebot.control.controller import Controller
 from spacebot.control.law import ControlParams, RobotState
-from spacebot.control.margin import free_floating_arm_inertia, joint_pd_spectral_radius
+from spacebot.control.margin import (joint_pd_spectral_radius, stable_up_to,
+                                     worst_spectral_radius)
 from spacebot.control.mode import HOLD, ModeState, ModeSwitcher, REACTION
 from spacebot.model.vscmg import VscmgParams
 from spacebot.plant.plant import ActuatorCommand, make_plant
 from spacebot.plant.thrusters import ThrusterParams
 from spacebot.runner.sim import Simulation
+from spacebot.runner.sweeps import nominal_path_inertia
 from spacebot.scenario import load_scenario, parse_scenario
 
 from conftest import REPO
@@ -284,25 +286,6 @@ def _joint_rate_onset(qdot: np.ndarray, h: float, level: float = 0.01) -> float 
     return None
 
 
-def _inertia_path(cfg, **overrides):
-    """contact_free_motion, first 10 s: [(t [s], S(q(t)))] every 0.25 s and the joint
-    rates of every tick."""
-    for key, value in overrides.items():
-        cfg = cfg.with_value(key.replace("__", "."), value)
-    sim = Simulation(cfg, load_scenario(REPO / "config/scenarios/contact_free_motion.yaml"), duration=10.0)
-    r = sim.robot
-    path, qdot = [], []
-
-    def on_tick(tr, out):
-        qdot.append(tr.qdot.copy())
-        if tr.t_ns % 250_000_000 == 0:
-            path.append((tr.t_ns * 1e-9, free_floating_arm_inertia(
-                r, r.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))))
-    sim.on_tick = on_tick
-    sim.run()
-    return path, np.array(qdot), sim.pipeline.controller.core.p
-
-
 def test_joint_pd_delay_model_agrees_with_the_simulation(cfg):
     """control/margin.py, the linearised sampled joint PD loop on the free-floating arm
     inertia S(q), against the closed loop (contact_free_motion, first 10 s):
@@ -317,19 +300,51 @@ def test_joint_pd_delay_model_agrees_with_the_simulation(cfg):
       within 0.75 s after that point (not before the model's crossing - 0.25 s, and not
       never)."""
     h = 0.005
-    path, _, p = _inertia_path(cfg)             # the nominal motion (smooth: D = 0)
+    path, _, p = nominal_path_inertia(cfg)             # the nominal motion (smooth: D = 0)
+    S_path = [S for _, S in path]
     k_q, d_q = p.nominal_k_q, p.nominal_d_q
-    for D in (0, 1, 2):
-        assert max(joint_pd_spectral_radius(S, k_q, d_q, h, D) for _, S in path) <= 0.985, D
-    assert min(joint_pd_spectral_radius(S, k_q, d_q, h, 3) for _, S in path) > 1.0
+    worst = worst_spectral_radius(S_path, k_q, d_q, h, range(4))
+    assert max(worst[D] for D in (0, 1, 2)) <= 0.985 and stable_up_to(worst) == 2
+    assert min(joint_pd_spectral_radius(S, k_q, d_q, h, 3) for S in S_path) > 1.0
     for scale in (0.6, 1.2):
-        assert max(joint_pd_spectral_radius(scale * S, k_q, d_q, h, 1) for _, S in path) < 1.0, scale
+        assert worst_spectral_radius(S_path, k_q, d_q, h, [1], inertia_scale=scale)[1] < 1.0, scale
 
     old_d_q = [30.0, 30.0, 20.0, 20.0, 1.0, 1.0, 0.2]
-    old_path, qdot, _ = _inertia_path(cfg, time__actuation_delay_ticks=1, control__nominal_d_q=old_d_q)
+    old_path, qdot, _ = nominal_path_inertia(cfg.with_value("time.actuation_delay_ticks", 1)
+                                             .with_value("control.nominal_d_q", old_d_q))
     # (up to the crossing the old run follows the nominal path: it has not started to oscillate)
     t_cross = next(t for t, S in old_path if joint_pd_spectral_radius(S, k_q, np.array(old_d_q), h, 1) > 1.0)
     t_onset = _joint_rate_onset(qdot, h)
     print(f"old damping, one tick: model unstable from {t_cross:.2f} s, simulated oscillation from {t_onset} s")
     assert 1.0 < t_cross < 9.0
     assert t_onset is not None and t_cross - 0.25 <= t_onset <= t_cross + 0.75
+
+
+def test_joint_pd_spectral_radius_matches_the_transfer_function():
+    """control/margin.py (state space, exact ZOH by the matrix exponential) against an
+    independent derivation on one joint: the ZOH transfer functions of I qddot = u,
+    q/u = (h^2 / 2I)(z + 1)/(z - 1)^2 and qdot/u = (h / I)/(z - 1), under
+    u_k = -(k q_{k-D} + d qdot_{k-D}), give the characteristic polynomial
+    z^D (z - 1)^2 + (k h^2 / 2I)(z + 1) + (d h / I)(z - 1); the radius is its largest
+    root's modulus, stable and unstable cases alike. With a diagonal inertia the joints
+    decouple: the radius is the largest of the joints' own."""
+    h = 0.005
+    cases = [(0.02, 10.0, 0.5), (0.003, 2.0, 0.3), (1.44, 300.0, 28.0), (0.21, 300.0, 30.0)]
+    for D in range(4):
+        radii = []
+        for inertia, k, d in cases:
+            rho = joint_pd_spectral_radius(np.array([[inertia]]), np.array([k]), np.array([d]), h, D)
+            poly = np.polymul(np.r_[1.0, np.zeros(D)], [1.0, -2.0, 1.0])
+            poly = np.polyadd(poly, np.polyadd(k * h * h / (2 * inertia) * np.array([1.0, 1.0]),
+                                               d * h / inertia * np.array([1.0, -1.0])))
+            assert rho == pytest.approx(max(abs(np.roots(poly))), rel=1e-7), (D, inertia, k, d)
+            radii.append(rho)
+        I, K, Dd = (np.array(c) for c in zip(*cases))
+        assert joint_pd_spectral_radius(np.diag(I), K, Dd, h, D) == pytest.approx(max(radii), rel=1e-9)
+    # both sides of 1 occur among these cases (the check covers stable and unstable loops)
+    assert joint_pd_spectral_radius(np.array([[0.003]]), np.array([2.0]), np.array([0.3]), h, 3) > 1.0
+    assert joint_pd_spectral_radius(np.array([[1.44]]), np.array([300.0]), np.array([28.0]), h, 0) < 1.0
+    assert stable_up_to({0: 0.9, 1: 0.99, 2: 1.01, 3: 0.95}) == 1
+    assert stable_up_to({0: 1.2, 1: 0.9}) is None
+    with pytest.raises(ValueError):
+        joint_pd_spectral_radius(np.array([[0.02]]), np.array([1.0]), np.array([0.1]), h, -1)

@@ -76,3 +76,19 @@ def joint_pd_spectral_radius(S: np.ndarray, k_q: np.ndarray, d_q: np.ndarray, h:
     for i in range(1, D):
         A[2 * n + i * n:2 * n + (i + 1) * n, 2 * n + (i - 1) * n:2 * n + i * n] = np.eye(n)
     return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
+def worst_spectral_radius(path_S, k_q: np.ndarray, d_q: np.ndarray, h: float, delays,
+                          inertia_scale: float = 1.0) -> dict:
+    """``{D: max over the configurations of joint_pd_spectral_radius}`` for each delay D
+    [ticks] in ``delays``; ``path_S``: free-floating arm inertias along a motion (e.g.
+    :func:`spacebot.runner.sweeps.nominal_path_inertia`), each scaled by
+    ``inertia_scale`` (model error, payload)."""
+    return {int(D): max(joint_pd_spectral_radius(inertia_scale * S, k_q, d_q, h, int(D)) for S in path_S)
+            for D in delays}
+
+
+def stable_up_to(worst: dict) -> int | None:
+    """The largest delay D of ``worst`` such that every delay of it up to D is stable
+    (< 1), None if the smallest is not (as the delay sweep's tolerated ticks)."""
+    return max((D for D in worst if all(r < 1.0 for E, r in worst.items() if E <= D)), default=None)

@@ -30,10 +30,12 @@ isolation
 
 delay
     Scenarios (default: contact_free_motion, contact_free_hold, collision_handling) at
-    each ``time.actuation_delay_ticks`` asked for (default 0, 1, 2; timing.py): per run
+    each ``time.actuation_delay_ticks`` asked for (default 0, 1, 2, 3; timing.py): per run
     the false alarms, the largest attitude error and, where there is a contact, the
     detection, the isolated link and the peak contact force. How much output latency the
-    controllers tolerate.
+    controllers tolerate. Beside the runs, the delay model of the nominal joint PD
+    (control/margin.py) on the arm inertia along contact_free_motion's first 10 s: its
+    worst spectral radius at each delay and the delay it predicts the loop tolerates.
 """
 from __future__ import annotations
 
@@ -101,12 +103,52 @@ def _delay_run(args):
             "peak_contact_force_N": m["peak_contact_force_N"], "wall_s": m["wall_time_s"]}
 
 
+NOMINAL_PATH_SCENARIO = "config/scenarios/contact_free_motion.yaml"
+
+
+def nominal_path_inertia(cfg: Config, scenario_path=None, duration: float = 10.0,
+                         every_s: float = 0.25):
+    """The free-floating arm inertia S(q) [kg m^2] along a closed-loop run (default:
+    contact_free_motion's first 10 s, the whole 0.30 m trapezoid and its stop), every
+    ``every_s`` of simulated time, for the delay model (control/margin.py). Returns
+    ``(path, qdot, params)``: ``[(t [s], S)]``, the true joint rates of every tick
+    (n_ticks, n_arm) [rad/s], and the run's ControlParams."""
+    from ..control.margin import free_floating_arm_inertia
+    from .sim import Simulation
+    path_file = scenario_path or Path(cfg.dir).resolve().parent / NOMINAL_PATH_SCENARIO
+    sim = Simulation(cfg, load_run_scenario(cfg, path_file), duration=duration)
+    r = sim.robot
+    every_ns = int(round(every_s * 1e9))
+    path, qdot = [], []
+
+    def on_tick(tr, out):
+        qdot.append(tr.qdot.copy())
+        if tr.t_ns % every_ns == 0:
+            path.append((tr.t_ns * 1e-9, free_floating_arm_inertia(
+                r, r.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))))
+    sim.on_tick = on_tick
+    sim.run()
+    return path, np.array(qdot), sim.pipeline.controller.core.p
+
+
+def nominal_delay_model(cfg: Config, delays) -> dict:
+    """The delay model's prediction for the config's nominal joint PD (module doc)."""
+    from ..control.margin import stable_up_to, worst_spectral_radius
+    from ..timing import TimeParams
+    path, _, p = nominal_path_inertia(cfg.with_value("time.actuation_delay_ticks", 0))
+    worst = worst_spectral_radius([S for _, S in path], p.nominal_k_q, p.nominal_d_q,
+                                  TimeParams.from_config(cfg).tick, delays)
+    return {"path": "contact_free_motion, 0-10 s", "worst_spectral_radius": worst,
+            "stable_up_to_ticks": stable_up_to(worst)}
+
+
 def delay_sweep(scenarios: list[str], delays: list[int], config_dir=None, jobs=None, progress=False) -> dict:
-    """Each scenario at each actuation delay [ticks] (the ``delay`` sweep of the module doc)."""
+    """Each scenario at each actuation delay [ticks] (the ``delay`` sweep of the module
+    doc), and the delay model's prediction (``model``)."""
     if not delays or min(delays) < 0:
         raise ValueError(f"--delays: expected ticks >= 0, got {delays}")
     rows = run_parallel(_delay_run, [(config_dir, s, d) for s in scenarios for d in delays], jobs, progress, "delay")
-    return {"runs": rows, "delays": list(delays),
+    return {"runs": rows, "delays": list(delays), "model": nominal_delay_model(_config(config_dir), delays),
             # per scenario: the largest delay up to which no run raised a false alarm
             "tolerated_ticks": {sc: max((d for d in delays if all(
                 r["false_alarms"] == 0 for r in rows if r["scenario"] == sc and r["delay_ticks"] <= d)), default=None)
