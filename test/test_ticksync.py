@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from spacebot.nodes.common import TickCpu
@@ -27,7 +28,7 @@ class FakeNode:
     def param(self, name, default):
         return self.realtime if name == "realtime" else default
 
-    def create_subscription(self, msg_type, topic, cb, qos):
+    def create_subscription(self, msg_type, topic, cb, qos, raw=False):
         self.callbacks[topic] = cb
 
     def create_timer(self, *a, **k):
@@ -53,7 +54,8 @@ def _sync(realtime: bool, wait_in_realtime: bool):
     ran: list[tuple[int, int | None]] = []      # (tick, stamp tick of the command it got)
     sync = TickSync(node, TICK_NS, [Input("/sensors/joint_states", object),
                                     Input("/actuators/command", object, offset=1, wait_in_realtime=wait_in_realtime)],
-                    lambda k, t_ns, m: ran.append((k, m["/actuators/command"].k if "/actuators/command" in m else None)))
+                    lambda k, t_ns, m: ran.append((k, m["/actuators/command"].k if "/actuators/command" in m else None)),
+                    raw_take=False)          # (feed hands over message objects)
     return node, sync, ran
 
 
@@ -104,10 +106,81 @@ def test_a_refused_message_is_a_fault_not_a_dead_node():
         if k == 1:
             raise ValueError("JointState.position: expected 7 values, got 6")
         ran.append(k)
-    TickSync(node, TICK_NS, [Input("/sensors/joint_states", object)], on_tick)
+    TickSync(node, TICK_NS, [Input("/sensors/joint_states", object)], on_tick, raw_take=False)
     for k in range(3):
         node.feed("/sensors/joint_states", k)
     assert ran == [0, 2] and node.faults == {"bad_input": 1}
+
+
+def test_raw_take_decodes_with_rosbags_and_refuses_garbage():
+    """The nodes' default take (``raw_take``): serialized bytes, decoded by rosbags, reach
+    the tick with the values rclpy would give (stamp, names, numeric arrays, a NaN kept
+    for the node's own checks); bytes with padding after the message's end (rclpy's
+    serialize_message pads to 8, rosbags allows 3) are decoded by rclpy and counted;
+    bytes that do not decode are a bad_input fault for that message, and the next tick
+    runs."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    node = FakeNode(realtime=False)
+    got = []
+    sync = TickSync(node, TICK_NS, [Input("/sensors/joint_states", JointState)],
+                    lambda k, t_ns, m: got.append((k, m["/sensors/joint_states"])), raw_take=True)
+    cb = node.callbacks["/sensors/joint_states"]
+
+    def joint_state(k, effort):
+        m = JointState()
+        s, ns = ns_to_stamp(k * TICK_NS)
+        m.header.stamp.sec, m.header.stamp.nanosec = s, ns
+        m.name = [f"joint{i}" for i in range(1, 8)]
+        m.position = [0.1 * i + k for i in range(7)]
+        m.velocity, m.effort = [float("nan")] + [0.0] * 6, effort
+        return m
+    sent = joint_state(0, [1.5] * 7)             # (ends on a double: no padding after it)
+    cb(serialize_message(sent))
+    assert sync.decode_fallbacks == 0
+    cb(b"\x00\x01\x00\x00\x07")                 # (a truncated message)
+    cb(serialize_message(joint_state(1, [])))   # (ends on a sequence length: 4 bytes of padding)
+    assert sync.decode_fallbacks == 1
+    assert [k for k, _ in got] == [0, 1] and node.faults == {"bad_input": 1}
+    m = got[0][1]
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (0, 0) and list(m.name) == list(sent.name)
+    assert np.array_equal(m.position, np.asarray(sent.position)) and np.isnan(m.velocity[0])
+    assert np.array_equal(m.effort, np.full(7, 1.5)) and len(got[1][1].effort) == 0
+
+
+def test_rosbags_and_rclpy_decode_the_suite_messages_alike():
+    """What the nodes take (rosbags) equals what rclpy would give, field by field, on the
+    wire bytes of every message of the collision-handling golden bag (every topic of the
+    suite, 12 s; commands with and without thruster on-times)."""
+    from rclpy.serialization import deserialize_message
+    from rosbags.rosbag2 import Reader
+
+    from spacebot.bag.typestore import typestore
+    from spacebot.nodes.common import msg_class
+    from conftest import REPO
+    ts = typestore()
+
+    def same(a, b, path):
+        if hasattr(a, "get_fields_and_field_types"):
+            for f in a.get_fields_and_field_types():
+                same(getattr(a, f), getattr(b, f), f"{path}.{f}")
+        elif isinstance(a, list) and a and hasattr(a[0], "get_fields_and_field_types"):
+            assert len(a) == len(b), path
+            for i, (x, y) in enumerate(zip(a, b)):
+                same(x, y, f"{path}[{i}]")
+        elif isinstance(a, (str, bool, int)) or (isinstance(a, list) and a and isinstance(a[0], str)):
+            assert a == (list(b) if isinstance(a, list) else b), path
+        else:
+            x, y = np.asarray(a), np.asarray(b)
+            assert x.shape == y.shape and np.array_equal(x, y, equal_nan=True), path
+    topics, empty_on_times = set(), 0
+    with Reader(REPO / "test/data/golden_collision_handling") as r:
+        for conn, _, raw in r.messages():
+            a = deserialize_message(bytes(raw), msg_class(conn.msgtype))
+            same(a, ts.deserialize_cdr(bytes(raw), conn.msgtype), conn.topic)
+            topics.add(conn.topic)
+            empty_on_times += conn.topic == "/actuators/command" and len(a.thruster_on_time) == 0
+    assert len(topics) >= 25 and empty_on_times > 1000
 
 
 def _busy(cpu_s: float) -> None:
@@ -131,7 +204,7 @@ def test_cpu_per_tick_splits_core_tick_and_main_thread():
     def on_tick(k, t_ns, m):
         node.stage.step()
         _busy(0.5e-3)
-    TickSync(node, TICK_NS, [Input("/sensors/joint_states", object)], on_tick)
+    TickSync(node, TICK_NS, [Input("/sensors/joint_states", object)], on_tick, raw_take=False)
     n = 40
     for k in range(n):
         node.feed("/sensors/joint_states", k)

@@ -16,9 +16,22 @@ tick has run is dropped and counted as late (``misses``). The observer's command
 one: waiting for the previous tick's command would chain every tick to the whole loop's
 previous one, and once a node had skipped the tick after the last command no later tick
 could ever be complete (the chain stopped).
+
+Inputs are taken serialized (``raw=True``) and decoded by rosbags' CDR deserializer
+(the typestore of bag/typestore.py, which knows spacebot_msgs): the messages are
+rosbags dataclasses with the same field names, numpy arrays (read only) for numeric
+sequences, and cost a third to a half of rclpy's conversion, which builds every nested
+Python message twice (PointStamped 15 vs 5 us, Odometry 56 vs 19 us); over the chain
+that is ~15 % of a lock-step tick. The two decode the wire bytes of every message of
+the collision-handling golden bag to the same values (test/test_ticksync.py). A message
+rosbags refuses (more than 3 bytes of padding after its end, which other writers may
+leave) is decoded by rclpy instead (counted: ``decode_fallbacks``); one neither decodes
+is a ``bad_input`` diagnostic, not a dead node. ``SPACEBOT_TAKE=rclpy`` in the
+environment takes rclpy messages throughout.
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -26,6 +39,7 @@ from typing import Callable
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import QoSProfile
 
+from ..topics import BY_NAME
 from .common import qos_for
 from .convert import time_ns
 
@@ -44,7 +58,10 @@ class Input:
 
 
 class TickSync:
-    def __init__(self, node, tick_ns: int, inputs: list[Input], on_tick, timeout: float = 0.5):
+    def __init__(self, node, tick_ns: int, inputs: list[Input], on_tick, timeout: float = 0.5,
+                 raw_take: bool | None = None):
+        """``raw_take``: take serialized messages and decode them with rosbags (module
+        docstring); None: yes unless ``SPACEBOT_TAKE=rclpy`` is in the environment."""
         self.node = node
         self.tick_ns = tick_ns
         self.inputs = inputs
@@ -61,6 +78,7 @@ class TickSync:
         self.late = 0                  # ticks done more than one tick period after their first input
         self.max_latency = 0.0         # [s]
         self.done = 0
+        self.decode_fallbacks = 0      # raw messages rosbags refused and rclpy decoded
         self._report_block = -1        # last block of report_every ticks reported on /diagnostics
         self._last_republish = 0.0
         # --realtime: the plant does not wait, so a node serves the newest complete tick
@@ -70,6 +88,14 @@ class TickSync:
         # a tick's deadline: one tick period of wall time at the --realtime pace [s]
         self.deadline_s = tick_ns * 1e-9 / float(param("pace", 1.0))
         self._subs: dict = {}
+        if raw_take is None:
+            raw_take = os.environ.get("SPACEBOT_TAKE", "rosbags") != "rclpy"
+        if raw_take:
+            from ..bag.typestore import typestore
+            store = typestore()
+            self._deserialize = store.deserialize_cdr
+            for inp in inputs:     # rosbags generates a type's decoder at its first use (~80 ms
+                store.get_msgdef(BY_NAME[inp.topic].type)    # here): before time starts, not at tick 0
         for inp in inputs:
             q = qos_for(inp.topic)             # (a shared profile: copied, not changed)
             # lock-step: room for a burst while the stage runs; --realtime: a short queue
@@ -78,8 +104,12 @@ class TickSync:
             depth = REALTIME_QUEUE_DEPTH if self.realtime else max(q.depth, 50)
             qos = QoSProfile(history=q.history, depth=depth, reliability=q.reliability,
                              durability=q.durability)
-            self._subs[inp.topic] = node.create_subscription(inp.msg_type, inp.topic,
-                                                             lambda msg, inp=inp: self._on(inp, msg), qos)
+            if raw_take:
+                cb = (lambda data, inp=inp, type_name=BY_NAME[inp.topic].type:
+                      self._on_raw(inp, type_name, data))
+            else:
+                cb = (lambda msg, inp=inp: self._on(inp, msg))
+            self._subs[inp.topic] = node.create_subscription(inp.msg_type, inp.topic, cb, qos, raw=raw_take)
         # a steady (wall) clock: with use_sim_time a stalled graph would never time out
         node.create_timer(0.05, self._check_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
         node.ready_check = self.matched
@@ -93,6 +123,22 @@ class TickSync:
     def unmatched(self) -> list[str]:
         """Input topics whose subscription has matched no publisher yet."""
         return [t for t, sub in self._subs.items() if sub.get_publisher_count() < 1]
+
+    def _on_raw(self, inp: Input, type_name: str, data: bytes) -> None:
+        try:
+            msg = self._deserialize(data, type_name)
+        except Exception:                 # (rosbags.serde.SerdeError and what it wraps)
+            # rosbags refuses more than 3 bytes after the message's end, which a writer
+            # may leave as alignment padding (rclpy's serialize_message pads to 8): rclpy
+            # decodes those; what neither decodes is a bad input
+            from rclpy.serialization import deserialize_message
+            try:
+                msg = deserialize_message(data, inp.msg_type)
+            except Exception as exc:
+                self.node.fault("bad_input", f"{inp.topic}: cannot decode a {type_name}: {exc}")
+                return
+            self.decode_fallbacks += 1
+        self._on(inp, msg)
 
     def _on(self, inp: Input, msg) -> None:
         k = int(round(time_ns(msg.header.stamp) / self.tick_ns)) + inp.offset
