@@ -148,41 +148,6 @@ def test_raw_take_decodes_with_rosbags_and_refuses_garbage():
     assert np.array_equal(m.effort, np.full(7, 1.5)) and len(got[1][1].effort) == 0
 
 
-def test_rosbags_and_rclpy_decode_the_suite_messages_alike():
-    """What the nodes take (rosbags) equals what rclpy would give, field by field, on the
-    wire bytes of every message of the collision-handling golden bag (every topic of the
-    suite, 12 s; commands with and without thruster on-times)."""
-    from rclpy.serialization import deserialize_message
-    from rosbags.rosbag2 import Reader
-
-    from spacebot.bag.typestore import typestore
-    from spacebot.nodes.common import msg_class
-    from conftest import REPO
-    ts = typestore()
-
-    def same(a, b, path):
-        if hasattr(a, "get_fields_and_field_types"):
-            for f in a.get_fields_and_field_types():
-                same(getattr(a, f), getattr(b, f), f"{path}.{f}")
-        elif isinstance(a, list) and a and hasattr(a[0], "get_fields_and_field_types"):
-            assert len(a) == len(b), path
-            for i, (x, y) in enumerate(zip(a, b)):
-                same(x, y, f"{path}[{i}]")
-        elif isinstance(a, (str, bool, int)) or (isinstance(a, list) and a and isinstance(a[0], str)):
-            assert a == (list(b) if isinstance(a, list) else b), path
-        else:
-            x, y = np.asarray(a), np.asarray(b)
-            assert x.shape == y.shape and np.array_equal(x, y, equal_nan=True), path
-    topics, empty_on_times = set(), 0
-    with Reader(REPO / "test/data/golden_collision_handling") as r:
-        for conn, _, raw in r.messages():
-            a = deserialize_message(bytes(raw), msg_class(conn.msgtype))
-            same(a, ts.deserialize_cdr(bytes(raw), conn.msgtype), conn.topic)
-            topics.add(conn.topic)
-            empty_on_times += conn.topic == "/actuators/command" and len(a.thruster_on_time) == 0
-    assert len(topics) >= 25 and empty_on_times > 1000
-
-
 def _busy(cpu_s: float) -> None:
     """Spin until this thread has used ``cpu_s`` more CPU seconds."""
     end = time.thread_time() + cpu_s

@@ -22,8 +22,8 @@ Inputs are taken serialized (``raw=True``) and decoded by rosbags' CDR deseriali
 rosbags dataclasses with the same field names, numpy arrays (read only) for numeric
 sequences, and cost a third to a half of rclpy's conversion, which builds every nested
 Python message twice (PointStamped 15 vs 5 us, Odometry 56 vs 19 us); over the chain
-that is ~15 % of a lock-step tick. The two decode the wire bytes of every message of
-the collision-handling golden bag to the same values (test/test_ticksync.py). A message
+that is ~15 % of a lock-step tick. The two decode the DDS wire bytes of every message a
+launch records to the same values (test/test_dds_suite.py). A message
 rosbags refuses (more than 3 bytes of padding after its end, which other writers may
 leave) is decoded by rclpy instead (counted: ``decode_fallbacks``); one neither decodes
 is a ``bad_input`` diagnostic, not a dead node. ``SPACEBOT_TAKE=rclpy`` in the
