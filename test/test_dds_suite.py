@@ -73,7 +73,7 @@ def test_rosbags_and_rclpy_decode_the_wire_alike(bags):
     """What the nodes take (rosbags' decoder, TickSync raw_take) equals what rclpy would
     give, field by field, on the DDS wire bytes of every message the recorder took in a
     launch (every topic of the suite, /diagnostics included; commands with and without
-    thruster on-times)."""
+    thruster on-times); and in that launch no node needed rclpy's decoder instead."""
     from rclpy.serialization import deserialize_message
     from rosbags.rosbag2 import Reader
 
@@ -105,6 +105,10 @@ def test_rosbags_and_rclpy_decode_the_wire_alike(bags):
             topics.add(conn.topic)
             empty_on_times += conn.topic == "/actuators/command" and len(a.thruster_on_time) == 0
     assert len(topics) >= 25 and "/diagnostics" in topics and empty_on_times > 100
+    # and in the run itself every node decoded every input with rosbags (no rclpy fallback)
+    dl = json.loads((bags[2] / "run" / "launch.json").read_text())["deadlines"]
+    chain = {n: v["decode_fallbacks"] for n, v in dl.items() if n != "plant"}
+    assert len(chain) == 8 and set(chain.values()) == {0.0}, chain
 
 
 def _worst_difference(launch, sim):

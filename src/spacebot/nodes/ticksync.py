@@ -22,7 +22,7 @@ Inputs are taken serialized (``raw=True``) and decoded by rosbags' CDR deseriali
 rosbags dataclasses with the same field names, numpy arrays (read only) for numeric
 sequences, and cost a third to a half of rclpy's conversion, which builds every nested
 Python message twice (PointStamped 15 vs 5 us, Odometry 56 vs 19 us); over the chain
-that is ~15 % of a lock-step tick. The two decode the DDS wire bytes of every message a
+that is 12-28 % of the CPU of a lock-step tick. The two decode the DDS wire bytes of every message a
 launch records to the same values (test/test_dds_suite.py). A message
 rosbags refuses (more than 3 bytes of padding after its end, which other writers may
 leave) is decoded by rclpy instead (counted: ``decode_fallbacks``); one neither decodes
@@ -249,7 +249,8 @@ class TickSync:
             self._report_block = k // report
             self.node.publish_diagnostics(k * self.tick_ns, values={
                 "tick": k, "ticks_done": self.done, "late_ticks": self.late,
-                "dropped_ticks": self.misses.get("tick", 0), "max_latency_ms": round(1e3 * self.max_latency, 3)})
+                "dropped_ticks": self.misses.get("tick", 0), "max_latency_ms": round(1e3 * self.max_latency, 3),
+                "decode_fallbacks": self.decode_fallbacks})
 
     def _check_timeout(self) -> None:
         k = self.next_k
