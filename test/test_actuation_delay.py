@@ -116,6 +116,11 @@ def test_delay_sweep_runs_each_scenario_at_each_delay(tmp_path):
     model = res["model"]
     assert list(model["worst_spectral_radius"]) == [0, 1] and model["stable_up_to_ticks"] == 1
     assert 0.9 < model["worst_spectral_radius"][0] < 1.0
+    # a config directory without the model's scenario: the model says why, the runs stand
+    from spacebot.runner.sweeps import nominal_delay_model
+    bare = tmp_path / "config"
+    shutil.copytree(REPO / "config", bare, ignore=shutil.ignore_patterns("contact_free_motion.yaml"))
+    assert "contact_free_motion.yaml" in nominal_delay_model(Config(bare), [0])["error"]
 
 
 def test_sweeps_run_on_a_config_with_overrides(tmp_path):

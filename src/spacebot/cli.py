@@ -126,10 +126,13 @@ def cmd_sweep(args) -> int:
         print("no false alarm up to (ticks of actuation delay): " + ", ".join(
             f"{k} {v if v is not None else 'none'}" for k, v in res["tolerated_ticks"].items()))
         mdl = res["model"]
-        up_to = mdl["stable_up_to_ticks"]
-        print(f"delay model of the nominal joint PD ({mdl['path']}; control/margin.py): worst spectral radius "
-              + ", ".join(f"{r:.4f} at {d}" for d, r in mdl["worst_spectral_radius"].items())
-              + f"; stable up to {up_to if up_to is not None else 'none'}")
+        if "error" in mdl:
+            print(f"delay model of the nominal joint PD: not computed ({mdl['error']})")
+        else:
+            up_to = mdl["stable_up_to_ticks"]
+            print(f"delay model of the nominal joint PD ({mdl['path']}; control/margin.py): worst spectral "
+                  "radius " + ", ".join(f"{r:.4f} at {d}" for d, r in mdl["worst_spectral_radius"].items())
+                  + f"; stable up to {up_to if up_to is not None else 'none'}")
     else:
         if args.contacts < 1:
             raise ValueError(f"--contacts: expected a positive number, got {args.contacts}")

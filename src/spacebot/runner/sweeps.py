@@ -103,7 +103,7 @@ def _delay_run(args):
             "peak_contact_force_N": m["peak_contact_force_N"], "wall_s": m["wall_time_s"]}
 
 
-NOMINAL_PATH_SCENARIO = "config/scenarios/contact_free_motion.yaml"
+NOMINAL_PATH_SCENARIO = "scenarios/contact_free_motion.yaml"     # (in the config directory)
 
 
 def nominal_path_inertia(cfg: Config, scenario_path=None, duration: float = 10.0,
@@ -115,7 +115,7 @@ def nominal_path_inertia(cfg: Config, scenario_path=None, duration: float = 10.0
     (n_ticks, n_arm) [rad/s], and the run's ControlParams."""
     from ..control.margin import free_floating_arm_inertia
     from .sim import Simulation
-    path_file = scenario_path or Path(cfg.dir).resolve().parent / NOMINAL_PATH_SCENARIO
+    path_file = scenario_path or Path(cfg.dir) / NOMINAL_PATH_SCENARIO
     sim = Simulation(cfg, load_run_scenario(cfg, path_file), duration=duration)
     r = sim.robot
     every_ns = int(round(every_s * 1e9))
@@ -132,10 +132,15 @@ def nominal_path_inertia(cfg: Config, scenario_path=None, duration: float = 10.0
 
 
 def nominal_delay_model(cfg: Config, delays) -> dict:
-    """The delay model's prediction for the config's nominal joint PD (module doc)."""
+    """The delay model's prediction for the config's nominal joint PD (module doc); with
+    ``error`` instead when it cannot be made (e.g. a config without the scenario)."""
+    from ..config import ConfigError
     from ..control.margin import stable_up_to, worst_spectral_radius
     from ..timing import TimeParams
-    path, _, p = nominal_path_inertia(cfg.with_value("time.actuation_delay_ticks", 0))
+    try:
+        path, _, p = nominal_path_inertia(cfg.with_value("time.actuation_delay_ticks", 0))
+    except (ConfigError, OSError, ValueError) as exc:
+        return {"error": str(exc).splitlines()[0]}
     worst = worst_spectral_radius([S for _, S in path], p.nominal_k_q, p.nominal_d_q,
                                   TimeParams.from_config(cfg).tick, delays)
     return {"path": "contact_free_motion, 0-10 s", "worst_spectral_radius": worst,
@@ -147,8 +152,9 @@ def delay_sweep(scenarios: list[str], delays: list[int], config_dir=None, jobs=N
     doc), and the delay model's prediction (``model``)."""
     if not delays or min(delays) < 0:
         raise ValueError(f"--delays: expected ticks >= 0, got {delays}")
+    model = nominal_delay_model(_config(config_dir), delays)       # (seconds; before the long runs)
     rows = run_parallel(_delay_run, [(config_dir, s, d) for s in scenarios for d in delays], jobs, progress, "delay")
-    return {"runs": rows, "delays": list(delays), "model": nominal_delay_model(_config(config_dir), delays),
+    return {"runs": rows, "delays": list(delays), "model": model,
             # per scenario: the largest delay up to which no run raised a false alarm
             "tolerated_ticks": {sc: max((d for d in delays if all(
                 r["false_alarms"] == 0 for r in rows if r["scenario"] == sc and r["delay_ticks"] <= d)), default=None)
