@@ -71,37 +71,26 @@ def test_same_topics_and_counts(bags):
 
 def test_rosbags_and_rclpy_decode_the_wire_alike(bags):
     """What the nodes take (rosbags' decoder, TickSync raw_take) equals what rclpy would
-    give, field by field, on the DDS wire bytes of every message the recorder took in a
+    give, bit for bit, on the DDS wire bytes of every message the recorder took in a
     launch (every topic of the suite, /diagnostics included; commands with and without
     thruster on-times); and in that launch no node needed rclpy's decoder instead."""
     from rclpy.serialization import deserialize_message
     from rosbags.rosbag2 import Reader
 
     from spacebot.bag.typestore import typestore
+    from spacebot.bag.writer import _to_rosbags
     from spacebot.nodes.common import msg_class
     ts = typestore()
 
-    def same(a, b, path):
-        if hasattr(a, "get_fields_and_field_types"):
-            for f in a.get_fields_and_field_types():
-                same(getattr(a, f), getattr(b, f), f"{path}.{f}")
-        elif isinstance(a, list) and a and hasattr(a[0], "get_fields_and_field_types"):
-            assert len(a) == len(b), path
-            for i, (x, y) in enumerate(zip(a, b)):
-                same(x, y, f"{path}[{i}]")
-        elif isinstance(a, bytes):            # (a ROS byte: rclpy bytes, rosbags int)
-            assert a == bytes([b]), path
-        elif isinstance(a, (str, bool, int)) or (isinstance(a, list) and a and isinstance(a[0], str)):
-            assert a == (list(b) if isinstance(a, list) else b), path
-        else:
-            x, y = np.asarray(a), np.asarray(b)
-            assert x.shape == y.shape and np.array_equal(x, y, equal_nan=True), path
     topics, empty_on_times = set(), 0
     launch, _, _ = bags
     with Reader(launch) as r:
         for conn, _, raw in r.messages():
             a = deserialize_message(bytes(raw), msg_class(conn.msgtype))
-            same(a, ts.deserialize_cdr(bytes(raw), conn.msgtype), conn.topic)
+            # the same values, every bit: rosbags' serializations of both decodes are equal
+            # (rclpy's message converted field by field, as the bag writer does)
+            assert bytes(ts.serialize_cdr(_to_rosbags(ts, a, conn.msgtype), conn.msgtype)) == \
+                bytes(ts.serialize_cdr(ts.deserialize_cdr(bytes(raw), conn.msgtype), conn.msgtype)), conn.topic
             topics.add(conn.topic)
             empty_on_times += conn.topic == "/actuators/command" and len(a.thruster_on_time) == 0
     assert len(topics) >= 25 and "/diagnostics" in topics and empty_on_times > 100

@@ -52,7 +52,12 @@ def _to_rosbags(ts, msg, msgtype: str):
                          "uint8": np.uint8, "int8": np.int8, "int32": np.int32, "uint32": np.uint32,
                          "int64": np.int64, "uint64": np.uint64, "int16": np.int16, "uint16": np.uint16,
                          "octet": np.uint8, "byte": np.uint8, "char": np.uint8}[sub[1][0]]
-                kwargs[fname] = np.asarray(v, dtype=dtype)
+                if sub[1][0] in ("byte", "octet") and len(v) and isinstance(v[0], bytes):
+                    v = b"".join(v)                        # (byte[]: rclpy gives 1-byte bytes)
+                kwargs[fname] = np.frombuffer(v, np.uint8).copy() if isinstance(v, bytes) \
+                    else np.asarray(v, dtype=dtype)
+        elif isinstance(v, bytes):            # a ROS byte: rclpy gives b'\x01', rosbags an int
+            kwargs[fname] = v[0]
         else:
             kwargs[fname] = v
     return cls(**kwargs)
