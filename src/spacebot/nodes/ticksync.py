@@ -22,8 +22,8 @@ Inputs are taken serialized (``raw=True``) and decoded by rosbags' CDR deseriali
 rosbags dataclasses with the same field names, numpy arrays (read only) for numeric
 sequences, and cost a third to a half of rclpy's conversion, which builds every nested
 Python message twice (PointStamped 15 vs 5 us, Odometry 56 vs 19 us); over the chain
-that is 12-28 % of the CPU of a lock-step tick. The two decode the DDS wire bytes of every message a
-launch records to the same values (test/test_dds_suite.py). A message
+that is 12-28 % of the CPU of a lock-step tick. The two decode the DDS wire bytes of
+every message a launch records to the same values (test/test_dds_suite.py). A message
 rosbags refuses (more than 3 bytes of padding after its end, which other writers may
 leave) is decoded by rclpy instead (counted: ``decode_fallbacks``); one neither decodes
 is a ``bad_input`` diagnostic, not a dead node. ``SPACEBOT_TAKE=rclpy`` in the
@@ -94,8 +94,6 @@ class TickSync:
             from ..bag.typestore import typestore
             store = typestore()
             self._deserialize = store.deserialize_cdr
-            for inp in inputs:     # rosbags generates a type's decoder at its first use (~80 ms
-                store.get_msgdef(BY_NAME[inp.topic].type)    # here): before time starts, not at tick 0
         for inp in inputs:
             q = qos_for(inp.topic)             # (a shared profile: copied, not changed)
             # lock-step: room for a burst while the stage runs; --realtime: a short queue
@@ -105,8 +103,11 @@ class TickSync:
             qos = QoSProfile(history=q.history, depth=depth, reliability=q.reliability,
                              durability=q.durability)
             if raw_take:
-                cb = (lambda data, inp=inp, type_name=BY_NAME[inp.topic].type:
-                      self._on_raw(inp, type_name, data))
+                type_name = BY_NAME[inp.topic].type
+                # rosbags generates a type's decoder at its first use (~80 ms here): now,
+                # before time starts, not at tick 0
+                store.get_msgdef(type_name)
+                cb = (lambda data, inp=inp, type_name=type_name: self._on_raw(inp, type_name, data))
             else:
                 cb = (lambda msg, inp=inp: self._on(inp, msg))
             self._subs[inp.topic] = node.create_subscription(inp.msg_type, inp.topic, cb, qos, raw=raw_take)
