@@ -19,7 +19,7 @@ excitation and the sensor noise; near the margin these make the simulated loop a
 little less stable than the model.
 Checked against the closed-loop simulation along the ``contact_free_motion`` trapezoid
 (0-10 s): with the earlier 30, 30, 20, 20 on joints 1-4 and one tick of delay the model
-turns unstable at 6.1 s, the simulated arm started to oscillate at 6.4 s; with the
+turns unstable between 6.0 and 6.25 s, the simulated arm started to oscillate at 6.4 s; with the
 session-15 damping (15, 30, 10, 10, 1, 1, 0.2) and two ticks it is marginal at the start
 (0.995) and unstable from 3.5 s, the simulation oscillated from 1.7 s (what the model
 leaves out); with the present damping it is stable up to two ticks everywhere on
