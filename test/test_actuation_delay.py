@@ -79,24 +79,52 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
     """``spacebot bench launch``: lock-step, realtime and paced runs on the given config,
     then ``lockstep_delay_1`` and ``lockstep_delay_2`` with ``--set
     time.actuation_delay_ticks=1`` / ``=2``: their nodes' copy of the config (what
-    ``launch`` materializes) differs from the original in that one value."""
+    ``launch`` materializes) differs from the original in that one value. With ``repeat``
+    the cases run in rounds and each reports its median run, every run listed."""
     import spacebot.bench as bench
     import yaml
     cfg = Config(REPO / "config")
     runs = []                                 # (realtime, pace, duration, overrides)
-    monkeypatch.setattr(bench, "_launch_figures", lambda sc, rt, pace, dur, config_dir, overrides: runs.append(
-        (rt, pace, dur, overrides, config_dir)) or {})
-    out = bench.bench_launch(cfg)
+    factors = iter([0.5, 0.1, 1.0, 0.9, 0.8,      # round 1: lockstep, realtime, pace 0.1, D=1, D=2
+                    0.3, 0.2, 0.9, 1.1, 0.7])     # round 2
+
+    def fake(sc, rt, pace, dur, config_dir, overrides):
+        runs.append((rt, pace, dur, overrides, config_dir))
+        f = next(factors)
+        return {"exit": 0, "real_time_factor": None if rt else f, "on_time_fraction": f if rt else None}
+    monkeypatch.setattr(bench, "_launch_figures", fake)
+    out = bench.bench_launch(cfg, repeat=2)
     assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "lockstep_delay_1", "lockstep_delay_2"]
-    assert [r[:3] for r in runs] == [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0), (False, 1.0, None),
-                                     (False, 1.0, None)]
+    once = [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0), (False, 1.0, None), (False, 1.0, None)]
+    assert [r[:3] for r in runs] == once * 2
     assert [r[3] for r in runs[:3]] == [()] * 3 and all(r[4] == cfg.dir for r in runs)
+    # median of two: the lower run, by the case's headline figure
+    assert out["lockstep"]["real_time_factor"] == 0.3
+    assert out["realtime"]["on_time_fraction"] == 0.1
+    assert out["lockstep_delay_1"]["real_time_factor"] == 0.9
+    assert [r["real_time_factor"] for r in out["lockstep_delay_2"]["runs"]] == [0.8, 0.7]
     for run, ticks in ((runs[3], 1), (runs[4], 2)):
         copy = cfg.with_overrides(run[3]).materialize(tmp_path / f"config{ticks}")
         doc = yaml.safe_load((REPO / "config" / "sim.yaml").read_text())
         assert doc["/**"]["ros__parameters"]["time"]["actuation_delay_ticks"] == 0
         doc["/**"]["ros__parameters"]["time"]["actuation_delay_ticks"] = ticks
         assert yaml.safe_load((copy.dir / "sim.yaml").read_text()) == doc
+    with pytest.raises(ValueError, match="repeat"):
+        bench.bench_launch(cfg, repeat=0)
+
+
+def test_bench_median_run_ranks_failed_runs_lowest():
+    """The run a repeated bench case reports: the median (lower middle for an even count)
+    of its figure, a failed run (non-zero exit or no figure) below every other."""
+    from spacebot.bench import _median_run
+    ok = lambda f: {"exit": 0, "real_time_factor": f}          # noqa: E731
+    assert _median_run([ok(0.9), ok(0.5), ok(1.2)], "real_time_factor") == ok(0.9)
+    assert _median_run([ok(0.9), ok(0.5), ok(1.2), ok(1.0)], "real_time_factor") == ok(0.9)
+    failed = {"exit": 1, "real_time_factor": 5.0}
+    assert _median_run([failed, ok(0.5), ok(0.7)], "real_time_factor") == ok(0.5)
+    assert _median_run([failed, {"exit": 0, "real_time_factor": None}, ok(0.7)],
+                       "real_time_factor")["exit"] == 0
+    assert _median_run([ok(0.4)], "real_time_factor") == ok(0.4)
 
 
 def test_delay_sweep_runs_each_scenario_at_each_delay(tmp_path):

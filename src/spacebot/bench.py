@@ -115,42 +115,89 @@ def reference_us(iterations: int = 3000, repeats: int = 5) -> float:
     return 1e6 * float(np.median(_timeit(loop, repeats))) / iterations
 
 
-def bench_sim(cfg: Config) -> dict:
-    """``spacebot sim`` real-time factor on the 12 s collision-handling scenario (no recording)."""
+def bench_sim(cfg: Config, repeat: int = 3) -> dict:
+    """``spacebot sim`` real-time factor on the 12 s collision-handling scenario (no
+    recording): the median of ``repeat`` runs, and every run's factor."""
     from pathlib import Path
 
     from .runner.sim import Simulation
     from .scenario import load_scenario
     sc = load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
-    t0 = time.perf_counter()
-    m = Simulation(cfg, sc).run().metrics
-    wall = time.perf_counter() - t0
-    return {"simulated_s": sc.duration, "wall_s": wall, "real_time_factor": sc.duration / wall,
-            "detected": m["detected"]}
+    runs = []
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        m = Simulation(cfg, sc).run().metrics
+        wall = time.perf_counter() - t0
+        runs.append({"wall_s": wall, "real_time_factor": sc.duration / wall, "detected": m["detected"]})
+    med = _median_run(runs, "real_time_factor")
+    return {"simulated_s": sc.duration, **med, "runs": [r["real_time_factor"] for r in runs]}
 
 
-def bench_launch(cfg: Config) -> dict:
+LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides): realtime_pace_0.1 is
+    # paced at a tenth of the wall clock, the fastest pace this 2-core machine keeps (its first 2 s)
+    ("lockstep", False, 1.0, None, ()),
+    ("realtime", True, 1.0, None, ()),
+    ("realtime_pace_0.1", True, 0.1, 2.0, ()),
+    ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),)),
+    ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),)))
+
+
+def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     """``spacebot launch`` on the 12 s collision-handling scenario: lock-step real-time
     factor (simulated time / wall time of the run, start-up excluded), then ``--realtime``:
     the fraction of plant ticks whose command arrived in time, and each node's late ticks;
     then ``--realtime --pace 0.1`` on its first 2 s; then lock-step again with
     ``time.actuation_delay_ticks`` = 1 and 2 (two and three ticks in flight along the
-    chain; the nominal loop's margin is two ticks)."""
+    chain; the nominal loop's margin is two ticks).
+
+    Each case runs ``repeat`` times, in rounds (every case once per round), so a drift of
+    the machine's speed (here +-20 % from one run to the next, 2x over a day) falls on all
+    cases alike. A case reports its median run's figures (by ``real_time_factor``, or
+    ``on_time_fraction`` with ``--realtime``; a failed run counts as the worst), and
+    ``runs``: every run's headline figures, in order."""
+    if repeat < 1:
+        raise ValueError(f"repeat must be at least 1, got {repeat}")
     from pathlib import Path
 
     sc = str(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
+    runs: dict[str, list[dict]] = {case[0]: [] for case in LAUNCH_CASES}
+    bar = _progress(repeat * len(LAUNCH_CASES), "bench launch")
+    for _ in range(repeat):
+        for label, rt, pace, dur, overrides in LAUNCH_CASES:
+            if bar is not None:
+                bar.set_postfix_str(label)
+            runs[label].append(_launch_figures(sc, rt, pace, dur, cfg.dir, overrides))
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
     out = {}
-    # (label, realtime, pace, duration, --set overrides): realtime_pace_0.1 is paced at a
-    # tenth of the wall clock, the fastest pace this 2-core machine keeps (its first 2 s)
-    for label, rt, pace, dur, overrides in (("lockstep", False, 1.0, None, ()),
-                                            ("realtime", True, 1.0, None, ()),
-                                            ("realtime_pace_0.1", True, 0.1, 2.0, ()),
-                                            ("lockstep_delay_1", False, 1.0, None,
-                                             (("time.actuation_delay_ticks", 1),)),
-                                            ("lockstep_delay_2", False, 1.0, None,
-                                             (("time.actuation_delay_ticks", 2),))):
-        out[label] = _launch_figures(sc, rt, pace, dur, cfg.dir, overrides)
+    for label, rt, *_ in LAUNCH_CASES:
+        out[label] = dict(_median_run(runs[label], "on_time_fraction" if rt else "real_time_factor"))
+        out[label]["runs"] = [{k: r.get(k) for k in ("exit", "real_time_factor", "on_time_fraction",
+                                                     "wall_ms_per_tick")}
+                              | {"chain_cpu_ms_per_tick": (r.get("chain_cpu_ms_per_tick") or {}).get("process")}
+                              for r in runs[label]]
     return out
+
+
+def _median_run(runs: list[dict], key: str) -> dict:
+    """The run whose ``key`` is the median (the lower of the middle two for an even count);
+    a failed run (non-zero exit, or no figure) ranks below every other."""
+    def rank(r):
+        v = r.get(key)
+        return (0, 0.0) if r.get("exit", 0) != 0 or v is None else (1, float(v))
+    ordered = sorted(runs, key=rank)
+    return ordered[(len(ordered) - 1) // 2]
+
+
+def _progress(total: int, desc: str):
+    """A progress bar on stderr when it is a terminal (None otherwise): bench runs take minutes."""
+    import sys
+    if not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit="run", leave=False)
 
 
 def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=()) -> dict:
@@ -249,7 +296,14 @@ BENCHES = {"plant": bench_plant, "components": bench_components, "sim": bench_si
            "launch": bench_launch}
 
 
-def run_bench(component: str = "all", config_dir=None) -> dict:
+REPEATED = ("sim", "launch")     # benches whose figure is the median of ``repeat`` runs
+
+
+def run_bench(component: str = "all", config_dir=None, repeat: int = 3) -> dict:
+    """The benchmarks named (``all``: every one), as one dict; ``repeat``: runs per case of
+    ``sim`` and ``launch`` (their median reported, with every run)."""
+    if repeat < 1:
+        raise ValueError(f"--repeat must be at least 1, got {repeat}")
     cfg = Config(config_dir)
     names = list(BENCHES) if component in (None, "all") else [component]
     unknown = [n for n in names if n not in BENCHES]
@@ -262,6 +316,6 @@ def run_bench(component: str = "all", config_dir=None) -> dict:
                "reference_us": {"start": reference_us()}}
     result = {"machine": machine}
     for n in names:
-        result[n] = BENCHES[n](cfg)
+        result[n] = BENCHES[n](cfg, repeat=repeat) if n in REPEATED else BENCHES[n](cfg)
     machine["reference_us"]["end"] = reference_us()
     return result

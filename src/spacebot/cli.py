@@ -61,7 +61,7 @@ def cmd_analyze(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-    print(json.dumps(run_bench(args.component, config_dir=args.config), indent=2))
+    print(json.dumps(run_bench(args.component, config_dir=args.config, repeat=args.repeat), indent=2))
     return 0
 
 
@@ -215,7 +215,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--metrics", default=None, metavar="FILE")
     p.set_defaults(func=cmd_analyze)
     p = sub.add_parser("bench", help="benchmarks; prints one JSON object")
-    p.add_argument("component", nargs="?", default="all")
+    p.add_argument("component", nargs="?", default="all",
+                   help="plant, components, sim, recorder, launch or all (default)")
+    p.add_argument("--repeat", type=int, default=3, metavar="N",
+                   help="runs per case of sim and launch, in rounds; the median is reported, "
+                        "with every run (default 3)")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser("filters", help="attitude/velocity filter accuracy and Monte Carlo NEES")
     p.add_argument("--scenario", default="config/scenarios/free_floating.yaml")
