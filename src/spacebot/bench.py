@@ -122,9 +122,11 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
 
     from .runner.sim import Simulation
     from .scenario import load_scenario
+    if repeat < 1:
+        raise ValueError(f"repeat must be at least 1, got {repeat}")
     sc = load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
     runs = []
-    for _ in range(max(1, repeat)):
+    for _ in range(repeat):
         t0 = time.perf_counter()
         m = Simulation(cfg, sc).run().metrics
         wall = time.perf_counter() - t0
