@@ -165,3 +165,22 @@ def test_sweeps_run_on_a_config_with_overrides(tmp_path):
     lowered = false_alarm_sweep([str(sc)], [1], config_dir=low, jobs=1)
     assert plain["total_alarms"] == 0 and lowered["total_alarms"] > 0
     assert lowered["max_peak_ratio"] == pytest.approx(1e3 * plain["max_peak_ratio"], rel=1e-9)
+
+
+def test_bench_targets_report_each_figure_against_its_bound():
+    """``spacebot bench``'s ``targets``: every target whose bench ran, with its figure and
+    whether it holds (>= bounds inclusive, < bounds strict); a missing figure is not met,
+    and a bench that did not run adds no row."""
+    from spacebot.bench import check_targets
+    result = {"sim": {"real_time_factor": 20.0},
+              "launch": {"lockstep": {"real_time_factor": 0.7}, "lockstep_delay_1": {"real_time_factor": None},
+                         "lockstep_delay_2": {"real_time_factor": 1.06}, "realtime": {"on_time_fraction": 0.0}},
+              "recorder": {"cpu_fraction_of_one_core": 0.5}}
+    rows = {r["what"]: r for r in check_targets(result)}
+    assert not any(w.startswith(("plant", "attitude", "observer")) for w in rows)
+    met = {w.split(" [")[0]: r["met"] for w, r in rows.items()}
+    assert met == {"sim, 12 s collision handling": True, "launch lock-step, D = 0 (default)": False,
+                   "launch lock-step, D = 1": False, "launch lock-step, D = 2": True,
+                   "launch --realtime, pace 1": False, "recorder at 200 Hz": False}
+    assert rows["launch lock-step, D = 2 [x real time]"]["measured"] == 1.06
+    assert rows["recorder at 200 Hz [fraction of one core]"]["target"] == "< 0.5"

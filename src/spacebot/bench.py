@@ -300,6 +300,41 @@ BENCHES = {"plant": bench_plant, "components": bench_components, "sim": bench_si
 
 REPEATED = ("sim", "launch")     # benches whose figure is the median of ``repeat`` runs
 
+# The issues' speed targets (README, Benchmarks): (what, path of the figure in the bench
+# result, comparison, bound). run_bench adds ``targets``: each one whose bench ran, its
+# figure and whether it is met.
+TARGETS = (
+    ("plant alone, idle thrusters [x real time]", ("plant", "idle_thrusters", "real_time_factor"), ">=", 20.0),
+    ("attitude filter [ms per tick, median]", ("components", "attitude_filter", "median_ms"), "<", 0.2),
+    ("velocity filter [ms per tick, median]", ("components", "velocity_filter", "median_ms"), "<", 0.2),
+    ("observer [ms per tick, median]", ("components", "observer", "median_ms"), "<", 0.3),
+    ("isolator [ms per tick, median]", ("components", "isolator", "median_ms"), "<", 2.0),
+    ("controller [ms per tick, median]", ("components", "controller", "median_ms"), "<", 0.5),
+    ("allocator [ms per tick, median]", ("components", "allocator", "median_ms"), "<", 2.0),
+    ("sim, 12 s collision handling [x real time]", ("sim", "real_time_factor"), ">=", 20.0),
+    ("launch lock-step, D = 0 (default) [x real time]", ("launch", "lockstep", "real_time_factor"), ">=", 1.0),
+    ("launch lock-step, D = 1 [x real time]", ("launch", "lockstep_delay_1", "real_time_factor"), ">=", 1.0),
+    ("launch lock-step, D = 2 [x real time]", ("launch", "lockstep_delay_2", "real_time_factor"), ">=", 1.0),
+    ("launch --realtime, pace 1 [fraction of ticks on time]", ("launch", "realtime", "on_time_fraction"),
+     ">=", 0.99),
+    ("recorder at 200 Hz [fraction of one core]", ("recorder", "cpu_fraction_of_one_core"), "<", 0.5),
+)
+
+
+def check_targets(result: dict) -> list[dict]:
+    """The TARGETS whose bench is in ``result``: ``{what, target, measured, met}`` each (a
+    missing figure, e.g. a failed run, is not met)."""
+    out = []
+    for what, path, op, bound in TARGETS:
+        if path[0] not in result:
+            continue
+        v = result
+        for key in path:
+            v = v.get(key) if isinstance(v, dict) else None
+        met = v is not None and (v >= bound if op == ">=" else v < bound)
+        out.append({"what": what, "target": f"{op} {bound:g}", "measured": v, "met": bool(met)})
+    return out
+
 
 def run_bench(component: str = "all", config_dir=None, repeat: int = 3) -> dict:
     """The benchmarks named (``all``: every one), as one dict; ``repeat``: runs per case of
@@ -320,4 +355,5 @@ def run_bench(component: str = "all", config_dir=None, repeat: int = 3) -> dict:
     for n in names:
         result[n] = BENCHES[n](cfg, repeat=repeat) if n in REPEATED else BENCHES[n](cfg)
     machine["reference_us"]["end"] = reference_us()
+    result["targets"] = check_targets(result)
     return result
