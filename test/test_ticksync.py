@@ -30,6 +30,7 @@ class FakeNode:
 
     def create_subscription(self, msg_type, topic, cb, qos, raw=False):
         self.callbacks[topic] = cb
+        return SimpleNamespace(topic=topic)
 
     def create_timer(self, *a, **k):
         return None
@@ -66,6 +67,46 @@ def test_lockstep_waits_for_the_previous_command():
     assert ran == [(0, None)]                  # tick 1 needs the command of tick 0
     node.feed("/actuators/command", 0)
     assert ran == [(0, None), (1, 0)]
+
+
+def test_lockstep_wakes_on_the_trigger_input_only(monkeypatch):
+    """quiet_subscriptions: after a tick completes on an every-tick input (the trigger),
+    the other inputs need not wake the node, until a buffered tick holds a trigger message
+    and waits for another input (then every input wakes it again); a slow input never
+    becomes the trigger; ``--realtime`` and ``SPACEBOT_WAKE=every`` always wake on all."""
+    def make(realtime=False):
+        node = FakeNode(realtime)
+        ran = []
+        sync = TickSync(node, TICK_NS, [Input("/sensors/joint_states", object), Input("/sensors/vscmg", object),
+                                        Input("/sensors/star_tracker", object, due=lambda k: k % 2 == 0)],
+                        lambda k, t_ns, m: ran.append(k), raw_take=False)
+        return node, sync, ran
+
+    def quiet(sync):
+        return sorted(sub.topic for sub in sync.quiet_subscriptions())
+    node, sync, ran = make()
+    assert quiet(sync) == []                       # no tick complete yet
+    node.feed("/sensors/joint_states", 0), node.feed("/sensors/star_tracker", 0)
+    assert quiet(sync) == []
+    node.feed("/sensors/vscmg", 0)
+    assert ran == [0] and quiet(sync) == ["/sensors/joint_states", "/sensors/star_tracker"]     # /b completed tick 0
+    node.feed("/sensors/joint_states", 1)
+    assert quiet(sync) == ["/sensors/joint_states", "/sensors/star_tracker"]          # tick 1 still waits for /b
+    node.feed("/sensors/vscmg", 1)
+    assert ran == [0, 1] and quiet(sync) == ["/sensors/joint_states", "/sensors/star_tracker"]
+    node.feed("/sensors/vscmg", 2)                             # the trigger first: tick 2 waits for /a, /slow
+    assert quiet(sync) == []
+    node.feed("/sensors/joint_states", 2), node.feed("/sensors/star_tracker", 2)      # completed by the slow input: trigger kept
+    assert ran == [0, 1, 2] and quiet(sync) == ["/sensors/joint_states", "/sensors/star_tracker"]
+    node, sync, ran = make(realtime=True)
+    for topic in ("/sensors/joint_states", "/sensors/star_tracker", "/sensors/vscmg"):
+        node.feed(topic, 0)
+    assert ran == [0] and quiet(sync) == []
+    monkeypatch.setenv("SPACEBOT_WAKE", "every")
+    node, sync, ran = make()
+    for topic in ("/sensors/joint_states", "/sensors/star_tracker", "/sensors/vscmg"):
+        node.feed(topic, 0)
+    assert ran == [0] and quiet(sync) == []
 
 
 def test_realtime_observer_does_not_wait_for_the_chain():

@@ -30,8 +30,10 @@ class AttitudeFilterNode(SpacebotNode):
         st = m.get("/sensors/star_tracker")
         est = self.stage.step(t_ns, imu.omega_m, convert.quat(st.quaternion) if st is not None else None)
         self.report_rejections(self.stage.core.rej, t_ns)
-        self.emit(self.pub_att, convert.star_tracker_msg(t_ns, est.quat_tb))
+        # the bias first: the velocity filter, next in the chain, waits for it (the
+        # attitude's consumers come later)
         self.emit(self.pub_bias, convert.vector_msg(t_ns, est.gyro_bias, convert.BASE_FRAME))
+        self.emit(self.pub_att, convert.star_tracker_msg(t_ns, est.quat_tb))
 
 
 def main(args=None):

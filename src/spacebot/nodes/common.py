@@ -279,8 +279,11 @@ class SpacebotNode(Node):
         Here the handles are held open once, the wait set is only cleared and refilled
         (C calls), and each ready subscription is drained. Same semantics for this suite:
         one thread, callbacks in arrival order per topic, timers and services (the
-        nodes' Trigger services) served on every wake. Nodes with clients or waitables
-        fall back to rclpy's executor (spin_once until a stop is requested)."""
+        nodes' Trigger services) served on every wake. In lock-step a TickSync node waits
+        only for its trigger input and takes the others at that wake
+        (``TickSync.quiet_subscriptions``; ``SPACEBOT_WAKE=every`` wakes on every input).
+        Nodes with clients or waitables fall back to rclpy's executor (spin_once until a
+        stop is requested)."""
         if os.environ.get("SPACEBOT_EXECUTOR", "lean") == "rclpy" or list(self.clients) or list(self.waitables):
             while self.context.ok() and not self.stop_requested():
                 rclpy.spin_once(self, timeout_sec=0.05)
@@ -302,11 +305,15 @@ class SpacebotNode(Node):
                 srv_ptr = {v.handle.pointer: v for v in srvs}
                 n_ent = (len(subs), len(timers), len(srvs), len(guards))
                 # (rebuilt when the node gains or loses an entity, e.g. a new timer)
+                sync = getattr(self, "sync", None)
                 while ctx.ok() and not self.stop_requested() and n_ent == (
                         len(self._subscriptions), len(self._timers), len(self._services), len(self._guards)):
                     ws.clear_entities()
+                    # (lock-step: inputs that need not wake the node; taken at every wake)
+                    quiet = sync.quiet_subscriptions() if sync is not None else []
                     for sub in subs:
-                        ws.add_subscription(sub.handle)
+                        if not any(sub is q for q in quiet):
+                            ws.add_subscription(sub.handle)
                     for tmr in timers:
                         ws.add_timer(tmr.handle)
                     for srv in srvs:
@@ -328,6 +335,10 @@ class SpacebotNode(Node):
                         request, header = srv.handle.service_take_request(srv.srv_type.Request)
                         if header is not None:
                             srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+                    # the quiet inputs first: what woke the node then completes the tick
+                    # (and stays its trigger, TickSync.quiet_subscriptions)
+                    for sub in quiet:
+                        drain(sub)
                     for ptr in ws.get_ready_entities("subscription"):
                         drain(by_ptr[ptr])
 

@@ -118,9 +118,15 @@ class PlantNode(SpacebotNode):
             for topic, msg in self._sent[0].items():
                 self.pubs[topic].resend(msg)
             return
-        msgs = convert.plant_truth_msgs(self.core.truth(), self.robot.robot.arm_joints, self.core.k)
-        for topic, msg in msgs.items():
-            self.pubs[topic].publish(msg)
+        # what the sensors node waits for first (the next tick's chain starts there), then
+        # the topics only the recorder and users take
+        truth = self.core.truth()
+        msgs = {}
+        for topics in (convert.SENSED_TRUTH_TOPICS, convert.OTHER_TRUTH_TOPICS):
+            part = convert.plant_truth_msgs(truth, self.robot.robot.arm_joints, self.core.k, topics)
+            for topic, msg in part.items():
+                self.pubs[topic].publish(msg)
+            msgs.update(part)
         self._sent.append(msgs)
         if self.realtime:
             self._published_at[t_ns] = self._last_publish

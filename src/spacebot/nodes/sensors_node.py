@@ -42,18 +42,20 @@ class SensorsNode(SpacebotNode):
         tr = convert.truth_from_msgs(t_ns, m["/plant/base_odometry"], m["/plant/joint_states"],
                                      m["/plant/vscmg_state"], m["/plant/accel"], m.get("/plant/wrist_wrench"))
         imu, js, vs, slow = self.core.sample(tr, k)
-        # slow samples first: their consumers wait for them (a dropped-out sensor sends
-        # nothing; the filters go on after TickSync's slow-input timeout)
+        # in the order the chain needs them: the slow samples (a tick that has one waits
+        # for it; a dropped-out sensor sends nothing and the filters go on after TickSync's
+        # slow-input timeout) and the IMU (the attitude filter, next in the chain), then
+        # what the observer and later nodes take
         if slow is not None and slow.quat_tb is not None:
             self.emit(self.pub["/sensors/star_tracker"], convert.star_tracker_msg(t_ns, slow.quat_tb))
         if slow is not None and slow.p_bt is not None:
             self.emit(self.pub["/sensors/camera/target_position"],
                       convert.point_msg(t_ns, slow.p_bt, convert.BASE_FRAME))
-        self.emit(self.pub["/sensors/vscmg"], convert.vscmg_msg(vs))
+        self.emit(self.pub["/sensors/imu"], convert.imu_msg(imu))
         self.emit(self.pub["/sensors/joint_states"], convert.joints_msg(js, self.names))
+        self.emit(self.pub["/sensors/vscmg"], convert.vscmg_msg(vs))
         if self.wrist:
             self.emit(self.pub["/sensors/wrist_wrench"], convert.ee_wrench_msg(t_ns, self.core.wrist(tr)))
-        self.emit(self.pub["/sensors/imu"], convert.imu_msg(imu))
 
 
 def main(args=None):

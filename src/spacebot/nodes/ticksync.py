@@ -47,11 +47,16 @@ from .convert import time_ns
 REALTIME_QUEUE_DEPTH = 5      # [ticks] per input, --realtime only
 
 
+def every_tick(k: int) -> bool:
+    """``Input.due`` of an input every tick carries."""
+    return True
+
+
 @dataclass
 class Input:
     topic: str
     msg_type: type
-    due: Callable[[int], bool] = lambda k: True
+    due: Callable[[int], bool] = every_tick
     offset: int = 0
     optional_after_timeout: bool = False
     wait_in_realtime: bool = True
@@ -80,6 +85,9 @@ class TickSync:
         self.done = 0
         self.decode_fallbacks = 0      # raw messages rosbags refused and rclpy decoded
         self._report_block = -1        # last block of report_every ticks reported on /diagnostics
+        # lock-step: the input whose arrival completed the last tick (quiet_subscriptions)
+        self._trigger: str | None = None
+        self.lazy_wake = os.environ.get("SPACEBOT_WAKE", "trigger") != "every"
         self._last_republish = 0.0
         # --realtime: the plant does not wait, so a node serves the newest complete tick
         # and skips older incomplete ones at once (counted) instead of waiting for them
@@ -125,6 +133,22 @@ class TickSync:
         """Input topics whose subscription has matched no publisher yet."""
         return [t for t, sub in self._subs.items() if sub.get_publisher_count() < 1]
 
+    def quiet_subscriptions(self) -> list:
+        """The input subscriptions whose messages need not wake the node now: in lock-step,
+        every input but the *trigger* (the one, carried every tick, whose arrival
+        completed the last tick: the chain's order makes it the last again), as long as
+        no buffered tick already holds a trigger message and waits for something else.
+        The node's loop still takes every queued message of these at each wake (and the
+        timeout timer wakes it at least every 50 ms), so a tick runs on the same messages;
+        a node with k inputs wakes about once per tick instead of up to k times. Empty
+        (wake on every input) with ``--realtime``, before the first complete tick, or with
+        ``SPACEBOT_WAKE=every`` in the environment."""
+        if self.realtime or self._trigger is None or not self.lazy_wake:
+            return []
+        if any(self._trigger in have for have in self.buf.values()):
+            return []
+        return [sub for topic, sub in self._subs.items() if topic != self._trigger]
+
     def _on_raw(self, inp: Input, type_name: str, data: bytes) -> None:
         try:
             msg = self._deserialize(data, type_name)
@@ -162,6 +186,8 @@ class TickSync:
         self.buf.setdefault(k, {})[inp.topic] = msg
         if not self._missing(k):
             self.complete.add(k)
+            if inp.due is every_tick:
+                self._trigger = inp.topic
         if self._waits_for(inp):      # (latency: from what the tick waits for)
             self.first_seen.setdefault(k, time.monotonic())
         self._drain()
