@@ -140,7 +140,9 @@ class TickSync:
         no buffered tick already holds a trigger message and waits for something else.
         The node's loop still takes every queued message of these at each wake (and the
         timeout timer wakes it at least every 50 ms), so a tick runs on the same messages;
-        a node with k inputs wakes about once per tick instead of up to k times. Empty
+        a node with k inputs wakes about once per tick instead of up to k times (a quiet
+        input's arrival time is then the wake's, which is what lock-step ``late_ticks``
+        and ``max_latency`` measure from; ``--realtime`` figures are unaffected). Empty
         (wake on every input) with ``--realtime``, before the first complete tick, or with
         ``SPACEBOT_WAKE=every`` in the environment."""
         if self.realtime or self._trigger is None or not self.lazy_wake:
