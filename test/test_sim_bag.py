@@ -264,3 +264,20 @@ def test_isolated_link_is_the_most_frequent_and_ties_go_to_the_latest():
                            env={**os.environ, "PYTHONHASHSEED": str(seed)}).stdout.strip()
             for seed in range(6)}
     assert seen == {"link4"}
+
+
+def test_sim_metrics_equal_the_metrics_analyze_reads_from_its_bag(tmp_path):
+    """``sim --metrics`` (from the in-process trace) and ``analyze`` of the bag the same run
+    recorded give the same section-5 metrics (wall-clock figures aside): one definition,
+    e.g. the attitude error against the controller's desired attitude (its initial
+    attitude estimate), not the true initial attitude."""
+    from spacebot.bag.analyze import metrics_from_bag
+    from spacebot.config import Config
+    from spacebot.runner.sim import Simulation, load_run_scenario
+    cfg = Config(REPO / "config")
+    sc = load_run_scenario(cfg, REPO / "config/scenarios/contact_free_hold.yaml")
+    m_sim = Simulation(cfg, sc, duration=1.0, record=tmp_path / "bag").run().metrics
+    m_bag = metrics_from_bag(tmp_path / "bag", cfg)
+    skip = {"wall_time_s", "real_time_factor"}
+    assert m_sim["max_attitude_error_rad"] > 0.0
+    assert {k: v for k, v in m_sim.items() if k not in skip} == {k: v for k, v in m_bag.items() if k not in skip}

@@ -100,7 +100,10 @@ class Simulation:
         n = self.time.n_ticks(self.duration)
         thresholds = self.pipeline.observer.core.p.thresholds
         trace = Trace()
-        quat_des = self.plant.truth().quat_tb.copy()   # attitude kept: the initial one
+        # desired attitude: the controller's (its /control/wrench attitude_desired, as
+        # `analyze` reads it from a bag; the initial attitude *estimate* when kept), none
+        # (the error is zero) before it has one or with no controller
+        quat_des = None
         self.outputs = []
         bar = None
         if self.progress:
@@ -120,7 +123,9 @@ class Simulation:
                 if est.valid:     # the estimated link point, placed with the true kinematics
                     X = self.robot.link_placements(self.plant.q)[est.link]
                     p_true_kin = X.act(est.point_link)
-                trace.add(t_ns * 1e-9, tr.p_tc, tr.quat_tb, quat_des,
+                if out.control is not None:
+                    quat_des = out.control.quat_d
+                trace.add(t_ns * 1e-9, tr.p_tc, tr.quat_tb, quat_des if quat_des is not None else tr.quat_tb,
                           contact=(c.link, c.point_world, c.force_world) if c else None,
                           alarm=out.residual.alarm_active,
                           estimate=(est.link, est.point_world, est.force_world) if est.valid else None,
