@@ -122,8 +122,7 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
 
     from .runner.sim import Simulation
     from .scenario import load_scenario
-    if repeat < 1:
-        raise ValueError(f"repeat must be at least 1, got {repeat}")
+    _check_repeat(repeat)
     sc = load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
     runs = []
     for _ in range(repeat):
@@ -157,22 +156,21 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     cases alike. A case reports its median run's figures (by ``real_time_factor``, or
     ``on_time_fraction`` with ``--realtime``; a failed run counts as the worst), and
     ``runs``: every run's headline figures, in order."""
-    if repeat < 1:
-        raise ValueError(f"repeat must be at least 1, got {repeat}")
+    import sys
     from pathlib import Path
 
+    from tqdm import tqdm
+    _check_repeat(repeat)
     sc = str(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
     runs: dict[str, list[dict]] = {case[0]: [] for case in LAUNCH_CASES}
-    bar = _progress(repeat * len(LAUNCH_CASES), "bench launch")
-    for _ in range(repeat):
-        for label, rt, pace, dur, overrides in LAUNCH_CASES:
-            if bar is not None:
+    # (a progress bar on a terminal: the bench takes minutes)
+    with tqdm(total=repeat * len(LAUNCH_CASES), desc="bench launch", unit="run", leave=False,
+              disable=not sys.stderr.isatty()) as bar:
+        for _ in range(repeat):
+            for label, rt, pace, dur, overrides in LAUNCH_CASES:
                 bar.set_postfix_str(label)
-            runs[label].append(_launch_figures(sc, rt, pace, dur, cfg.dir, overrides))
-            if bar is not None:
+                runs[label].append(_launch_figures(sc, rt, pace, dur, cfg.dir, overrides))
                 bar.update(1)
-    if bar is not None:
-        bar.close()
     out = {}
     for label, rt, *_ in LAUNCH_CASES:
         out[label] = dict(_median_run(runs[label], "on_time_fraction" if rt else "real_time_factor"))
@@ -193,13 +191,9 @@ def _median_run(runs: list[dict], key: str) -> dict:
     return ordered[(len(ordered) - 1) // 2]
 
 
-def _progress(total: int, desc: str):
-    """A progress bar on stderr when it is a terminal (None otherwise): bench runs take minutes."""
-    import sys
-    if not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-    return tqdm(total=total, desc=desc, unit="run", leave=False)
+def _check_repeat(repeat: int) -> None:
+    if repeat < 1:
+        raise ValueError(f"--repeat must be at least 1, got {repeat}")
 
 
 def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=()) -> dict:
@@ -339,8 +333,7 @@ def check_targets(result: dict) -> list[dict]:
 def run_bench(component: str = "all", config_dir=None, repeat: int = 3) -> dict:
     """The benchmarks named (``all``: every one), as one dict; ``repeat``: runs per case of
     ``sim`` and ``launch`` (their median reported, with every run)."""
-    if repeat < 1:
-        raise ValueError(f"--repeat must be at least 1, got {repeat}")
+    _check_repeat(repeat)            # (before any bench runs)
     cfg = Config(config_dir)
     names = list(BENCHES) if component in (None, "all") else [component]
     unknown = [n for n in names if n not in BENCHES]

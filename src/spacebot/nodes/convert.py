@@ -42,71 +42,53 @@ def clock_msg(t_ns: int) -> Clock:
     return Clock(clock=time_msg(t_ns))
 
 
-# The truth topics the sensors node samples (what the chain waits for), and the rest
-# (recorded, analysed; no node of the chain waits for them).
-SENSED_TRUTH_TOPICS = ("/plant/base_odometry", "/plant/joint_states", "/plant/vscmg_state", "/plant/accel",
-                       "/plant/wrist_wrench")
-OTHER_TRUTH_TOPICS = ("/clock", "/plant/com", "/plant/contact_truth", "/plant/thruster_state")
-
-
-def plant_truth_msgs(tr: PlantTruth, joint_names, vscmg_count: int, topics=None) -> dict:
-    """Truth topic name -> message, for one tick; ``topics``: only those (of
-    SENSED_TRUTH_TOPICS and OTHER_TRUTH_TOPICS; None: all), in that order."""
+def sensed_truth_msgs(tr: PlantTruth, joint_names) -> dict:
+    """The truth topics the sensors node samples (what the chain waits for) -> message."""
     stamp = time_msg(tr.t_ns)
+    odo = Odometry()
+    odo.header.stamp, odo.header.frame_id, odo.child_frame_id = stamp, WORLD_FRAME, BASE_FRAME
+    p = odo.pose.pose
+    p.position = _point(tr.p_tb)
+    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(x) for x in tr.quat_tb)
+    odo.twist.twist.linear = _vec3(tr.v_b)
+    odo.twist.twist.angular = _vec3(tr.omega_b)
+    js = JointState()
+    js.header.stamp = stamp
+    js.name = list(joint_names)
+    js.position, js.velocity, js.effort = tr.q.tolist(), tr.qdot.tolist(), tr.tau.tolist()
+    vs = VscmgState()
+    vs.header.stamp = stamp
+    vs.gimbal_angle, vs.gimbal_rate, vs.wheel_speed = (tr.gamma.tolist(), tr.gamma_dot.tolist(),
+                                                       tr.omega_w.tolist())
+    return {"/plant/base_odometry": odo, "/plant/joint_states": js, "/plant/vscmg_state": vs,
+            "/plant/accel": accel_msg(tr),
+            "/plant/wrist_wrench": ee_wrench_msg(tr.t_ns, tr.wrist_wrench if tr.wrist_wrench is not None
+                                              else np.zeros(6))}
 
-    def odometry():
-        odo = Odometry()
-        odo.header.stamp, odo.header.frame_id, odo.child_frame_id = stamp, WORLD_FRAME, BASE_FRAME
-        p = odo.pose.pose
-        p.position = _point(tr.p_tb)
-        p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = (float(x) for x in tr.quat_tb)
-        odo.twist.twist.linear = _vec3(tr.v_b)
-        odo.twist.twist.angular = _vec3(tr.omega_b)
-        return odo
 
-    def joints():
-        js = JointState()
-        js.header.stamp = stamp
-        js.name = list(joint_names)
-        js.position, js.velocity, js.effort = tr.q.tolist(), tr.qdot.tolist(), tr.tau.tolist()
-        return js
+def recorded_truth_msgs(tr: PlantTruth) -> dict:
+    """The other truth topics (/clock and what only the recorder and users take) -> message."""
+    stamp = time_msg(tr.t_ns)
+    com = PointStamped()
+    com.header.stamp, com.header.frame_id = stamp, WORLD_FRAME
+    com.point = _point(tr.p_tc)
+    ct = ContactTruth()
+    ct.header.stamp, ct.header.frame_id = stamp, WORLD_FRAME
+    if tr.contacts:
+        c = max(tr.contacts, key=lambda s: float(np.linalg.norm(s.force_world)))
+        ct.active, ct.link = True, c.link
+        ct.point_link, ct.point_world = _point(c.point_link), _point(c.point_world)
+        ct.force_world = _vec3(c.force_world)
+    th = ThrusterState()
+    th.header.stamp = stamp
+    th.force = tr.thruster_force.tolist()
+    return {"/clock": clock_msg(tr.t_ns), "/plant/com": com, "/plant/contact_truth": ct,
+            "/plant/thruster_state": th}
 
-    def com():
-        msg = PointStamped()
-        msg.header.stamp, msg.header.frame_id = stamp, WORLD_FRAME
-        msg.point = _point(tr.p_tc)
-        return msg
 
-    def contact():
-        ct = ContactTruth()
-        ct.header.stamp, ct.header.frame_id = stamp, WORLD_FRAME
-        if tr.contacts:
-            c = max(tr.contacts, key=lambda s: float(np.linalg.norm(s.force_world)))
-            ct.active, ct.link = True, c.link
-            ct.point_link, ct.point_world = _point(c.point_link), _point(c.point_world)
-            ct.force_world = _vec3(c.force_world)
-        return ct
-
-    def vscmg():
-        vs = VscmgState()
-        vs.header.stamp = stamp
-        vs.gimbal_angle, vs.gimbal_rate, vs.wheel_speed = (tr.gamma.tolist(), tr.gamma_dot.tolist(),
-                                                           tr.omega_w.tolist())
-        return vs
-
-    def thrusters():
-        th = ThrusterState()
-        th.header.stamp = stamp
-        th.force = tr.thruster_force.tolist()
-        return th
-
-    build = {"/plant/base_odometry": odometry, "/plant/joint_states": joints, "/plant/vscmg_state": vscmg,
-             "/plant/accel": lambda: accel_msg(tr),
-             "/plant/wrist_wrench": lambda: ee_wrench_msg(tr.t_ns, tr.wrist_wrench if tr.wrist_wrench is not None
-                                                          else np.zeros(6)),
-             "/clock": lambda: clock_msg(tr.t_ns), "/plant/com": com, "/plant/contact_truth": contact,
-             "/plant/thruster_state": thrusters}
-    return {t: build[t]() for t in (SENSED_TRUTH_TOPICS + OTHER_TRUTH_TOPICS if topics is None else topics)}
+def plant_truth_msgs(tr: PlantTruth, joint_names, vscmg_count: int) -> dict:
+    """Truth topic name -> message, for one tick (the sensed ones first)."""
+    return {**sensed_truth_msgs(tr, joint_names), **recorded_truth_msgs(tr)}
 
 
 EE_FRAME = "ee"

@@ -121,12 +121,13 @@ class PlantNode(SpacebotNode):
         # what the sensors node waits for first (the next tick's chain starts there), then
         # the topics only the recorder and users take
         truth = self.core.truth()
-        msgs = {}
-        for topics in (convert.SENSED_TRUTH_TOPICS, convert.OTHER_TRUTH_TOPICS):
-            part = convert.plant_truth_msgs(truth, self.robot.robot.arm_joints, self.core.k, topics)
-            for topic, msg in part.items():
-                self.pubs[topic].publish(msg)
-            msgs.update(part)
+        msgs = convert.sensed_truth_msgs(truth, self.robot.robot.arm_joints)
+        for topic, msg in msgs.items():
+            self.pubs[topic].publish(msg)
+        rest = convert.recorded_truth_msgs(truth)
+        for topic, msg in rest.items():
+            self.pubs[topic].publish(msg)
+        msgs.update(rest)
         self._sent.append(msgs)
         if self.realtime:
             self._published_at[t_ns] = self._last_publish
