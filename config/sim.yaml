@@ -12,6 +12,12 @@
       # tolerates 1 (and then lock-step launch pipelines two ticks), not 2 (README "How
       # time works").
       actuation_delay_ticks: 0
+      # ticks from the mode switcher's output (/control/escape: mode, reaction latch) to
+      # the controller that uses it [ticks]: 1 runs fault detection (observer, isolator,
+      # mode switcher) beside the control chain, and the reaction starts one tick (5 ms)
+      # after the mode switch; 0: the controller waits for this tick's mode (the paper's
+      # loop, one serial chain) (README "How time works")
+      escape_delay_ticks: 1
     plant:
       # --realtime only: on a deadline miss the actuators hold the last command that came
       # in time (no new thruster pulse) for at most this long after its tick, then go safe

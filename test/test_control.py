@@ -238,6 +238,28 @@ def test_collision_handling_with_and_without_reaction(handling):
     assert n["peak_contact_force_N"] > 4 * r["peak_contact_force_N"]
 
 
+def _first_tick(outputs, pred):
+    return next(k for k, (_, o) in enumerate(outputs) if pred(o))
+
+
+@pytest.mark.parametrize("escape_delay", [0, 1, 2])
+def test_reaction_starts_escape_delay_ticks_after_the_mode_switch(cfg, escape_delay):
+    """time.escape_delay_ticks = E: the controller at t_k acts on the mode switcher's
+    output of t_{k-E}; collision_handling up to just after the detection (2.995 s): the
+    controller's first reaction setpoint comes exactly E ticks after the switch to
+    REACTION, which itself does not move (the detection branch is upstream of the delay)."""
+    c = cfg.with_value("time.escape_delay_ticks", escape_delay)
+    sim = Simulation(c, load_scenario(REPO / "config/scenarios/collision_handling.yaml"), duration=3.05)
+    sim.keep_outputs = True
+    r = sim.run().metrics
+    assert r["mode_switch_time_s"] == pytest.approx(2.995, abs=1e-9)
+    k_mode = _first_tick(sim.outputs, lambda o: o.mode.mode == REACTION)
+    k_ctl = _first_tick(sim.outputs, lambda o: o.control.setpoint.joint_gains == "reaction")
+    assert k_mode == 599 and k_ctl - k_mode == escape_delay
+    # before it the controller tracked the nominal path, on the initial mode at t < t_E too
+    assert all(o.control.setpoint.joint_gains == "nominal" for _, o in sim.outputs[:k_ctl])
+
+
 @pytest.mark.parametrize("delay_ticks", [0, 1, 2])
 def test_nominal_controller_tracks_the_ee_trapezoid(cfg, delay_ticks):
     """Section V.D / ref. [29], contact_free_motion (noise on, excitation on), first 10 s

@@ -127,11 +127,14 @@ def test_delayed_actuation_launch_equals_sim(tmp_path):
     command of the tick before (its applied arm torque over [t_k, t_k+1] is the command of
     t_k-1), so two ticks are in flight along the chain at once (the observer waits for
     the command one tick later too); the run is still deterministic and equals ``sim``'s,
-    every field; both bags name the override."""
+    every field; both bags name the override. With ``time.escape_delay_ticks=0`` too: the
+    controller node waits for the mode switcher's output of its own tick (the paper's
+    single chain)."""
     import json
 
     from spacebot.bag.reader import custom_data
-    common = ["--scenario", SCENARIO, "--duration", "1.0", "--set", "time.actuation_delay_ticks=1", "--quiet"]
+    common = ["--scenario", SCENARIO, "--duration", "1.0", "--set", "time.actuation_delay_ticks=1",
+              "--set", "time.escape_delay_ticks=0", "--quiet"]
     r = subprocess.run([SPACEBOT, "launch", *common, "--record", str(tmp_path / "launch"),
                         "--run-dir", str(tmp_path / "run")], capture_output=True, text=True, timeout=400)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -140,7 +143,7 @@ def test_delayed_actuation_launch_equals_sim(tmp_path):
     assert r.returncode == 0, r.stderr
     for bag in ("launch", "sim"):
         assert json.loads(custom_data(tmp_path / bag)["spacebot.config_overrides"]) == \
-            [["time.actuation_delay_ticks", 1]]
+            [["time.actuation_delay_ticks", 1], ["time.escape_delay_ticks", 0]]
     a = topic_counts(tmp_path / "launch")
     a.pop("/diagnostics")
     assert a == topic_counts(tmp_path / "sim") and a["/actuators/command"] == 201
@@ -191,7 +194,9 @@ def test_collision_handling_end_to_end(tmp_path):
     collision_handling with --record (through the hit at ~3 s, the detection, the latch
     and the escape), then ``spacebot analyze`` on the bag alone: detected within 20 ms on
     link5, one contact episode, and the reaction keeps it short -- peak under 5 N and
-    impulse under 1 N s (the run without reaction: 15.2 N, 14.9 N s)."""
+    impulse under 1 N s (the run without reaction: 15.2 N, 14.9 N s). The metrics equal
+    ``sim``'s of the same 5 s (wall-clock figures aside): the mode switcher's output reaches
+    the controller node ``time.escape_delay_ticks`` later, as in the in-process loop."""
     scenario = str(REPO / "config/scenarios/collision_handling.yaml")
     r = subprocess.run([SPACEBOT, "launch", "--scenario", scenario, "--duration", "5", "--record",
                         str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
@@ -207,6 +212,12 @@ def test_collision_handling_end_to_end(tmp_path):
     assert m["isolated_link"] == "link5"
     assert m["contact_episodes"] == 1
     assert m["peak_contact_force_N"] < 5.0 and m["contact_impulse_Ns"] < 1.0
+    r = subprocess.run([SPACEBOT, "sim", "--scenario", scenario, "--duration", "5", "--metrics",
+                        str(tmp_path / "sim.json"), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    m_sim = json.loads((tmp_path / "sim.json").read_text())
+    skip = {"wall_time_s", "real_time_factor"}
+    assert {k: v for k, v in m.items() if k not in skip} == {k: v for k, v in m_sim.items() if k not in skip}
 
 
 def test_realtime_launch_paces_and_counts_deadlines(tmp_path):

@@ -140,7 +140,9 @@ LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides): realtime
     ("realtime", True, 1.0, None, ()),
     ("realtime_pace_0.1", True, 0.1, 2.0, ()),
     ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),)),
-    ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),)))
+    ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),)),
+    # the paper's single chain: the controller waits for its own tick's mode (How time works)
+    ("lockstep_escape_0", False, 1.0, None, (("time.escape_delay_ticks", 0),)))
 
 
 def bench_launch(cfg: Config, repeat: int = 3) -> dict:
@@ -149,7 +151,9 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     the fraction of plant ticks whose command arrived in time, and each node's late ticks;
     then ``--realtime --pace 0.1`` on its first 2 s; then lock-step again with
     ``time.actuation_delay_ticks`` = 1 and 2 (two and three ticks in flight along the
-    chain; the nominal loop's margin is two ticks).
+    chain; the nominal loop's margin is two ticks), and with ``time.escape_delay_ticks`` = 0
+    (the controller waits for its own tick's mode: observer, isolator and mode switcher
+    back on the chain, the paper's loop).
 
     Each case runs ``repeat`` times, in rounds (every case once per round), so a drift of
     the machine's speed (here +-20 % from one run to the next, 2x over a day) falls on all
@@ -306,9 +310,11 @@ TARGETS = (
     ("controller [ms per tick, median]", ("components", "controller", "median_ms"), "<", 0.5),
     ("allocator [ms per tick, median]", ("components", "allocator", "median_ms"), "<", 2.0),
     ("sim, 12 s collision handling [x real time]", ("sim", "real_time_factor"), ">=", 20.0),
-    ("launch lock-step, D = 0 (default) [x real time]", ("launch", "lockstep", "real_time_factor"), ">=", 1.0),
+    ("launch lock-step, D = 0, E = 1 (default) [x real time]", ("launch", "lockstep", "real_time_factor"), ">=", 1.0),
     ("launch lock-step, D = 1 [x real time]", ("launch", "lockstep_delay_1", "real_time_factor"), ">=", 1.0),
     ("launch lock-step, D = 2 [x real time]", ("launch", "lockstep_delay_2", "real_time_factor"), ">=", 1.0),
+    ("launch lock-step, D = 0, E = 0 (the paper's chain) [x real time]",
+     ("launch", "lockstep_escape_0", "real_time_factor"), ">=", 1.0),
     ("launch --realtime, pace 1 [fraction of ticks on time]", ("launch", "realtime", "on_time_fraction"),
      ">=", 0.99),
     ("recorder at 200 Hz [fraction of one core]", ("recorder", "cpu_fraction_of_one_core"), "<", 0.5),

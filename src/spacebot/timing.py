@@ -3,7 +3,8 @@
 Simulated time is an integer count of nanoseconds, published by the plant on /clock.
 The control tick runs at ``control_rate`` (200 Hz): at each tick time t_k the plant
 publishes its truth, the sensors sample, the filters, observer, isolator, mode switcher,
-controller and allocator compute in that order, and the allocator's ActuatorCommand
+controller and allocator compute in that order (the controller on the mode switcher's
+output of an earlier tick when ``escape_delay_ticks`` > 0, below), and the allocator's ActuatorCommand
 stamped t_k releases the plant, which then integrates ``plant_steps_per_tick`` RK4
 steps (1 kHz) to t_{k+1}. Nothing advances before the command of the current tick has
 arrived (lock-step), so a run is a pure function of scenario and seed.
@@ -13,6 +14,14 @@ command computed from the samples of t_k is applied over [t_{k+D}, t_{k+D+1}] (z
 before t_D), so the plant steps to t_{k+1} once the command of t_{k+1-D} is in, and D + 1
 ticks are in flight along the chain at once (in lock-step too: the run is still a pure
 function of scenario, seed and D).
+
+``escape_delay_ticks`` = E (1 by default) takes the detection branch off the control
+loop's critical path: the controller at t_k uses the mode switcher's output
+(``/control/escape``: mode and reaction latch) of t_{k-E} (the initial mode before t_E), so
+observer, isolator and mode switcher run beside the controller and allocator instead of
+before them, as a flight computer runs its fault detection beside the control task and
+applies a mode change at the next control cycle. The reaction then starts E ticks (5 ms
+each) after the mode switch; E = 0 is the paper's loop, everything in one chain.
 
 Slow sensors (star tracker, camera at ``slow_rate`` = 3 Hz) sample at the first tick at
 or after each ``j / slow_rate``; with 200 / 3 not an integer their spacing alternates
@@ -38,20 +47,23 @@ class TimeParams:
     alarm_rate: int
     diagnostics_rate: int
     actuation_delay_ticks: int = 0     # [ticks] command computed at t_k applied from t_{k+D}
+    escape_delay_ticks: int = 0        # [ticks] the controller at t_k uses the mode switcher's output of t_{k-E}
 
     @classmethod
     def from_config(cls, cfg: Config) -> "TimeParams":
         s = cfg.section("time")
         s.check_keys(["plant_rate", "control_rate", "slow_rate", "alarm_rate", "diagnostics_rate",
-                      "actuation_delay_ticks"])
+                      "actuation_delay_ticks", "escape_delay_ticks"])
         p = cls(plant_rate=s.int("plant_rate", positive=True),
                 control_rate=s.int("control_rate", positive=True),
                 slow_rate=s.int("slow_rate", positive=True),
                 alarm_rate=s.int("alarm_rate", positive=True),
                 diagnostics_rate=s.int("diagnostics_rate", positive=True),
-                actuation_delay_ticks=s.int("actuation_delay_ticks"))
-        if p.actuation_delay_ticks < 0:
-            raise s.error("actuation_delay_ticks", f"must be 0 or more, got {p.actuation_delay_ticks}")
+                actuation_delay_ticks=s.int("actuation_delay_ticks"),
+                escape_delay_ticks=s.int("escape_delay_ticks"))
+        for key in ("actuation_delay_ticks", "escape_delay_ticks"):
+            if getattr(p, key) < 0:
+                raise s.error(key, f"must be 0 or more, got {getattr(p, key)}")
         if p.plant_rate % p.control_rate:
             raise s.error("plant_rate", "must be a multiple of control_rate")
         if NS % p.plant_rate:

@@ -11,7 +11,7 @@ no alarm is active; a refused request returns its reason.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -38,6 +38,11 @@ class ModeState:
     latch: ReactionLatch | None = None
     changed: bool = False       # the mode or the latch changed at this step
     requested: bool = False     # set by a granted request, reported as changed at the next step
+
+    def snapshot(self) -> "ModeState":
+        """A copy the switcher's later steps leave alone (they change the state and its
+        latch in place): what the controller receives ``time.escape_delay_ticks`` later."""
+        return replace(self, latch=None if self.latch is None else replace(self.latch))
 
 
 class ModeSwitcher:

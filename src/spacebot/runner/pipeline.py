@@ -3,10 +3,13 @@
 Order at tick t_k (the same as the DDS suite, see README "How time works"):
 sensors -> attitude_filter -> velocity_filter -> observer -> isolator -> mode_switcher
 -> controller -> allocator (+ scenario excitation) -> plant. Each stage uses only what
-its node would receive on its topics; the plant's truth enters through the sensors.
+its node would receive on its topics; the plant's truth enters through the sensors. The
+controller takes the mode switcher's output of t_{k-E} (``time.escape_delay_ticks`` = E;
+the initial mode before t_E), as its node's ``/control/escape`` input does.
 """
 from __future__ import annotations
 
+import collections
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +63,8 @@ class Pipeline:
         self.modes = st.ModeStage(cfg, robot, scenario)
         self.controller = st.ControllerStage(cfg, robot, scenario, self.time)
         self.allocator = st.AllocatorStage(cfg, robot, scenario, self.time)
+        # the mode switcher's outputs on their way to the controller (escape_delay_ticks)
+        self._escapes = collections.deque([self.modes.core.state.snapshot()] * self.time.escape_delay_ticks)
 
     def tick(self, k: int, tr: PlantTruth) -> TickOutputs:
         t_ns = self.time.tick_time_ns(k)
@@ -70,9 +75,12 @@ class Pipeline:
         wrist = self.sensors.wrist(tr)
         res = self.observer.step(t_ns, omega, ae.quat_tb, ve.v_b, js, vs, wrist)
         est = self.isolator.step(res, ae.quat_tb, ve.p_bt, js.q, vs.gamma)
+        # (a snapshot: the switcher changes its state in place at later ticks)
         mode = self.modes.step(t_ns, res.alarm_active, res.detection_time_ns, est, res.tau_ext_star,
-                               ae.quat_tb, ve.p_bt, js.q, vs.gamma)
-        out = self.controller.step(t_ns, ae.quat_tb, omega, ve.v_b, ve.p_bt, js, vs, mode)
+                               ae.quat_tb, ve.p_bt, js.q, vs.gamma).snapshot()
+        self._escapes.append(mode)
+        mode_ctl = self._escapes.popleft()
+        out = self.controller.step(t_ns, ae.quat_tb, omega, ve.v_b, ve.p_bt, js, vs, mode_ctl)
         cmd = self.allocator.step(k, out, omega, vs)
         self.observer.on_command(t_ns, cmd)
         return TickOutputs(imu, js, vs, slow, ae, ve, omega, res, est, mode, out, cmd, wrist)
