@@ -23,6 +23,9 @@ before them, as a flight computer runs its fault detection beside the control ta
 applies a mode change at the next control cycle. The reaction then starts E ticks (5 ms
 each) after the mode switch; E = 0 is the paper's loop, everything in one chain.
 
+The velocity filter takes the attitude filter's gyro bias of t_{k-1} (it changes only at
+star-tracker updates), so the two filters run side by side (runner/pipeline.py).
+
 Slow sensors (star tracker, camera at ``slow_rate`` = 3 Hz) sample at the first tick at
 or after each ``j / slow_rate``; with 200 / 3 not an integer their spacing alternates
 between 66 and 67 ticks, and their count over any whole second is exactly 3.

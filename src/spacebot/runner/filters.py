@@ -76,10 +76,7 @@ def run_filters(cfg: Config, scenario: Scenario, seed: int, duration: float | No
             out = pipe.tick(k, tr)
             slow, ae, ve, cmd = out.slow, out.attitude, out.velocity, out.command
         else:
-            imu, js, vs, slow = pipe.sensors.sample(tr, k)
-            ae = pipe.attitude.step(t_ns, imu.omega_m, slow.quat_tb if slow else None)
-            ve, omega = pipe.velocity.step(t_ns, imu.omega_m, ae.gyro_bias, imu.f_m,
-                                           slow.p_bt if slow else None)
+            imu, js, vs, slow, ae, ve, omega = pipe.estimate(k, tr)
             cmd = pipe.allocator.step(k, None, omega, vs)
         st = pipe.sensors.truth()
         if slow is not None and slow.quat_tb is not None:

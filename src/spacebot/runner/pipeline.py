@@ -1,8 +1,9 @@
 """The node graph's cores, called in the graph's order for one tick.
 
 Order at tick t_k (the same as the DDS suite, see README "How time works"):
-sensors -> attitude_filter -> velocity_filter -> observer -> isolator -> mode_switcher
--> controller -> allocator (+ scenario excitation) -> plant. Each stage uses only what
+sensors -> attitude_filter, velocity_filter -> observer -> isolator -> mode_switcher
+-> controller -> allocator (+ scenario excitation) -> plant (the velocity filter on the
+attitude filter's gyro bias of t_{k-1}). Each stage uses only what
 its node would receive on its topics; the plant's truth enters through the sensors. The
 controller takes the mode switcher's output of t_{k-E} (``time.escape_delay_ticks`` = E;
 the initial mode before t_E), as its node's ``/control/escape`` input does.
@@ -65,13 +66,26 @@ class Pipeline:
         self.allocator = st.AllocatorStage(cfg, robot, scenario, self.time)
         # the mode switcher's outputs on their way to the controller (escape_delay_ticks)
         self._escapes = collections.deque([self.modes.core.state.snapshot()] * self.time.escape_delay_ticks)
+        self._gyro_bias = np.zeros(3)          # the attitude filter's of the tick before [rad/s]
 
-    def tick(self, k: int, tr: PlantTruth) -> TickOutputs:
+    def estimate(self, k: int, tr: PlantTruth):
+        """Sensors and both filters at tick k: ``(imu, joints, vscmg, slow, attitude,
+        velocity, omega_b)``. The velocity filter corrects the gyro with the attitude
+        filter's bias estimate of t_{k-1} (zero at t_0), as its node's
+        ``/estimation/gyro_bias`` input does, so the two filters run side by side; the bias
+        estimate only changes at star-tracker updates (3 Hz), so the two agree but on the
+        tick of each update."""
         t_ns = self.time.tick_time_ns(k)
         imu, js, vs, slow = self.sensors.sample(tr, k)
         ae = self.attitude.step(t_ns, imu.omega_m, slow.quat_tb if slow else None)
-        ve, omega = self.velocity.step(t_ns, imu.omega_m, ae.gyro_bias, imu.f_m,
+        ve, omega = self.velocity.step(t_ns, imu.omega_m, self._gyro_bias, imu.f_m,
                                        slow.p_bt if slow else None)
+        self._gyro_bias = ae.gyro_bias        # (AttitudeFilter.estimate's copy)
+        return imu, js, vs, slow, ae, ve, omega
+
+    def tick(self, k: int, tr: PlantTruth) -> TickOutputs:
+        t_ns = self.time.tick_time_ns(k)
+        imu, js, vs, slow, ae, ve, omega = self.estimate(k, tr)
         wrist = self.sensors.wrist(tr)
         res = self.observer.step(t_ns, omega, ae.quat_tb, ve.v_b, js, vs, wrist)
         est = self.isolator.step(res, ae.quat_tb, ve.p_bt, js.q, vs.gamma)
