@@ -44,10 +44,11 @@ class FakeNode:
     def republish(self):
         self.republished += 1
 
-    def feed(self, topic: str, k: int):
+    def feed(self, topic: str, k: int, *rx_ns):
+        """``rx_ns``: the reception time common.drain passes (system clock [ns])."""
         s, ns = ns_to_stamp(k * TICK_NS)
         self.callbacks[topic](SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=s, nanosec=ns)),
-                                              k=k))
+                                              k=k), *rx_ns)
 
 
 def _sync(realtime: bool, wait_in_realtime: bool):
@@ -73,7 +74,8 @@ def test_lockstep_wakes_on_the_trigger_input_only(monkeypatch):
     """quiet_subscriptions: after a tick completes on an every-tick input (the trigger),
     the other inputs need not wake the node, until a buffered tick holds a trigger message
     and waits for another input (then every input wakes it again); a slow input never
-    becomes the trigger; ``--realtime`` and ``SPACEBOT_WAKE=every`` always wake on all."""
+    becomes the trigger, nor one a ``--realtime`` tick does not wait for; with
+    ``SPACEBOT_WAKE=every`` every input wakes the node."""
     def make(realtime=False):
         node = FakeNode(realtime)
         ran = []
@@ -101,12 +103,35 @@ def test_lockstep_wakes_on_the_trigger_input_only(monkeypatch):
     node, sync, ran = make(realtime=True)
     for topic in ("/sensors/joint_states", "/sensors/star_tracker", "/sensors/vscmg"):
         node.feed(topic, 0)
-    assert ran == [0] and quiet(sync) == []
+    assert ran == [0] and quiet(sync) == ["/sensors/joint_states", "/sensors/star_tracker"]
+    # --realtime: an input the tick does not wait for (the observer's command) never triggers
+    node = FakeNode(True)
+    sync = TickSync(node, TICK_NS, [Input("/sensors/joint_states", object),
+                                    Input("/actuators/command", object, offset=1, wait_in_realtime=False)],
+                    lambda k, t_ns, m: None, raw_take=False)
+    node.feed("/sensors/joint_states", 0), node.feed("/sensors/joint_states", 1)
+    assert quiet(sync) == ["/actuators/command"]
+    node.feed("/actuators/command", 1), node.feed("/actuators/command", 2)    # (for ticks 2, 3)
+    node.feed("/sensors/joint_states", 2)
+    assert quiet(sync) == ["/actuators/command"]
     monkeypatch.setenv("SPACEBOT_WAKE", "every")
     node, sync, ran = make()
     for topic in ("/sensors/joint_states", "/sensors/star_tracker", "/sensors/vscmg"):
         node.feed(topic, 0)
     assert ran == [0] and quiet(sync) == []
+
+
+def test_tick_latency_counts_from_the_first_inputs_reception():
+    """A tick's latency starts when DDS received its first input (the reception time
+    common.drain passes), not when the node took it: an input quiet for 0.3 s before the
+    trigger woke the node makes a 0.3 s tick, late in --realtime (one tick period)."""
+    import time
+    node, sync, ran = _sync(realtime=True, wait_in_realtime=False)
+    assert getattr(node.callbacks["/sensors/joint_states"], "takes_reception_time", False)
+    node.feed("/sensors/joint_states", 0, time.time_ns() - 300_000_000)
+    assert ran == [(0, None)] and 0.3 <= sync.max_latency < 1.0 and sync.late == 1
+    node.feed("/sensors/joint_states", 1)            # (no reception time: now)
+    assert sync.late == 1 and sync.done == 2
 
 
 def test_realtime_observer_does_not_wait_for_the_chain():

@@ -279,8 +279,8 @@ class SpacebotNode(Node):
         Here the handles are held open once, the wait set is only cleared and refilled
         (C calls), and each ready subscription is drained. Same semantics for this suite:
         one thread, callbacks in arrival order per topic, timers and services (the
-        nodes' Trigger services) served on every wake. In lock-step a TickSync node waits
-        only for its trigger input and takes the others at that wake
+        nodes' Trigger services) served on every wake. A TickSync node waits only for its
+        trigger input and takes the others at that wake
         (``TickSync.quiet_subscriptions``; ``SPACEBOT_WAKE=every`` wakes on every input).
         Nodes with clients or waitables fall back to rclpy's executor (spin_once until a
         stop is requested)."""
@@ -379,9 +379,15 @@ class SpacebotNode(Node):
 
 def drain(sub) -> None:
     """Take every queued message of ``sub`` and run its callback on each (the caller
-    holds the subscription's handle)."""
-    while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-        sub.callback(taken[0])
+    holds the subscription's handle); a callback marked ``takes_reception_time`` (TickSync's)
+    also gets when DDS received the message (rmw ``received_timestamp``, system clock [ns])."""
+    cb = sub.callback
+    if getattr(cb, "takes_reception_time", False):
+        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+            cb(taken[0], taken[1]["received_timestamp"])
+    else:
+        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+            cb(taken[0])
 
 
 def run(node_cls, args=None) -> int:

@@ -115,9 +115,10 @@ class TickSync:
                 # rosbags generates a type's decoder at its first use (~80 ms here): now,
                 # before time starts, not at tick 0
                 store.get_msgdef(type_name)
-                cb = (lambda data, inp=inp, type_name=type_name: self._on_raw(inp, type_name, data))
+                cb = (lambda data, rx_ns=None, inp=inp, type_name=type_name: self._on_raw(inp, type_name, data, rx_ns))
             else:
-                cb = (lambda msg, inp=inp: self._on(inp, msg))
+                cb = (lambda msg, rx_ns=None, inp=inp: self._on(inp, msg, rx_ns))
+            cb.takes_reception_time = True         # (common.drain passes it)
             self._subs[inp.topic] = node.create_subscription(inp.msg_type, inp.topic, cb, qos, raw=raw_take)
         # a steady (wall) clock: with use_sim_time a stalled graph would never time out
         node.create_timer(0.05, self._check_timeout, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -134,24 +135,25 @@ class TickSync:
         return [t for t, sub in self._subs.items() if sub.get_publisher_count() < 1]
 
     def quiet_subscriptions(self) -> list:
-        """The input subscriptions whose messages need not wake the node now: in lock-step,
-        every input but the *trigger* (the one, carried every tick, whose arrival
+        """The input subscriptions whose messages need not wake the node now: every input
+        but the *trigger* (the one, carried every tick and waited for, whose arrival
         completed the last tick: the chain's order makes it the last again), as long as
         no buffered tick already holds a trigger message and waits for something else.
         The node's loop still takes every queued message of these at each wake (and the
         timeout timer wakes it at least every 50 ms), so a tick runs on the same messages;
-        a node with k inputs wakes about once per tick instead of up to k times (a quiet
-        input's arrival time is then the wake's, which is what lock-step ``late_ticks``
-        and ``max_latency`` measure from; ``--realtime`` figures are unaffected). Empty
-        (wake on every input) with ``--realtime``, before the first complete tick, or with
-        ``SPACEBOT_WAKE=every`` in the environment."""
-        if self.realtime or self._trigger is None or not self.lazy_wake:
+        a node with k inputs wakes about once per tick instead of up to k times. A tick's
+        latency (``late_ticks``, ``max_latency``) still counts from when DDS received its
+        first input, not from the wake (``_on``'s ``rx_ns``). With ``--realtime`` a lost
+        trigger message leaves its tick incomplete until the next trigger's wake, which
+        skips it as a lost message would. Empty (wake on every input) before the first
+        complete tick, or with ``SPACEBOT_WAKE=every`` in the environment."""
+        if self._trigger is None or not self.lazy_wake:
             return []
         if any(self._trigger in have for have in self.buf.values()):
             return []
         return [sub for topic, sub in self._subs.items() if topic != self._trigger]
 
-    def _on_raw(self, inp: Input, type_name: str, data: bytes) -> None:
+    def _on_raw(self, inp: Input, type_name: str, data: bytes, rx_ns: int | None = None) -> None:
         try:
             msg = self._deserialize(data, type_name)
         except Exception:                 # (rosbags.serde.SerdeError and what it wraps)
@@ -165,9 +167,11 @@ class TickSync:
                 self.node.fault("bad_input", f"{inp.topic}: cannot decode a {type_name}: {exc}")
                 return
             self.decode_fallbacks += 1
-        self._on(inp, msg)
+        self._on(inp, msg, rx_ns)
 
-    def _on(self, inp: Input, msg) -> None:
+    def _on(self, inp: Input, msg, rx_ns: int | None = None) -> None:
+        """One input message; ``rx_ns``: when DDS received it (rmw ``received_timestamp``,
+        system clock [ns]; None: now), what a tick's latency counts from."""
         k = int(round(time_ns(msg.header.stamp) / self.tick_ns)) + inp.offset
         if k < self.next_k:
             if not self._waits_for(inp):
@@ -188,10 +192,11 @@ class TickSync:
         self.buf.setdefault(k, {})[inp.topic] = msg
         if not self._missing(k):
             self.complete.add(k)
-            if inp.due is every_tick:
+            if inp.due is every_tick and self._waits_for(inp):
                 self._trigger = inp.topic
-        if self._waits_for(inp):      # (latency: from what the tick waits for)
-            self.first_seen.setdefault(k, time.monotonic())
+        if self._waits_for(inp) and k not in self.first_seen:     # (latency: from what the tick waits for)
+            now = time.monotonic()
+            self.first_seen[k] = now if rx_ns is None else now - max(0.0, (time.time_ns() - rx_ns) * 1e-9)
         self._drain()
 
     def _missing(self, k: int) -> list[Input]:
