@@ -62,6 +62,13 @@ class VelocityFilter:
         self.t_ns: int | None = None
         self._u_prev: tuple[np.ndarray, np.ndarray] | None = None
         self.rej = Rejections()
+        # predict()'s constant parts, built once: the identity, A's -I blocks, Q_c
+        self._I = np.eye(12)
+        self._A = np.zeros((12, 12))
+        self._A[0:3, 3:6] = self._A[3:6, 6:9] = -np.eye(3)
+        self._Qc = np.zeros((12, 12))
+        self._Qc[3:6, 3:6] = p.sigma_a ** 2 * np.eye(3)
+        self._Qc[6:9, 6:9] = p.sigma_ba ** 2 * np.eye(3)
 
     def _init(self, z: np.ndarray):
         p = self.p
@@ -90,22 +97,17 @@ class VelocityFilter:
         # gyro: trapezoid; accelerometer: its sample at t_ns is the mean specific force of
         # the interval ending at t_ns (commands change at tick boundaries), so it is held
         wa, fa = 0.5 * (w + self._u_prev[0]), f
-        W = skew(wa)
-        A = np.zeros((12, 12))
-        A[0:3, 0:3], A[0:3, 3:6] = -W, -np.eye(3)
-        A[3:6, 3:6], A[3:6, 6:9] = -W, -np.eye(3)
+        A, Qc, I = self._A, self._Qc, self._I
+        A[0:3, 0:3] = A[3:6, 3:6] = -skew(wa)
         B = np.zeros(12)
         B[3:6] = fa
         # |A| dt ~ 5e-3: the series to 4th order is exact to ~1e-10 (Van Loan's expm would
         # cost 0.3 ms per tick for nothing)
-        Qc = np.zeros((12, 12))
-        Qc[3:6, 3:6] = self.p.sigma_a ** 2 * np.eye(3)
-        Qc[6:9, 6:9] = self.p.sigma_ba ** 2 * np.eye(3)
         Ad = A * dt
         Ad2 = Ad @ Ad
         Ad3 = Ad2 @ Ad
-        Phi = np.eye(12) + Ad + Ad2 / 2.0 + Ad3 / 6.0 + Ad3 @ Ad / 24.0
-        Gam = dt * (np.eye(12) + Ad / 2.0 + Ad2 / 6.0 + Ad3 / 24.0)     # int_0^dt e^{As} ds
+        Phi = I + Ad + Ad2 / 2.0 + Ad3 / 6.0 + Ad3 @ Ad / 24.0
+        Gam = dt * (I + Ad / 2.0 + Ad2 / 6.0 + Ad3 / 24.0)     # int_0^dt e^{As} ds
         AQ = A @ Qc
         Qd = (Qc * dt + (AQ + AQ.T) * dt ** 2 / 2.0
               + (A @ AQ + 2.0 * AQ @ A.T + (A @ AQ).T) * dt ** 3 / 6.0)
