@@ -43,3 +43,35 @@ def test_contact_estimate_with_a_non_finite_force_is_refused():
     assert convert.contact_from_msg(m).link == "link5"
     with pytest.raises(ValueError, match="attitude: non-finite"):
         convert.finite(np.r_[0.0, np.nan, 0.0, 1.0], "attitude")
+
+
+def test_escape_directions_round_trip_and_refusals():
+    """/control/escape, the controller's copy of the mode and the reaction latch: what
+    escape_msg writes reads back equal; an unknown mode, or a latch field of the wrong
+    length, or a non-finite force estimate, is refused naming the field (the controller
+    node then holds its command with a diagnostic); a NaN in the latched CoM passes on
+    to the controller core, which refuses the setpoint built from it as in ``sim``."""
+    from spacebot.control.mode import REACTION, ModeState, ReactionLatch
+    latch = ReactionLatch(2.995, np.array([0.4, -0.1, 0.9]), np.linspace(-0.3, 0.3, 7))
+    latch.f_hat_t, latch.tau_hat_star = np.array([1.0, -2.0, 0.5]), np.arange(7.0)
+    back = convert.mode_state_from_msgs(convert.escape_msg(3_000_000_000, ModeState(REACTION, 2.995, "", latch)), 7)
+    assert back.mode == REACTION and back.latch.t_detect == pytest.approx(2.995, abs=1e-9)
+    for name in ("p_tc", "q", "f_hat_t", "tau_hat_star"):
+        np.testing.assert_array_equal(getattr(back.latch, name), getattr(latch, name))
+    with pytest.raises(ValueError, match=r"EscapeDirections.q: expected 6 values, got 7"):
+        convert.mode_state_from_msgs(convert.escape_msg(0, ModeState(REACTION, 0.0, "", latch)), 6)
+    short = convert.escape_msg(0, ModeState(REACTION, 0.0, "", latch))
+    short.tau_hat_star = short.tau_hat_star[:3]
+    with pytest.raises(ValueError, match=r"EscapeDirections.tau_hat_star: expected 7 finite values"):
+        convert.mode_state_from_msgs(short, 7)
+    nan = convert.escape_msg(0, ModeState(REACTION, 0.0, "", latch))
+    nan.f_hat_t.y = float("nan")
+    with pytest.raises(ValueError, match=r"EscapeDirections.f_hat_t: expected 3 finite values"):
+        convert.mode_state_from_msgs(nan, 7)
+    nan = convert.escape_msg(0, ModeState(REACTION, 0.0, "", latch))
+    nan.p_tc.x = float("nan")
+    assert np.isnan(convert.mode_state_from_msgs(nan, 7).latch.p_tc[0])
+    bad = convert.escape_msg(0, ModeState(REACTION, 0.0, "", None))
+    bad.mode = 7
+    with pytest.raises(ValueError, match="EscapeDirections.mode: unknown mode 7"):
+        convert.mode_state_from_msgs(bad, 7)

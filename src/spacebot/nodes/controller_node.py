@@ -41,11 +41,11 @@ class ControllerNode(SpacebotNode):
         try:
             js = convert.joints_from_msg(m["/sensors/joint_states"], self.robot.n_arm)
             vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.robot.vscmg.count)
+            if "/control/escape" in m:
+                self.mode = convert.mode_state_from_msgs(m["/control/escape"], self.robot.n_arm)
         except ValueError as exc:      # still a command this tick: the held or zero one
             out = self.stage.reject(str(exc))
         else:
-            if "/control/escape" in m:
-                self.mode = convert.mode_state_from_msgs(m["/control/escape"])
             vel = m["/estimation/velocity"].twist
             out = self.stage.step(t_ns, convert.quat(m["/estimation/attitude"].quaternion), convert.vec(vel.angular),
                                   convert.vec(vel.linear), convert.vec(m["/estimation/target_position"].point),

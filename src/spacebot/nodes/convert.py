@@ -146,7 +146,7 @@ from spacebot_msgs.msg import (CollisionAlarm, ContactEstimate as ContactEstimat
                                ControlMode, ControlWrench, EscapeDirections, Residual)
 
 from ..control.controller import ControlOutput  # noqa: E402
-from ..control.mode import ModeState, ReactionLatch  # noqa: E402
+from ..control.mode import MODE_NAMES, ModeState, ReactionLatch  # noqa: E402
 from ..observer.contact import ContactEstimate  # noqa: E402
 from ..observer.residuals import ResidualSample  # noqa: E402
 from ..sensors.models import ImuSample, JointSample, VscmgSample  # noqa: E402
@@ -284,10 +284,23 @@ def residual_from_msg(m: Residual, n: int | None = None, f_ext_t: bool = False) 
     if n is not None:
         checks = (("m_ext_c", m_c, 3), ("tau_ext_star", tau, n)) + ((("f_ext_t", f_t, 3),) if f_ext_t else ())
         for name, a, size in checks:
-            if a.shape != (size,) or not np.isfinite(a).all():
-                raise ValueError(f"Residual.{name}: expected {size} finite values, got {a.tolist()}")
+            sized_finite(f"Residual.{name}", a, size)
     return ResidualSample(time_ns(m.header.stamp), m_c, tau, f_t,
                           np.asarray(m.exceeded, bool), bool(m.alarm_active), bool(m.alarm_changed), det)
+
+
+def sized(what: str, a: np.ndarray, n: int) -> np.ndarray:
+    """``a``, or ValueError naming ``what`` unless it holds ``n`` values."""
+    if a.shape != (n,):
+        raise ValueError(f"{what}: expected {n} values, got {a.size}")
+    return a
+
+
+def sized_finite(what: str, a: np.ndarray, n: int) -> np.ndarray:
+    """``a``, or ValueError naming ``what`` unless it holds ``n`` finite values."""
+    if a.shape != (n,) or not np.isfinite(a).all():
+        raise ValueError(f"{what}: expected {n} finite values, got {a.tolist()}")
+    return a
 
 
 def finite(a: np.ndarray, what: str) -> np.ndarray:
@@ -360,13 +373,22 @@ def escape_msg(t_ns: int, s: ModeState) -> EscapeDirections:
     return m
 
 
-def mode_state_from_msgs(esc: EscapeDirections, reason: str = "", since: float = 0.0) -> ModeState:
+def mode_state_from_msgs(esc: EscapeDirections, n_arm: int, reason: str = "", since: float = 0.0) -> ModeState:
+    """The mode switcher's /control/escape as the controller's ModeState. ValueError for
+    a mode it does not know, a latch field of the wrong length, or a non-finite force
+    estimate (``f_hat_t``, ``tau_hat_star``: the switcher latches only a finite one). A
+    non-finite ``p_tc`` or ``q`` (the filters' estimates at detection) passes on as it
+    does in ``sim``: the controller refuses the setpoint built from it."""
+    if int(esc.mode) not in MODE_NAMES:
+        raise ValueError(f"EscapeDirections.mode: unknown mode {esc.mode}")
     latch = None
     if esc.latched:
-        latch = ReactionLatch(time_ns(esc.detection_time) * 1e-9, vec(esc.p_tc), np.asarray(esc.q, float))
+        latch = ReactionLatch(time_ns(esc.detection_time) * 1e-9, sized("EscapeDirections.p_tc", vec(esc.p_tc), 3),
+                              sized("EscapeDirections.q", np.asarray(esc.q, float), n_arm))
         if esc.valid:
-            latch.f_hat_t = vec(esc.f_hat_t)
-            latch.tau_hat_star = np.asarray(esc.tau_hat_star, float) if len(esc.tau_hat_star) else None
+            latch.f_hat_t = sized_finite("EscapeDirections.f_hat_t", vec(esc.f_hat_t), 3)
+            latch.tau_hat_star = (sized_finite("EscapeDirections.tau_hat_star", np.asarray(esc.tau_hat_star, float), n_arm)
+                                  if len(esc.tau_hat_star) else None)
     return ModeState(int(esc.mode), since, reason, latch)
 
 
