@@ -261,7 +261,8 @@ def test_paced_realtime_meets_deadlines_and_equals_lockstep(bags, tmp_path):
     """``launch --realtime --pace 0.05`` (1 s simulated in 20 s of wall clock, a 100 ms
     deadline per tick, which this machine can keep): at least 90 % of the plant's ticks
     get their command in time, and until the first tick that did not, the run *is* the
-    lock-step run: every message on every /plant topic equals the ``sim`` bag's."""
+    lock-step run: every message on every /plant topic equals the ``sim`` bag's. The plant
+    steps to a tick when its command comes in, ahead of the tick's wall time."""
     r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "1.0", "--realtime",
                         "--pace", "0.05", "--record", str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"),
                         "--quiet"], capture_output=True, text=True, timeout=300)
@@ -271,6 +272,12 @@ def test_paced_realtime_meets_deadlines_and_equals_lockstep(bags, tmp_path):
     assert s["on_time_fraction"] >= 0.9, s["deadlines"]
     plant = s["deadlines"]["plant"]
     assert plant["safe_ticks"] <= plant["deadline_misses"]
+    # the plant steps when a tick's command comes in, not at the next tick's wall time, so
+    # that truth goes out at its wall time (the step is no longer part of the chain's
+    # budget): every tick on time but the first few (whose commands can come in the same
+    # wake as the timer) was stepped ahead
+    assert plant["stepped_ahead_ticks"] >= 200 - plant["deadline_misses"] - 3, plant
+    assert plant["truth_lag_ms_p50"] >= 0.0
     first_miss = int(plant["first_miss_tick"])
     t_last = (first_miss if first_miss >= 0 else 200) * 5_000_000       # [ns]
     _, sim, _ = bags

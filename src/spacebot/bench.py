@@ -225,6 +225,9 @@ def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(
             # --realtime: truth published -> its command back at the plant [ms]
             "command_latency_ms": {q: dl.get("plant", {}).get(f"command_latency_ms_{q}")
                                    for q in ("p50", "p90")} if rt else None,
+            # --realtime: a tick's wall time -> its truth out at the plant [ms]
+            "truth_lag_ms": {q: dl.get("plant", {}).get(f"truth_lag_ms_{q}")
+                             for q in ("p50", "p90")} if rt else None,
             "safe_ticks": dl.get("plant", {}).get("safe_ticks") if rt else None,
             "cpu_fraction_of_one_core": s.get("cpu_fraction_of_one_core"),
             # where the time goes (lock-step: a tick's wall time is about the sum of the

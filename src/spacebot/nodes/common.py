@@ -97,10 +97,12 @@ class TickCpu:
             self._first = (c0, p0)
         return c0
 
-    def end(self, c0: float) -> None:
+    def end(self, c0: float, tick_done: bool = True) -> None:
+        """``tick_done=False``: part of a tick whose handling goes on in a later callback
+        (the --realtime plant steps ahead, then publishes at the tick's wall time)."""
         c1 = time.thread_time()
         self.tick_s += c1 - c0
-        self.ticks += 1
+        self.ticks += tick_done
         self._last = (c1, time.process_time())
 
     def per_tick_ms(self) -> dict | None:

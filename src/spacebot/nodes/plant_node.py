@@ -55,6 +55,8 @@ class PlantNode(SpacebotNode):
         self._cmd_timeout_ns = int(round(1e9 * self.cfg.section("plant").float(
             "realtime_command_timeout", nonneg=True)))
         self._cmd_tick_ns = 0          # the tick the held command was for
+        self._published_k = 0          # the tick whose truth went out last (--realtime: k may be one ahead)
+        self.stepped_ahead = 0         # --realtime: ticks stepped at their command's arrival (_step_ahead)
         self.delay_ns = self.time.actuation_delay_ns
         # the truth messages of the ticks whose command is still awaited (the oldest: the
         # one a lock-step re-send repeats)
@@ -67,6 +69,9 @@ class PlantNode(SpacebotNode):
         # over the last 60 s (reported as median and 90th percentile on /diagnostics)
         self._published_at: dict[int, float] = {}
         self._cmd_latency: collections.deque[float] = collections.deque(maxlen=60 * self.time.control_rate)
+        # ... and from a tick's wall time to its truth going out [s] (the plant's own lag)
+        self._truth_lag: collections.deque[float] = collections.deque(maxlen=60 * self.time.control_rate)
+        self._rt_t0: float | None = None           # --realtime: wall time of tick _rt_k0 [s, monotonic]
         cmd_sub = self.create_subscription(ActuatorCommandMsg, "/actuators/command", self.on_command,
                                            qos_for("/actuators/command"))
         # the command's publisher matched in DDS (its consumers: unmatched_outputs)
@@ -133,15 +138,20 @@ class PlantNode(SpacebotNode):
             self._published_at[t_ns] = self._last_publish
             if len(self._published_at) > self._cmd_latency.maxlen:     # (commands that never came)
                 del self._published_at[next(iter(self._published_at))]
+            if self._rt_t0 is not None:
+                self._truth_lag.append(self._last_publish - self._rt_t0
+                                       - (self.k - self._rt_k0) * self.time.tick / self.pace)
         if self.k % (self.time.control_rate // self.time.diagnostics_rate) == 0 or self.k >= self.n_ticks:
             values = {"tick": self.k, "deadline_misses": self.deadline_misses}
             if self.realtime:
                 values["safe_ticks"] = self.safe_ticks
                 values["first_miss_tick"] = self.first_miss
-                if self._cmd_latency:
-                    lat = 1e3 * np.array(self._cmd_latency)
-                    values.update({"command_latency_ms_p50": round(float(np.median(lat)), 3),
-                                   "command_latency_ms_p90": round(float(np.quantile(lat, 0.9)), 3)})
+                values["stepped_ahead_ticks"] = self.stepped_ahead
+                for name, window in (("command_latency_ms", self._cmd_latency), ("truth_lag_ms", self._truth_lag)):
+                    if window:
+                        ms = 1e3 * np.array(window)
+                        values.update({f"{name}_p50": round(float(np.median(ms)), 3),
+                                       f"{name}_p90": round(float(np.quantile(ms, 0.9)), 3)})
             self.publish_diagnostics(t_ns, values=values)
 
     def on_command(self, msg: ActuatorCommandMsg):
@@ -163,6 +173,7 @@ class PlantNode(SpacebotNode):
                 if t_pub == t_ns:
                     self._cmd_latency.append(time.monotonic() - sent)
             self._pending[t_ns] = cmd
+            self.stepped_ahead += self._step_ahead()
             return
         due_ns = self.time.tick_time_ns(self.k) - self.delay_ns
         if t_ns != due_ns:
@@ -185,27 +196,29 @@ class PlantNode(SpacebotNode):
         self.k += 1
         self.publish_tick()
         self.cpu.end(c0)
+        self._finish_at_end()
+
+    def _finish_at_end(self):
+        """After the last tick's truth is out: exit in 0.5 s (the nodes behind take it)."""
         if self.k >= self.n_ticks:
             self.get_logger().info(f"simulated {self.k * self.time.tick:.3f} s; done")
             self.create_timer(0.5, self._finish)
 
     def _realtime_tick(self):
-        """--realtime: advance every tick the wall clock has reached since the start (a
-        timer that fires late advances several: the physics does not wait), each with the
-        command due for it (stamped actuation_delay_ticks before it; none is due before
-        t_D: zero) if it came in time. Else (a deadline miss) the last one's
-        joint torques and VSCMG rates are held, with no new thruster pulse (a held command
-        must not fire its PWM period a second time), for at most
-        ``plant.realtime_command_timeout`` after its tick; then the safe command (zero,
-        counted in ``safe_ticks``): a stale command held for seconds drove the arm into
-        the obstacle (143 N) while the chain could not keep up."""
+        """--realtime: publish the truth of every tick the wall clock has reached since the
+        start (a timer that fires late publishes several: the physics does not wait),
+        each stepped to with the command due for the interval before it (stamped
+        actuation_delay_ticks before its start; none is due before t_D: zero) if it came
+        in time, mostly ahead of the timer (``_step_ahead``). Else (a deadline miss) with
+        the last command's joint torques and VSCMG rates held, with no new thruster pulse
+        (a held command must not fire its PWM period a second time), for at most
+        ``plant.realtime_command_timeout`` after its tick; then with the safe command
+        (zero, counted in ``safe_ticks``): a stale command held for seconds drove the arm
+        into the obstacle (143 N) while the chain could not keep up."""
         due = self._rt_k0 + int((time.monotonic() - self._rt_t0) * self.pace / self.time.tick)
-        while self.k < min(due, self.n_ticks):
-            t_ns = self.time.tick_time_ns(self.k)
-            t_cmd = t_ns - self.delay_ns         # the command due now (actuation_delay_ticks)
-            cmd = self._pending.pop(t_cmd, None) if t_cmd >= 0 else ActuatorCommand.zero(
-                self.robot.n_arm, self.core.k)
-            if cmd is None:
+        while self._published_k < min(due, self.n_ticks):
+            if self.k == self._published_k and not self._step_ahead():     # its command is late
+                t_ns = self.time.tick_time_ns(self.k)
                 self.deadline_misses += 1
                 if self.first_miss < 0:
                     self.first_miss = self.k
@@ -214,11 +227,42 @@ class PlantNode(SpacebotNode):
                     cmd = ActuatorCommand.zero(self.robot.n_arm, self.core.k)
                 else:
                     cmd = dataclasses.replace(self.cmd, thruster_on_time=None)
-            else:
-                self._cmd_tick_ns = t_ns
-            self.cmd = cmd
-            self._pending = {t: c for t, c in self._pending.items() if t > t_cmd}
-            self._advance(cmd)
+                self._rt_step(cmd)
+            c0 = self.cpu.begin()
+            self.publish_tick()
+            self._published_k = self.k
+            self.cpu.end(c0)
+            self._finish_at_end()
+
+    def _step_ahead(self) -> bool:
+        """--realtime, at a command's arrival (the chain has just finished a tick, so the
+        step does not compete with it): once t_k's truth is out and the command due for
+        [t_k, t_k+1] is in, step the plant to t_k+1; its truth waits for t_k+1's wall time
+        (_realtime_tick, which steps here itself if no command came since the due one).
+        The same physics as stepping at that wall time, but the chain's 5 ms no longer
+        include the plant's own step (~1 ms). Whether it stepped."""
+        if self._rt_t0 is None or self.k != self._published_k or self.k >= self.n_ticks:
+            return False                         # (not started, stepped already, or done)
+        t_ns = self.time.tick_time_ns(self.k)
+        t_cmd = t_ns - self.delay_ns             # the command due now (actuation_delay_ticks)
+        cmd = self._pending.pop(t_cmd, None) if t_cmd >= 0 else ActuatorCommand.zero(
+            self.robot.n_arm, self.core.k)
+        if cmd is None:
+            return False
+        self._cmd_tick_ns = t_ns
+        self._rt_step(cmd)
+        return True
+
+    def _rt_step(self, cmd: ActuatorCommand):
+        """--realtime: step the plant over [t_k, t_k+1] with ``cmd``; later commands stay
+        pending, earlier ones are dropped."""
+        t_cmd = self.time.tick_time_ns(self.k) - self.delay_ns
+        self.cmd = cmd
+        self._pending = {t: c for t, c in self._pending.items() if t > t_cmd}
+        c0 = self.cpu.begin()
+        self.core.step_tick(cmd)
+        self.k += 1
+        self.cpu.end(c0, tick_done=False)
 
     def _finish(self):
         raise SystemExit(0)

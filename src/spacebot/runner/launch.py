@@ -409,6 +409,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                                       if k in ("tick", "ticks_done", "late_ticks", "dropped_ticks",
                                                "max_latency_ms", "deadline_misses",
                                                "command_latency_ms_p50", "command_latency_ms_p90",
+                                               "truth_lag_ms_p50", "truth_lag_ms_p90", "stepped_ahead_ticks",
                                                "safe_ticks", "first_miss_tick", "decode_fallbacks")}
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 100)
     try:
