@@ -383,7 +383,7 @@ def mode_state_from_msgs(esc: EscapeDirections, n_arm: int, reason: str = "", si
         raise ValueError(f"EscapeDirections.mode: unknown mode {esc.mode}")
     latch = None
     if esc.latched:
-        latch = ReactionLatch(time_ns(esc.detection_time) * 1e-9, sized("EscapeDirections.p_tc", vec(esc.p_tc), 3),
+        latch = ReactionLatch(time_ns(esc.detection_time) * 1e-9, vec(esc.p_tc),
                               sized("EscapeDirections.q", np.asarray(esc.q, float), n_arm))
         if esc.valid:
             latch.f_hat_t = sized_finite("EscapeDirections.f_hat_t", vec(esc.f_hat_t), 3)
