@@ -86,7 +86,7 @@ def recorded_truth_msgs(tr: PlantTruth) -> dict:
             "/plant/thruster_state": th}
 
 
-def plant_truth_msgs(tr: PlantTruth, joint_names, vscmg_count: int) -> dict:
+def plant_truth_msgs(tr: PlantTruth, joint_names) -> dict:
     """Truth topic name -> message, for one tick (the sensed ones first)."""
     return {**sensed_truth_msgs(tr, joint_names), **recorded_truth_msgs(tr)}
 

@@ -135,7 +135,7 @@ class Simulation:
                 if self.on_tick is not None:
                     self.on_tick(tr, out)
                 if writer is not None:
-                    for topic, msg in convert.plant_truth_msgs(tr, self.joint_names, self.plant.k).items():
+                    for topic, msg in convert.plant_truth_msgs(tr, self.joint_names).items():
                         writer.write(topic, t_ns, msg)
                     for topic, msg in convert.stage_msgs(k, t_ns, out, self.time, self.joint_names,
                                                          thresholds, self.robot.n_arm).items():
