@@ -77,7 +77,7 @@ def test_observer_thrust_model_starts_with_the_plant(tmp_path):
 
 def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch, tmp_path):
     """``spacebot bench launch``: lock-step, realtime and paced runs on the given config,
-    then ``lockstep_delay_1`` and ``lockstep_delay_2`` with ``--set
+    ``realtime_delay_1`` with ``--set time.actuation_delay_ticks=1``, then ``lockstep_delay_1`` and ``lockstep_delay_2`` with ``--set
     time.actuation_delay_ticks=1`` / ``=2`` and ``lockstep_escape_0`` with ``--set
     time.escape_delay_ticks=0``: their nodes' copy of the config (what ``launch``
     materializes) differs from the original in that one value. With ``repeat``
@@ -86,8 +86,8 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
     import yaml
     cfg = Config(REPO / "config")
     runs = []                                 # (realtime, pace, duration, overrides)
-    factors = iter([0.5, 0.1, 1.0, 0.9, 0.8, 0.4,      # round 1: lockstep, realtime, pace 0.1, D=1, D=2, E=0
-                    0.3, 0.2, 0.9, 1.1, 0.7, 0.6])     # round 2
+    factors = iter([0.5, 0.1, 1.0, 0.95, 0.9, 0.8, 0.4,    # round 1: lockstep, realtime, pace 0.1,
+                    0.3, 0.2, 0.9, 0.99, 1.1, 0.7, 0.6])   # realtime D=1, D=1, D=2, E=0; round 2
 
     def fake(sc, rt, pace, dur, config_dir, overrides):
         runs.append((rt, pace, dur, overrides, config_dir))
@@ -95,19 +95,21 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
         return {"exit": 0, "real_time_factor": None if rt else f, "on_time_fraction": f if rt else None}
     monkeypatch.setattr(bench, "_launch_figures", fake)
     out = bench.bench_launch(cfg, repeat=2)
-    assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "lockstep_delay_1", "lockstep_delay_2",
-                         "lockstep_escape_0"]
-    once = [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0)] + [(False, 1.0, None)] * 3
+    assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "realtime_delay_1", "lockstep_delay_1",
+                         "lockstep_delay_2", "lockstep_escape_0"]
+    once = [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0), (True, 1.0, None)] + [(False, 1.0, None)] * 3
     assert [r[:3] for r in runs] == once * 2
     assert [r[3] for r in runs[:3]] == [()] * 3 and all(r[4] == cfg.dir for r in runs)
     # median of two: the lower run, by the case's headline figure
     assert out["lockstep"]["real_time_factor"] == 0.3
     assert out["realtime"]["on_time_fraction"] == 0.1
+    assert out["realtime_delay_1"]["on_time_fraction"] == 0.95
+    assert runs[3][3] == runs[4][3] == (("time.actuation_delay_ticks", 1),)
     assert out["lockstep_delay_1"]["real_time_factor"] == 0.9
     assert [r["real_time_factor"] for r in out["lockstep_delay_2"]["runs"]] == [0.8, 0.7]
     assert out["lockstep_escape_0"]["real_time_factor"] == 0.4
-    for run, key, ticks in ((runs[3], "actuation_delay_ticks", 1), (runs[4], "actuation_delay_ticks", 2),
-                            (runs[5], "escape_delay_ticks", 0)):
+    for run, key, ticks in ((runs[4], "actuation_delay_ticks", 1), (runs[5], "actuation_delay_ticks", 2),
+                            (runs[6], "escape_delay_ticks", 0)):
         copy = cfg.with_overrides(run[3]).materialize(tmp_path / f"config{key}{ticks}")
         doc = yaml.safe_load((REPO / "config" / "sim.yaml").read_text())
         assert doc["/**"]["ros__parameters"]["time"][key] == (0 if key == "actuation_delay_ticks" else 1)
@@ -178,7 +180,8 @@ def test_bench_targets_report_each_figure_against_its_bound():
     from spacebot.bench import check_targets
     result = {"sim": {"real_time_factor": 20.0},
               "launch": {"lockstep": {"real_time_factor": 0.7}, "lockstep_delay_1": {"real_time_factor": None},
-                         "lockstep_delay_2": {"real_time_factor": 1.06}, "realtime": {"on_time_fraction": 0.0}},
+                         "lockstep_delay_2": {"real_time_factor": 1.06}, "realtime": {"on_time_fraction": 0.0},
+                         "realtime_delay_1": {"on_time_fraction": 0.99}},
               "recorder": {"cpu_fraction_of_one_core": 0.5}}
     rows = {r["what"]: r for r in check_targets(result)}
     assert not any(w.startswith(("plant", "attitude", "observer")) for w in rows)
@@ -186,6 +189,7 @@ def test_bench_targets_report_each_figure_against_its_bound():
     assert met == {"sim, 12 s collision handling": True, "launch lock-step, D = 0, E = 1 (default)": False,
                    "launch lock-step, D = 1": False, "launch lock-step, D = 2": True,
                    "launch lock-step, D = 0, E = 0 (the paper's chain)": False,
-                   "launch --realtime, pace 1": False, "recorder at 200 Hz": False}
+                   "launch --realtime, pace 1, D = 0 (default)": False, "launch --realtime, pace 1, D = 1": True,
+                   "recorder at 200 Hz": False}
     assert rows["launch lock-step, D = 2 [x real time]"]["measured"] == 1.06
     assert rows["recorder at 200 Hz [fraction of one core]"]["target"] == "< 0.5"

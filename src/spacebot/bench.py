@@ -139,6 +139,8 @@ LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides): realtime
     ("lockstep", False, 1.0, None, ()),
     ("realtime", True, 1.0, None, ()),
     ("realtime_pace_0.1", True, 0.1, 2.0, ()),
+    # a two-tick budget: the command of t_k applied from t_k+1 (the loop tolerates it)
+    ("realtime_delay_1", True, 1.0, None, (("time.actuation_delay_ticks", 1),)),
     ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),)),
     ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),)),
     # the paper's single chain: the controller waits for its own tick's mode (How time works)
@@ -148,8 +150,10 @@ LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides): realtime
 def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     """``spacebot launch`` on the 12 s collision-handling scenario: lock-step real-time
     factor (simulated time / wall time of the run, start-up excluded), then ``--realtime``:
-    the fraction of plant ticks whose command arrived in time, and each node's late ticks;
-    then ``--realtime --pace 0.1`` on its first 2 s; then lock-step again with
+    the fraction of plant ticks whose command arrived in time, and each node's late ticks
+    (the nodes under ``--sched fifo``, launch's default); then ``--realtime --pace 0.1`` on
+    its first 2 s, and ``--realtime`` with ``time.actuation_delay_ticks`` = 1 (a command
+    due one tick later); then lock-step again with
     ``time.actuation_delay_ticks`` = 1 and 2 (two and three ticks in flight along the
     chain; the nominal loop's margin is two ticks), and with ``time.escape_delay_ticks`` = 0
     (the controller waits for its own tick's mode: observer, isolator and mode switcher
@@ -214,6 +218,7 @@ def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(
         s = json.loads((Path(d) / "launch.json").read_text())
     dl = s["deadlines"]
     return {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],
+            "sched": s.get("sched"),
             "on_time_fraction": s.get("on_time_fraction"),
             "late_ticks": {n: v.get("late_ticks", v.get("deadline_misses")) for n, v in dl.items()},
             # ticks each node had done, and skipped, at its last /diagnostics (once per
@@ -318,8 +323,10 @@ TARGETS = (
     ("launch lock-step, D = 2 [x real time]", ("launch", "lockstep_delay_2", "real_time_factor"), ">=", 1.0),
     ("launch lock-step, D = 0, E = 0 (the paper's chain) [x real time]",
      ("launch", "lockstep_escape_0", "real_time_factor"), ">=", 1.0),
-    ("launch --realtime, pace 1 [fraction of ticks on time]", ("launch", "realtime", "on_time_fraction"),
-     ">=", 0.99),
+    ("launch --realtime, pace 1, D = 0 (default) [fraction of ticks on time]",
+     ("launch", "realtime", "on_time_fraction"), ">=", 0.99),
+    ("launch --realtime, pace 1, D = 1 [fraction of ticks on time]",
+     ("launch", "realtime_delay_1", "on_time_fraction"), ">=", 0.99),
     ("recorder at 200 Hz [fraction of one core]", ("recorder", "cpu_fraction_of_one_core"), "<", 0.5),
 )
 

@@ -36,7 +36,7 @@ def cmd_launch(args) -> int:
     from .runner.launch import launch
     return launch(args.scenario, seed=args.seed, record=args.record, metrics=args.metrics,
                   duration=args.duration, realtime=args.realtime, pace=args.pace, config_dir=args.config,
-                  run_dir=args.run_dir, quiet=args.quiet, overrides=_overrides(args))
+                  run_dir=args.run_dir, quiet=args.quiet, overrides=_overrides(args), sched=args.sched)
 
 
 def _overrides(args) -> list:
@@ -203,6 +203,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pace", type=float, default=1.0, metavar="F",
                    help="with --realtime: simulated seconds per wall second (default 1; e.g. 0.1 "
                         "exercises the deadlines on a machine too slow for 1)")
+    p.add_argument("--sched", choices=("fifo", "nice", "none"), default="fifo",
+                   help="with --realtime: the nodes' CPU scheduling. fifo (default): Linux "
+                        "SCHED_FIFO priorities, plant first, then the control chain, then fault "
+                        "detection; the recorder in the normal class (needs CAP_SYS_NICE, else "
+                        "nice). nice: every node but plant and recorder at nice +10. none: as "
+                        "started")
     p.add_argument("--run-dir", default=None, help="per-node logs (default runs/launch-<time>)")
     p.add_argument("--quiet", action="store_true", help="do not stream the node logs")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP + " (the nodes get a "

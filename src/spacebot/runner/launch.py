@@ -46,19 +46,71 @@ def _die_with_parent():
         pass
 
 
-# --realtime: the physics does not wait for anyone, so the plant (and the recorder, which
-# must not lose data) keep the default priority and every other node runs this much
-# nicer (lower CPU priority; raising one's niceness needs no privilege). The nodes' late
-# ticks are then theirs, not a plant starved by them.
+# --realtime CPU scheduling (``--sched``). The physics does not wait for anyone, so the
+# plant must never be starved by the nodes it waits for.
+#
+# "fifo" (the default where the OS allows it): every node runs under Linux SCHED_FIFO,
+# the plant (it keeps the wall clock) above the rest, which share one priority: a node
+# then runs until its tick is done and the others run in the order their inputs came
+# in. Ranking the control chain above fault detection was measured (session 20, 12 s
+# collision handling with recording, time.actuation_delay_ticks 1): 95-99.9 % of the
+# ticks on time against 96-97 % with one priority, but observer, isolator and mode
+# switcher then dropped hundreds of ticks whenever the two cores were full (the
+# isolator's burst at the contact above all), and the collision was handled worse
+# (peak 6.6-15.5 N, one run isolated the wrong link) than with one priority (4.2-4.9 N).
+# Ranking fault detection first starved the chain. The recorder shares the priority:
+# in the normal class it lost ~500 messages a run, at it none. A node's DDS threads
+# inherit its priority; the kernel's RT throttling (sched_rt_runtime_us) keeps 5 % of
+# the CPU for everything else (the launcher). Setting SCHED_FIFO needs CAP_SYS_NICE
+# (root, or an rtprio limit in limits.conf); without it the launch says so and falls
+# back to "nice".
+#
+# "nice": the plant and the recorder keep the default priority and every other node
+# runs REALTIME_NICE nicer (raising one's niceness needs no privilege). "none": no change.
+REALTIME_FIFO_PRIORITY = {"plant": 60, "sensors": 55, "attitude_filter": 55, "velocity_filter": 55,
+                          "controller": 55, "allocator": 55, "observer": 55, "isolator": 55,
+                          "mode_switcher": 55, "recorder": 55}
 REALTIME_NICE = 10
+SCHED_CHOICES = ("fifo", "nice", "none")
 
 
-def _preexec(nice: int):
+def fifo_permitted() -> bool:
+    """Whether this process may put a child under SCHED_FIFO (probed on a short-lived child,
+    so the launcher's own policy stays as it is)."""
+    if not hasattr(os, "SCHED_FIFO"):
+        return False
+    probe = ("import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))")
+    return subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
+
+
+def _scheduling(name: str, realtime: bool, sched: str) -> tuple[int, int]:
+    """(nice increment, SCHED_FIFO priority or 0) of a node's process."""
+    if not realtime or sched == "none":
+        return 0, 0
+    if sched == "fifo":
+        return 0, REALTIME_FIFO_PRIORITY[name]
+    return (0 if name in ("plant", "recorder") else REALTIME_NICE), 0
+
+
+def _preexec(nice: int, fifo: int = 0):
     def f():
         _die_with_parent()
         if nice:
             os.nice(nice)
+        if fifo:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo))
     return f
+
+
+def policy_of(pid: int) -> str | None:
+    """A running process's CPU policy as launch.json reports it ("SCHED_FIFO 60", "nice 10")."""
+    try:
+        pol = os.sched_getscheduler(pid)
+        if pol == os.SCHED_FIFO:
+            return f"SCHED_FIFO {os.sched_getparam(pid).sched_priority}"
+        return f"nice {os.getpriority(os.PRIO_PROCESS, pid)}"
+    except OSError:
+        return None
 
 
 def _sigterm_as_interrupt(signum, frame):
@@ -97,9 +149,12 @@ def _stream(proc, name, log_path, echo):
 
 def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, realtime=False,
            config_dir=None, run_dir=None, quiet=False, progress=True, pace: float = 1.0,
-           overrides=()) -> int:
+           overrides=(), sched: str = "fifo") -> int:
     """``pace`` (with ``realtime``): simulated seconds per wall second; every node's
-    deadline is one tick period of wall time at that pace."""
+    deadline is one tick period of wall time at that pace. ``sched`` (with ``realtime``):
+    the nodes' CPU scheduling, "fifo", "nice" or "none" (REALTIME_FIFO_PRIORITY)."""
+    if sched not in SCHED_CHOICES:
+        raise ValueError(f"--sched must be one of {', '.join(SCHED_CHOICES)}, got {sched!r}")
     if not (math.isfinite(pace) and pace > 0.0):
         raise ValueError(f"--pace must be a positive number, got {pace}")
     if pace != 1.0 and not realtime:
@@ -119,6 +174,10 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         cfg = cfg.materialize(run_dir / "config")
     if metrics and not record:
         record = str(run_dir / "bag")
+    if realtime and sched == "fifo" and not fifo_permitted():
+        print("spacebot launch: warning: SCHED_FIFO is not permitted here (needs CAP_SYS_NICE or an "
+              "rtprio limit); the nodes run under --sched nice instead", file=sys.stderr)
+        sched = "nice"
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["PYTHONUNBUFFERED"] = "1"
@@ -156,9 +215,10 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
             time.sleep(0.3)
         extra += ["-p", f"stats_file:={(run_dir / 'stats' / f'{name}.json').resolve()}"]
         node_env = dict(env, **dds_profile(run_dir, name, 1 + len(procs)))
-        nice = REALTIME_NICE if realtime and name not in ("plant", "recorder") else 0
-        spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env, nice)
+        spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env,
+                            _scheduling(name, realtime, sched))
         procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads)
+        stats.setdefault("scheduling", {})[name] = policy_of(procs[name].pid)
 
     def respawn(name):
         p = procs[name]
@@ -226,6 +286,8 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                "startup_s": stats.get("startup_s"), "ready_after_s": stats["ready_after_s"],
                "restarted": stats["restarted"],
                "realtime": bool(realtime), "pace": float(pace),
+               # each node's CPU policy, read back from the OS when it was spawned
+               "sched": sched if realtime else None, "scheduling": stats.get("scheduling", {}),
                # per node, from its last /diagnostics: ticks done more than one tick period
                # after their first input (late_ticks; a deadline miss when --realtime),
                # ticks skipped (dropped_ticks), worst latency; the plant's deadline_misses
@@ -362,9 +424,9 @@ def _cpu_s(pid: int) -> float | None:
 
 
 def _spawn(name, args, run_dir, echo, threads, restart=False):
-    cmd, env, nice = args
+    cmd, env, (nice, fifo) = args
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-                         start_new_session=True, preexec_fn=_preexec(nice))
+                         start_new_session=True, preexec_fn=_preexec(nice, fifo))
     log = run_dir / (f"{name}.restart.log" if restart else f"{name}.log")
     th = threading.Thread(target=_stream, args=(p, name, log, echo), daemon=True)
     th.start()
