@@ -123,12 +123,12 @@ def test_launch_equals_sim(bags):
 
 
 def test_lockstep_leaves_the_scheduling_alone(bags):
-    """Lock-step (no --realtime): ``--sched`` does not apply, every node keeps the
-    launcher's own CPU policy (launch.json ``scheduling``, read back from the OS)."""
+    """Lock-step with the default ``--sched nice``: nothing to protect (the physics waits
+    for every node), so every node keeps the launcher's CPU policy (launch.json
+    ``scheduling``, read back from the OS)."""
     s = json.loads((bags[2] / "run" / "launch.json").read_text())
-    base = f"nice {os.getpriority(os.PRIO_PROCESS, 0)}"
-    assert s["sched"] is None and len(s["scheduling"]) == 10
-    assert set(s["scheduling"].values()) == {base}, s["scheduling"]
+    assert s["sched"] == "nice" and len(s["scheduling"]) == 10
+    assert set(s["scheduling"].values()) == {f"nice {os.getpriority(os.PRIO_PROCESS, 0)}"}, s["scheduling"]
 
 
 def test_delayed_actuation_launch_equals_sim(tmp_path):
@@ -264,17 +264,13 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
     assert misses - 11 * (on_time + 1) <= lat["safe_ticks"] <= misses
     assert s["on_time_fraction"] == pytest.approx(1.0 - misses / ticks, abs=1.0 / ticks)
     assert "% of plant ticks had their command in time" in r.stderr
-    # --sched fifo (the default): every node under SCHED_FIFO at its priority, read back
-    # from the OS, or, where the OS refuses, the nice fallback and a warning that says so
-    from spacebot.runner.launch import REALTIME_FIFO_PRIORITY, REALTIME_NICE, fifo_permitted
+    # --sched nice (the default): plant and recorder at the launcher's niceness, every
+    # other node REALTIME_NICE nicer, as the OS reports it
+    from spacebot.runner.launch import REALTIME_NICE
     base = os.getpriority(os.PRIO_PROCESS, 0)
-    if fifo_permitted():
-        assert s["sched"] == "fifo"
-        want = {n: f"SCHED_FIFO {REALTIME_FIFO_PRIORITY[n]}" for n in s["scheduling"]}
-    else:
-        assert s["sched"] == "nice" and "SCHED_FIFO is not permitted" in r.stderr
-        want = {n: f"nice {base + (0 if n in ('plant', 'recorder') else REALTIME_NICE)}" for n in s["scheduling"]}
-    assert set(s["scheduling"]) == set(d) and s["scheduling"] == want
+    assert s["sched"] == "nice" and set(s["scheduling"]) == set(d)
+    assert s["scheduling"] == {n: f"nice {min(19, base + (0 if n == 'plant' else REALTIME_NICE))}"
+                               for n in s["scheduling"]}
 
 
 def test_paced_realtime_meets_deadlines_and_equals_lockstep(bags, tmp_path):

@@ -144,7 +144,11 @@ LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides): realtime
     ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),)),
     ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),)),
     # the paper's single chain: the controller waits for its own tick's mode (How time works)
-    ("lockstep_escape_0", False, 1.0, None, (("time.escape_delay_ticks", 0),)))
+    ("lockstep_escape_0", False, 1.0, None, (("time.escape_delay_ticks", 0),)),
+    # launch --sched fifo (opt in: SCHED_FIFO nodes, runner/launch.py)
+    ("lockstep_fifo", False, 1.0, None, ()),
+    ("realtime_fifo", True, 1.0, None, ()),
+    ("realtime_delay_1_fifo", True, 1.0, None, (("time.actuation_delay_ticks", 1),)))
 
 
 def bench_launch(cfg: Config, repeat: int = 3) -> dict:
@@ -157,7 +161,8 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     ``time.actuation_delay_ticks`` = 1 and 2 (two and three ticks in flight along the
     chain; the nominal loop's margin is two ticks), and with ``time.escape_delay_ticks`` = 0
     (the controller waits for its own tick's mode: observer, isolator and mode switcher
-    back on the chain, the paper's loop).
+    back on the chain, the paper's loop); last lock-step, ``--realtime`` and ``--realtime``
+    at D = 1 under ``--sched fifo`` (``*_fifo``).
 
     Each case runs ``repeat`` times, in rounds (every case once per round), so a drift of
     the machine's speed (here +-20 % from one run to the next, 2x over a day) falls on all
@@ -177,7 +182,8 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
         for _ in range(repeat):
             for label, rt, pace, dur, overrides in LAUNCH_CASES:
                 bar.set_postfix_str(label)
-                runs[label].append(_launch_figures(sc, rt, pace, dur, cfg.dir, overrides))
+                sched = "fifo" if label.endswith("_fifo") else "nice"
+                runs[label].append(_launch_figures(sc, rt, pace, dur, cfg.dir, overrides, sched=sched))
                 bar.update(1)
     out = {}
     for label, rt, *_ in LAUNCH_CASES:
@@ -204,9 +210,9 @@ def _check_repeat(repeat: int) -> None:
         raise ValueError(f"--repeat must be at least 1, got {repeat}")
 
 
-def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=()) -> dict:
-    """One ``launch`` run of bench_launch (``overrides``: as ``--set``) and its figures
-    from launch.json."""
+def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(), sched="nice") -> dict:
+    """One ``launch`` run of bench_launch (``overrides``: as ``--set``; ``sched``: as
+    ``--sched``) and its figures from launch.json."""
     import json
     import tempfile
     from pathlib import Path
@@ -214,7 +220,7 @@ def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(
     from .runner.launch import launch
     with tempfile.TemporaryDirectory() as d:
         rc = launch(sc, realtime=rt, pace=pace, duration=dur, config_dir=config_dir, run_dir=d, quiet=True,
-                    progress=False, overrides=overrides)
+                    progress=False, overrides=overrides, sched=sched)
         s = json.loads((Path(d) / "launch.json").read_text())
     dl = s["deadlines"]
     return {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],

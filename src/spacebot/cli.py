@@ -203,11 +203,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pace", type=float, default=1.0, metavar="F",
                    help="with --realtime: simulated seconds per wall second (default 1; e.g. 0.1 "
                         "exercises the deadlines on a machine too slow for 1)")
-    p.add_argument("--sched", choices=("fifo", "nice", "none"), default="fifo",
-                   help="with --realtime: the nodes' CPU scheduling. fifo (default): Linux "
-                        "SCHED_FIFO priorities, plant first, then the control chain, then fault "
-                        "detection; the recorder in the normal class (needs CAP_SYS_NICE, else "
-                        "nice). nice: every node but plant and recorder at nice +10. none: as "
+    p.add_argument("--sched", choices=("fifo", "nice", "none"), default="nice",
+                   help="the nodes' CPU scheduling. nice (default; --realtime only): every node "
+                        "but plant and recorder at nice +10. fifo (opt in, on a machine dedicated "
+                        "to the run): Linux SCHED_FIFO, the plant at 60 above the other nodes and "
+                        "the launcher at 55 (needs CAP_SYS_NICE, else nice; see README). none: as "
                         "started")
     p.add_argument("--run-dir", default=None, help="per-node logs (default runs/launch-<time>)")
     p.add_argument("--quiet", action="store_true", help="do not stream the node logs")

@@ -10,6 +10,7 @@ the rest, keeps the bag valid and exits non-zero. Ctrl-C stops everything cleanl
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -46,30 +47,45 @@ def _die_with_parent():
         pass
 
 
-# --realtime CPU scheduling (``--sched``). The physics does not wait for anyone, so the
-# plant must never be starved by the nodes it waits for.
+# CPU scheduling of the nodes (``--sched``).
 #
-# "fifo" (the default where the OS allows it): every node runs under Linux SCHED_FIFO,
-# the plant (it keeps the wall clock) above the rest, which share one priority: a node
-# then runs until its tick is done and the others run in the order their inputs came
-# in. Ranking the control chain above fault detection was measured (session 20, 12 s
-# collision handling with recording, time.actuation_delay_ticks 1): 95-99.9 % of the
-# ticks on time against 96-97 % with one priority, but observer, isolator and mode
-# switcher then dropped hundreds of ticks whenever the two cores were full (the
-# isolator's burst at the contact above all), and the collision was handled worse
-# (peak 6.6-15.5 N, one run isolated the wrong link) than with one priority (4.2-4.9 N).
-# Ranking fault detection first starved the chain. The recorder shares the priority:
-# in the normal class it lost ~500 messages a run, at it none. A node's DDS threads
-# inherit its priority; the kernel's RT throttling (sched_rt_runtime_us) keeps 5 % of
-# the CPU for everything else (the launcher). Setting SCHED_FIFO needs CAP_SYS_NICE
-# (root, or an rtprio limit in limits.conf); without it the launch says so and falls
-# back to "nice".
+# "nice" (the default; --realtime only, lock-step waits for every node, so it has nothing
+# to protect): the physics does not wait for anyone, so the plant (and the recorder,
+# which must not lose data) keep the default priority and every other node runs
+# REALTIME_NICE nicer (raising one's niceness needs no privilege). The nodes' late ticks
+# are then theirs, not a plant starved by them.
 #
-# "nice": the plant and the recorder keep the default priority and every other node
-# runs REALTIME_NICE nicer (raising one's niceness needs no privilege). "none": no change.
-REALTIME_FIFO_PRIORITY = {"plant": 60, "sensors": 55, "attitude_filter": 55, "velocity_filter": 55,
+# "fifo" (opt in, on a machine dedicated to the run): every node runs under Linux
+# SCHED_FIFO, the plant above the rest, which share one priority with the launcher: a
+# node then runs until its tick is done, the others in the order their inputs came in,
+# and nothing in the normal class preempts them. A node's DDS threads inherit its
+# priority; the kernel's RT throttling (sched_rt_runtime_us) keeps 5 % of the CPU for
+# the normal class. Needs CAP_SYS_NICE (root, or an rtprio limit in limits.conf);
+# without it the launch says so and falls back to "nice". Not the default because a
+# DDS participant left in the normal class (a user's script, a test's watcher node)
+# can be starved by priority inversion: in session 20 two nodes at FIFO whose launcher
+# had stalled in the normal class kept both cores busy (state R) for minutes, the
+# machine crawling, until killed; with the launcher at the nodes' priority it did not
+# recur, but other programs on the graph are outside the launcher's reach.
+# Measured in session 20 (12 s collision handling, interleaved runs; the launcher then
+# in the normal class):
+# - lock-step: 1.17 / 1.31 / 0.97x real time against 0.69 / 0.75 / 0.88x with "none"
+#   (a node woken by its input runs at once, on the free core, instead of after its
+#   waker's time slice);
+# - --realtime: 34 / 81 / 83 % of the ticks on time against 0.3 / 2.0 / 27 % with
+#   "nice"; at time.actuation_delay_ticks 1, 96 / 98 / 86 % against 89 / 70 / 91 %.
+#   Ranking the control chain above fault detection reached 99.3-99.9 % at D = 1, but
+#   observer, isolator and mode switcher then dropped hundreds of ticks whenever the two
+#   cores were full (the isolator's burst at the contact above all), and the collision
+#   was handled worse (peak 6.6-15.5 N, one run isolated the wrong link, against
+#   4.2-4.9 N); ranking fault detection first starved the chain. In the normal class the
+#   recorder lost 200-760 messages a run, at the shared priority none.
+#
+# "none": as started.
+FIFO_PRIORITY = {"plant": 60, "sensors": 55, "attitude_filter": 55, "velocity_filter": 55,
                           "controller": 55, "allocator": 55, "observer": 55, "isolator": 55,
                           "mode_switcher": 55, "recorder": 55}
+LAUNCHER_FIFO_PRIORITY = 55     # (--sched fifo: the launcher's own, for the run)
 REALTIME_NICE = 10
 SCHED_CHOICES = ("fifo", "nice", "none")
 
@@ -85,11 +101,11 @@ def fifo_permitted() -> bool:
 
 def _scheduling(name: str, realtime: bool, sched: str) -> tuple[int, int]:
     """(nice increment, SCHED_FIFO priority or 0) of a node's process."""
-    if not realtime or sched == "none":
-        return 0, 0
     if sched == "fifo":
-        return 0, REALTIME_FIFO_PRIORITY[name]
-    return (0 if name in ("plant", "recorder") else REALTIME_NICE), 0
+        return 0, FIFO_PRIORITY[name]
+    if sched == "nice" and realtime:
+        return (0 if name in ("plant", "recorder") else REALTIME_NICE), 0
+    return 0, 0
 
 
 def _preexec(nice: int, fifo: int = 0):
@@ -113,8 +129,32 @@ def policy_of(pid: int) -> str | None:
         return None
 
 
-def _sigterm_as_interrupt(signum, frame):
+# SIGINT and SIGTERM raise KeyboardInterrupt in the launcher, except inside
+# _uninterrupted(): an exception raised in the Python code that a C call runs (rclpy's
+# take_message builds the message objects) comes out of that call as pybind11's
+# "RuntimeError: Unable to convert call argument", and the launch then failed with a
+# traceback instead of stopping the nodes (once in session 20's make test). There the signal
+# waits until the call has returned.
+_DEFERRED = {"depth": 0, "pending": False}
+
+
+def _interrupt(signum, frame):
+    if _DEFERRED["depth"]:
+        _DEFERRED["pending"] = True
+        return
     raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _uninterrupted():
+    _DEFERRED["depth"] += 1
+    try:
+        yield
+    finally:
+        _DEFERRED["depth"] -= 1
+        if not _DEFERRED["depth"] and _DEFERRED["pending"]:
+            _DEFERRED["pending"] = False
+            raise KeyboardInterrupt
 
 
 _PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
@@ -149,10 +189,10 @@ def _stream(proc, name, log_path, echo):
 
 def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, realtime=False,
            config_dir=None, run_dir=None, quiet=False, progress=True, pace: float = 1.0,
-           overrides=(), sched: str = "fifo") -> int:
+           overrides=(), sched: str = "nice") -> int:
     """``pace`` (with ``realtime``): simulated seconds per wall second; every node's
-    deadline is one tick period of wall time at that pace. ``sched`` (with ``realtime``):
-    the nodes' CPU scheduling, "fifo", "nice" or "none" (REALTIME_FIFO_PRIORITY)."""
+    deadline is one tick period of wall time at that pace. ``sched``: the nodes' CPU
+    scheduling, "fifo", "nice" (``realtime`` only) or "none" (FIFO_PRIORITY)."""
     if sched not in SCHED_CHOICES:
         raise ValueError(f"--sched must be one of {', '.join(SCHED_CHOICES)}, got {sched!r}")
     if not (math.isfinite(pace) and pace > 0.0):
@@ -174,10 +214,14 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         cfg = cfg.materialize(run_dir / "config")
     if metrics and not record:
         record = str(run_dir / "bag")
-    if realtime and sched == "fifo" and not fifo_permitted():
+    if sched == "fifo" and not fifo_permitted():
         print("spacebot launch: warning: SCHED_FIFO is not permitted here (needs CAP_SYS_NICE or an "
               "rtprio limit); the nodes run under --sched nice instead", file=sys.stderr)
         sched = "nice"
+    own_policy = None        # (--sched fifo: the launcher's, restored at the end)
+    if sched == "fifo":
+        own_policy = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LAUNCHER_FIFO_PRIORITY))
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["PYTHONUNBUFFERED"] = "1"
@@ -185,11 +229,12 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     common = param_args(cfg) + ["-p", f"scenario:={Path(scenario).resolve()}",
                                 "-p", f"seed:={seed}", "-p", f"duration:={dur}"]
     names = [n for n in GRAPH if n != "recorder" or record]
-    signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    _DEFERRED["pending"] = False
+    signal.signal(signal.SIGTERM, _interrupt)
     # Ctrl-C stops the run even when started as a background job of a script, where the
     # shell leaves SIGINT ignored and Python then installs no handler (the nodes set
     # theirs explicitly too): such a launch ran its 20 s to the end and exited 0
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGINT, _interrupt)
     procs: dict[str, subprocess.Popen] = {}
     stats: dict = {"t_spawn": time.perf_counter(), "ready_after_s": {}, "restarted": []}
     threads = []
@@ -265,6 +310,8 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         stop_all(["recorder"])
         for th in threads:
             th.join(timeout=5)
+        if own_policy is not None:
+            os.sched_setscheduler(0, *own_policy)
     # a node must also stop cleanly: one that crashed or had to be killed on the way out
     # fails the run (a recorder that did left its bag without metadata: recovered here)
     bad_exit = {n: p.returncode for n, p in procs.items() if p.returncode not in (0, None)}
@@ -287,7 +334,7 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
                "restarted": stats["restarted"],
                "realtime": bool(realtime), "pace": float(pace),
                # each node's CPU policy, read back from the OS when it was spawned
-               "sched": sched if realtime else None, "scheduling": stats.get("scheduling", {}),
+               "sched": sched, "scheduling": stats.get("scheduling", {}),
                # per node, from its last /diagnostics: ticks done more than one tick period
                # after their first input (late_ticks; a deadline miss when --realtime),
                # ticks skipped (dropped_ticks), worst latency; the plant's deadline_misses
@@ -400,9 +447,10 @@ def _on_time(stats: dict, time_p) -> float | None:
 def _drain_subscriptions(node) -> None:
     """Take every queued message of ``node``'s subscriptions and run its callback."""
     from ..nodes.common import drain
-    for sub in list(node.subscriptions):
-        with sub.handle:
-            drain(sub)
+    with _uninterrupted():
+        for sub in list(node.subscriptions):
+            with sub.handle:
+                drain(sub)
 
 
 def param_args(cfg: Config) -> list[str]:
