@@ -155,7 +155,7 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     """``spacebot launch`` on the 12 s collision-handling scenario: lock-step real-time
     factor (simulated time / wall time of the run, start-up excluded), then ``--realtime``:
     the fraction of plant ticks whose command arrived in time, and each node's late ticks
-    (the nodes under ``--sched fifo``, launch's default); then ``--realtime --pace 0.1`` on
+    (under launch's default ``--sched nice``); then ``--realtime --pace 0.1`` on
     its first 2 s, and ``--realtime`` with ``time.actuation_delay_ticks`` = 1 (a command
     due one tick later); then lock-step again with
     ``time.actuation_delay_ticks`` = 1 and 2 (two and three ticks in flight along the

@@ -83,8 +83,8 @@ def _die_with_parent():
 #
 # "none": as started.
 FIFO_PRIORITY = {"plant": 60, "sensors": 55, "attitude_filter": 55, "velocity_filter": 55,
-                          "controller": 55, "allocator": 55, "observer": 55, "isolator": 55,
-                          "mode_switcher": 55, "recorder": 55}
+                 "controller": 55, "allocator": 55, "observer": 55, "isolator": 55,
+                 "mode_switcher": 55, "recorder": 55}
 LAUNCHER_FIFO_PRIORITY = 55     # (--sched fifo: the launcher's own, for the run)
 REALTIME_NICE = 10
 SCHED_CHOICES = ("fifo", "nice", "none")
@@ -240,30 +240,35 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     threads = []
     echo = not quiet
     spawn_args: dict[str, list] = {}
-    for name in names:
-        extra = ["-p", f"realtime:={str(bool(realtime)).lower()}", "-p", f"pace:={float(pace)}",
-                 # ready only once its outputs have matched their consumers (and the recorder)
-                 "-p", "launched:=true", "-p", f"recording:={str(bool(record)).lower()}"]
-        if name == "plant":
-            extra += ["-p", "start_delay:=-1.0"]
-        if name == "recorder":
-            meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
-                    "spacebot.seed": str(seed), "spacebot.runner": "launch",
-                    "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime)),
-                    "spacebot.pace": str(float(pace)), **parameters_metadata(cfg, scenario)}
-            meta_file = run_dir / "bag_metadata.json"
-            meta_file.write_text(json.dumps(meta))
-            extra += ["-p", f"bag:={Path(record).resolve()}", "-p", f"metadata_file:={meta_file.resolve()}"]
-        if procs:
-            # staggered: DDS participants started in the same instant can race for the
-            # same participant id / ports and then never discover each other
-            time.sleep(0.3)
-        extra += ["-p", f"stats_file:={(run_dir / 'stats' / f'{name}.json').resolve()}"]
-        node_env = dict(env, **dds_profile(run_dir, name, 1 + len(procs)))
-        spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env,
-                            _scheduling(name, realtime, sched))
-        procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads)
-        stats.setdefault("scheduling", {})[name] = policy_of(procs[name].pid)
+    try:     # (a failed spawn: the launcher's own policy back before the error goes up)
+        for name in names:
+            extra = ["-p", f"realtime:={str(bool(realtime)).lower()}", "-p", f"pace:={float(pace)}",
+                     # ready only once its outputs have matched their consumers (and the recorder)
+                     "-p", "launched:=true", "-p", f"recording:={str(bool(record)).lower()}"]
+            if name == "plant":
+                extra += ["-p", "start_delay:=-1.0"]
+            if name == "recorder":
+                meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
+                        "spacebot.seed": str(seed), "spacebot.runner": "launch",
+                        "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime)),
+                        "spacebot.pace": str(float(pace)), **parameters_metadata(cfg, scenario)}
+                meta_file = run_dir / "bag_metadata.json"
+                meta_file.write_text(json.dumps(meta))
+                extra += ["-p", f"bag:={Path(record).resolve()}", "-p", f"metadata_file:={meta_file.resolve()}"]
+            if procs:
+                # staggered: DDS participants started in the same instant can race for the
+                # same participant id / ports and then never discover each other
+                time.sleep(0.3)
+            extra += ["-p", f"stats_file:={(run_dir / 'stats' / f'{name}.json').resolve()}"]
+            node_env = dict(env, **dds_profile(run_dir, name, 1 + len(procs)))
+            spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env,
+                                _scheduling(name, realtime, sched))
+            procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads)
+            stats.setdefault("scheduling", {})[name] = policy_of(procs[name].pid)
+    except BaseException:
+        if own_policy is not None:
+            os.sched_setscheduler(0, *own_policy)
+        raise
 
     def respawn(name):
         p = procs[name]
