@@ -90,15 +90,6 @@ REALTIME_NICE = 10
 SCHED_CHOICES = ("fifo", "nice", "none")
 
 
-def fifo_permitted() -> bool:
-    """Whether this process may put a child under SCHED_FIFO (probed on a short-lived child,
-    so the launcher's own policy stays as it is)."""
-    if not hasattr(os, "SCHED_FIFO"):
-        return False
-    probe = ("import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))")
-    return subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
-
-
 def _scheduling(name: str, realtime: bool, sched: str) -> tuple[int, int]:
     """(nice increment, SCHED_FIFO priority or 0) of a node's process."""
     if sched == "fifo":
@@ -192,9 +183,32 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
            overrides=(), sched: str = "nice") -> int:
     """``pace`` (with ``realtime``): simulated seconds per wall second; every node's
     deadline is one tick period of wall time at that pace. ``sched``: the nodes' CPU
-    scheduling, "fifo", "nice" (``realtime`` only) or "none" (FIFO_PRIORITY)."""
+    scheduling, "fifo", "nice" (``realtime`` only) or "none" (FIFO_PRIORITY). Under
+    "fifo" the launcher itself runs at LAUNCHER_FIFO_PRIORITY until it returns (its
+    nodes and threads inherit it); where the OS refuses that, the launch says so and
+    runs under "nice"."""
     if sched not in SCHED_CHOICES:
         raise ValueError(f"--sched must be one of {', '.join(SCHED_CHOICES)}, got {sched!r}")
+    own_policy = None        # (--sched fifo: the launcher's, restored at the end)
+    if sched == "fifo":
+        try:
+            own_policy = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LAUNCHER_FIFO_PRIORITY))
+        except (AttributeError, PermissionError):      # (no SCHED_FIFO here / no CAP_SYS_NICE)
+            own_policy = None
+            print("spacebot launch: warning: SCHED_FIFO is not permitted here (needs CAP_SYS_NICE or an "
+                  "rtprio limit); the nodes run under --sched nice instead", file=sys.stderr)
+            sched = "nice"
+    try:
+        return _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run_dir, quiet,
+                       progress, pace, overrides, sched)
+    finally:
+        if own_policy is not None:
+            os.sched_setscheduler(0, *own_policy)
+
+
+def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run_dir, quiet, progress,
+            pace, overrides, sched) -> int:
     if not (math.isfinite(pace) and pace > 0.0):
         raise ValueError(f"--pace must be a positive number, got {pace}")
     if pace != 1.0 and not realtime:
@@ -214,14 +228,6 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         cfg = cfg.materialize(run_dir / "config")
     if metrics and not record:
         record = str(run_dir / "bag")
-    if sched == "fifo" and not fifo_permitted():
-        print("spacebot launch: warning: SCHED_FIFO is not permitted here (needs CAP_SYS_NICE or an "
-              "rtprio limit); the nodes run under --sched nice instead", file=sys.stderr)
-        sched = "nice"
-    own_policy = None        # (--sched fifo: the launcher's, restored at the end)
-    if sched == "fifo":
-        own_policy = (os.sched_getscheduler(0), os.sched_getparam(0))
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LAUNCHER_FIFO_PRIORITY))
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["PYTHONUNBUFFERED"] = "1"
@@ -240,35 +246,30 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     threads = []
     echo = not quiet
     spawn_args: dict[str, list] = {}
-    try:     # (a failed spawn: the launcher's own policy back before the error goes up)
-        for name in names:
-            extra = ["-p", f"realtime:={str(bool(realtime)).lower()}", "-p", f"pace:={float(pace)}",
-                     # ready only once its outputs have matched their consumers (and the recorder)
-                     "-p", "launched:=true", "-p", f"recording:={str(bool(record)).lower()}"]
-            if name == "plant":
-                extra += ["-p", "start_delay:=-1.0"]
-            if name == "recorder":
-                meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
-                        "spacebot.seed": str(seed), "spacebot.runner": "launch",
-                        "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime)),
-                        "spacebot.pace": str(float(pace)), **parameters_metadata(cfg, scenario)}
-                meta_file = run_dir / "bag_metadata.json"
-                meta_file.write_text(json.dumps(meta))
-                extra += ["-p", f"bag:={Path(record).resolve()}", "-p", f"metadata_file:={meta_file.resolve()}"]
-            if procs:
-                # staggered: DDS participants started in the same instant can race for the
-                # same participant id / ports and then never discover each other
-                time.sleep(0.3)
-            extra += ["-p", f"stats_file:={(run_dir / 'stats' / f'{name}.json').resolve()}"]
-            node_env = dict(env, **dds_profile(run_dir, name, 1 + len(procs)))
-            spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env,
-                                _scheduling(name, realtime, sched))
-            procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads)
-            stats.setdefault("scheduling", {})[name] = policy_of(procs[name].pid)
-    except BaseException:
-        if own_policy is not None:
-            os.sched_setscheduler(0, *own_policy)
-        raise
+    for name in names:
+        extra = ["-p", f"realtime:={str(bool(realtime)).lower()}", "-p", f"pace:={float(pace)}",
+                 # ready only once its outputs have matched their consumers (and the recorder)
+                 "-p", "launched:=true", "-p", f"recording:={str(bool(record)).lower()}"]
+        if name == "plant":
+            extra += ["-p", "start_delay:=-1.0"]
+        if name == "recorder":
+            meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
+                    "spacebot.seed": str(seed), "spacebot.runner": "launch",
+                    "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime)),
+                    "spacebot.pace": str(float(pace)), **parameters_metadata(cfg, scenario)}
+            meta_file = run_dir / "bag_metadata.json"
+            meta_file.write_text(json.dumps(meta))
+            extra += ["-p", f"bag:={Path(record).resolve()}", "-p", f"metadata_file:={meta_file.resolve()}"]
+        if procs:
+            # staggered: DDS participants started in the same instant can race for the
+            # same participant id / ports and then never discover each other
+            time.sleep(0.3)
+        extra += ["-p", f"stats_file:={(run_dir / 'stats' / f'{name}.json').resolve()}"]
+        node_env = dict(env, **dds_profile(run_dir, name, 1 + len(procs)))
+        spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env,
+                            _scheduling(name, realtime, sched))
+        procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads)
+        stats.setdefault("scheduling", {})[name] = policy_of(procs[name].pid)
 
     def respawn(name):
         p = procs[name]
@@ -315,8 +316,6 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
         stop_all(["recorder"])
         for th in threads:
             th.join(timeout=5)
-        if own_policy is not None:
-            os.sched_setscheduler(0, *own_policy)
     # a node must also stop cleanly: one that crashed or had to be killed on the way out
     # fails the run (a recorder that did left its bag without metadata: recovered here)
     bad_exit = {n: p.returncode for n, p in procs.items() if p.returncode not in (0, None)}
