@@ -273,6 +273,30 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
                                for n in s["scheduling"]}
 
 
+@pytest.mark.skipif(not Path("/usr/bin/setpriv").exists(), reason="needs util-linux setpriv")
+def test_sched_fifo_without_the_privilege_falls_back_to_nice(tmp_path):
+    """``--sched fifo`` where the OS refuses SCHED_FIFO (started without CAP_SYS_NICE, and
+    root's rtprio limit is 0): one warning line, and the nodes run under ``nice`` (plant
+    at the launcher's niceness, the others REALTIME_NICE nicer), as launch.json reports;
+    no process of the run is in the RT class."""
+    from spacebot.runner.launch import REALTIME_NICE
+    unprivileged = ["/usr/bin/setpriv", "--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice"]
+    probe = subprocess.run(unprivileged + [sys.executable, "-c", "import os; os.sched_setscheduler("
+                                           "0, os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
+    if probe.returncode == 0:
+        pytest.skip("SCHED_FIFO is permitted without CAP_SYS_NICE here (an rtprio limit): nothing to fall back from")
+    r = subprocess.run(unprivileged + [SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "0.5", "--realtime",
+                                       "--sched", "fifo", "--run-dir", str(tmp_path / "run"), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert sum("SCHED_FIFO is not permitted" in ln for ln in r.stderr.splitlines()) == 1
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    assert s["sched"] == "nice"
+    assert s["scheduling"] == {n: f"nice {min(19, base + (0 if n == 'plant' else REALTIME_NICE))}"
+                               for n in s["scheduling"]}
+
+
 def test_paced_realtime_meets_deadlines_and_equals_lockstep(bags, tmp_path):
     """``launch --realtime --pace 0.05`` (1 s simulated in 20 s of wall clock, a 100 ms
     deadline per tick, which this machine can keep): at least 90 % of the plant's ticks
