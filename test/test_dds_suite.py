@@ -131,6 +131,27 @@ def test_lockstep_leaves_the_scheduling_alone(bags):
     assert set(s["scheduling"].values()) == {f"nice {os.getpriority(os.PRIO_PROCESS, 0)}"}, s["scheduling"]
 
 
+def test_sched_batch_lockstep_equals_sim(bags, tmp_path):
+    """``--sched batch``: every node but the plant under SCHED_BATCH (the plant in the
+    normal policy), as the OS reports it, and the run is still the lock-step run: over
+    its 0.5 s every message of every topic equals the ``sim`` bag's, bit for bit."""
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "0.5", "--sched", "batch",
+                        "--record", str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    assert s["sched"] == "batch" and len(s["scheduling"]) == 10
+    assert s["scheduling"] == {n: f"nice {base}" if n == "plant" else f"SCHED_BATCH, nice {base}"
+                               for n in s["scheduling"]}
+    _, sim, _ = bags
+    topics = sorted(set(topic_counts(sim)))
+    A = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(tmp_path / "bag", topics)}
+    B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics) if t <= 500_000_000}
+    assert A.keys() == B.keys() and len(A) > 100 * len(topics) // 2
+    assert all(np.array_equal(A[k], B[k], equal_nan=True) for k in A), [k for k in A if A[k] != B[k]][:3]
+
+
 def test_delayed_actuation_launch_equals_sim(tmp_path):
     """``--set time.actuation_delay_ticks=1`` on both commands: the plant steps on the
     command of the tick before (its applied arm torque over [t_k, t_k+1] is the command of

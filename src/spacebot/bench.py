@@ -134,21 +134,24 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     return {"simulated_s": sc.duration, **med, "runs": [r["real_time_factor"] for r in runs]}
 
 
-LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides): realtime_pace_0.1 is
-    # paced at a tenth of the wall clock, the fastest pace this 2-core machine keeps (its first 2 s)
-    ("lockstep", False, 1.0, None, ()),
-    ("realtime", True, 1.0, None, ()),
-    ("realtime_pace_0.1", True, 0.1, 2.0, ()),
+LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides, --sched):
+    # realtime_pace_0.1 is paced at a tenth of the wall clock, the fastest pace this 2-core
+    # machine keeps (its first 2 s)
+    ("lockstep", False, 1.0, None, (), "nice"),
+    ("realtime", True, 1.0, None, (), "nice"),
+    ("realtime_pace_0.1", True, 0.1, 2.0, (), "nice"),
     # a two-tick budget: the command of t_k applied from t_k+1 (the loop tolerates it)
-    ("realtime_delay_1", True, 1.0, None, (("time.actuation_delay_ticks", 1),)),
-    ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),)),
-    ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),)),
+    ("realtime_delay_1", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice"),
+    ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice"),
+    ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),), "nice"),
     # the paper's single chain: the controller waits for its own tick's mode (How time works)
-    ("lockstep_escape_0", False, 1.0, None, (("time.escape_delay_ticks", 0),)),
-    # launch --sched fifo (opt in: SCHED_FIFO nodes, runner/launch.py)
-    ("lockstep_fifo", False, 1.0, None, ()),
-    ("realtime_fifo", True, 1.0, None, ()),
-    ("realtime_delay_1_fifo", True, 1.0, None, (("time.actuation_delay_ticks", 1),)))
+    ("lockstep_escape_0", False, 1.0, None, (("time.escape_delay_ticks", 0),), "nice"),
+    # the other --sched choices (runner/launch.py): batch (no wake-up preemption, no
+    # privilege needed) and fifo (opt in: SCHED_FIFO nodes)
+    ("lockstep_batch", False, 1.0, None, (), "batch"),
+    ("lockstep_fifo", False, 1.0, None, (), "fifo"),
+    ("realtime_fifo", True, 1.0, None, (), "fifo"),
+    ("realtime_delay_1_fifo", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "fifo"))
 
 
 def bench_launch(cfg: Config, repeat: int = 3) -> dict:
@@ -161,8 +164,9 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     ``time.actuation_delay_ticks`` = 1 and 2 (two and three ticks in flight along the
     chain; the nominal loop's margin is two ticks), and with ``time.escape_delay_ticks`` = 0
     (the controller waits for its own tick's mode: observer, isolator and mode switcher
-    back on the chain, the paper's loop); last lock-step, ``--realtime`` and ``--realtime``
-    at D = 1 under ``--sched fifo`` (``*_fifo``).
+    back on the chain, the paper's loop); last lock-step under ``--sched batch``
+    (``lockstep_batch``), and lock-step, ``--realtime`` and ``--realtime`` at
+    D = 1 under ``--sched fifo`` (``*_fifo``).
 
     Each case runs ``repeat`` times, in rounds (every case once per round), so a drift of
     the machine's speed (here +-20 % from one run to the next, 2x over a day) falls on all
@@ -180,9 +184,8 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     with tqdm(total=repeat * len(LAUNCH_CASES), desc="bench launch", unit="run", leave=False,
               disable=not sys.stderr.isatty()) as bar:
         for _ in range(repeat):
-            for label, rt, pace, dur, overrides in LAUNCH_CASES:
+            for label, rt, pace, dur, overrides, sched in LAUNCH_CASES:
                 bar.set_postfix_str(label)
-                sched = "fifo" if label.endswith("_fifo") else "nice"
                 runs[label].append(_launch_figures(sc, rt, pace, dur, cfg.dir, overrides, sched=sched))
                 bar.update(1)
     out = {}

@@ -203,9 +203,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pace", type=float, default=1.0, metavar="F",
                    help="with --realtime: simulated seconds per wall second (default 1; e.g. 0.1 "
                         "exercises the deadlines on a machine too slow for 1)")
-    p.add_argument("--sched", choices=("fifo", "nice", "none"), default="nice",
+    p.add_argument("--sched", choices=("fifo", "batch", "nice", "none"), default="nice",
                    help="the nodes' CPU scheduling. nice (default; --realtime only): every node "
-                        "but plant and recorder at nice +10. fifo (opt in, on a machine dedicated "
+                        "but plant and recorder at nice +10. batch: every node but the plant "
+                        "under Linux SCHED_BATCH (not preempted by the nodes it wakes; no "
+                        "privilege needed), plus nice with --realtime. fifo (opt in, on a machine dedicated "
                         "to the run): Linux SCHED_FIFO, the plant at 60 above the other nodes and "
                         "the launcher at 55 (needs CAP_SYS_NICE, else nice; see README). none: as "
                         "started")

@@ -81,31 +81,50 @@ def _die_with_parent():
 #   4.2-4.9 N); ranking fault detection first starved the chain. In the normal class the
 #   recorder lost 200-760 messages a run, at the shared priority none.
 #
+# "batch" (no privilege needed): every node but the plant runs under Linux SCHED_BATCH,
+# the normal time-sharing class without wake-up preemption: a node woken by a message
+# waits until the running one blocks or its time slice ends, instead of preempting it
+# in the middle of its publishing (a publish wakes a DDS thread in each subscriber's
+# process; in a lock-step launch 20 % of the sensors node's wall time was spent in
+# Fast DDS's semaphore post, preempted by the readers it woke). The plant keeps the
+# normal policy (its wall-clock timer under --realtime preempts as before); under
+# --realtime the nice scheme applies on top. Session 21 (12 s collision handling,
+# interleaved runs): involuntary context switches of the nodes 59 % fewer (9.0k against
+# 3.7k in 5 s of lock-step); lock-step real-time factor +5 % on the mean of 14 pairs,
+# batch ahead in 10 (-13 % to +37 %: the machine's drift is larger than the effect; in
+# a fast phase, reference_us 26-30, 0.74 / 0.57 / 0.68x against 0.54 / 0.65 / 0.61x);
+# --realtime at D = 1 no better than "nice" (6 / 60 / 6 % against 29 / 7 / 37 %).
+# Small, but it costs nothing: opt in.
+#
 # "none": as started.
 FIFO_PRIORITY = {"plant": 60, "sensors": 55, "attitude_filter": 55, "velocity_filter": 55,
                  "controller": 55, "allocator": 55, "observer": 55, "isolator": 55,
                  "mode_switcher": 55, "recorder": 55}
 LAUNCHER_FIFO_PRIORITY = 55     # (--sched fifo: the launcher's own, for the run)
 REALTIME_NICE = 10
-SCHED_CHOICES = ("fifo", "nice", "none")
+SCHED_CHOICES = ("fifo", "batch", "nice", "none")
+BATCH_NORMAL = ("plant",)       # (--sched batch: the nodes left in the normal policy)
 
 
-def _scheduling(name: str, realtime: bool, sched: str) -> tuple[int, int]:
-    """(nice increment, SCHED_FIFO priority or 0) of a node's process."""
+def _scheduling(name: str, realtime: bool, sched: str) -> tuple[int, int, int]:
+    """(nice increment, os.SCHED_* policy or -1 to keep the launcher's, priority) of a
+    node's process."""
     if sched == "fifo":
-        return 0, FIFO_PRIORITY[name]
-    if sched == "nice" and realtime:
-        return (0 if name in ("plant", "recorder") else REALTIME_NICE), 0
-    return 0, 0
+        return 0, os.SCHED_FIFO, FIFO_PRIORITY[name]
+    protected = name in ("plant", "recorder")     # (the nice scheme, --realtime only)
+    nice = REALTIME_NICE if realtime and sched in ("nice", "batch") and not protected else 0
+    if sched == "batch":
+        return nice, (os.SCHED_OTHER if name in BATCH_NORMAL else os.SCHED_BATCH), 0
+    return nice, -1, 0
 
 
-def _preexec(nice: int, fifo: int = 0):
+def _preexec(nice: int, policy: int = -1, priority: int = 0):
     def f():
         _die_with_parent()
+        if policy >= 0:
+            os.sched_setscheduler(0, policy, os.sched_param(priority))
         if nice:
             os.nice(nice)
-        if fifo:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo))
     return f
 
 
@@ -115,7 +134,8 @@ def policy_of(pid: int) -> str | None:
         pol = os.sched_getscheduler(pid)
         if pol == os.SCHED_FIFO:
             return f"SCHED_FIFO {os.sched_getparam(pid).sched_priority}"
-        return f"nice {os.getpriority(os.PRIO_PROCESS, pid)}"
+        batch = "SCHED_BATCH, " if pol == os.SCHED_BATCH else ""
+        return f"{batch}nice {os.getpriority(os.PRIO_PROCESS, pid)}"
     except OSError:
         return None
 
@@ -183,10 +203,10 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
            overrides=(), sched: str = "nice") -> int:
     """``pace`` (with ``realtime``): simulated seconds per wall second; every node's
     deadline is one tick period of wall time at that pace. ``sched``: the nodes' CPU
-    scheduling, "fifo", "nice" (``realtime`` only) or "none" (FIFO_PRIORITY). Under
-    "fifo" the launcher itself runs at LAUNCHER_FIFO_PRIORITY until it returns (its
-    nodes and threads inherit it); where the OS refuses that, the launch says so and
-    runs under "nice"."""
+    scheduling, "fifo", "batch", "nice" (``realtime`` only) or "none" (FIFO_PRIORITY,
+    BATCH_NORMAL). Under "fifo" the launcher itself runs at LAUNCHER_FIFO_PRIORITY until
+    it returns (its nodes and threads inherit it); where the OS refuses that, the launch
+    says so and runs under "nice"."""
     if sched not in SCHED_CHOICES:
         raise ValueError(f"--sched must be one of {', '.join(SCHED_CHOICES)}, got {sched!r}")
     own_policy = None        # (--sched fifo: the launcher's, restored at the end)
@@ -476,9 +496,9 @@ def _cpu_s(pid: int) -> float | None:
 
 
 def _spawn(name, args, run_dir, echo, threads, restart=False):
-    cmd, env, (nice, fifo) = args
+    cmd, env, policy = args
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-                         start_new_session=True, preexec_fn=_preexec(nice, fifo))
+                         start_new_session=True, preexec_fn=_preexec(*policy))
     log = run_dir / (f"{name}.restart.log" if restart else f"{name}.log")
     th = threading.Thread(target=_stream, args=(p, name, log, echo), daemon=True)
     th.start()
