@@ -64,6 +64,10 @@ def test_same_topics_and_counts(bags):
     own = json.loads((d / "run" / "launch.json").read_text())["messages"]
     assert own["missing_stats"] == [] and own["lost"] == {}, own
     assert own["published"] == a
+    # and no node's tick made cyclic garbage enough for a full collection (a 20-50 ms
+    # pause of the garbage collector, walking each node's ~100k objects)
+    gc = json.loads((d / "run" / "launch.json").read_text())["gc"]
+    assert len(gc) == 10 and all(g["collections"][2] == 0 for g in gc.values()), gc
     assert a.pop("/diagnostics") >= 10                    # every node's first-tick report
     assert a == b
     assert a["/observer/residual"] == 361 and a["/sensors/star_tracker"] == 6   # t = 0, 1/3, ..., 5/3 s

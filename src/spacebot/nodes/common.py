@@ -1,6 +1,7 @@
 """Shared pieces of the thin nodes: QoS, parameters -> Config, diagnostics, main()."""
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -115,6 +116,34 @@ class TickCpu:
                 "process": (self._last[1] - self._first[1]) * per}
 
 
+class GcPauses:
+    """Python's cyclic garbage collector, as a node's tick sees it: collections per
+    generation, and the wall time of each (``gc.callbacks``): a full (generation 2)
+    collection walks every tracked object, 48 ms for the ~100k objects a node holds
+    after start-up on this machine (slow phase), ten 5 ms ticks. Written to the stats
+    file (``gc``)."""
+
+    def __init__(self):
+        self.count = [0, 0, 0]
+        self.total_ms = [0.0, 0.0, 0.0]
+        self.max_ms = [0.0, 0.0, 0.0]
+        self._t0 = 0.0
+
+    def __call__(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._t0 = time.perf_counter()
+            return
+        g = info["generation"]
+        ms = (time.perf_counter() - self._t0) * 1e3
+        self.count[g] += 1
+        self.total_ms[g] += ms
+        self.max_ms[g] = max(self.max_ms[g], ms)
+
+    def summary(self) -> dict:
+        return {"collections": list(self.count), "total_ms": [round(x, 3) for x in self.total_ms],
+                "max_ms": [round(x, 3) for x in self.max_ms]}
+
+
 class SpacebotNode(Node):
     """Node base: parameters from --params-file (config/*.yaml), a Config built from
     them, and a /diagnostics publisher."""
@@ -137,6 +166,7 @@ class SpacebotNode(Node):
                          [Parameter("start_type_description_service", value=False)])
         self.stop_requested = lambda: False      # (run() sets it: SIGINT / SIGTERM)
         self.cpu = TickCpu()                     # CPU per tick (run() times the core)
+        self.gc = GcPauses()                     # garbage-collector pauses (run() hooks it in)
         # spin_loop: 0 wakes on every arrival; > 0 sleeps this long [s] and then serves
         # everything ready at once (the recorder: ~20 messages per wake instead of one)
         self.poll_period = 0.0
@@ -213,7 +243,8 @@ class SpacebotNode(Node):
         path = self.param("stats_file", "")
         if path:
             stats = {"node": self.get_name(), "published": self.published, "resent": self.resent,
-                     "cpu_ms_per_tick": self.cpu.per_tick_ms(), **self.extra_stats()}
+                     "cpu_ms_per_tick": self.cpu.per_tick_ms(), "gc": self.gc.summary(),
+                     **self.extra_stats()}
             Path(path).parent.mkdir(parents=True, exist_ok=True)
             Path(path).write_text(json.dumps(stats, indent=1) + "\n")
 
@@ -413,6 +444,7 @@ def run(node_cls, args=None) -> int:
         node = node_cls()
         node.stop_requested = stop.is_set
         node.time_core()
+        gc.callbacks.append(node.gc)
         # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
         # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
         spin = node.spin_loop
@@ -440,6 +472,8 @@ def run(node_cls, args=None) -> int:
         rc = 1
     finally:
         if node is not None:
+            if node.gc in gc.callbacks:
+                gc.callbacks.remove(node.gc)
             try:
                 node.write_stats()       # (the loop has ended: the counts are final)
             except OSError as exc:

@@ -379,6 +379,9 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
                # core, tick, main_thread, process), from its stats file; and the run's wall
                # time per tick: in lock-step about the sum of the chain's main_thread
                "cpu_ms_per_tick": _cpu_per_tick(run_dir / "stats"),
+               # Python's cyclic garbage collector in each node over its run
+               # (nodes.common.GcPauses): collections per generation, their pauses [ms]
+               "gc": {st["node"]: st["gc"] for st in _node_stats(run_dir / "stats") if "gc" in st},
                "wall_ms_per_tick": (1e3 * run_wall / (stats["sim_s"] * time_p.control_rate))
                if run_wall > 0 and stats.get("sim_s") else None}
     if record:
