@@ -90,11 +90,13 @@ def _die_with_parent():
 # normal policy (its wall-clock timer under --realtime preempts as before); under
 # --realtime the nice scheme applies on top. Session 21 (12 s collision handling,
 # interleaved runs): involuntary context switches of the nodes 59 % fewer (9.0k against
-# 3.7k in 5 s of lock-step); lock-step real-time factor +5 % on the mean of 14 pairs,
-# batch ahead in 10 (-13 % to +37 %: the machine's drift is larger than the effect; in
-# a fast phase, reference_us 26-30, 0.74 / 0.57 / 0.68x against 0.54 / 0.65 / 0.61x);
-# --realtime at D = 1 no better than "nice" (6 / 60 / 6 % against 29 / 7 / 37 %).
-# Small, but it costs nothing: opt in.
+# 3.7k in 5 s of lock-step); lock-step real-time factor +6 % on the mean of 17 pairs,
+# batch ahead in 13 (-13 % to +37 %: the machine's drift is larger than the effect; in
+# a fast phase, reference_us 26-30, 0.74 / 0.57 / 0.68x against 0.54 / 0.65 / 0.61x; in
+# a slow one 0.41 / 0.44 / 0.46x against 0.37 / 0.41 / 0.42x); --realtime at D = 1 no
+# better than "nice" (6 / 60 / 6 % against 29 / 7 / 37 %). A longer time slice for the
+# batch nodes (20 ms instead of 1.4, sched_setattr) did not add to it (0.42 / 0.39 /
+# 0.49x). Small, but it costs nothing: opt in.
 #
 # "none": as started.
 FIFO_PRIORITY = {"plant": 60, "sensors": 55, "attitude_filter": 55, "velocity_filter": 55,
