@@ -207,10 +207,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the nodes' CPU scheduling. nice (default; --realtime only): every node "
                         "but plant and recorder at nice +10. batch: every node but the plant "
                         "under Linux SCHED_BATCH (not preempted by the nodes it wakes; no "
-                        "privilege needed), plus nice with --realtime. fifo (opt in, on a machine dedicated "
-                        "to the run): Linux SCHED_FIFO, the plant at 60 above the other nodes and "
-                        "the launcher at 55 (needs CAP_SYS_NICE, else nice; see README). none: as "
-                        "started")
+                        "privilege needed), plus nice with --realtime. fifo (opt in, on a "
+                        "machine dedicated to the run): Linux SCHED_FIFO, the plant at 60 above "
+                        "the other nodes and the launcher at 55 (needs CAP_SYS_NICE, else nice; "
+                        "see README). none: as started")
     p.add_argument("--run-dir", default=None, help="per-node logs (default runs/launch-<time>)")
     p.add_argument("--quiet", action="store_true", help="do not stream the node logs")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP + " (the nodes get a "
