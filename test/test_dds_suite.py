@@ -289,13 +289,17 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
     assert misses - 11 * (on_time + 1) <= lat["safe_ticks"] <= misses
     assert s["on_time_fraction"] == pytest.approx(1.0 - misses / ticks, abs=1.0 / ticks)
     assert "% of plant ticks had their command in time" in r.stderr
-    # --sched nice (the default): plant and recorder at the launcher's niceness, every
-    # other node REALTIME_NICE nicer, as the OS reports it
+    # --sched nice (the default), as the OS reports it
+    assert s["sched"] == "nice" and set(s["scheduling"]) == set(d)
+    assert s["scheduling"] == _realtime_nice_scheme(s["scheduling"])
+
+
+def _realtime_nice_scheme(names) -> dict:
+    """launch.json ``scheduling`` of a --realtime launch under ``nice`` without a recorder:
+    the plant at the launcher's niceness, every other node REALTIME_NICE nicer."""
     from spacebot.runner.launch import REALTIME_NICE
     base = os.getpriority(os.PRIO_PROCESS, 0)
-    assert s["sched"] == "nice" and set(s["scheduling"]) == set(d)
-    assert s["scheduling"] == {n: f"nice {min(19, base + (0 if n == 'plant' else REALTIME_NICE))}"
-                               for n in s["scheduling"]}
+    return {n: f"nice {min(19, base + (0 if n == 'plant' else REALTIME_NICE))}" for n in names}
 
 
 @pytest.mark.skipif(not Path("/usr/bin/setpriv").exists(), reason="needs util-linux setpriv")
@@ -304,7 +308,6 @@ def test_sched_fifo_without_the_privilege_falls_back_to_nice(tmp_path):
     root's rtprio limit is 0): one warning line, and the nodes run under ``nice`` (plant
     at the launcher's niceness, the others REALTIME_NICE nicer), as launch.json reports;
     no process of the run is in the RT class."""
-    from spacebot.runner.launch import REALTIME_NICE
     unprivileged = ["/usr/bin/setpriv", "--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice"]
     probe = subprocess.run(unprivileged + [sys.executable, "-c", "import os; os.sched_setscheduler("
                                            "0, os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
@@ -316,10 +319,8 @@ def test_sched_fifo_without_the_privilege_falls_back_to_nice(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert sum("SCHED_FIFO is not permitted" in ln for ln in r.stderr.splitlines()) == 1
     s = json.loads((tmp_path / "run" / "launch.json").read_text())
-    base = os.getpriority(os.PRIO_PROCESS, 0)
     assert s["sched"] == "nice"
-    assert s["scheduling"] == {n: f"nice {min(19, base + (0 if n == 'plant' else REALTIME_NICE))}"
-                               for n in s["scheduling"]}
+    assert s["scheduling"] == _realtime_nice_scheme(s["scheduling"])
 
 
 def test_paced_realtime_meets_deadlines_and_equals_lockstep(bags, tmp_path):

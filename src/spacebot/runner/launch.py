@@ -350,6 +350,7 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
         _recover_bag(Path(record))
     wall = time.perf_counter() - wall0
     run_wall = stats.get("t_end", 0.0) - stats.get("t_start", 0.0)
+    node_stats = _node_stats(run_dir / "stats")      # (every node's, written at its exit)
     summary = {"wall_time_s": wall, "exit": rc, "sim_time_s": stats.get("sim_s"),
                "run_wall_time_s": run_wall if run_wall > 0 else None,
                "real_time_factor": (stats["sim_s"] / run_wall) if run_wall > 0 and stats.get("sim_s") else None,
@@ -380,14 +381,14 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
                # where each node's CPU goes per tick it served [ms] (nodes.common.TickCpu:
                # core, tick, main_thread, process), from its stats file; and the run's wall
                # time per tick: in lock-step about the sum of the chain's main_thread
-               "cpu_ms_per_tick": _cpu_per_tick(run_dir / "stats"),
+               "cpu_ms_per_tick": _cpu_per_tick(node_stats),
                # Python's cyclic garbage collector in each node over its run
                # (nodes.common.GcPauses): collections per generation, their pauses [ms]
-               "gc": {st["node"]: st["gc"] for st in _node_stats(run_dir / "stats") if "gc" in st},
+               "gc": {st["node"]: st["gc"] for st in node_stats if "gc" in st},
                "wall_ms_per_tick": (1e3 * run_wall / (stats["sim_s"] * time_p.control_rate))
                if run_wall > 0 and stats.get("sim_s") else None}
     if record:
-        summary["messages"] = _message_counts(run_dir / "stats", names)
+        summary["messages"] = _message_counts(node_stats, names)
         lost = summary["messages"]["lost"]
         if lost:
             print("spacebot launch: " + ("" if realtime else "warning: ") + "published but not in the bag: "
@@ -410,8 +411,8 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
     return rc
 
 
-def _message_counts(stats_dir: Path, names: list[str]) -> dict:
-    """Every node's own publish counts (its stats file, written at exit) summed per
+def _message_counts(node_stats: list[dict], names: list[str]) -> dict:
+    """Every node's own publish counts (``node_stats``: _node_stats) summed per
     recorded topic, against what the recorder wrote. ``lost``: per topic, published
     minus recorded where they differ (in lock-step: none); ``missing_stats``: nodes of
     ``names`` that left no stats file (killed): their topics (and /diagnostics, which
@@ -419,7 +420,7 @@ def _message_counts(stats_dir: Path, names: list[str]) -> dict:
     from ..topics import TOPICS
     published = {t.name: 0 for t in TOPICS}
     recorded, seen = None, set()
-    for st in _node_stats(stats_dir):
+    for st in node_stats:
         seen.add(st["node"])
         for topic, n in st["published"].items():
             if topic in published:
@@ -438,11 +439,11 @@ def _node_stats(stats_dir: Path) -> list[dict]:
     return [json.loads(f.read_text()) for f in sorted(stats_dir.glob("*.json"))] if stats_dir.exists() else []
 
 
-def _cpu_per_tick(stats_dir: Path) -> dict:
-    """Each node's ``cpu_ms_per_tick`` (its stats file, written at exit; nodes that served
-    no tick, the recorder, and killed nodes have none)."""
+def _cpu_per_tick(node_stats: list[dict]) -> dict:
+    """Each node's ``cpu_ms_per_tick`` (``node_stats``: _node_stats; nodes that served no
+    tick, the recorder, and killed nodes have none)."""
     out = {}
-    for st in _node_stats(stats_dir):
+    for st in node_stats:
         if st.get("cpu_ms_per_tick"):
             out[st["node"]] = {k: (round(v, 4) if isinstance(v, float) else v)
                                for k, v in st["cpu_ms_per_tick"].items()}
