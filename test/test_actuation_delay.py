@@ -86,24 +86,30 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
     import yaml
     cfg = Config(REPO / "config")
     runs = []                                 # (realtime, pace, duration, overrides)
-    factors = iter([0.5, 0.1, 1.0, 0.95, 0.9, 0.8, 0.4, 0.8, 1.2, 0.5, 0.97,  # round 1: lockstep,
-                    0.3, 0.2, 0.9, 0.99, 1.1, 0.7, 0.6, 0.7, 1.3, 0.6, 0.98])  # realtime, pace 0.1,
-    # realtime D=1, D=1, D=2, E=0, then lockstep under --sched batch, lockstep, realtime
-    # and realtime D=1 under --sched fifo; round 2
+    factors = iter([0.5, 0.1, 1.0, 0.95, 0.9, 0.8, 0.4, 0.8, 1.2, 0.5, 0.97, 1.1, 0.8, 0.99,  # round 1:
+                    0.3, 0.2, 0.9, 0.99, 1.1, 0.7, 0.6, 0.7, 1.3, 0.6, 0.98, 1.0, 0.7, 0.995])  # lockstep,
+    # realtime, pace 0.1, realtime D=1, D=1, D=2, E=0, then lockstep under --sched batch,
+    # lockstep, realtime and realtime D=1 under --sched fifo, then lockstep, realtime and
+    # realtime D=1 under --compose; round 2
 
-    def fake(sc, rt, pace, dur, config_dir, overrides, sched):
-        runs.append((rt, pace, dur, overrides, config_dir, sched))
+    def fake(sc, rt, pace, dur, config_dir, overrides, sched, compose):
+        runs.append((rt, pace, dur, overrides, config_dir, sched, compose))
         f = next(factors)
         return {"exit": 0, "real_time_factor": None if rt else f, "on_time_fraction": f if rt else None}
     monkeypatch.setattr(bench, "_launch_figures", fake)
     out = bench.bench_launch(cfg, repeat=2)
     assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "realtime_delay_1", "lockstep_delay_1",
                          "lockstep_delay_2", "lockstep_escape_0", "lockstep_batch", "lockstep_fifo",
-                         "realtime_fifo", "realtime_delay_1_fifo"]
+                         "realtime_fifo", "realtime_delay_1_fifo", "lockstep_composed", "realtime_composed",
+                         "realtime_delay_1_composed"]
     once = [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0), (True, 1.0, None)] + [(False, 1.0, None)] * 5 \
-        + [(True, 1.0, None)] * 2
+        + [(True, 1.0, None)] * 2 + [(False, 1.0, None)] + [(True, 1.0, None)] * 2
     assert [r[:3] for r in runs] == once * 2
-    assert [r[5] for r in runs] == (["nice"] * 7 + ["batch"] + ["fifo"] * 3) * 2
+    assert [r[5] for r in runs] == (["nice"] * 7 + ["batch"] + ["fifo"] * 3 + ["nice"] * 3) * 2
+    assert [r[6] for r in runs] == ([None] * 11 + ["default"] * 3) * 2
+    assert runs[13][3] == (("time.actuation_delay_ticks", 1),) and runs[11][3] == runs[12][3] == ()
+    assert out["lockstep_composed"]["real_time_factor"] == 1.0
+    assert out["realtime_delay_1_composed"]["on_time_fraction"] == 0.99
     assert runs[10][3] == (("time.actuation_delay_ticks", 1),) and runs[7][3] == runs[8][3] == runs[9][3] == ()
     assert out["lockstep_batch"]["real_time_factor"] == 0.7
     assert out["lockstep_fifo"]["real_time_factor"] == 1.2 and out["realtime_delay_1_fifo"]["on_time_fraction"] == 0.97

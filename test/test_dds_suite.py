@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 from spacebot.bag.reader import read_messages, topic_counts
+from spacebot.nodes.registry import GRAPH
+from spacebot.runner import launch as L
 
 from conftest import REPO
 
@@ -135,6 +137,16 @@ def test_lockstep_leaves_the_scheduling_alone(bags):
     assert set(s["scheduling"].values()) == {f"nice {os.getpriority(os.PRIO_PROCESS, 0)}"}, s["scheduling"]
 
 
+def _assert_equals_sim_first_half_second(bag, sim):
+    """Every message of every topic of the ``sim`` bag's first 0.5 s is in ``bag``,
+    bit for bit, and nothing else is."""
+    topics = sorted(set(topic_counts(sim)))
+    A = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(bag, topics)}
+    B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics) if t <= 500_000_000}
+    assert A.keys() == B.keys() and len(A) > 100 * len(topics) // 2
+    assert all(np.array_equal(A[k], B[k], equal_nan=True) for k in A), [k for k in A if A[k] != B[k]][:3]
+
+
 def test_sched_batch_lockstep_equals_sim(bags, tmp_path):
     """``--sched batch``: every node but the plant under SCHED_BATCH (the plant in the
     normal policy), as the OS reports it, and the run is still the lock-step run: over
@@ -148,12 +160,39 @@ def test_sched_batch_lockstep_equals_sim(bags, tmp_path):
     assert s["sched"] == "batch" and len(s["scheduling"]) == 10
     assert s["scheduling"] == {n: f"nice {base}" if n == "plant" else f"SCHED_BATCH, nice {base}"
                                for n in s["scheduling"]}
-    _, sim, _ = bags
-    topics = sorted(set(topic_counts(sim)))
-    A = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(tmp_path / "bag", topics)}
-    B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics) if t <= 500_000_000}
-    assert A.keys() == B.keys() and len(A) > 100 * len(topics) // 2
-    assert all(np.array_equal(A[k], B[k], equal_nan=True) for k in A), [k for k in A if A[k] != B[k]][:3]
+    _assert_equals_sim_first_half_second(tmp_path / "bag", bags[1])
+
+
+def test_composed_lockstep_equals_sim(bags, tmp_path):
+    """``--compose``: three processes (the plant with the control chain; the detection
+    branch; the recorder), the nodes of each on one thread and one DDS participant, and
+    the run is still the lock-step run: over its 0.5 s every message of every topic
+    equals the ``sim`` bag's, bit for bit, and every message each node published is in
+    the bag. Each node still reports its own ticks and core; a shared process's main
+    thread and process CPU are the process's, not split among its nodes."""
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "0.5", "--compose",
+                        "--record", str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    chain, branch = ("+".join(g) for g in L.DEFAULT_COMPOSE)
+    assert s["processes"] == {"recorder": ["recorder"], chain: chain.split("+"), branch: branch.split("+")}
+    assert set(s["nodes"]) == set(GRAPH) and set(s["nodes"].values()) == {0}
+    assert sorted(p.name for p in (tmp_path / "run").glob("*.log")) == sorted(f"{x}.log" for x in s["processes"])
+    assert s["messages"]["lost"] == {} and s["messages"]["missing_stats"] == []
+    ticks = {"plant": 100}            # (the plant: its steps; the nodes: the ticks they served)
+    for name in chain.split("+"):
+        c = s["cpu_ms_per_tick"][name]
+        assert c["ticks"] == ticks.get(name, 101) and 0 < c["core"] <= c["tick"], (name, c)
+        assert c["main_thread"] is None and c["process"] is None, (name, c)
+        st = json.loads((tmp_path / "run" / "stats" / f"{name}.json").read_text())
+        assert st["process_nodes"] == chain.split("+")
+    # the process: every tick of its six nodes on its main thread, less than all its threads
+    p = s["cpu_ms_per_tick_process"][chain]
+    assert p["ticks"] == 101
+    assert sum(s["cpu_ms_per_tick"][n]["tick"] for n in chain.split("+")) < p["main_thread"] <= p["process"], p
+    assert p["main_thread"] <= s["wall_ms_per_tick"]
+    _assert_equals_sim_first_half_second(tmp_path / "bag", bags[1])
 
 
 def test_delayed_actuation_launch_equals_sim(tmp_path):
@@ -393,12 +432,13 @@ def _children(pid: int) -> dict[int, str]:
     return out
 
 
-def _launch_and_act(tmp_path, act, t_sim=0.5, quiet=True, sigint_ignored=False):
+def _launch_and_act(tmp_path, act, t_sim=0.5, quiet=True, sigint_ignored=False, options=()):
     """Start a recorded 20 s VI.C.1 ``launch`` in its own session, wait until simulated
     time passes ``t_sim``, call ``act(proc, children)``, and return (proc, stderr,
     children): children are the launcher's node processes, {pid: command line}.
     ``sigint_ignored``: started with SIGINT ignored, as a shell script starts a
-    background job (``spacebot launch ... &``)."""
+    background job (``spacebot launch ... &``). ``options``: more launch options
+    (``--compose``: three node processes instead of ten)."""
     import signal
     import time
 
@@ -406,7 +446,7 @@ def _launch_and_act(tmp_path, act, t_sim=0.5, quiet=True, sigint_ignored=False):
     from rosgraph_msgs.msg import Clock
 
     proc = subprocess.Popen([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "20", "--record",
-                             str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run")]
+                             str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), *options]
                             + (["--quiet"] if quiet else []),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True,
@@ -422,7 +462,7 @@ def _launch_and_act(tmp_path, act, t_sim=0.5, quiet=True, sigint_ignored=False):
             rclpy.spin_once(node, timeout_sec=0.1)
         assert seen["t"] >= t_sim, "the run never started"
         kids = _children(proc.pid)
-        assert len(kids) == 10, kids
+        assert len(kids) == (3 if "--compose" in options else 10), kids
         act(proc, kids)
         _, err = proc.communicate(timeout=120)
     finally:
@@ -444,29 +484,35 @@ def _finished_bag(tmp_path):
     assert counts["/observer/residual"] >= 100
 
 
-def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path):
+@pytest.mark.parametrize("composed", [False, True], ids=["one-per-node", "composed"])
+def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path, composed):
     """A node killed mid-run (SIGKILL of the observer once simulated time passes 0.5 s):
     ``launch`` names it on a one-line error, stops every other node cleanly (exit 0, none
     left running), exits non-zero, and leaves a finished bag holding the run up to the
-    death (the recorder was stopped, not killed: its metadata is written)."""
+    death (the recorder was stopped, not killed: its metadata is written). Composed
+    (``--compose``), the observer's process takes isolator and mode switcher with it:
+    the error names the process, and all three nodes count as dead."""
     import signal
+    dead = list(L.DEFAULT_COMPOSE[1]) if composed else ["observer"]
+    label = "+".join(dead)
 
     def kill_observer(proc, kids):
-        victim = [p for p, cmd in kids.items() if " node observer " in cmd]
+        victim = [p for p, cmd in kids.items() if f" node {' '.join(dead)} " in cmd]
         assert len(victim) == 1, kids
         os.kill(victim[0], signal.SIGKILL)
-    proc, err, kids = _launch_and_act(tmp_path, kill_observer)
+    proc, err, kids = _launch_and_act(tmp_path, kill_observer, options=["--compose"] if composed else [])
     assert proc.returncode == 1
     lines = [ln for ln in err.splitlines() if "error" in ln]
-    assert len(lines) == 1 and "'observer' died (code -9)" in lines[0], err[-2000:]
+    who = f"process '{label}'" if composed else "node 'observer'"
+    assert len(lines) == 1 and f"{who} died (code -9)" in lines[0], err[-2000:]
     assert not [p for p in kids if Path(f"/proc/{p}").exists()], "nodes left running"
     s = json.loads((tmp_path / "run" / "launch.json").read_text())
-    assert s["exit"] == 1 and s["nodes"].pop("observer") == -9
+    assert s["exit"] == 1 and {n: s["nodes"].pop(n) for n in dead} == {n: -9 for n in dead}
     assert set(s["nodes"].values()) == {0}, s["nodes"]          # the rest stopped cleanly
     _finished_bag(tmp_path)
-    # every other node's messages are in the bag (the dead one left no count to compare)
+    # every other node's messages are in the bag (the dead ones left no count to compare)
     own = s["messages"]
-    assert own["missing_stats"] == ["observer"] and own["lost"] == {}, own
+    assert own["missing_stats"] == [n for n in GRAPH if n in dead] and own["lost"] == {}, own
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])

@@ -74,3 +74,58 @@ def test_interrupt_waits_for_the_c_call_to_return():
     assert done == ["inner", "outer"]
     with L._uninterrupted():                 # nothing pending any more
         pass
+
+
+def test_compose_groups_and_their_processes():
+    """``--compose``: the default groups (the control chain; the detection branch), a
+    custom spec, and the processes a launch then starts, in spawn order (a group where
+    its first node of GRAPH order is: consumers before the plant, which starts time).
+    Every node is in exactly one process; the recorder always alone."""
+    from spacebot.cli import build_parser
+    ap = build_parser()
+    assert ap.parse_args(["launch", "--scenario", SCENARIO]).compose is None
+    assert ap.parse_args(["launch", "--scenario", SCENARIO, "--compose"]).compose == "default"
+    assert L.parse_compose(None) == ()
+    assert L.parse_compose("default") == L.DEFAULT_COMPOSE
+    assert L.parse_compose("observer+isolator,controller+allocator") == (
+        ("observer", "isolator"), ("controller", "allocator"))
+    names = list(GRAPH)
+    procs = L.processes(names, L.DEFAULT_COMPOSE)
+    assert list(procs) == ["recorder", "plant+sensors+attitude_filter+velocity_filter+controller+allocator",
+                           "observer+isolator+mode_switcher"]
+    assert sorted(n for g in procs.values() for n in g) == sorted(GRAPH)
+    assert L.processes(names, ()) == {n: [n] for n in GRAPH}
+    # without a recorder (no --record) its process is simply not there
+    assert "recorder" not in L.processes([n for n in names if n != "recorder"], L.DEFAULT_COMPOSE)
+    # the nodes of a group but the plant share one scheduling, whatever the choice (a
+    # group's is the plant's if it is in it, else its first node's: launch.py)
+    from spacebot.nodes.registry import COMPOSABLE
+    for sched in L.SCHED_CHOICES:
+        for rt in (False, True):
+            assert len({L._scheduling(n, rt, sched) for n in COMPOSABLE if n != "plant"}) == 1, (sched, rt)
+
+
+@pytest.mark.parametrize("spec, text", [
+    ("observer+recorder", "recorder runs in a process of its own"),
+    ("observer+nosuch", "unknown node 'nosuch'"),
+    ("observer+observer", "a node named twice"),
+    ("observer+isolator,isolator+controller", "isolator in more than one group"),
+])
+def test_bad_compose_fails_before_anything_starts(spec, text):
+    with pytest.raises(ValueError, match=text):
+        L.parse_compose(spec)
+
+
+def test_node_command_runs_several_nodes_or_says_why_not(capsys):
+    """``spacebot node A B ..``: the names, then the ROS arguments; a group that may not
+    share a process is refused with one line, exit 2, before rclpy starts."""
+    from spacebot.cli import build_parser, main
+    a = build_parser().parse_args(["node", "observer", "isolator", "--ros-args", "-p", "x:=1"])
+    assert a.names == ["observer", "isolator"] and a.ros_args == ["--ros-args", "-p", "x:=1"]
+    assert main(["node", "recorder", "sensors"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["spacebot node: error: recorder runs in a process of its own (composable: plant, "
+                   "sensors, attitude_filter, velocity_filter, observer, isolator, mode_switcher, "
+                   "controller, allocator)"]
+    from spacebot.nodes.registry import NODES, node_class
+    assert {n: node_class(n).__module__ for n in NODES} == NODES

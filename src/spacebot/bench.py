@@ -134,24 +134,28 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     return {"simulated_s": sc.duration, **med, "runs": [r["real_time_factor"] for r in runs]}
 
 
-LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides, --sched):
+LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides, --sched, --compose):
     # realtime_pace_0.1 is paced at a tenth of the wall clock, the fastest pace this 2-core
     # machine keeps (its first 2 s)
-    ("lockstep", False, 1.0, None, (), "nice"),
-    ("realtime", True, 1.0, None, (), "nice"),
-    ("realtime_pace_0.1", True, 0.1, 2.0, (), "nice"),
+    ("lockstep", False, 1.0, None, (), "nice", None),
+    ("realtime", True, 1.0, None, (), "nice", None),
+    ("realtime_pace_0.1", True, 0.1, 2.0, (), "nice", None),
     # a two-tick budget: the command of t_k applied from t_k+1 (the loop tolerates it)
-    ("realtime_delay_1", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice"),
-    ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice"),
-    ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),), "nice"),
+    ("realtime_delay_1", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice", None),
+    ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice", None),
+    ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),), "nice", None),
     # the paper's single chain: the controller waits for its own tick's mode (How time works)
-    ("lockstep_escape_0", False, 1.0, None, (("time.escape_delay_ticks", 0),), "nice"),
+    ("lockstep_escape_0", False, 1.0, None, (("time.escape_delay_ticks", 0),), "nice", None),
     # the other --sched choices (runner/launch.py): batch (no wake-up preemption, no
     # privilege needed) and fifo (opt in: SCHED_FIFO nodes)
-    ("lockstep_batch", False, 1.0, None, (), "batch"),
-    ("lockstep_fifo", False, 1.0, None, (), "fifo"),
-    ("realtime_fifo", True, 1.0, None, (), "fifo"),
-    ("realtime_delay_1_fifo", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "fifo"))
+    ("lockstep_batch", False, 1.0, None, (), "batch", None),
+    ("lockstep_fifo", False, 1.0, None, (), "fifo", None),
+    ("realtime_fifo", True, 1.0, None, (), "fifo", None),
+    ("realtime_delay_1_fifo", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "fifo", None),
+    # --compose (runner/launch.py DEFAULT_COMPOSE): the nodes in three processes
+    ("lockstep_composed", False, 1.0, None, (), "nice", "default"),
+    ("realtime_composed", True, 1.0, None, (), "nice", "default"),
+    ("realtime_delay_1_composed", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice", "default"))
 
 
 def bench_launch(cfg: Config, repeat: int = 3) -> dict:
@@ -165,8 +169,9 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     chain; the nominal loop's margin is two ticks), and with ``time.escape_delay_ticks`` = 0
     (the controller waits for its own tick's mode: observer, isolator and mode switcher
     back on the chain, the paper's loop); last lock-step under ``--sched batch``
-    (``lockstep_batch``), and lock-step, ``--realtime`` and ``--realtime`` at
-    D = 1 under ``--sched fifo`` (``*_fifo``).
+    (``lockstep_batch``), lock-step, ``--realtime`` and ``--realtime`` at
+    D = 1 under ``--sched fifo`` (``*_fifo``), and the same three with ``--compose``
+    (``*_composed``: three processes, launch.DEFAULT_COMPOSE).
 
     Each case runs ``repeat`` times, in rounds (every case once per round), so a drift of
     the machine's speed (here +-20 % from one run to the next, 2x over a day) falls on all
@@ -184,9 +189,10 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     with tqdm(total=repeat * len(LAUNCH_CASES), desc="bench launch", unit="run", leave=False,
               disable=not sys.stderr.isatty()) as bar:
         for _ in range(repeat):
-            for label, rt, pace, dur, overrides, sched in LAUNCH_CASES:
+            for label, rt, pace, dur, overrides, sched, compose in LAUNCH_CASES:
                 bar.set_postfix_str(label)
-                runs[label].append(_launch_figures(sc, rt, pace, dur, cfg.dir, overrides, sched=sched))
+                runs[label].append(_launch_figures(sc, rt, pace, dur, cfg.dir, overrides, sched=sched,
+                                                   compose=compose))
                 bar.update(1)
     out = {}
     for label, rt, *_ in LAUNCH_CASES:
@@ -213,21 +219,23 @@ def _check_repeat(repeat: int) -> None:
         raise ValueError(f"--repeat must be at least 1, got {repeat}")
 
 
-def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(), sched="nice") -> dict:
+def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(), sched="nice",
+                    compose=None) -> dict:
     """One ``launch`` run of bench_launch (``overrides``: as ``--set``; ``sched``: as
-    ``--sched``) and its figures from launch.json."""
+    ``--sched``; ``compose``: as ``--compose``, None for one process per node) and its
+    figures from launch.json."""
     import json
     import tempfile
     from pathlib import Path
 
-    from .runner.launch import launch
+    from .runner.launch import launch, parse_compose
     with tempfile.TemporaryDirectory() as d:
         rc = launch(sc, realtime=rt, pace=pace, duration=dur, config_dir=config_dir, run_dir=d, quiet=True,
-                    progress=False, overrides=overrides, sched=sched)
+                    progress=False, overrides=overrides, sched=sched, compose=parse_compose(compose))
         s = json.loads((Path(d) / "launch.json").read_text())
     dl = s["deadlines"]
     return {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],
-            "sched": s.get("sched"),
+            "sched": s.get("sched"), "processes": len(s.get("processes") or {}) or None,
             "on_time_fraction": s.get("on_time_fraction"),
             "late_ticks": {n: v.get("late_ticks", v.get("deadline_misses")) for n, v in dl.items()},
             # ticks each node had done, and skipped, at its last /diagnostics (once per
@@ -248,13 +256,25 @@ def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(
             # chain's main-thread CPU; the cores' own work a part)
             "wall_ms_per_tick": s.get("wall_ms_per_tick"),
             "cpu_ms_per_tick": s.get("cpu_ms_per_tick"),
-            "chain_cpu_ms_per_tick": _chain_sums(s.get("cpu_ms_per_tick") or {})}
+            "cpu_ms_per_tick_process": s.get("cpu_ms_per_tick_process"),
+            "chain_cpu_ms_per_tick": _chain_sums(s.get("cpu_ms_per_tick") or {}, s.get("processes") or {},
+                                                 s.get("cpu_ms_per_tick_process") or {})}
 
 
-def _chain_sums(per_node: dict) -> dict:
-    """The nodes' ``cpu_ms_per_tick`` summed over the chain, per part [ms]."""
-    parts = ("core", "tick", "main_thread", "process")
-    return {p: round(sum(d.get(p, 0.0) for d in per_node.values()), 3) for p in parts} if per_node else {}
+def _chain_sums(per_node: dict, processes: dict | None = None, per_process: dict | None = None) -> dict:
+    """The nodes' ``cpu_ms_per_tick`` summed over the chain, per part [ms]. Nodes that
+    share a process (``--compose``) have no ``main_thread`` and ``process`` of their own:
+    their process's (``per_process``, launch.json ``cpu_ms_per_tick_process``) count
+    instead, once (``processes``: label -> its nodes)."""
+    if not per_node:
+        return {}
+    out = {p: round(sum(d.get(p) or 0.0 for d in per_node.values()), 3)
+           for p in ("core", "tick", "main_thread", "process")}
+    shared = [label for label, nodes in (processes or {}).items() if len(nodes) > 1]
+    for p in ("main_thread", "process"):
+        out[p] = round(out[p] + sum(((per_process or {}).get(label) or {}).get(p) or 0.0
+                                    for label in shared), 3)
+    return out
 
 
 def bench_recorder(cfg: Config) -> dict:

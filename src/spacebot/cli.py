@@ -33,10 +33,11 @@ def cmd_sim(args) -> int:
 
 
 def cmd_launch(args) -> int:
-    from .runner.launch import launch
+    from .runner.launch import launch, parse_compose
     return launch(args.scenario, seed=args.seed, record=args.record, metrics=args.metrics,
                   duration=args.duration, realtime=args.realtime, pace=args.pace, config_dir=args.config,
-                  run_dir=args.run_dir, quiet=args.quiet, overrides=_overrides(args), sched=args.sched)
+                  run_dir=args.run_dir, quiet=args.quiet, overrides=_overrides(args), sched=args.sched,
+                  compose=parse_compose(args.compose))
 
 
 def _overrides(args) -> list:
@@ -177,7 +178,7 @@ def cmd_recover(args) -> int:
 
 def cmd_node(args) -> int:
     from .nodes import registry
-    return registry.run_node(args.name, args.ros_args)
+    return registry.run_node(args.names, args.ros_args)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -211,6 +212,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "machine dedicated to the run): Linux SCHED_FIFO, the plant at 60 above "
                         "the other nodes and the launcher at 55 (needs CAP_SYS_NICE, else nice; "
                         "see README). none: as started")
+    p.add_argument("--compose", nargs="?", const="default", default=None, metavar="GROUPS",
+                   help="run groups of nodes in one process each (one thread, one DDS participant: "
+                        "messages between them stay in the process). Alone: the plant with the "
+                        "control chain (plant+sensors+attitude_filter+velocity_filter+controller+"
+                        "allocator) and the detection branch (observer+isolator+mode_switcher), "
+                        "three processes with the recorder. GROUPS: groups separated by commas, "
+                        "nodes by '+'; the recorder always runs alone")
     p.add_argument("--run-dir", default=None, help="per-node logs (default runs/launch-<time>)")
     p.add_argument("--quiet", action="store_true", help="do not stream the node logs")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP + " (the nodes get a "
@@ -276,8 +284,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("bag")
     p.add_argument("--out", default=None, metavar="DIR", help="default: BAG_recovered")
     p.set_defaults(func=cmd_recover)
-    p = sub.add_parser("node", help="run one node of the suite")
-    p.add_argument("name")
+    p = sub.add_parser("node", help="run a node of the suite (or several in one process)")
+    p.add_argument("names", nargs="+", metavar="NAME",
+                   help="a node; several: one process, one thread (not plant or recorder)")
     p.add_argument("ros_args", nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_node)
     for name, sp in sub.choices.items():

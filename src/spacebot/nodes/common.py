@@ -75,6 +75,7 @@ class TickCpu:
         self.core_s = 0.0          # [s] CPU in the core's step
         self.tick_s = 0.0          # [s] CPU in whole ticks
         self.ticks = 0
+        self.shared = False        # the process's main thread runs other nodes too (run())
         self._first: tuple[float, float] | None = None     # (thread, process) CPU at the first tick's start [s]
         self._last: tuple[float, float] | None = None      # ... at the last tick's end
 
@@ -111,9 +112,24 @@ class TickCpu:
         if not self.ticks:           # (a tick sets both _first and _last)
             return None
         per = 1e3 / self.ticks
+        whole = not self.shared         # (shared: the windows hold the other nodes' ticks too)
         return {"ticks": self.ticks, "core": self.core_s * per, "tick": self.tick_s * per,
-                "main_thread": (self._last[0] - self._first[0]) * per,
-                "process": (self._last[1] - self._first[1]) * per}
+                "main_thread": (self._last[0] - self._first[0]) * per if whole else None,
+                "process": (self._last[1] - self._first[1]) * per if whole else None}
+
+    @staticmethod
+    def of_process(cpus: list["TickCpu"]) -> dict | None:
+        """The ``main_thread`` and ``process`` figures of nodes sharing one thread: from
+        the first tick any of them began to the last any of them ended, per tick of the
+        one that served most [ms]. None before any tick."""
+        ran = [c for c in cpus if c.ticks]
+        if not ran:
+            return None
+        ticks = max(c.ticks for c in ran)
+        per = 1e3 / ticks
+        return {"ticks": ticks,
+                "main_thread": (max(c._last[0] for c in ran) - min(c._first[0] for c in ran)) * per,
+                "process": (max(c._last[1] for c in ran) - min(c._first[1] for c in ran)) * per}
 
 
 class GcPauses:
@@ -244,6 +260,9 @@ class SpacebotNode(Node):
         if path:
             stats = {"node": self.get_name(), "published": self.published, "resent": self.resent,
                      "cpu_ms_per_tick": self.cpu.per_tick_ms(), "gc": self.gc.summary(),
+                     "process_nodes": getattr(self, "process_nodes", [self.get_name()]),
+                     # (run(): the process's main thread and all its threads, per tick)
+                     "process_cpu_ms_per_tick": getattr(self, "process_cpu", lambda: self.cpu.per_tick_ms())(),
                      **self.extra_stats()}
             Path(path).parent.mkdir(parents=True, exist_ok=True)
             Path(path).write_text(json.dumps(stats, indent=1) + "\n")
@@ -303,77 +322,8 @@ class SpacebotNode(Node):
                                       f"nodes seen: {', '.join(sorted(self.get_node_names()))}")
 
     def spin_loop(self) -> None:
-        """Spin with one wait set kept for the node's life, every ready queue drained per
-        wake (the suite's default; ``SPACEBOT_EXECUTOR=rclpy`` uses ``rclpy.spin``).
-
-        rclpy's executor rebuilds its wait set, through ~10 Python context managers per
-        entity, and wraps each callback in a task, for every single message it hands out:
-        ~0.1-0.5 ms of CPU per message, a few ms per tick for a node with several inputs.
-        Here the handles are held open once, the wait set is only cleared and refilled
-        (C calls), and each ready subscription is drained. Same semantics for this suite:
-        one thread, callbacks in arrival order per topic, timers and services (the
-        nodes' Trigger services) served on every wake. A TickSync node waits only for its
-        trigger input and takes the others at that wake
-        (``TickSync.quiet_subscriptions``; ``SPACEBOT_WAKE=every`` wakes on every input).
-        Nodes with clients or waitables fall back to rclpy's executor (spin_once until a
-        stop is requested)."""
-        if os.environ.get("SPACEBOT_EXECUTOR", "lean") == "rclpy" or list(self.clients) or list(self.waitables):
-            while self.context.ok() and not self.stop_requested():
-                rclpy.spin_once(self, timeout_sec=0.05)
-            return
-        from contextlib import ExitStack
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        ctx = self.context
-        poll = self.poll_period
-        while ctx.ok() and not self.stop_requested():
-            subs, timers, srvs = list(self.subscriptions), list(self.timers), list(self.services)
-            guards = list(self.guards)
-            with ExitStack() as held:
-                for e in (*subs, *timers, *srvs, *guards):
-                    held.enter_context(e.handle)
-                held.enter_context(ctx.handle)
-                ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, len(srvs), 0, ctx.handle)
-                by_ptr = {s.handle.pointer: s for s in subs}
-                tmr_ptr = {t.handle.pointer: t for t in timers}
-                srv_ptr = {v.handle.pointer: v for v in srvs}
-                n_ent = (len(subs), len(timers), len(srvs), len(guards))
-                # (rebuilt when the node gains or loses an entity, e.g. a new timer)
-                sync = getattr(self, "sync", None)
-                while ctx.ok() and not self.stop_requested() and n_ent == (
-                        len(self._subscriptions), len(self._timers), len(self._services), len(self._guards)):
-                    ws.clear_entities()
-                    # (lock-step: inputs that need not wake the node; taken at every wake)
-                    quiet = sync.quiet_subscriptions() if sync is not None else []
-                    for sub in subs:
-                        if not any(sub is q for q in quiet):
-                            ws.add_subscription(sub.handle)
-                    for tmr in timers:
-                        ws.add_timer(tmr.handle)
-                    for srv in srvs:
-                        ws.add_service(srv.handle)
-                    for gc in guards:
-                        ws.add_guard_condition(gc.handle)
-                    if poll:            # batch: sleep, then serve whatever is ready
-                        time.sleep(poll)
-                        ws.wait(0)
-                    else:
-                        ws.wait(50_000_000)     # [ns]: re-check for a stop request 20 times a second
-                    for ptr in ws.get_ready_entities("timer"):
-                        tmr = tmr_ptr[ptr]
-                        if tmr.handle.is_timer_ready():     # (rcl: a cancelled timer may show ready)
-                            tmr.handle.call_timer()
-                            tmr.callback()
-                    for ptr in ws.get_ready_entities("service"):
-                        srv = srv_ptr[ptr]
-                        request, header = srv.handle.service_take_request(srv.srv_type.Request)
-                        if header is not None:
-                            srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
-                    # the quiet inputs first: what woke the node then completes the tick
-                    # (and stays its trigger, TickSync.quiet_subscriptions)
-                    for sub in quiet:
-                        drain(sub)
-                    for ptr in ws.get_ready_entities("subscription"):
-                        drain(by_ptr[ptr])
+        """Spin this node alone (:func:`spin_nodes`)."""
+        spin_nodes([self], self.stop_requested)
 
     def param(self, name: str, default):
         return self.params.get(name, default)
@@ -410,6 +360,100 @@ class SpacebotNode(Node):
         self._diag_pub.publish(arr)
 
 
+def spin_nodes(nodes: list, stop_requested) -> None:
+    """Spin ``nodes`` (SpacebotNodes of one context) in this thread until
+    ``stop_requested()`` or the context shuts down, with one wait set kept for their
+    life and every ready queue drained per wake (the suite's default;
+    ``SPACEBOT_EXECUTOR=rclpy`` uses rclpy's executor).
+
+    rclpy's executor rebuilds its wait set, through ~10 Python context managers per
+    entity, and wraps each callback in a task, for every single message it hands out:
+    ~0.1-0.5 ms of CPU per message, a few ms per tick for a node with several inputs.
+    Here the handles are held open once, the wait set is only cleared and refilled
+    (C calls), and each ready subscription is drained. Same semantics for this suite:
+    one thread, callbacks in arrival order per topic, timers and services (the
+    nodes' Trigger services) served on every wake. A TickSync node waits only for its
+    trigger input and takes the others at that wake
+    (``TickSync.quiet_subscriptions``; ``SPACEBOT_WAKE=every`` wakes on every input).
+    Nodes with clients or waitables fall back to rclpy's executor (spin_once until a
+    stop is requested).
+
+    Several nodes (``spacebot node A B ..``, ``launch --compose``) share the wait set:
+    a message one of them publishes to another is delivered inside the process (Fast
+    DDS's intra-process path, no shared-memory push, no thread woken) and served at the
+    next pass of this loop, so a chain of nodes in one process runs one after the other
+    on one core. Their poll period is the longest of theirs (the recorder's; the
+    launcher keeps it alone)."""
+    if os.environ.get("SPACEBOT_EXECUTOR", "lean") == "rclpy" or any(
+            list(n.clients) or list(n.waitables) for n in nodes):
+        from rclpy.executors import SingleThreadedExecutor
+        ex = SingleThreadedExecutor(context=nodes[0].context)
+        for n in nodes:
+            ex.add_node(n)
+        while nodes[0].context.ok() and not stop_requested():
+            ex.spin_once(timeout_sec=0.05)
+        return
+    from contextlib import ExitStack
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    ctx = nodes[0].context
+    poll = max(n.poll_period for n in nodes)
+
+    def count():
+        return tuple(sum(len(getattr(n, a)) for n in nodes)
+                     for a in ("_subscriptions", "_timers", "_services", "_guards"))
+
+    while ctx.ok() and not stop_requested():
+        subs = [s for n in nodes for s in n.subscriptions]
+        timers = [t for n in nodes for t in n.timers]
+        srvs = [v for n in nodes for v in n.services]
+        guards = [g for n in nodes for g in n.guards]
+        with ExitStack() as held:
+            for e in (*subs, *timers, *srvs, *guards):
+                held.enter_context(e.handle)
+            held.enter_context(ctx.handle)
+            ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, len(srvs), 0, ctx.handle)
+            by_ptr = {s.handle.pointer: s for s in subs}
+            tmr_ptr = {t.handle.pointer: t for t in timers}
+            srv_ptr = {v.handle.pointer: v for v in srvs}
+            n_ent = count()
+            # (rebuilt when a node gains or loses an entity, e.g. a new timer)
+            syncs = [s for s in (getattr(n, "sync", None) for n in nodes) if s is not None]
+            while ctx.ok() and not stop_requested() and n_ent == count():
+                ws.clear_entities()
+                # (lock-step: inputs that need not wake their node; taken at every wake)
+                quiet = [q for s in syncs for q in s.quiet_subscriptions()]
+                for sub in subs:
+                    if not any(sub is q for q in quiet):
+                        ws.add_subscription(sub.handle)
+                for tmr in timers:
+                    ws.add_timer(tmr.handle)
+                for srv in srvs:
+                    ws.add_service(srv.handle)
+                for g in guards:
+                    ws.add_guard_condition(g.handle)
+                if poll:            # batch: sleep, then serve whatever is ready
+                    time.sleep(poll)
+                    ws.wait(0)
+                else:
+                    ws.wait(50_000_000)     # [ns]: re-check for a stop request 20 times a second
+                for ptr in ws.get_ready_entities("timer"):
+                    tmr = tmr_ptr[ptr]
+                    if tmr.handle.is_timer_ready():     # (rcl: a cancelled timer may show ready)
+                        tmr.handle.call_timer()
+                        tmr.callback()
+                for ptr in ws.get_ready_entities("service"):
+                    srv = srv_ptr[ptr]
+                    request, header = srv.handle.service_take_request(srv.srv_type.Request)
+                    if header is not None:
+                        srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
+                # the quiet inputs first: what woke the node then completes the tick
+                # (and stays its trigger, TickSync.quiet_subscriptions)
+                for sub in quiet:
+                    drain(sub)
+                for ptr in ws.get_ready_entities("subscription"):
+                    drain(by_ptr[ptr])
+
+
 def drain(sub) -> None:
     """Take every queued message of ``sub`` and run its callback on each (the caller
     holds the subscription's handle); a callback marked ``takes_reception_time`` (TickSync's)
@@ -425,30 +469,48 @@ def drain(sub) -> None:
 
 def run(node_cls, args=None) -> int:
     """ros2/demos-style main: init, spin, clean shutdown on Ctrl-C, SIGTERM or external
-    shutdown.
+    shutdown. ``node_cls``: a SpacebotNode class, or a list of them to run in this
+    process on one context (``spacebot node A B ..``: :func:`spin_nodes`).
 
     rclpy installs no signal handlers here: SIGINT/SIGTERM only set
     ``node.stop_requested``, which the node's loop polls (at least every 50 ms), and the
     node is destroyed and rclpy shut down in the main thread. rclpy's own handler shuts
     the context down from another thread, which can race a C call of the main thread:
     the recorder, which takes messages outside any wait set, once died of SIGSEGV at
-    stop and left its bag without metadata."""
+    stop and left its bag without metadata.
+
+    Nodes sharing a process share its main thread: each still times its own ticks and
+    core (TickCpu ``tick``, ``core``), but ``main_thread`` and ``process`` belong to
+    the process: None in each node's ``cpu_ms_per_tick``, the process's in every one's
+    ``process_cpu_ms_per_tick`` (TickCpu.of_process), and the garbage-collector counts
+    are the process's (``process_nodes`` in the stats file names who shares them)."""
     from rclpy.signals import SignalHandlerOptions
+    classes = list(node_cls) if isinstance(node_cls, (list, tuple)) else [node_cls]
+    label = "+".join(c.__name__ for c in classes)
     stop = threading.Event()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    node = None
+    nodes: list = []
+    pauses = GcPauses()            # (the process's collections, whichever node runs)
     rc = 0
     try:
-        node = node_cls()
-        node.stop_requested = stop.is_set
-        node.time_core()
-        gc.callbacks.append(node.gc)
+        for cls in classes:
+            node = cls()
+            nodes.append(node)
+            node.stop_requested = stop.is_set
+            node.time_core()
+            node.gc = pauses
+        names = [n.get_name() for n in nodes]
+        for node in nodes:
+            node.process_nodes = names
+            node.cpu.shared = len(nodes) > 1
+            node.process_cpu = lambda: TickCpu.of_process([n.cpu for n in nodes])
+        gc.callbacks.append(pauses)
         # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
         # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
-        spin = node.spin_loop
-        prof_dir = os.environ.get("SPACEBOT_PROFILE")      # where the time goes, per node
+        spin = (lambda: spin_nodes(nodes, stop.is_set)) if len(nodes) > 1 else nodes[0].spin_loop
+        prof_dir = os.environ.get("SPACEBOT_PROFILE")      # where the time goes, per process
         if prof_dir:
             import cProfile
             prof = cProfile.Profile()
@@ -456,28 +518,29 @@ def run(node_cls, args=None) -> int:
                 prof.runcall(spin)
             finally:
                 Path(prof_dir).mkdir(parents=True, exist_ok=True)
-                prof.dump_stats(str(Path(prof_dir) / f"{node.get_name()}.prof"))
+                prof.dump_stats(str(Path(prof_dir) / f"{'+'.join(names)}.prof"))
         else:
             spin()
-        if stop.is_set() and node.stop_linger > 0:
+        linger = max(n.stop_linger for n in nodes)
+        if stop.is_set() and linger > 0:
             # stopped from outside, maybe right after publishing: best-effort samples still
             # on their way are dropped when this participant goes, so give the subscribers
             # (the recorder polls every 5 ms) a moment to take them first
-            time.sleep(node.stop_linger)
-        rc = getattr(node, "exit_code", 0)
+            time.sleep(linger)
+        rc = max(getattr(n, "exit_code", 0) for n in nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:   # one line, not a traceback, for bad config and the like
-        print(f"[{node_cls.__name__}] error: {exc}", file=sys.stderr)
+        print(f"[{label}] error: {exc}", file=sys.stderr)
         rc = 1
     finally:
-        if node is not None:
-            if node.gc in gc.callbacks:
-                gc.callbacks.remove(node.gc)
+        if pauses in gc.callbacks:
+            gc.callbacks.remove(pauses)
+        for node in nodes:
             try:
                 node.write_stats()       # (the loop has ended: the counts are final)
             except OSError as exc:
-                print(f"[{node_cls.__name__}] error: stats_file: {exc}", file=sys.stderr)
+                print(f"[{type(node).__name__}] error: stats_file: {exc}", file=sys.stderr)
                 rc = rc or 1
             node.destroy_node()
         rclpy.try_shutdown()

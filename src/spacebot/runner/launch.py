@@ -24,7 +24,7 @@ from datetime import datetime
 from pathlib import Path
 
 from ..config import Config
-from ..nodes.registry import GRAPH
+from ..nodes.registry import COMPOSABLE, GRAPH, check_group
 from ..scenario import load_scenario
 from ..timing import TimeParams
 from ..topics import CONSUMERS
@@ -36,6 +36,55 @@ PARAM_FILES = ("robot.yaml", "actuators.yaml", "sim.yaml", "sensors.yaml", "cont
 
 class LaunchError(RuntimeError):
     pass
+
+
+# ``--compose``: nodes that share a process (one thread, one DDS participant; the rest
+# run alone). The default puts the plant and the control chain in one process, the
+# fault-detection branch in another, beside the recorder: three processes instead of ten.
+# A message between nodes of one process takes Fast DDS's intra-process path: 74-85 us
+# of CPU per hop instead of 251-306 us across processes (scripts/hop_cost.py,
+# session 21), and no shared-memory push waking a thread of the reader's process. The
+# lock-step loop (plant -> sensors -> filters -> controller -> allocator -> plant) is
+# serial anyway, so one thread loses it nothing; the branch (with
+# time.escape_delay_ticks = 1 off that loop) runs beside it on the other core.
+# Session 22 (12 s collision handling, interleaved runs): lock-step 1.03 / 0.99x with the
+# plant in the chain's process against 0.72 / 0.81x with it alone (four processes) and
+# 0.62-0.83x for ten; --realtime 76 / 77 % of the ticks on time against 17 / 19 % and 7 %.
+DEFAULT_COMPOSE = (("plant", "sensors", "attitude_filter", "velocity_filter", "controller", "allocator"),
+                   ("observer", "isolator", "mode_switcher"))
+
+
+def parse_compose(spec: str | None) -> tuple[tuple[str, ...], ...]:
+    """``--compose`` groups: None (no composing), "default" (DEFAULT_COMPOSE), or groups
+    separated by commas, the nodes of a group by "+" ("observer+isolator,controller+allocator").
+    Raises ValueError naming what is wrong."""
+    if spec is None:
+        return ()
+    if spec == "default":
+        return DEFAULT_COMPOSE
+    groups = tuple(tuple(g.split("+")) for g in spec.split(","))
+    seen: list[str] = []
+    for g in groups:
+        why = check_group(list(g))
+        if why:
+            raise ValueError(f"--compose {spec!r}: {why}")
+        seen += g
+    twice = sorted({n for n in seen if seen.count(n) > 1})
+    if twice:
+        raise ValueError(f"--compose {spec!r}: {', '.join(twice)} in more than one group")
+    return groups
+
+
+def processes(names: list[str], compose) -> dict[str, list[str]]:
+    """The launch's processes, in spawn order: label -> its nodes. A node in none of
+    ``compose``'s groups runs alone (label: its name); a group's label is its nodes
+    joined by "+", spawned where its first node of GRAPH order is (consumers first)."""
+    group_of = {n: g for g in compose for n in g}
+    out: dict[str, list[str]] = {}
+    for n in names:
+        g = [m for m in group_of.get(n, (n,)) if m in names]
+        out.setdefault("+".join(g), g)
+    return out
 
 
 def _die_with_parent():
@@ -120,6 +169,11 @@ def _scheduling(name: str, realtime: bool, sched: str) -> tuple[int, int, int]:
     return nice, -1, 0
 
 
+def _ros_value(v) -> str:
+    """A parameter value as ``-p name:=VALUE`` spells it (YAML: true, 1.5, text)."""
+    return str(v).lower() if isinstance(v, bool) else str(v)
+
+
 def _preexec(nice: int, policy: int = -1, priority: int = 0):
     def f():
         _die_with_parent()
@@ -202,13 +256,14 @@ def _stream(proc, name, log_path, echo):
 
 def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, realtime=False,
            config_dir=None, run_dir=None, quiet=False, progress=True, pace: float = 1.0,
-           overrides=(), sched: str = "nice") -> int:
+           overrides=(), sched: str = "nice", compose=()) -> int:
     """``pace`` (with ``realtime``): simulated seconds per wall second; every node's
     deadline is one tick period of wall time at that pace. ``sched``: the nodes' CPU
     scheduling, "fifo", "batch", "nice" (``realtime`` only) or "none" (FIFO_PRIORITY,
     BATCH_NORMAL). Under "fifo" the launcher itself runs at LAUNCHER_FIFO_PRIORITY until
     it returns (its nodes and threads inherit it); where the OS refuses that, the launch
-    says so and runs under "nice"."""
+    says so and runs under "nice". ``compose``: groups of nodes that share a process
+    (parse_compose, DEFAULT_COMPOSE); empty: every node its own process."""
     if sched not in SCHED_CHOICES:
         raise ValueError(f"--sched must be one of {', '.join(SCHED_CHOICES)}, got {sched!r}")
     own_policy = None        # (--sched fifo: the launcher's, restored at the end)
@@ -223,14 +278,14 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
             sched = "nice"
     try:
         return _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run_dir, quiet,
-                       progress, pace, overrides, sched)
+                       progress, pace, overrides, sched, tuple(compose))
     finally:
         if own_policy is not None:
             os.sched_setscheduler(0, *own_policy)
 
 
 def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run_dir, quiet, progress,
-            pace, overrides, sched) -> int:
+            pace, overrides, sched, compose=()) -> int:
     if not (math.isfinite(pace) and pace > 0.0):
         raise ValueError(f"--pace must be a positive number, got {pace}")
     if pace != 1.0 and not realtime:
@@ -268,30 +323,48 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
     threads = []
     echo = not quiet
     spawn_args: dict[str, list] = {}
-    for name in names:
-        extra = ["-p", f"realtime:={str(bool(realtime)).lower()}", "-p", f"pace:={float(pace)}",
-                 # ready only once its outputs have matched their consumers (and the recorder)
-                 "-p", "launched:=true", "-p", f"recording:={str(bool(record)).lower()}"]
-        if name == "plant":
-            extra += ["-p", "start_delay:=-1.0"]
-        if name == "recorder":
-            meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
-                    "spacebot.seed": str(seed), "spacebot.runner": "launch",
-                    "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime)),
-                    "spacebot.pace": str(float(pace)), **parameters_metadata(cfg, scenario)}
-            meta_file = run_dir / "bag_metadata.json"
-            meta_file.write_text(json.dumps(meta))
-            extra += ["-p", f"bag:={Path(record).resolve()}", "-p", f"metadata_file:={meta_file.resolve()}"]
+    groups = processes(names, compose)          # label -> its nodes (one each unless --compose)
+    stats["processes"] = groups
+    for label, members in groups.items():
+        node_params = {}
+        for name in members:
+            extra = {"realtime": bool(realtime), "pace": float(pace),
+                     # ready only once its outputs have matched their consumers (and the recorder)
+                     "launched": True, "recording": bool(record),
+                     "stats_file": str((run_dir / "stats" / f"{name}.json").resolve())}
+            if name == "plant":
+                extra["start_delay"] = -1.0
+            if name == "recorder":
+                meta = {"spacebot.commit": git_commit(), "spacebot.scenario": str(scenario),
+                        "spacebot.seed": str(seed), "spacebot.runner": "launch",
+                        "spacebot.duration_s": str(dur), "spacebot.realtime": str(bool(realtime)),
+                        "spacebot.pace": str(float(pace)), **parameters_metadata(cfg, scenario)}
+                meta_file = run_dir / "bag_metadata.json"
+                meta_file.write_text(json.dumps(meta))
+                extra.update(bag=str(Path(record).resolve()), metadata_file=str(meta_file.resolve()))
+            node_params[name] = extra
+        if len(members) == 1:
+            node_args = [a for k, v in node_params[members[0]].items() for a in ("-p", f"{k}:={_ros_value(v)}")]
+        else:
+            # -p applies to every node of a process: per-node values go in a params file
+            # keyed by node name
+            import yaml
+            f = run_dir / "params" / f"{label}.yaml"
+            f.parent.mkdir(exist_ok=True)
+            f.write_text(yaml.safe_dump({n: {"ros__parameters": v} for n, v in node_params.items()}))
+            node_args = ["--params-file", str(f.resolve())]
         if procs:
             # staggered: DDS participants started in the same instant can race for the
             # same participant id / ports and then never discover each other
             time.sleep(0.3)
-        extra += ["-p", f"stats_file:={(run_dir / 'stats' / f'{name}.json').resolve()}"]
-        node_env = dict(env, **dds_profile(run_dir, name, 1 + len(procs)))
-        spawn_args[name] = ([exe, "node", name, "--ros-args", *common, *extra], node_env,
-                            _scheduling(name, realtime, sched))
-        procs[name] = _spawn(name, spawn_args[name], run_dir, echo, threads)
-        stats.setdefault("scheduling", {})[name] = policy_of(procs[name].pid)
+        node_env = dict(env, **dds_profile(run_dir, label, 1 + len(procs)))
+        # (a group's scheduling: the plant's if it is in it, else its first node's: the
+        # other composable nodes all share one)
+        spawn_args[label] = ([exe, "node", *members, "--ros-args", *common, *node_args], node_env,
+                             _scheduling("plant" if "plant" in members else members[0], realtime, sched))
+        procs[label] = _spawn(label, spawn_args[label], run_dir, echo, threads)
+        for name in members:
+            stats.setdefault("scheduling", {})[name] = policy_of(procs[label].pid)
 
     def respawn(name):
         p = procs[name]
@@ -318,15 +391,17 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
                     p.kill()
                     p.wait(timeout=10)
 
-    others = [n for n in names if n not in ("plant", "recorder")]
+    # (the plant's process: "plant", or the composed one it shares)
+    plant_proc = stats["plant_process"] = next(label for label, m in groups.items() if "plant" in m)
+    others = [n for n in procs if n not in (plant_proc, "recorder")]
     rc = 0
     wall0 = time.perf_counter()
     try:
         _wait_and_start(procs, names, bool(record), time_p, dur, progress and sys.stderr.isatty() and not quiet,
                         stats, respawn, realtime)
-        died = [n for n, p in procs.items() if p.poll() not in (None, 0) or (p.poll() == 0 and n != "plant")]
+        died = [n for n, p in procs.items() if p.poll() not in (None, 0) or (p.poll() == 0 and n != plant_proc)]
         if died:
-            raise LaunchError(f"node(s) died during the run: {', '.join(died)} (logs in {run_dir})")
+            raise LaunchError(f"died during the run: {', '.join(map(_who, died))} (logs in {run_dir})")
     except LaunchError as exc:
         print(f"spacebot launch: error: {exc}", file=sys.stderr)
         rc = 1
@@ -334,7 +409,7 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
         print("spacebot launch: interrupted, stopping the nodes", file=sys.stderr)
         rc = 130
     finally:
-        stop_all(["plant"] + others)
+        stop_all([plant_proc] + others)
         stop_all(["recorder"])
         for th in threads:
             th.join(timeout=5)
@@ -342,8 +417,8 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
     # fails the run (a recorder that did left its bag without metadata: recovered here)
     bad_exit = {n: p.returncode for n, p in procs.items() if p.returncode not in (0, None)}
     if bad_exit and rc == 0:
-        print(f"spacebot launch: error: node(s) did not stop cleanly: "
-              + ", ".join(f"{n} (exit {c})" for n, c in bad_exit.items()) + f" (logs in {run_dir})",
+        print(f"spacebot launch: error: did not stop cleanly: "
+              + ", ".join(f"{_who(n)} (exit {c})" for n, c in bad_exit.items()) + f" (logs in {run_dir})",
               file=sys.stderr)
         rc = 1
     if record and "recorder" in bad_exit and not (Path(record) / "metadata.yaml").exists():
@@ -354,7 +429,9 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
     summary = {"wall_time_s": wall, "exit": rc, "sim_time_s": stats.get("sim_s"),
                "run_wall_time_s": run_wall if run_wall > 0 else None,
                "real_time_factor": (stats["sim_s"] / run_wall) if run_wall > 0 and stats.get("sim_s") else None,
-               "nodes": {n: p.returncode for n, p in procs.items()},
+               "nodes": {n: p.returncode for label, p in procs.items() for n in groups[label]},
+               # the OS processes (label -> its nodes): one per node unless --compose
+               "compose": ["+".join(g) for g in compose], "processes": groups,
                # start-up: first spawn -> every node ready and matched [s]; when each
                # node's /spacebot/ready reached the launcher; nodes restarted (known issue)
                "startup_s": stats.get("startup_s"), "ready_after_s": stats["ready_after_s"],
@@ -371,8 +448,9 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
                # --realtime: wall time after the plant's end until every node of the chain
                # had served the final tick (at most 10 s) [s]
                "drain_s": stats.get("drain_s"),
-               # CPU of each node over the run (user + system) / run wall time; the plant
-               # has exited at the end, so its figure may be missing
+               # CPU of each process (label: node name unless --compose) over the run
+               # (user + system, every thread) / run wall time; the plant has exited at the
+               # end, so its figure may be missing
                "cpu_fraction_of_one_core": {
                    n: (stats["cpu_end"][n] - stats["cpu_start"][n]) / run_wall
                    for n in stats.get("cpu_end", {})
@@ -382,6 +460,10 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
                # core, tick, main_thread, process), from its stats file; and the run's wall
                # time per tick: in lock-step about the sum of the chain's main_thread
                "cpu_ms_per_tick": _cpu_per_tick(node_stats),
+               # ... and each process's (label -> main_thread and process, from its nodes'
+               # stats files): what composed nodes cost together (their own main_thread
+               # and process above are None: they share the process)
+               "cpu_ms_per_tick_process": _cpu_per_tick_process(node_stats, groups),
                # Python's cyclic garbage collector in each node over its run
                # (nodes.common.GcPauses): collections per generation, their pauses [ms]
                "gc": {st["node"]: st["gc"] for st in node_stats if "gc" in st},
@@ -409,6 +491,11 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
         if not quiet:
             print(json.dumps(m, indent=2))
     return rc
+
+
+def _who(label: str) -> str:
+    """A process as messages name it: "node 'x'", or "process 'a+b'" for composed nodes."""
+    return f"process '{label}'" if "+" in label else f"node '{label}'"
 
 
 def _message_counts(node_stats: list[dict], names: list[str]) -> dict:
@@ -447,6 +534,19 @@ def _cpu_per_tick(node_stats: list[dict]) -> dict:
         if st.get("cpu_ms_per_tick"):
             out[st["node"]] = {k: (round(v, 4) if isinstance(v, float) else v)
                                for k, v in st["cpu_ms_per_tick"].items()}
+    return out
+
+
+def _cpu_per_tick_process(node_stats: list[dict], groups: dict) -> dict:
+    """Each process's ``process_cpu_ms_per_tick`` (its nodes' stats files hold the same
+    figure; ``groups``: label -> its nodes)."""
+    by_node = {st["node"]: st.get("process_cpu_ms_per_tick") for st in node_stats}
+    out = {}
+    for label, members in groups.items():
+        fig = next((by_node[n] for n in members if by_node.get(n)), None)
+        if fig:
+            out[label] = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in fig.items()
+                          if k in ("ticks", "main_thread", "process")}
     return out
 
 
@@ -558,8 +658,8 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
         while True:
             for n, p in procs.items():
                 if p.poll() is not None:
-                    raise LaunchError(f"node '{n}' exited during start-up (code {p.returncode})")
-            ok = set(procs) <= ready and all(
+                    raise LaunchError(f"{_who(n)} exited during start-up (code {p.returncode})")
+            ok = set(names) <= ready and all(
                 node.count_subscribers(t) >= len(c) + (1 if recording else 0) for t, c in CONSUMERS.items())
             if ok:
                 break
@@ -570,10 +670,13 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 # handled by the nodes re-sending it (SpacebotNode._check_ready). At the
                 # first retry only a node that is up (in the graph) but unmatched: one
                 # still importing would only lose its progress; later, every node not ready.
+                # (a process of composed nodes: all of them up, any of them not ready)
                 up = set(node.get_node_names())
-                lost = [n for n in procs if n not in ready and (n in up or restarts >= 1)]
+                groups = stats["processes"]
+                lost = [n for n in procs if not set(groups[n]) <= ready
+                        and (set(groups[n]) <= up or restarts >= 1)]
                 for n in lost:
-                    print(f"spacebot launch: node '{n}' not matched after 12 s, restarting it",
+                    print(f"spacebot launch: {_who(n)} not matched after 12 s, restarting it",
                           file=sys.stderr)
                     respawn(n)
                     stats["restarted"].append(n)
@@ -581,7 +684,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 retry_at = time.monotonic() + 12.0
                 deadline = max(deadline, retry_at + 5.0)
             if time.monotonic() > deadline:
-                missing = sorted(set(procs) - ready)
+                missing = sorted(set(names) - ready)
                 raise LaunchError(f"the graph did not match within 60 s (not ready: {', '.join(missing) or 'none'}; see the node logs)")
             rclpy.spin_once(node, timeout_sec=0.1)
         stats["startup_s"] = time.perf_counter() - stats["t_spawn"]
@@ -605,7 +708,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 bar.update(max(0.0, round(t - state["t"], 6)))
             state["t"] = t
         node.create_subscription(Clock, "/clock", on_clock, 10)
-        plant = procs["plant"]
+        plant = procs[stats["plant_process"]]
         last_t, last_change = -1.0, time.monotonic()
         while plant.poll() is None:
             # 10 Hz: sleep, then take what came (/clock, /diagnostics) straight from the
@@ -618,8 +721,8 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
             elif time.monotonic() - last_change > 30.0:
                 raise LaunchError(f"lock-step stalled at t = {state['t']:.3f} s for 30 s (see the node logs)")
             for n, p in procs.items():
-                if n != "plant" and p.poll() is not None:
-                    raise LaunchError(f"node '{n}' died (code {p.returncode}) at t = {state['t']:.3f} s")
+                if n != stats["plant_process"] and p.poll() is not None:
+                    raise LaunchError(f"{_who(n)} died (code {p.returncode}) at t = {state['t']:.3f} s")
         stats["t_end"] = time.perf_counter()
         stats["cpu_end"] = {n: _cpu_s(p.pid) for n, p in procs.items()}
         stats["sim_s"] = state["t"]
