@@ -398,9 +398,11 @@ def spin_nodes(nodes: list, stop_requested) -> None:
     ctx = nodes[0].context
     poll = max(n.poll_period for n in nodes)
 
+    # (rclpy's entity lists, changed in place as a node gains or loses an entity)
+    entity_lists = [getattr(n, a) for n in nodes for a in ("_subscriptions", "_timers", "_services", "_guards")]
+
     def count():
-        return tuple(sum(len(getattr(n, a)) for n in nodes)
-                     for a in ("_subscriptions", "_timers", "_services", "_guards"))
+        return tuple(map(len, entity_lists))
 
     while ctx.ok() and not stop_requested():
         subs = [s for n in nodes for s in n.subscriptions]
@@ -412,32 +414,42 @@ def spin_nodes(nodes: list, stop_requested) -> None:
                 held.enter_context(e.handle)
             held.enter_context(ctx.handle)
             ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), 0, len(srvs), 0, ctx.handle)
-            by_ptr = {s.handle.pointer: s for s in subs}
+            # (the handles looked up once: rclpy's .handle is a Python property)
+            sub_h = [(id(sub), sub.handle) for sub in subs]
+            tmr_h = [t.handle for t in timers]
+            srv_h = [v.handle for v in srvs]
+            grd_h = [g.handle for g in guards]
+            by_ptr = {h.pointer: (sub, h) for sub, (_, h) in zip(subs, sub_h)}
             tmr_ptr = {t.handle.pointer: t for t in timers}
             srv_ptr = {v.handle.pointer: v for v in srvs}
+            # the node (index) of each subscription and timer: whose quiet inputs a wake takes
+            node_of = {e.handle.pointer: i for i, n in enumerate(nodes) for e in (*n.subscriptions, *n.timers)}
             n_ent = count()
             # (rebuilt when a node gains or loses an entity, e.g. a new timer)
-            syncs = [s for s in (getattr(n, "sync", None) for n in nodes) if s is not None]
+            syncs = [getattr(n, "sync", None) for n in nodes]
             while ctx.ok() and not stop_requested() and n_ent == count():
                 ws.clear_entities()
-                # (lock-step: inputs that need not wake their node; taken at every wake)
-                quiet = [q for s in syncs for q in s.quiet_subscriptions()]
-                for sub in subs:
-                    if not any(sub is q for q in quiet):
-                        ws.add_subscription(sub.handle)
-                for tmr in timers:
-                    ws.add_timer(tmr.handle)
-                for srv in srvs:
-                    ws.add_service(srv.handle)
-                for g in guards:
-                    ws.add_guard_condition(g.handle)
+                # (lock-step: inputs that need not wake their node; taken when it wakes)
+                quiet = [s.quiet_subscriptions() if s is not None else () for s in syncs]
+                quiet_ids = {id(q) for qs in quiet for q in qs}
+                for sid, h in sub_h:
+                    if sid not in quiet_ids:
+                        ws.add_subscription(h)
+                for h in tmr_h:
+                    ws.add_timer(h)
+                for h in srv_h:
+                    ws.add_service(h)
+                for h in grd_h:
+                    ws.add_guard_condition(h)
                 if poll:            # batch: sleep, then serve whatever is ready
                     time.sleep(poll)
                     ws.wait(0)
                 else:
                     ws.wait(50_000_000)     # [ns]: re-check for a stop request 20 times a second
+                woken = set()
                 for ptr in ws.get_ready_entities("timer"):
                     tmr = tmr_ptr[ptr]
+                    woken.add(node_of[ptr])
                     if tmr.handle.is_timer_ready():     # (rcl: a cancelled timer may show ready)
                         tmr.handle.call_timer()
                         tmr.callback()
@@ -446,24 +458,32 @@ def spin_nodes(nodes: list, stop_requested) -> None:
                     request, header = srv.handle.service_take_request(srv.srv_type.Request)
                     if header is not None:
                         srv.send_response(srv.callback(request, srv.srv_type.Response()), header)
-                # the quiet inputs first: what woke the node then completes the tick
-                # (and stays its trigger, TickSync.quiet_subscriptions)
-                for sub in quiet:
-                    drain(sub)
-                for ptr in ws.get_ready_entities("subscription"):
-                    drain(by_ptr[ptr])
+                ready = ws.get_ready_entities("subscription")
+                woken.update(node_of[ptr] for ptr in ready)
+                # the quiet inputs of each node woken first: what woke it then completes
+                # the tick (and stays its trigger, TickSync.quiet_subscriptions). A node
+                # not woken leaves them queued (in a process of several nodes most passes
+                # are for the others)
+                for i in sorted(woken):
+                    for sub in quiet[i]:
+                        drain(sub)
+                for ptr in ready:
+                    drain(*by_ptr[ptr])
 
 
-def drain(sub) -> None:
+def drain(sub, handle=None) -> None:
     """Take every queued message of ``sub`` and run its callback on each (the caller
-    holds the subscription's handle); a callback marked ``takes_reception_time`` (TickSync's)
-    also gets when DDS received the message (rmw ``received_timestamp``, system clock [ns])."""
+    holds the subscription's handle, ``handle`` if given); a callback marked
+    ``takes_reception_time`` (TickSync's) also gets when DDS received the message (rmw
+    ``received_timestamp``, system clock [ns])."""
     cb = sub.callback
+    take = (handle or sub.handle).take_message
+    msg_type, raw = sub.msg_type, sub.raw
     if getattr(cb, "takes_reception_time", False):
-        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+        while (taken := take(msg_type, raw)) is not None:
             cb(taken[0], taken[1]["received_timestamp"])
     else:
-        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+        while (taken := take(msg_type, raw)) is not None:
             cb(taken[0])
 
 
