@@ -328,6 +328,9 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
     assert misses - 11 * (on_time + 1) <= lat["safe_ticks"] <= misses
     assert s["on_time_fraction"] == pytest.approx(1.0 - misses / ticks, abs=1.0 / ticks)
     assert "% of plant ticks had their command in time" in r.stderr
+    # when they fell: per simulated second (the last holds the final tick), all counted
+    per_s = s["deadline_misses_per_second"]
+    assert len(per_s) == 3 and sum(per_s) == misses, (per_s, misses)
     # --sched nice (the default), as the OS reports it
     assert s["sched"] == "nice" and set(s["scheduling"]) == set(d)
     assert s["scheduling"] == _realtime_nice_scheme(s["scheduling"])

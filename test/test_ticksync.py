@@ -152,6 +152,32 @@ def test_realtime_observer_does_not_wait_for_the_chain():
     assert sync.done == 6 and sync.misses.get("tick", 0) == 0
 
 
+def test_realtime_behind_serves_the_newest_complete_tick():
+    """``--realtime`` with the loop's deferred ticks (common.spin_nodes): a node that finds
+    three complete ticks after one wake (it fell behind the plant) serves only the
+    newest and counts the two older as dropped; their commands would have come after
+    the plant had moved on. Lock-step, and without deferral (a message at a time),
+    every tick runs in order."""
+    for realtime, deferred, expect in ((True, True, [2]), (True, False, [0, 1, 2]), (False, True, [0, 1, 2])):
+        node = FakeNode(realtime)
+        ran = []
+        sync = TickSync(node, TICK_NS, [Input("/sensors/joint_states", object), Input("/sensors/vscmg", object)],
+                        lambda k, t_ns, m: ran.append(k), raw_take=False)
+        sync.deferred = deferred and realtime       # (what spin_nodes sets)
+        for k in range(3):
+            node.feed("/sensors/joint_states", k)
+        for k in range(3):
+            node.feed("/sensors/vscmg", k)
+        sync.flush()
+        assert ran == expect, (realtime, deferred, ran)
+        assert sync.misses.get("tick", 0) == 3 - len(expect)
+        # and on from there, one tick per wake, none dropped
+        node.feed("/sensors/joint_states", 3)
+        node.feed("/sensors/vscmg", 3)
+        sync.flush()
+        assert ran[-1] == 3 and sync.misses.get("tick", 0) == 3 - len(expect)
+
+
 def test_realtime_waiting_for_the_command_stalls():
     """Why: with the command required, a realtime node that skipped ahead past the
     chain's last command can never complete a tick again (what the suite did before)."""

@@ -427,6 +427,9 @@ def spin_nodes(nodes: list, stop_requested) -> None:
             n_ent = count()
             # (rebuilt when a node gains or loses an entity, e.g. a new timer)
             syncs = [getattr(n, "sync", None) for n in nodes]
+            for sync in syncs:
+                if sync is not None:
+                    sync.deferred = sync.realtime      # (TickSync.flush below)
             while ctx.ok() and not stop_requested() and n_ent == count():
                 ws.clear_entities()
                 # (lock-step: inputs that need not wake their node; taken when it wakes)
@@ -469,6 +472,9 @@ def spin_nodes(nodes: list, stop_requested) -> None:
                         drain(sub)
                 for ptr in ready:
                     drain(*by_ptr[ptr])
+                for i in sorted(woken):
+                    if syncs[i] is not None:
+                        syncs[i].flush()
 
 
 def drain(sub, handle=None) -> None:

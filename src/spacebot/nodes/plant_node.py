@@ -5,7 +5,9 @@ stamped t_k, steps the plant to t_{k+1} and publishes again (lock-step); with
 ``time.actuation_delay_ticks`` = D it waits for the command of t_{k-D} instead (zero
 before t_D), so the chain works on D + 1 ticks at once. With
 ``realtime: true`` it instead advances on a wall-clock timer with the latest command,
-counting the ticks whose command was late (deadline misses, on /diagnostics).
+counting the ticks whose command was late (deadline misses, on /diagnostics; per
+simulated second in the stats file); the clock starts when the chain has answered tick 0
+(``_start_wall_clock``).
 
 Parameters (besides config/*.yaml): ``scenario`` (path), ``seed`` (int),
 ``duration`` [s] (0 = the scenario's), ``realtime`` (bool), ``start_delay`` [s]
@@ -52,6 +54,7 @@ class PlantNode(SpacebotNode):
         self.deadline_misses = 0
         self.safe_ticks = 0            # --realtime: ticks run with the safe (zero) command
         self.first_miss = -1           # --realtime: the first tick without its command (-1: none)
+        self.miss_ticks: list[int] = []    # --realtime: every tick without its command (stats file)
         self._cmd_timeout_ns = int(round(1e9 * self.cfg.section("plant").float(
             "realtime_command_timeout", nonneg=True)))
         self._cmd_tick_ns = 0          # the tick the held command was for
@@ -94,7 +97,12 @@ class PlantNode(SpacebotNode):
         return resp
 
     def _retransmit(self):
-        """Lock-step self-healing: the command awaited is late, re-send the truth it comes from."""
+        """Lock-step self-healing: the command awaited is late, re-send the truth it comes
+        from. --realtime: start the wall clock if the chain never answered tick 0."""
+        if self._started and self.realtime and self._rt_t0 is None and time.monotonic() > self._warmup_until:
+            self.get_logger().warning(f"no command for tick 0 after {self.WARMUP_TIMEOUT_S:.0f} s; "
+                                      "starting the wall clock without it")
+            self._start_wall_clock()
         if self._started and not self.realtime and self.k < self.n_ticks \
                 and time.monotonic() - self._last_publish > 1.0:
             self.retransmits += 1
@@ -111,8 +119,25 @@ class PlantNode(SpacebotNode):
         self.publish_tick()
         self._advance_undelayed()
         if self.realtime:
-            self._rt_t0, self._rt_k0 = time.monotonic(), self.k
-            self._rt_timer = self.create_timer(self.time.tick / self.pace, self._realtime_tick)
+            # the wall clock starts once the chain has answered tick 0 (on_command), or
+            # after WARMUP_TIMEOUT_S without an answer
+            self._warmup_until = time.monotonic() + self.WARMUP_TIMEOUT_S
+
+    # --realtime: wall time to wait for the chain's first command before the clock runs [s]
+    WARMUP_TIMEOUT_S = 5.0
+
+    def _start_wall_clock(self):
+        """--realtime: tick k's wall time from now on (``_realtime_tick``).
+
+        Not at ``~/start`` but when the command of tick 0 is in: one tick in lock-step
+        first. Whatever a node does the first time (Fast DDS opens the shared-memory port
+        of each reader process at its first sample, rosbags' and numpy's first calls)
+        then falls outside the deadlines: started at ``~/start``, the chain's first pass
+        took ~150 ms here and ticks 1-33 missed theirs (session 22, ``--compose``, with
+        time.actuation_delay_ticks = 1: 30 of the run's 30 misses). The physics is the
+        same: tick 0's command is used as before (D = 0: over [t_0, t_1]; D > 0: later)."""
+        self._rt_t0, self._rt_k0 = time.monotonic(), self.k
+        self._rt_timer = self.create_timer(self.time.tick / self.pace, self._realtime_tick)
 
     def publish_tick(self, resend: bool = False):
         """Publish the truth of tick k (``resend``: again, for lock-step self-healing; the
@@ -163,6 +188,8 @@ class PlantNode(SpacebotNode):
             self.fault("actuator_command", str(exc), t_ns)
             return
         if self.realtime:
+            if self._rt_t0 is None:
+                self._start_wall_clock()
             # commands come in tick order: the table's entries up to this one are done
             # (popped from its front, not rebuilt for every command)
             while self._published_at:
@@ -220,6 +247,7 @@ class PlantNode(SpacebotNode):
             if self.k == self._published_k and not self._step_ahead():     # its command is late
                 t_ns = self.time.tick_time_ns(self.k)
                 self.deadline_misses += 1
+                self.miss_ticks.append(self.k)
                 if self.first_miss < 0:
                     self.first_miss = self.k
                 if t_ns - self._cmd_tick_ns > self._cmd_timeout_ns:
@@ -263,6 +291,15 @@ class PlantNode(SpacebotNode):
         self.core.step_tick(cmd)
         self.k += 1
         self.cpu.end(c0, tick_done=False)
+
+    def extra_stats(self) -> dict:
+        """--realtime: the deadline misses per simulated second (when in the run they fell)."""
+        if not self.realtime:
+            return {}
+        per_s = [0] * (self.n_ticks // self.time.control_rate + 1)
+        for k in self.miss_ticks:
+            per_s[k // self.time.control_rate] += 1
+        return {"deadline_misses_per_second": per_s}
 
     def _finish(self):
         raise SystemExit(0)

@@ -89,6 +89,11 @@ class TickSync:
         self._trigger: str | None = None
         self.lazy_wake = os.environ.get("SPACEBOT_WAKE", "trigger") != "every"
         self._last_republish = 0.0
+        # the loop takes every message of a wake before the node runs a tick (flush): set
+        # by common.spin_nodes under --realtime, so a node behind the plant sees all the
+        # ticks that came and serves the newest (_drain); lock-step runs every tick anyway
+        self.deferred = False
+        self._dirty = False
         # --realtime: the plant does not wait, so a node serves the newest complete tick
         # and skips older incomplete ones at once (counted) instead of waiting for them
         param = getattr(node, "param", lambda n, d: d)
@@ -197,7 +202,10 @@ class TickSync:
         if self._waits_for(inp) and k not in self.first_seen:     # (latency: from what the tick waits for)
             now = time.monotonic()
             self.first_seen[k] = now if rx_ns is None else now - max(0.0, (time.time_ns() - rx_ns) * 1e-9)
-        self._drain()
+        if self.deferred:
+            self._dirty = True            # (flush: once the wake's messages are all in)
+        else:
+            self._drain()
 
     def _missing(self, k: int) -> list[Input]:
         have = self.buf.get(k, {})
@@ -215,13 +223,14 @@ class TickSync:
         self.first_seen.pop(k, None)
         return self.buf.pop(k, {})
 
-    def _skip_to_complete(self) -> bool:
-        """Skip the pending incomplete ticks before the oldest complete later one."""
+    def _skip_to_complete(self, newest: bool = False) -> bool:
+        """Skip the pending incomplete ticks before the oldest complete later one
+        (``newest``: every pending tick before the newest complete one)."""
         k = self.next_k
         later = [j for j in self.complete if j > k]
         if not later:
             return False
-        j = min(later)
+        j = max(later) if newest else min(later)
         for i in [i for i in self.buf if i < j]:
             self._forget(i)
         skipped = j - k
@@ -230,7 +239,18 @@ class TickSync:
         self.next_k = j
         return True
 
+    def flush(self) -> None:
+        """Run what the messages taken since the last flush completed (``deferred``)."""
+        if self._dirty:
+            self._dirty = False
+            self._drain()
+
     def _drain(self, force: bool = False) -> None:
+        if self.realtime and self.deferred and len(self.complete) > 1:
+            # behind the plant: serve the newest complete tick, skip the older ones (their
+            # commands would come after the plant had moved on; serving them all in turn
+            # only put the node further behind)
+            self._skip_to_complete(newest=True)
         if self.realtime and self.next_k not in self.complete:
             missing = self._missing(self.next_k) if self.next_k in self.buf else None
             later_done = any(j > self.next_k for j in self.complete)

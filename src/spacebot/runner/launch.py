@@ -445,6 +445,10 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
                # are ticks whose command had not arrived when the wall clock moved on
                "deadlines": stats.get("deadlines", {}),
                "on_time_fraction": _on_time(stats, time_p) if realtime else None,
+               # --realtime: the plant's deadline misses per simulated second (from its
+               # stats file): whether they come at the start, at the contact, or all along
+               "deadline_misses_per_second": next((st.get("deadline_misses_per_second") for st in node_stats
+                                                   if st["node"] == "plant"), None) if realtime else None,
                # --realtime: wall time after the plant's end until every node of the chain
                # had served the final tick (at most 10 s) [s]
                "drain_s": stats.get("drain_s"),
@@ -688,14 +692,6 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 raise LaunchError(f"the graph did not match within 60 s (not ready: {', '.join(missing) or 'none'}; see the node logs)")
             rclpy.spin_once(node, timeout_sec=0.1)
         stats["startup_s"] = time.perf_counter() - stats["t_spawn"]
-        time.sleep(0.5)           # let the last matches settle
-        cli = node.create_client(Trigger, "/plant/start")
-        if not cli.wait_for_service(timeout_sec=20.0):
-            raise LaunchError("plant's ~/start service not available")
-        fut = cli.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=20.0)
-        stats["t_start"] = time.perf_counter()
-        stats["cpu_start"] = {n: _cpu_s(p.pid) for n, p in procs.items()}
         bar = None
         if progress:
             from tqdm import tqdm
@@ -707,7 +703,21 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
             if bar is not None:
                 bar.update(max(0.0, round(t - state["t"], 6)))
             state["t"] = t
-        node.create_subscription(Clock, "/clock", on_clock, 10)
+        # /clock and the start service matched before time starts: a reader or a client
+        # matching the plant's participant during the first ticks has its discovery
+        # traffic handled there while the plant runs (with --realtime: late first ticks)
+        clock_sub = node.create_subscription(Clock, "/clock", on_clock, 10)
+        cli = node.create_client(Trigger, "/plant/start")
+        t_match = time.monotonic() + 10.0
+        while clock_sub.get_publisher_count() < 1 and time.monotonic() < t_match:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        if not cli.wait_for_service(timeout_sec=20.0):
+            raise LaunchError("plant's ~/start service not available")
+        time.sleep(0.5)           # let the last matches settle
+        fut = cli.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=20.0)
+        stats["t_start"] = time.perf_counter()
+        stats["cpu_start"] = {n: _cpu_s(p.pid) for n, p in procs.items()}
         plant = procs[stats["plant_process"]]
         last_t, last_change = -1.0, time.monotonic()
         while plant.poll() is None:
