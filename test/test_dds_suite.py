@@ -195,6 +195,32 @@ def test_composed_lockstep_equals_sim(bags, tmp_path):
     _assert_equals_sim_first_half_second(tmp_path / "bag", bags[1])
 
 
+def test_composed_without_recorder_keeps_local_topics_off_dds(tmp_path):
+    """``--compose`` without ``--record``: a topic whose every reader is in its
+    publisher's process goes only to them (LocalBus), not to DDS; one read by another
+    process goes out too, and a latched one always (a reader joining later gets it from
+    the writer's history). Counted per topic in each node's stats (``local_only``)."""
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "0.5", "--compose",
+                        "--run-dir", str(tmp_path / "run"), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    assert s["sim_time_s"] == pytest.approx(0.5)
+    stats = {st["node"]: st for st in map(json.loads, map(Path.read_text, (tmp_path / "run" / "stats").glob("*.json")))}
+    # the chain's own topics: every message local only (truth of ticks 0..100, the IMU
+    # of ticks 0..100, the wrench the allocator takes)
+    assert stats["plant"]["local_only"]["/plant/base_odometry"] == stats["plant"]["published"]["/plant/base_odometry"] == 101
+    assert stats["sensors"]["local_only"]["/sensors/imu"] == 101
+    assert stats["controller"]["local_only"] == {"/control/wrench": 101}
+    # read by the detection branch's process, or by the launcher: on DDS every time
+    for node, topic in (("sensors", "/sensors/joint_states"), ("allocator", "/actuators/command"),
+                        ("attitude_filter", "/estimation/attitude"), ("plant", "/clock"),
+                        ("mode_switcher", "/control/escape")):
+        assert topic not in stats[node]["local_only"] and stats[node]["published"][topic] >= 101, (node, topic)
+    # the branch's own: the residual stays in its process; the latched alarm goes out
+    assert stats["observer"]["local_only"].get("/observer/residual") == 101
+    assert "/observer/alarm" not in stats["observer"]["local_only"]
+
+
 def test_delayed_actuation_launch_equals_sim(tmp_path):
     """``--set time.actuation_delay_ticks=1`` on both commands: the plant steps on the
     command of the tick before (its applied arm torque over [t_k, t_k+1] is the command of

@@ -178,6 +178,33 @@ def test_realtime_behind_serves_the_newest_complete_tick():
         assert ran[-1] == 3 and sync.misses.get("tick", 0) == 3 - len(expect)
 
 
+def test_local_bus_hands_messages_between_nodes_of_one_process():
+    """LocalBus (nodes/common.py): a topic whose publisher runs in the process goes to
+    its subscribers there as the message object, queued and delivered a batch at a time
+    (deliver_local), so a tick that publishes runs its consumer in the same pass without
+    re-entering it; no DDS subscription is made for it. Topics published elsewhere, and a
+    process of one node, stay on DDS."""
+    from spacebot.nodes.common import LocalBus, deliver_local
+    bus = LocalBus({"sensors", "attitude_filter"})
+    assert bus.is_local("/sensors/imu") and not bus.is_local("/plant/accel") and not bus.is_local("/diagnostics")
+    assert not LocalBus({"sensors"}).is_local("/sensors/imu")
+    node = FakeNode(realtime=False)
+    node.local_bus = bus
+    ran = []
+    sync = TickSync(node, TICK_NS, [Input("/sensors/imu", object), Input("/plant/accel", object)],
+                    lambda k, t_ns, m: ran.append((k, m["/sensors/imu"].k)), raw_take=False)
+    assert set(node.callbacks) == {"/plant/accel"}           # (DDS: only the other process's topic)
+    for k in range(2):
+        s, ns = ns_to_stamp(k * TICK_NS)
+        bus.publish("/sensors/imu", SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=s, nanosec=ns)),
+                                                    k=k))
+    assert len(bus.queue) == 2 and not ran                  # (queued, not run inside publish)
+    node.feed("/plant/accel", 0)
+    node.feed("/plant/accel", 1)
+    deliver_local(bus, {id(node): 0}, [[]], [sync])
+    assert ran == [(0, 0), (1, 1)] and not bus.queue
+
+
 def test_realtime_waiting_for_the_command_stalls():
     """Why: with the command required, a realtime node that skipped ahead past the
     chain's last command can never complete a tick again (what the suite did before)."""

@@ -1,6 +1,7 @@
 """Shared pieces of the thin nodes: QoS, parameters -> Config, diagnostics, main()."""
 from __future__ import annotations
 
+import collections
 import gc
 import json
 import os
@@ -160,6 +161,56 @@ class GcPauses:
                 "max_ms": [round(x, 3) for x in self.max_ms]}
 
 
+class LocalBus:
+    """Messages between nodes of one process (``spacebot node A B ..``, ``launch
+    --compose``), handed over as the publisher's message objects, not through DDS.
+
+    A subscription to a suite topic whose publisher (topics.py) runs in the same process
+    registers here instead of in DDS; every message the publisher sends is queued for it
+    (``publish``), and the loop (:func:`spin_nodes`) delivers the queue in order, a batch
+    at a time, before it waits again, so a chain of nodes in one process runs in one
+    pass. The DDS send still happens when a reader outside the process is matched (the
+    recorder, the other processes, a user's tool); with none it is skipped
+    (``SpacebotNode.create_publisher``). Like rclcpp's intra-process communication;
+    rclpy has none, and Fast DDS's own intra-process path still serialises, copies and
+    wakes the reader per message (74-85 us of CPU per hop, scripts/hop_cost.py).
+
+    The messages are the rclpy objects the publisher built (what TickSync gets with
+    ``SPACEBOT_TAKE=rclpy``); the nodes build a new one per tick and never change it once
+    sent. The DDS suite checks a composed launch against ``sim``, bit for bit."""
+
+    def __init__(self, hosted):
+        self.hosted = frozenset(hosted)
+        self.subs: dict[str, list] = {}          # topic -> [(node, callback)]
+        self.queue: collections.deque = collections.deque()     # (node, callback, message)
+
+    def is_local(self, topic: str) -> bool:
+        """Whether ``topic``'s publisher runs in this process (with another node)."""
+        t = BY_NAME.get(topic)
+        return len(self.hosted) > 1 and t is not None and t.publisher in self.hosted
+
+    def subscribe(self, topic: str, node, callback) -> None:
+        self.subs.setdefault(topic, []).append((node, callback))
+
+    def publish(self, topic: str, msg) -> None:
+        for node, cb in self.subs.get(topic, ()):
+            self.queue.append((node, cb, msg))
+
+
+class LocalSubscription:
+    """What ``SpacebotNode.create_subscription`` returns for a topic on the LocalBus."""
+
+    def __init__(self, topic: str):
+        self.topic_name = topic
+
+    def get_publisher_count(self) -> int:
+        return 1          # (its publisher runs in this process: run() builds them all first)
+
+
+# the LocalBus of this process's nodes (run(); None: one node, or nodes built elsewhere)
+_LOCAL_BUS: list = [None]
+
+
 class SpacebotNode(Node):
     """Node base: parameters from --params-file (config/*.yaml), a Config built from
     them, and a /diagnostics publisher."""
@@ -176,6 +227,8 @@ class SpacebotNode(Node):
         # (before Node.__init__, which creates the /parameter_events publisher)
         self.published: dict[str, int] = {}      # messages sent per topic (create_publisher)
         self.resent: dict[str, int] = {}         # lock-step re-sends (not in published)
+        self.local_only: dict[str, int] = {}     # ... of those, sent to this process's nodes only
+        self.local_bus: LocalBus | None = _LOCAL_BUS[0]
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
                          allow_undeclared_parameters=True, start_parameter_services=introspect,
                          parameter_overrides=[] if introspect else
@@ -220,16 +273,36 @@ class SpacebotNode(Node):
     # re-sends of a tick already sent, which the recorder drops as duplicates), written
     # at exit to the ``stats_file`` parameter's path: the launcher compares the counts
     # with the bag's ("loses nothing", issue 6).
+    #
+    # A topic published in a process of several nodes (LocalBus) goes to its local
+    # subscribers as the message object, and to DDS only while a reader outside the
+    # process is matched, or always if latched (``local_only``: messages that went nowhere
+    # else; still counted in ``published``).
     def create_publisher(self, *args, **kwargs):
         kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
         pub = super().create_publisher(*args, **kwargs)
         send, topic = pub.publish, pub.topic_name
         published, resent = self.published, self.resent
         published.setdefault(topic, 0)
+        bus = self.local_bus
+        if bus is not None and bus.is_local(topic):
+            # (a latched topic always goes out: a reader that joins later gets its last
+            # sample from the writer's history)
+            latched = BY_NAME[topic].qos == "latched"
+            readers = (lambda: 1) if latched else pub.get_subscription_count
+            local_only = self.local_only
 
-        def publish(msg):
-            send(msg)
-            published[topic] += 1
+            def publish(msg):
+                if readers():
+                    send(msg)
+                else:
+                    local_only[topic] = local_only.get(topic, 0) + 1
+                published[topic] += 1
+                bus.publish(topic, msg)
+        else:
+            def publish(msg):
+                send(msg)
+                published[topic] += 1
 
         def resend(msg):
             send(msg)
@@ -237,9 +310,15 @@ class SpacebotNode(Node):
         pub.publish, pub.resend = publish, resend
         return pub
 
-    def create_subscription(self, *args, **kwargs):
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        """A DDS subscription, or for a topic published in this process (``local_bus``,
+        message objects only, not ``raw``) a LocalSubscription."""
+        bus = self.local_bus
+        if bus is not None and bus.is_local(topic) and not kwargs.get("raw"):
+            bus.subscribe(topic, self, callback)
+            return LocalSubscription(topic)
         kwargs.setdefault("event_callbacks", SubscriptionEventCallbacks(use_default_callbacks=False))
-        return super().create_subscription(*args, **kwargs)
+        return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
 
     # lock-step self-healing: the last tick's outputs, re-sent when a duplicate arrives
     def emit(self, pub, msg) -> None:
@@ -259,6 +338,7 @@ class SpacebotNode(Node):
         path = self.param("stats_file", "")
         if path:
             stats = {"node": self.get_name(), "published": self.published, "resent": self.resent,
+                     "local_only": self.local_only,
                      "cpu_ms_per_tick": self.cpu.per_tick_ms(), "gc": self.gc.summary(),
                      "process_nodes": getattr(self, "process_nodes", [self.get_name()]),
                      # (run(): the process's main thread and all its threads, per tick)
@@ -290,11 +370,14 @@ class SpacebotNode(Node):
         if not self.param("launched", False):
             return []
         rec = 1 if self.param("recording", False) else 0
+        hosted = self.local_bus.hosted if self.local_bus is not None else frozenset()
         out = []
         for pub in self.publishers:
             topic = pub.topic_name
             if topic in BY_NAME:
-                need = len(CONSUMERS.get(topic, ())) + rec + (1 if topic == "/diagnostics" else 0)
+                # (consumers in this process take it from the LocalBus, not from DDS)
+                remote = [c for c in CONSUMERS.get(topic, ()) if c not in hosted]
+                need = len(remote) + rec + (1 if topic == "/diagnostics" else 0)
                 have = pub.get_subscription_count()
                 if have < need:
                     out.append(f"{topic} ({have} of {need} subscribers matched)")
@@ -397,6 +480,8 @@ def spin_nodes(nodes: list, stop_requested) -> None:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     ctx = nodes[0].context
     poll = max(n.poll_period for n in nodes)
+    bus = nodes[0].local_bus if len(nodes) > 1 else None
+    index = {id(n): i for i, n in enumerate(nodes)}
 
     # (rclpy's entity lists, changed in place as a node gains or loses an entity)
     entity_lists = [getattr(n, a) for n in nodes for a in ("_subscriptions", "_timers", "_services", "_guards")]
@@ -475,6 +560,27 @@ def spin_nodes(nodes: list, stop_requested) -> None:
                 for i in sorted(woken):
                     if syncs[i] is not None:
                         syncs[i].flush()
+                if bus is not None:
+                    deliver_local(bus, index, quiet, syncs)
+
+
+def deliver_local(bus: LocalBus, index: dict, quiet: list, syncs: list) -> None:
+    """Deliver the LocalBus's queue until it is empty (ticks it completes publish more), a
+    batch at a time: each receiving node first takes its quiet DDS inputs (what its tick
+    may still need from other processes), then the batch's messages, then runs what they
+    completed (TickSync.flush; under --realtime the newest complete tick)."""
+    while bus.queue:
+        batch = list(bus.queue)
+        bus.queue.clear()
+        touched = sorted({index[id(node)] for node, _, _ in batch})
+        for i in touched:
+            for sub in quiet[i]:
+                drain(sub)
+        for _, cb, msg in batch:
+            cb(msg)
+        for i in touched:
+            if syncs[i] is not None:
+                syncs[i].flush()
 
 
 def drain(sub, handle=None) -> None:
@@ -493,10 +599,11 @@ def drain(sub, handle=None) -> None:
             cb(taken[0])
 
 
-def run(node_cls, args=None) -> int:
+def run(node_cls, args=None, names=None) -> int:
     """ros2/demos-style main: init, spin, clean shutdown on Ctrl-C, SIGTERM or external
     shutdown. ``node_cls``: a SpacebotNode class, or a list of them to run in this
-    process on one context (``spacebot node A B ..``: :func:`spin_nodes`).
+    process on one context (``spacebot node A B ..``: :func:`spin_nodes`); ``names``:
+    their node names, given so that the messages between them take the LocalBus.
 
     rclpy installs no signal handlers here: SIGINT/SIGTERM only set
     ``node.stop_requested``, which the node's loop polls (at least every 50 ms), and the
@@ -520,6 +627,7 @@ def run(node_cls, args=None) -> int:
     nodes: list = []
     pauses = GcPauses()            # (the process's collections, whichever node runs)
     rc = 0
+    _LOCAL_BUS[0] = LocalBus(names) if names and len(classes) > 1 else None
     try:
         for cls in classes:
             node = cls()
@@ -528,6 +636,9 @@ def run(node_cls, args=None) -> int:
             node.time_core()
             node.gc = pauses
         names = [n.get_name() for n in nodes]
+        bus = _LOCAL_BUS[0]
+        if bus is not None and bus.hosted != frozenset(names):
+            raise ValueError(f"node names {names} are not the {sorted(bus.hosted)} given")
         for node in nodes:
             node.process_nodes = names
             node.cpu.shared = len(nodes) > 1

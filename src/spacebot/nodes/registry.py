@@ -66,7 +66,7 @@ def run_node(names, ros_args: list[str]) -> int:
             importlib.import_module(NODES[names[0]]).main(argv)
         else:
             from .common import run
-            return run([node_class(n) for n in names], argv)
+            return run([node_class(n) for n in names], argv, names=names)
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0

@@ -107,7 +107,13 @@ class TickSync:
             from ..bag.typestore import typestore
             store = typestore()
             self._deserialize = store.deserialize_cdr
+        bus = getattr(node, "local_bus", None)
         for inp in inputs:
+            if bus is not None and bus.is_local(inp.topic):
+                # published in this process: the publisher's message object (LocalBus),
+                # no DDS subscription (and nothing to match)
+                bus.subscribe(inp.topic, node, lambda msg, inp=inp: self._on(inp, msg))
+                continue
             q = qos_for(inp.topic)             # (a shared profile: copied, not changed)
             # lock-step: room for a burst while the stage runs; --realtime: a short queue
             # (REALTIME_QUEUE_DEPTH ticks), so a node that falls behind finds fresh samples

@@ -641,6 +641,12 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
             stats["ready_after_s"][m.data] = round(time.perf_counter() - stats["t_spawn"], 3)
         ready.add(m.data)
     node.create_subscription(String, "/spacebot/ready", on_ready, LATCHED)
+    # the DDS readers each topic needs (its consumers in the publisher's process take it
+    # from their LocalBus, nodes/common.py)
+    from ..topics import BY_NAME
+    proc_of = {n: label for label, members in stats["processes"].items() for n in members}
+    dds_readers = {t: sum(proc_of.get(c) != proc_of.get(BY_NAME[t].publisher) for c in consumers)
+                   for t, consumers in CONSUMERS.items()}
     # before the start: the nodes report their first tick at once
     from diagnostic_msgs.msg import DiagnosticArray
     deadlines = stats.setdefault("deadlines", {})
@@ -664,7 +670,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                 if p.poll() is not None:
                     raise LaunchError(f"{_who(n)} exited during start-up (code {p.returncode})")
             ok = set(names) <= ready and all(
-                node.count_subscribers(t) >= len(c) + (1 if recording else 0) for t, c in CONSUMERS.items())
+                node.count_subscribers(t) >= n + (1 if recording else 0) for t, n in dds_readers.items())
             if ok:
                 break
             if time.monotonic() > retry_at and restarts < 3:
