@@ -108,6 +108,33 @@ def test_infeasible_force_is_clipped_along_itself(cfg):
     assert a.force_b @ f > 0
 
 
+def test_clipping_lp_agrees_with_scipy_linprog(cfg):
+    """The largest feasible scale of an over-capacity force (HiGHS through highspy) is
+    scipy's ``linprog(method="highs")`` answer, an independent front end to the LP:
+    alpha and every thruster force alike on 200 random forces of 20-200 N, each
+    feasible (A u = alpha [f; 0], bounds kept) and maximal (a 1e-6 larger scale is not
+    reachable by bounded least squares)."""
+    from scipy.optimize import linprog, lsq_linear
+    tp = ThrusterParams.from_config(cfg)
+    alloc = ThrusterAllocator(tp, AllocationParams.from_config(cfg))
+    n = tp.count
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        f = rng.normal(size=3)
+        f *= rng.uniform(20.0, 200.0) / np.linalg.norm(f)
+        target = np.r_[f, np.zeros(3)]
+        u, alpha = alloc._lp.solve(target)
+        ref = linprog(np.r_[np.zeros(n), -1.0], A_eq=np.hstack([alloc.A, -target[:, None]]), b_eq=np.zeros(6),
+                      bounds=[(0.0, tp.f_max)] * n + [(0.0, 1.0)], method="highs")
+        assert ref.status == 0
+        np.testing.assert_allclose(alpha, ref.x[n], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(u, ref.x[:n], atol=1e-9 * tp.f_max)
+        assert 0.0 < alpha < 1.0 and np.all(u >= -1e-9) and np.all(u <= tp.f_max * (1 + 1e-9))
+        np.testing.assert_allclose(alloc.A @ u, alpha * target, atol=1e-7 * np.linalg.norm(f))
+        beyond = lsq_linear(alloc.A, (alpha + 1e-6) * target, bounds=(0.0, tp.f_max), method="bvls")
+        assert np.linalg.norm(alloc.A @ beyond.x - (alpha + 1e-6) * target) > 1e-9 * np.linalg.norm(f)
+
+
 def test_vscmg_torque_within_1_percent(cfg):
     """Away from singularity the steering law's commands produce the commanded torque
     (eq. 66) within 1 %."""

@@ -4,9 +4,13 @@ Thrusters. The base force f_b (B frame) is distributed over the N thrusters by b
 least squares (scipy ``lsq_linear``): minimise ``|A u - [f_b; 0]|`` with
 ``0 <= u <= f_max``, where A stacks the unit forces and their moments about B (so the
 allocation asks for no torque about B; the VSCMGs make the torque). If f_b is beyond
-the thrusters' capacity, a linear program (scipy ``linprog``) finds the largest
-``alpha <= 1`` with ``alpha [f_b; 0]`` feasible: the force is clipped along its own
-direction, never rotated. Each thruster's impulse for the PWM period, ``u T_pwm``, plus
+the thrusters' capacity, a linear program (HiGHS, through its own Python bindings
+``highspy``) finds the largest ``alpha <= 1`` with ``alpha [f_b; 0]`` feasible: the force
+is clipped along its own direction, never rotated. scipy's ``linprog(method="highs")``
+solves the same LP with the same solver and gives the same answer to the last bit
+(test_control.py), but its argument checks made a call cost 1.5-1.9 ms against 0.2 ms:
+in the reaction, every PWM period's first tick took that, the realtime chain's deadline
+misses at D = 0 fell on exactly those ticks (session 22). Each thruster's impulse for the PWM period, ``u T_pwm``, plus
 the remainder carried from earlier periods, becomes an on-time ``impulse / f_max``; an
 on-time below ``min_on_time`` is not fired but carried to the next period, so small
 forces are delivered on average instead of lost in the dead zone. On-times invert the
@@ -57,6 +61,41 @@ class ThrusterAllocation:
     scale: float               # alpha of the clipping (1 when feasible)
 
 
+class _ScaleLp:
+    """max alpha s.t. ``A u = alpha target``, ``0 <= u <= f_max``, ``0 <= alpha <= 1``
+    (variables [u; alpha], A's columns then -target), one HiGHS instance kept, the model
+    passed afresh for each target (no warm start: the answer does not depend on the
+    calls before it)."""
+
+    def __init__(self, A: np.ndarray, f_max: float):
+        import highspy
+        self._highs = highspy.Highs()
+        self._highs.setOptionValue("output_flag", False)
+        self._optimal = highspy.HighsModelStatus.kOptimal
+        m, n = A.shape
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = n + 1, m
+        lp.col_cost_ = np.r_[np.zeros(n), -1.0]
+        lp.col_lower_ = np.zeros(n + 1)
+        lp.col_upper_ = np.r_[np.full(n, f_max), 1.0]
+        lp.row_lower_ = lp.row_upper_ = np.zeros(m)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise          # dense, column by column
+        lp.a_matrix_.start_ = np.arange(0, m * (n + 2), m, dtype=np.int32)
+        lp.a_matrix_.index_ = np.tile(np.arange(m, dtype=np.int32), n + 1)
+        self._lp, self._n = lp, n
+        self._columns = np.asarray(A, float).T.ravel()
+
+    def solve(self, target: np.ndarray) -> tuple[np.ndarray, float]:
+        """(u, alpha); zeros and 0 if HiGHS finds no optimum."""
+        self._lp.a_matrix_.value_ = np.r_[self._columns, -np.asarray(target, float)]
+        self._highs.passModel(self._lp)
+        self._highs.run()
+        if self._highs.getModelStatus() != self._optimal:
+            return np.zeros(self._n), 0.0
+        x = np.array(self._highs.getSolution().col_value)
+        return x[:self._n], float(x[self._n])
+
+
 class ThrusterAllocator:
     """Base force -> on-times per PWM period; carries sub-minimum remainders."""
 
@@ -69,8 +108,9 @@ class ThrusterAllocator:
         self.carry = np.zeros(tp.count)         # impulse not yet fired [N s]
         # scipy.optimize takes ~0.5 s to import: here, not at module level, so that the
         # nodes that only import this module's types start faster
-        from scipy.optimize import linprog, lsq_linear
-        self._lsq_linear, self._linprog = lsq_linear, linprog
+        from scipy.optimize import lsq_linear
+        self._lsq_linear = lsq_linear
+        self._lp = _ScaleLp(self.A, tp.f_max)
 
     def _solve(self, f_b: np.ndarray) -> tuple[np.ndarray, float]:
         target = np.r_[f_b, np.zeros(3)]
@@ -80,14 +120,7 @@ class ThrusterAllocator:
         if err <= 1e-6 * max(1.0, np.linalg.norm(f_b)):
             return u, 1.0
         # infeasible: largest alpha in [0, 1] with A u = alpha target, 0 <= u <= f_max
-        n = self.tp.count
-        c = np.r_[np.zeros(n), -1.0]
-        A_eq = np.hstack([self.A, -target[:, None]])
-        bounds = [(0.0, self.tp.f_max)] * n + [(0.0, 1.0)]
-        lp = self._linprog(c, A_eq=A_eq, b_eq=np.zeros(6), bounds=bounds, method="highs")
-        if lp.status != 0:
-            return np.zeros(n), 0.0
-        return lp.x[:n], float(lp.x[n])
+        return self._lp.solve(target)
 
     def allocate(self, f_b: np.ndarray) -> ThrusterAllocation:
         f_b = np.asarray(f_b, float)
