@@ -644,6 +644,11 @@ def run(node_cls, args=None, names=None) -> int:
             node.cpu.shared = len(nodes) > 1
             node.process_cpu = lambda: TickCpu.of_process([n.cpu for n in nodes])
         gc.callbacks.append(pauses)
+        # A process's first log line costs 20 ms here (70-94 ms in a loaded --realtime
+        # run): rcl's logging backend sets up its log file then. Logged now, before time
+        # starts, not at a node's first fault: a composed chain's first late-input
+        # warning at the contact had stalled it for 60-90 ms (15-22 missed ticks).
+        nodes[0].get_logger().info(f"up: {', '.join(names)} (pid {os.getpid()})")
         # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
         # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
         spin = (lambda: spin_nodes(nodes, stop.is_set)) if len(nodes) > 1 else nodes[0].spin_loop
