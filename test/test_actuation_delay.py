@@ -195,7 +195,9 @@ def test_bench_targets_report_each_figure_against_its_bound():
     result = {"sim": {"real_time_factor": 20.0},
               "launch": {"lockstep": {"real_time_factor": 0.7}, "lockstep_delay_1": {"real_time_factor": None},
                          "lockstep_delay_2": {"real_time_factor": 1.06}, "realtime": {"on_time_fraction": 0.0},
-                         "realtime_delay_1": {"on_time_fraction": 0.99}},
+                         "realtime_delay_1": {"on_time_fraction": 0.99},
+                         "lockstep_composed": {"real_time_factor": 1.0}, "realtime_composed": {"on_time_fraction": 0.989},
+                         "realtime_delay_1_composed": {}},
               "recorder": {"cpu_fraction_of_one_core": 0.5}}
     rows = {r["what"]: r for r in check_targets(result)}
     assert not any(w.startswith(("plant", "attitude", "observer")) for w in rows)
@@ -204,6 +206,8 @@ def test_bench_targets_report_each_figure_against_its_bound():
                    "launch lock-step, D = 1": False, "launch lock-step, D = 2": True,
                    "launch lock-step, D = 0, E = 0 (the paper's chain)": False,
                    "launch --realtime, pace 1, D = 0 (default)": False, "launch --realtime, pace 1, D = 1": True,
-                   "recorder at 200 Hz": False}
+                   "launch --compose lock-step, D = 0, E = 1": True,
+                   "launch --compose --realtime, pace 1, D = 0": False,
+                   "launch --compose --realtime, pace 1, D = 1": False, "recorder at 200 Hz": False}
     assert rows["launch lock-step, D = 2 [x real time]"]["measured"] == 1.06
     assert rows["recorder at 200 Hz [fraction of one core]"]["target"] == "< 0.5"

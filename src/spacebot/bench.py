@@ -356,6 +356,13 @@ TARGETS = (
      ("launch", "realtime", "on_time_fraction"), ">=", 0.99),
     ("launch --realtime, pace 1, D = 1 [fraction of ticks on time]",
      ("launch", "realtime_delay_1", "on_time_fraction"), ">=", 0.99),
+    # the same targets with --compose (three processes: runner/launch.py DEFAULT_COMPOSE)
+    ("launch --compose lock-step, D = 0, E = 1 [x real time]",
+     ("launch", "lockstep_composed", "real_time_factor"), ">=", 1.0),
+    ("launch --compose --realtime, pace 1, D = 0 [fraction of ticks on time]",
+     ("launch", "realtime_composed", "on_time_fraction"), ">=", 0.99),
+    ("launch --compose --realtime, pace 1, D = 1 [fraction of ticks on time]",
+     ("launch", "realtime_delay_1_composed", "on_time_fraction"), ">=", 0.99),
     ("recorder at 200 Hz [fraction of one core]", ("recorder", "cpu_fraction_of_one_core"), "<", 0.5),
 )
 

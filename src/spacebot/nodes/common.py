@@ -473,8 +473,13 @@ def spin_nodes(nodes: list, stop_requested) -> None:
         ex = SingleThreadedExecutor(context=nodes[0].context)
         for n in nodes:
             ex.add_node(n)
+        bus = nodes[0].local_bus if len(nodes) > 1 else None
+        index = {id(n): i for i, n in enumerate(nodes)}
+        syncs = [getattr(n, "sync", None) for n in nodes]
         while nodes[0].context.ok() and not stop_requested():
             ex.spin_once(timeout_sec=0.05)
+            if bus is not None:           # (no quiet inputs here: every one is waited on)
+                deliver_local(bus, index, [()] * len(nodes), syncs)
         return
     from contextlib import ExitStack
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
