@@ -194,7 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar, no metrics on stdout")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     p.set_defaults(func=cmd_sim)
-    p = sub.add_parser("launch", help="every node as its own process on one ROS 2 graph")
+    p = sub.add_parser("launch", help="every node as its own process on one ROS 2 graph "
+                                      "(--compose: groups of nodes per process)")
     p.add_argument("--scenario", required=True)
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--record", default=None, metavar="DIR", help="record a rosbag2 (MCAP) directory")
@@ -286,7 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_recover)
     p = sub.add_parser("node", help="run a node of the suite (or several in one process)")
     p.add_argument("names", nargs="+", metavar="NAME",
-                   help="a node; several: one process, one thread (not plant or recorder)")
+                   help="a node; several: one process, one thread (not the recorder)")
     p.add_argument("ros_args", nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_node)
     for name, sp in sub.choices.items():

@@ -1,4 +1,5 @@
-"""``spacebot launch``: every node of the suite as its own OS process on one ROS 2 graph.
+"""``spacebot launch``: every node of the suite as its own OS process on one ROS 2 graph
+(or, with ``--compose``, groups of nodes in one process each: DEFAULT_COMPOSE).
 
 Starts the nodes (parameters from config/*.yaml via --params-file, plus the scenario,
 seed and duration), streams each node's log prefixed with its name and writes it to
