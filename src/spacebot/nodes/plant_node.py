@@ -130,12 +130,13 @@ class PlantNode(SpacebotNode):
         """--realtime: tick k's wall time from now on (``_realtime_tick``).
 
         Not at ``~/start`` but when the command of tick 0 is in: one tick in lock-step
-        first. Whatever a node does the first time (Fast DDS opens the shared-memory port
-        of each reader process at its first sample, rosbags' and numpy's first calls)
-        then falls outside the deadlines: started at ``~/start``, the chain's first pass
-        took ~150 ms here and ticks 1-33 missed theirs (session 22, ``--compose``, with
-        time.actuation_delay_ticks = 1: 30 of the run's 30 misses). The physics is the
-        same: tick 0's command is used as before (D = 0: over [t_0, t_1]; D > 0: later)."""
+        first. Whatever the nodes do the first time (first samples between processes,
+        first calls into their libraries) then falls outside the deadlines: started at
+        ``~/start``, the chain's first pass took ~150 ms here and ticks 1-33 missed theirs
+        (session 22, ``--compose``, with time.actuation_delay_ticks = 1: 30 of the run's
+        30 misses; a process's first log line, the other first-time cost found, is logged
+        before time starts, common.run). The physics is the same: tick 0's command is used
+        as before (D = 0: over [t_0, t_1]; D > 0: later)."""
         self._rt_t0, self._rt_k0 = time.monotonic(), self.k
         self._rt_timer = self.create_timer(self.time.tick / self.pace, self._realtime_tick)
 

@@ -25,7 +25,7 @@ from datetime import datetime
 from pathlib import Path
 
 from ..config import Config
-from ..nodes.registry import COMPOSABLE, GRAPH, check_group
+from ..nodes.registry import GRAPH, check_group
 from ..scenario import load_scenario
 from ..timing import TimeParams
 from ..topics import CONSUMERS
@@ -42,15 +42,16 @@ class LaunchError(RuntimeError):
 # ``--compose``: nodes that share a process (one thread, one DDS participant; the rest
 # run alone). The default puts the plant and the control chain in one process, the
 # fault-detection branch in another, beside the recorder: three processes instead of ten.
-# A message between nodes of one process takes Fast DDS's intra-process path: 74-85 us
-# of CPU per hop instead of 251-306 us across processes (scripts/hop_cost.py,
-# session 21), and no shared-memory push waking a thread of the reader's process. The
-# lock-step loop (plant -> sensors -> filters -> controller -> allocator -> plant) is
-# serial anyway, so one thread loses it nothing; the branch (with
+# Between the nodes of a process messages are handed over as objects on its LocalBus
+# (nodes/common.py), not through DDS: no serialisation, no shared-memory push, no thread
+# woken (a DDS hop cost 74-85 us of CPU inside a process, 251-306 us across processes,
+# scripts/hop_cost.py). The lock-step loop (plant -> sensors -> filters -> controller ->
+# allocator -> plant) is serial anyway, so one thread loses it nothing; the branch (with
 # time.escape_delay_ticks = 1 off that loop) runs beside it on the other core.
-# Session 22 (12 s collision handling, interleaved runs): lock-step 1.03 / 0.99x with the
-# plant in the chain's process against 0.72 / 0.81x with it alone (four processes) and
-# 0.62-0.83x for ten; --realtime 76 / 77 % of the ticks on time against 17 / 19 % and 7 %.
+# Session 22 (12 s collision handling): interleaved runs before the LocalBus, lock-step
+# 1.03 / 0.99x with the plant in the chain's process against 0.72 / 0.81x with it alone
+# (four processes) and 0.62-0.83x for ten; `bench launch --repeat 3` with it: 1.71x,
+# --realtime 100.0 % of the ticks on time at D = 0 and D = 1.
 DEFAULT_COMPOSE = (("plant", "sensors", "attitude_filter", "velocity_filter", "controller", "allocator"),
                    ("observer", "isolator", "mode_switcher"))
 
