@@ -462,11 +462,11 @@ def spin_nodes(nodes: list, stop_requested) -> None:
     stop is requested).
 
     Several nodes (``spacebot node A B ..``, ``launch --compose``) share the wait set:
-    a message one of them publishes to another is delivered inside the process (Fast
-    DDS's intra-process path, no shared-memory push, no thread woken) and served at the
-    next pass of this loop, so a chain of nodes in one process runs one after the other
-    on one core. Their poll period is the longest of theirs (the recorder's; the
-    launcher keeps it alone)."""
+    a message one of them publishes to another is the publisher's object on their
+    LocalBus, delivered at the end of the same pass (deliver_local) until none is left,
+    so a chain of nodes in one process runs one after the other on one core without
+    waiting in between. Under --realtime each node's ticks run once the pass has taken
+    its messages (TickSync.flush). Their poll period is the longest of theirs."""
     if os.environ.get("SPACEBOT_EXECUTOR", "lean") == "rclpy" or any(
             list(n.clients) or list(n.waitables) for n in nodes):
         from rclpy.executors import SingleThreadedExecutor
