@@ -195,6 +195,19 @@ def test_composed_lockstep_equals_sim(bags, tmp_path):
     _assert_equals_sim_first_half_second(tmp_path / "bag", bags[1])
 
 
+def test_composed_under_rclpys_executor_equals_sim(bags, tmp_path):
+    """``SPACEBOT_EXECUTOR=rclpy`` (rclpy's own executor instead of the lean loop) with
+    ``--compose``: the LocalBus is served after each of the executor's passes, so the
+    composed chain still runs, and its 0.5 s equal ``sim``'s bit for bit (before that
+    fix the bus's queue was never delivered and the run stalled)."""
+    env = dict(os.environ, SPACEBOT_EXECUTOR="rclpy")
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "0.5", "--compose",
+                        "--record", str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
+                       capture_output=True, text=True, timeout=300, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    _assert_equals_sim_first_half_second(tmp_path / "bag", bags[1])
+
+
 def test_composed_without_recorder_keeps_local_topics_off_dds(tmp_path):
     """``--compose`` without ``--record``: a topic whose every reader is in its
     publisher's process goes only to them (LocalBus), not to DDS; one read by another
