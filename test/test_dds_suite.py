@@ -178,7 +178,12 @@ def test_composed_lockstep_equals_sim(bags, tmp_path):
     chain, branch = ("+".join(g) for g in L.DEFAULT_COMPOSE)
     assert s["processes"] == {"recorder": ["recorder"], chain: chain.split("+"), branch: branch.split("+")}
     assert set(s["nodes"]) == set(GRAPH) and set(s["nodes"].values()) == {0}
-    assert sorted(p.name for p in (tmp_path / "run").glob("*.log")) == sorted(f"{x}.log" for x in s["processes"])
+    # one log per process (and one more for a process restarted at start-up, README known
+    # issues: a readiness sample Fast DDS did not deliver; once in a fresh-clone CI run)
+    run = tmp_path / "run"
+    assert sorted(p.name for p in run.glob("*.log") if not p.name.endswith(".restart.log")) == \
+        sorted(f"{x}.log" for x in s["processes"])
+    assert sorted(p.name[:-len(".restart.log")] for p in run.glob("*.restart.log")) == sorted(s["restarted"])
     assert s["messages"]["lost"] == {} and s["messages"]["missing_stats"] == []
     ticks = {"plant": 100}            # (the plant: its steps; the nodes: the ticks they served)
     for name in chain.split("+"):
