@@ -96,3 +96,10 @@ CONSUMERS = {
     "/control/escape": ["controller"], "/control/wrench": ["allocator"],
     "/actuators/command": ["plant", "observer"],
 }
+
+
+def dds_consumers(topic: str, hosted=frozenset()) -> list[str]:
+    """The CONSUMERS of ``topic`` that take it through DDS: all but those in ``hosted``,
+    the nodes of its publisher's process (they take it from their LocalBus,
+    nodes/common.py)."""
+    return [c for c in CONSUMERS.get(topic, ()) if c not in hosted]

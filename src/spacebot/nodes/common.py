@@ -21,7 +21,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
                        qos_profile_sensor_data)
 
 from ..config import Config, default_config_dir
-from ..topics import BY_NAME, CONSUMERS
+from ..topics import BY_NAME, dds_consumers
 from .convert import time_msg
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -236,6 +236,8 @@ class SpacebotNode(Node):
         self.stop_requested = lambda: False      # (run() sets it: SIGINT / SIGTERM)
         self.cpu = TickCpu()                     # CPU per tick (run() times the core)
         self.gc = GcPauses()                     # garbage-collector pauses (run() hooks it in)
+        # the nodes of this process, their names and CPU accounts (run(); stats file)
+        self.process_nodes, self.process_cpus = [name], [self.cpu]
         # spin_loop: 0 wakes on every arrival; > 0 sleeps this long [s] and then serves
         # everything ready at once (the recorder: ~20 messages per wake instead of one)
         self.poll_period = 0.0
@@ -340,9 +342,9 @@ class SpacebotNode(Node):
             stats = {"node": self.get_name(), "published": self.published, "resent": self.resent,
                      "local_only": self.local_only,
                      "cpu_ms_per_tick": self.cpu.per_tick_ms(), "gc": self.gc.summary(),
-                     "process_nodes": getattr(self, "process_nodes", [self.get_name()]),
-                     # (run(): the process's main thread and all its threads, per tick)
-                     "process_cpu_ms_per_tick": getattr(self, "process_cpu", lambda: self.cpu.per_tick_ms())(),
+                     "process_nodes": self.process_nodes,
+                     # the process's main thread and all its threads, per tick
+                     "process_cpu_ms_per_tick": TickCpu.of_process(self.process_cpus),
                      **self.extra_stats()}
             Path(path).parent.mkdir(parents=True, exist_ok=True)
             Path(path).write_text(json.dumps(stats, indent=1) + "\n")
@@ -375,9 +377,7 @@ class SpacebotNode(Node):
         for pub in self.publishers:
             topic = pub.topic_name
             if topic in BY_NAME:
-                # (consumers in this process take it from the LocalBus, not from DDS)
-                remote = [c for c in CONSUMERS.get(topic, ()) if c not in hosted]
-                need = len(remote) + rec + (1 if topic == "/diagnostics" else 0)
+                need = len(dds_consumers(topic, hosted)) + rec + (1 if topic == "/diagnostics" else 0)
                 have = pub.get_subscription_count()
                 if have < need:
                     out.append(f"{topic} ({have} of {need} subscribers matched)")
@@ -467,15 +467,15 @@ def spin_nodes(nodes: list, stop_requested) -> None:
     so a chain of nodes in one process runs one after the other on one core without
     waiting in between. Under --realtime each node's ticks run once the pass has taken
     its messages (TickSync.flush). Their poll period is the longest of theirs."""
+    bus = nodes[0].local_bus if len(nodes) > 1 else None
+    index = {id(n): i for i, n in enumerate(nodes)}
+    syncs = [getattr(n, "sync", None) for n in nodes]
     if os.environ.get("SPACEBOT_EXECUTOR", "lean") == "rclpy" or any(
             list(n.clients) or list(n.waitables) for n in nodes):
         from rclpy.executors import SingleThreadedExecutor
         ex = SingleThreadedExecutor(context=nodes[0].context)
         for n in nodes:
             ex.add_node(n)
-        bus = nodes[0].local_bus if len(nodes) > 1 else None
-        index = {id(n): i for i, n in enumerate(nodes)}
-        syncs = [getattr(n, "sync", None) for n in nodes]
         while nodes[0].context.ok() and not stop_requested():
             ex.spin_once(timeout_sec=0.05)
             if bus is not None:           # (no quiet inputs here: every one is waited on)
@@ -485,8 +485,9 @@ def spin_nodes(nodes: list, stop_requested) -> None:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     ctx = nodes[0].context
     poll = max(n.poll_period for n in nodes)
-    bus = nodes[0].local_bus if len(nodes) > 1 else None
-    index = {id(n): i for i, n in enumerate(nodes)}
+    for sync in syncs:
+        if sync is not None:
+            sync.deferred = sync.realtime      # (TickSync.flush below)
 
     # (rclpy's entity lists, changed in place as a node gains or loses an entity)
     entity_lists = [getattr(n, a) for n in nodes for a in ("_subscriptions", "_timers", "_services", "_guards")]
@@ -516,10 +517,6 @@ def spin_nodes(nodes: list, stop_requested) -> None:
             node_of = {e.handle.pointer: i for i, n in enumerate(nodes) for e in (*n.subscriptions, *n.timers)}
             n_ent = count()
             # (rebuilt when a node gains or loses an entity, e.g. a new timer)
-            syncs = [getattr(n, "sync", None) for n in nodes]
-            for sync in syncs:
-                if sync is not None:
-                    sync.deferred = sync.realtime      # (TickSync.flush below)
             while ctx.ok() and not stop_requested() and n_ent == count():
                 ws.clear_entities()
                 # (lock-step: inputs that need not wake their node; taken when it wakes)
@@ -645,9 +642,8 @@ def run(node_cls, args=None, names=None) -> int:
         if bus is not None and bus.hosted != frozenset(names):
             raise ValueError(f"node names {names} are not the {sorted(bus.hosted)} given")
         for node in nodes:
-            node.process_nodes = names
+            node.process_nodes, node.process_cpus = names, [n.cpu for n in nodes]
             node.cpu.shared = len(nodes) > 1
-            node.process_cpu = lambda: TickCpu.of_process([n.cpu for n in nodes])
         gc.callbacks.append(pauses)
         # A process's first log line costs 20 ms here (70-94 ms in a loaded --realtime
         # run): rcl's logging backend sets up its log file then. Logged now, before time

@@ -535,12 +535,12 @@ def _node_stats(stats_dir: Path) -> list[dict]:
 def _cpu_per_tick(node_stats: list[dict]) -> dict:
     """Each node's ``cpu_ms_per_tick`` (``node_stats``: _node_stats; nodes that served no
     tick, the recorder, and killed nodes have none)."""
-    out = {}
-    for st in node_stats:
-        if st.get("cpu_ms_per_tick"):
-            out[st["node"]] = {k: (round(v, 4) if isinstance(v, float) else v)
-                               for k, v in st["cpu_ms_per_tick"].items()}
-    return out
+    return {st["node"]: _rounded(st["cpu_ms_per_tick"]) for st in node_stats if st.get("cpu_ms_per_tick")}
+
+
+def _rounded(fig: dict) -> dict:
+    """A CPU-per-tick figure with its floats to 0.1 us [ms]."""
+    return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in fig.items()}
 
 
 def _cpu_per_tick_process(node_stats: list[dict], groups: dict) -> dict:
@@ -551,8 +551,7 @@ def _cpu_per_tick_process(node_stats: list[dict], groups: dict) -> dict:
     for label, members in groups.items():
         fig = next((by_node[n] for n in members if by_node.get(n)), None)
         if fig:
-            out[label] = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in fig.items()
-                          if k in ("ticks", "main_thread", "process")}
+            out[label] = _rounded(fig)      # (TickCpu.of_process: ticks, main_thread, process)
     return out
 
 
@@ -645,10 +644,10 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
     node.create_subscription(String, "/spacebot/ready", on_ready, LATCHED)
     # the DDS readers each topic needs (its consumers in the publisher's process take it
     # from their LocalBus, nodes/common.py)
-    from ..topics import BY_NAME
-    proc_of = {n: label for label, members in stats["processes"].items() for n in members}
-    dds_readers = {t: sum(proc_of.get(c) != proc_of.get(BY_NAME[t].publisher) for c in consumers)
-                   for t, consumers in CONSUMERS.items()}
+    from ..topics import BY_NAME, dds_consumers
+    group_of = {n: members for members in stats["processes"].values() for n in members}
+    dds_readers = {t: len(dds_consumers(t, group_of.get(BY_NAME[t].publisher, ())))
+                   for t in CONSUMERS}
     # before the start: the nodes report their first tick at once
     from diagnostic_msgs.msg import DiagnosticArray
     deadlines = stats.setdefault("deadlines", {})
