@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One setup for README, Makefile, CI and Docker: makes .venv in the repo, installs the
-# pinned wheels of requirements.lock, builds and installs spacebot_msgs (cmake + rosidl)
-# and installs spacebot itself (editable). Idempotent: each step is skipped when the
+# pinned wheels of requirements.lock, builds and installs spacebot_msgs (cmake + rosidl),
+# builds the plant's compiled step (g++ against the pinocchio wheel) and installs
+# spacebot itself (editable). Idempotent: each step is skipped when the
 # stamp of its inputs is unchanged, so a second run takes about a second.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
@@ -33,6 +34,13 @@ if ! step_done msgs "$s" || ! "$venv/bin/python" -c 'import spacebot_msgs.msg' 2
   rm -rf build/spacebot_msgs
   bash scripts/build_msgs.sh "$venv"
   mark msgs "$s"
+fi
+
+s=$(stamp scripts/build_native.sh src/spacebot/plant/native/plant_step.cpp requirements.lock)
+if ! step_done native "$s" || [ ! -f "$venv/lib/spacebot/libspacebot_plant.so" ]; then
+  echo "[setup] building the plant's compiled step (g++ + pinocchio; ~2 min)"
+  bash scripts/build_native.sh "$venv"
+  mark native "$s"
 fi
 
 s=$(stamp pyproject.toml)

@@ -9,6 +9,7 @@ import pytest
 from spacebot.plant.plant import ActuatorCommand, make_plant
 from spacebot.plant.thrusters import ThrusterBank, ThrusterParams
 from spacebot.scenario import parse_scenario
+from spacebot.timing import TimeParams
 
 from mujoco_model import mjcf_from_urdf
 
@@ -203,3 +204,64 @@ def test_far_obstacle_skip_is_exact(cfg):
     assert np.abs(f2).max() > 5.0                     # the contact happened
     assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
     assert n2 == 160 * 5 and n1 < 0.6 * n2            # every plant step vs most skipped
+
+
+def test_bench_dynamics_floor_bounds_the_plant_tick(cfg):
+    """``bench plant``'s ``dynamics_floor``: RK4's four ABA calls per plant step, and the
+    measured ABA cost per tick is a lower bound of the measured plant tick (the tick
+    makes those calls and more), so the ceiling it reports is above the plant's factor."""
+    from spacebot.bench import bench_plant
+    out = bench_plant(cfg, seconds=0.2, repeats=1)
+    floor = out["dynamics_floor"]
+    t = TimeParams.from_config(cfg)
+    assert floor["aba_calls_per_tick"] == 4 * t.plant_rate // t.control_rate
+    assert 0.0 < floor["aba_ms_per_tick"] < out["idle_thrusters"]["per_tick_ms"]
+    assert floor["aba_only_real_time_factor"] > out["idle_thrusters"]["real_time_factor"]
+
+
+@pytest.mark.parametrize("nonideal, lock_vscmg", [(True, False), (False, False), (True, True)])
+def test_compiled_step_equals_numpy_reference(cfg, nonideal, lock_vscmg):
+    """The compiled plant step (plant/native/plant_step.cpp) against the numpy code it
+    replaced (plant_reference.py), bit for bit at every tick for 0.8 s: arm, gimbal and
+    wheel commands past their limits, thruster pulses (valve delay and lag with the
+    non-idealities), an obstacle the base runs into and an applied force that starts and
+    ends between plant steps, so ticks run as one call, as single contact steps and as
+    runs split by the applied force."""
+    from spacebot.observer.isolation import link_geometries
+    from plant_reference import ReferencePlant
+    from spacebot.plant.plant import PlantParams
+    probe = make_plant(cfg, _scenario())
+    geo = link_geometries(probe.robot)["base_link"]
+    X = probe.robot.link_placements(probe.q)["base_link"]
+    center = X.act(geo.center + np.array([geo.half[0] + 0.05 + 0.04, 0.0, 0.0]))
+    sc = _scenario(initial={"base_linear_velocity": [0.2, 0.0, 0.0], "base_angular_velocity": [0.01, -0.02, 0.0]},
+                   actuator_nonidealities=nonideal,
+                   contacts=[{"type": "obstacle", "shape": "sphere", "center": center.tolist(), "radius": 0.05,
+                              "stiffness": 2000.0, "damping": 20.0},
+                             {"type": "applied_force", "link": "link3", "point": [0.0, 0.02, 0.05],
+                              "force": [3.0, -2.0, 1.0], "frame": "link", "start": 0.3123, "duration": 0.2071}])
+    plant = make_plant(cfg, sc, lock_vscmg=lock_vscmg)
+    ref = ReferencePlant(PlantParams.from_config(cfg), plant.robot, sc)
+    for p in (plant, ref):
+        p.track_work = True
+    rng = np.random.default_rng(3)
+    cmd = ActuatorCommand.zero(7, plant.k)
+    n_thr = plant.thrusters.p.count
+    contact_ticks = 0
+    for k in range(160):
+        cmd.joint_torque = rng.normal(0.0, 30.0, 7)
+        cmd.gimbal_rate = rng.normal(0.0, 2.0, plant.k)
+        cmd.wheel_accel = rng.normal(0.0, 50.0, plant.k)
+        cmd.thruster_on_time = rng.uniform(0.0, 0.05, n_thr) * (rng.random(n_thr) < 0.3) if k % 10 == 0 else None
+        plant.step_tick(cmd)
+        ref.step_tick(cmd)
+        a, b = plant.truth(), ref.truth()
+        assert plant.t_ns == ref.t_ns
+        assert np.array_equal(plant._x, ref._x), f"tick {k}: states differ by {np.abs(plant._x - ref._x).max()}"
+        assert np.array_equal(plant.tau, ref.tau) and np.array_equal(a.a_b, b.a_b)
+        assert np.array_equal(a.omega_dot_b, b.omega_dot_b) and np.array_equal(a.thruster_force, b.thruster_force)
+        assert [(c.link, c.force_world.tolist()) for c in a.contacts] == \
+            [(c.link, c.force_world.tolist()) for c in b.contacts]
+        contact_ticks += bool(a.contacts)
+    assert 20 < contact_ticks < 140                      # the contacts happened, and ended
+    assert plant.work == pytest.approx(ref.work, rel=1e-12, abs=1e-12)   # (a sum in another order)

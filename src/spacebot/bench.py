@@ -52,7 +52,39 @@ def bench_plant(cfg: Config, seconds: float = 2.0, repeats: int = 3) -> dict:
         out[label] = {"wall_s_per_sim_s": t, "real_time_factor": 1.0 / t,
                       "per_tick_ms": 1e3 * t / params.time.control_rate,
                       "per_plant_step_us": 1e6 * t / params.time.plant_rate}
+    out["dynamics_floor"] = dynamics_floor(robot, params.time)
     return out
+
+
+def dynamics_floor(robot, time_params, calls: int = 5000) -> dict:
+    """What the plant's forward dynamics alone cost: one ``pinocchio.aba`` call (the
+    median of 5 runs of ``calls`` calls at the initial state) and, at 4 calls per RK4 step
+    and ``time.plant_rate`` steps per second, the real-time factor the plant could reach
+    with nothing else in the loop (``aba_only_real_time_factor``), and the per-tick
+    budget a ``sim`` real-time factor of 20 leaves the rest of the loop once the plant's
+    ABA is paid (``budget_left_at_20x_ms_per_tick``; negative: 20x is out of reach at
+    this plant rate, whatever the language of the rest). pinocchio's Python binding adds
+    nothing measurable to a call: the same ABA called in a C++ loop (compiled against the
+    wheel's headers, ``-O2`` or ``-O3 -march=native``) cost the same, 8.0-9.7 us, on this
+    machine (session 23; README, Known issues)."""
+    import pinocchio as pin
+    model = robot.model
+    data = model.createData()
+    q = pin.neutral(model)
+    v = np.full(model.nv, 0.01)
+    tau = np.zeros(model.nv)
+
+    def loop():
+        for _ in range(calls):
+            pin.aba(model, data, q, v, tau)
+
+    aba_s = float(np.median(_timeit(loop, 5))) / calls
+    per_tick = 4 * time_params.plant_steps_per_tick          # RK4: 4 evaluations per step
+    aba_tick_ms = 1e3 * aba_s * per_tick
+    tick_ms = 1e3 * time_params.tick
+    return {"aba_us": 1e6 * aba_s, "aba_calls_per_tick": per_tick, "aba_ms_per_tick": aba_tick_ms,
+            "aba_only_real_time_factor": tick_ms / aba_tick_ms,
+            "budget_left_at_20x_ms_per_tick": tick_ms / 20.0 - aba_tick_ms}
 
 
 def bench_components(cfg: Config, seconds: float = 4.0) -> dict:

@@ -82,8 +82,9 @@ class ContactModel:
         return float(np.linalg.norm(v[0:3]) + (np.linalg.norm(v[3:6]) + np.abs(v[r.idx_v_arm]).sum()) * self.reach)
 
     def evaluate(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data,
-                 fext: list, obstacles: bool = True) -> list[ContactSample]:
-        """Add the contact wrenches at time t to ``fext`` (pin.Force per joint, local).
+                 fext: np.ndarray, obstacles: bool = True) -> list[ContactSample]:
+        """Add the contact wrenches at time t to ``fext`` ((njoints, 6): [f, m] per joint,
+        in its frame).
 
         ``data`` must hold forwardKinematics(q, v). Returns the active contacts.
         ``obstacles=False`` skips the obstacle distances (the caller has shown that no
@@ -97,7 +98,8 @@ class ContactModel:
             jid = self.robot.link_joint[c.link]
             oMi = data.oMi[jid]
             f_local = c.force if c.frame == "link" else oMi.rotation.T @ c.force
-            fext[jid] = fext[jid] + pin.Force(f_local, cross(c.point, f_local))
+            fext[jid, 0:3] += f_local
+            fext[jid, 3:6] += cross(c.point, f_local)
             out.append(ContactSample(c.link, c.point.copy(), oMi.act(c.point),
                                      oMi.rotation @ f_local))
         if self._geom is not None and obstacles:
@@ -126,6 +128,7 @@ class ContactModel:
                     continue
                 F_w = -mag * n
                 f_local = oMi.rotation.T @ F_w
-                fext[jid] = fext[jid] + pin.Force(f_local, cross(r_local, f_local))
+                fext[jid, 0:3] += f_local
+                fext[jid, 3:6] += cross(r_local, f_local)
                 out.append(ContactSample(link, r_local, p_w, F_w))
         return out

@@ -14,6 +14,10 @@ torques over the 200 Hz tick, VSCMG servo torques (a digital inner loop at the p
 rate) and contact forces evaluated at the step start, and the thruster forces as their
 *exact mean over the step* from the exactly integrated lag (plant/thrusters.py), so
 every thruster pulse delivers its exact impulse.
+
+The steps themselves (servo torque, RK4 with pinocchio's ABA, the IMU's delta-velocity
+sums) run compiled (native/plant_step.cpp through native.py); this module decides what
+acts over each step: the thrusters' wrench and the contact forces (coal distances).
 """
 from __future__ import annotations
 
@@ -24,10 +28,11 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config
-from ..model.robot import RobotModel, cross, load_robot
+from ..model.robot import RobotModel, load_robot
 from ..scenario import Scenario
 from ..timing import TimeParams
 from .contacts import ContactModel, ContactSample
+from .native import NativeStep
 from .thrusters import ThrusterBank, ThrusterParams
 
 
@@ -142,59 +147,24 @@ class Plant:
         self._nq, self._nv = robot.nq, robot.nv
         self._x = np.concatenate([q0, v0])               # [q, nu]
         self._tick_accel = np.zeros(6)
-        self._nx = self._x.shape[0]
         self._work = 0.0
         self.track_work = False   # accumulate the work of the internal torques (tests)
         self.skip_far_obstacles = True   # skip obstacle distances out of reach within a tick (step_tick)
-        self._idx_gimbal_rate = self._nq + robot.idx_v_gimbal
         self.t_ns = 0
         self.tau = np.zeros(self.model.nv)
         self._last_contacts: list[ContactSample] = []
-        self._fext_zero = [pin.Force.Zero() for _ in range(self.model.njoints)]
+        self._gimbal_gain = 0.0
         if self.k:
             ig_total = vs.gimbal_inertia_stg[2] + vs.wheel_inertia_stg[2]
             self._gimbal_gain = ig_total * vs.gimbal_rate_bandwidth
             self._i_ws = vs.wheel_inertia_stg[0]
+            self._gimbal_torque_limit = np.full(self.k, float(vs.gimbal_torque_limit))   # [N m]
+        self._native = NativeStep(self.model, robot.idx_v_gimbal[: self.k], robot.idx_v_wheel[: self.k])
 
     # -- time ---------------------------------------------------------------------
     @property
     def t(self) -> float:
         return self.t_ns * 1e-9
-
-    # -- dynamics -----------------------------------------------------------------
-    def _deriv(self, x, tau, fext):
-        """dx/dt for the stacked state x = [q, nu] (hot path: plain floats)."""
-        nq = self._nq
-        dx = np.empty(self._nx)
-        if fext is None:
-            dx[nq:] = pin.aba(self.model, self.data, x[:nq], x[nq:], tau)
-        else:
-            dx[nq:] = pin.aba(self.model, self.data, x[:nq], x[nq:], tau, fext)
-        qx, qy, qz, qw = x[3:7].tolist()
-        vx, vy, vz, wx, wy, wz = x[nq:nq + 6].tolist()
-        tx, ty, tz = 2.0 * (qy * vz - qz * vy), 2.0 * (qz * vx - qx * vz), 2.0 * (qx * vy - qy * vx)
-        dx[0:7] = (vx + qw * tx + (qy * tz - qz * ty),          # R_tb v_b
-                   vy + qw * ty + (qz * tx - qx * tz),
-                   vz + qw * tz + (qx * ty - qy * tx),
-                   0.5 * (qw * wx + qy * wz - qz * wy),         # 1/2 quat (x) [omega_b, 0]
-                   0.5 * (qw * wy + qz * wx - qx * wz),
-                   0.5 * (qw * wz + qx * wy - qy * wx),
-                   -0.5 * (qx * wx + qy * wy + qz * wz))
-        dx[7:nq] = x[nq + 6:]
-        return dx
-
-    def _rk4(self, tau, fext):
-        h = self.h
-        x0 = self._x
-        k1 = self._deriv(x0, tau, fext)
-        k2 = self._deriv(x0 + (0.5 * h) * k1, tau, fext)
-        k3 = self._deriv(x0 + (0.5 * h) * k2, tau, fext)
-        k4 = self._deriv(x0 + h * k3, tau, fext)
-        x = x0 + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        if self.track_work:
-            # torques are held over the step, so their work is exactly tau . (q1 - q0)
-            self._work += float(tau[6:] @ (x[7:self._nq] - x0[7:self._nq]))
-        self._x = x
 
     # state views
     @property
@@ -210,74 +180,83 @@ class Plant:
         """Work done by joint, gimbal and wheel torques since the start [J]."""
         return self._work
 
-    def _vscmg_torques(self, rate_cmd: np.ndarray, tw: np.ndarray, tau: np.ndarray) -> None:
-        tg = self._gimbal_gain * (rate_cmd - self._x[self._idx_gimbal_rate])
-        if self.nonideal:
-            lim = self.robot.vscmg.gimbal_torque_limit
-            tg = np.minimum(np.maximum(tg, -lim), lim)
-        tau[self.robot.idx_v_gimbal] = tg
-        tau[self.robot.idx_v_wheel] = tw
-
     def step_tick(self, cmd: ActuatorCommand) -> None:
-        """Advance one control tick (``plant_steps_per_tick`` RK4 steps) under cmd."""
+        """Advance one control tick (``plant_steps_per_tick`` RK4 steps) under cmd.
+
+        The steps run in the compiled step (native.py) a run of them at a time: the
+        whole tick in one call unless a contact can act, then one step per call, the
+        contact forces evaluated at each step's start."""
         r = self.robot
         if cmd.thruster_on_time is not None:
             self.thrusters.command(self.t, cmd.thruster_on_time)
         tau = np.zeros(self.model.nv)
-        tau[r.idx_v_arm] = np.clip(cmd.joint_torque, -self.p.joint_torque_limit,
-                                   self.p.joint_torque_limit)
+        # (np.minimum(np.maximum(...)): np.clip's values, without its ~3 us of wrapping)
+        lim = self.p.joint_torque_limit
+        tau[r.idx_v_arm] = np.minimum(np.maximum(cmd.joint_torque, -lim), lim)
         self._last_contacts = []
+        rate_cmd = tw = lim = None
         if self.k:
             vs = self.robot.vscmg
             rate_cmd = np.asarray(cmd.gimbal_rate, float)
             tw = self._i_ws * np.asarray(cmd.wheel_accel, float)
             if self.nonideal:
-                rate_cmd = np.clip(rate_cmd, -vs.gimbal_rate_limit, vs.gimbal_rate_limit)
-                tw = np.clip(tw, -vs.wheel_torque_limit, vs.wheel_torque_limit)
+                rate_cmd = np.minimum(np.maximum(rate_cmd, -vs.gimbal_rate_limit), vs.gimbal_rate_limit)
+                tw = np.minimum(np.maximum(tw, -vs.wheel_torque_limit), vs.wheel_torque_limit)
+                lim = self._gimbal_torque_limit
         self.tau = tau
         acc = np.zeros(6)
-        has_contacts = self.contacts.has_any
+        work = np.zeros(1) if self.track_work else None
+        contacts = self.contacts
+        has_contacts = contacts.has_any
         step_ns = self.p.time.plant_step_ns
         check_obstacles = True
-        for i_sub in range(self.substeps):
-            if self.k:
-                self._vscmg_torques(rate_cmd, tw, tau)
-            fext = None
-            thrusting = self.thrusters.active
+        i_sub = 0
+        while i_sub < self.substeps:
             t = self.t_ns * 1e-9
             # contacts to evaluate at this step: obstacles in reach, or an applied force on
             # (otherwise none can act, and ABA without f_ext equals ABA with zero f_ext)
-            contacts_now = has_contacts and (check_obstacles or self.contacts.applied_active(t))
-            if not contacts_now:
+            if has_contacts and (check_obstacles or contacts.applied_active(t)):
+                fext = np.zeros((1, self.model.njoints, 6))
+                if self.thrusters.active:
+                    self._thruster_wrench(t, fext[0])
+                pin.forwardKinematics(self.model, self.data, self.q, self.v)
+                self._last_contacts = contacts.evaluate(t, self.q, self.v, self.data, fext[0],
+                                                        obstacles=check_obstacles)
+                if i_sub == 0 and contacts.obstacles:
+                    # obstacles out of reach for the rest of the tick (twice the speed
+                    # bound, plus 1 mm): their distances need not be computed again until
+                    # the next tick (no force either way)
+                    reach = 2.0 * contacts.point_speed_bound(self.v) * self.h * self.substeps + 1e-3
+                    check_obstacles = contacts.min_distance <= reach or not self.skip_far_obstacles
+                n = 1
+            else:
                 self._last_contacts = []
-            if thrusting or contacts_now:
-                forces = list(self._fext_zero)
-                if thrusting:
-                    f = self.thrusters.advance(t, self.h)
-                    forces[r.base_joint] = pin.Force(self._thr_dir.T @ f, self._thr_mom.T @ f)
-                if contacts_now:
-                    pin.forwardKinematics(self.model, self.data, self.q, self.v)
-                    self._last_contacts = self.contacts.evaluate(t, self.q, self.v, self.data,
-                                                                 forces, obstacles=check_obstacles)
-                    if i_sub == 0 and self.contacts.obstacles:
-                        # obstacles out of reach for the rest of the tick (twice the
-                        # speed bound, plus 1 mm): their distances need not be computed
-                        # again until the next tick (no force either way)
-                        reach = 2.0 * self.contacts.point_speed_bound(self.v) * self.h * self.substeps + 1e-3
-                        check_obstacles = self.contacts.min_distance <= reach or not self.skip_far_obstacles
-                fext = pin.StdVec_Force()
-                fext.extend(forces)
-            v0 = self._x[self._nq:self._nq + 6].copy()
-            self._rk4(tau, fext)
-            v1 = self._x[self._nq:self._nq + 6]
-            # delta-velocity over the step, in B: dv_b + omega x v_b (midpoint) dt
-            acc[0:3] += (v1[0:3] - v0[0:3]) + self.h * cross(0.5 * (v0[3:6] + v1[3:6]),
-                                                                 0.5 * (v0[0:3] + v1[0:3]))
-            acc[3:6] += v1[3:6] - v0[3:6]
-            self.t_ns += step_ns
+                # the run of steps from here in which no contact can act
+                n = 1
+                while i_sub + n < self.substeps and not (
+                        has_contacts and contacts.applied_active((self.t_ns + n * step_ns) * 1e-9)):
+                    n += 1
+                fext = None
+                for j in range(n):
+                    if self.thrusters.active:
+                        if fext is None:
+                            fext = np.zeros((n, self.model.njoints, 6))
+                        self._thruster_wrench((self.t_ns + j * step_ns) * 1e-9, fext[j])
+            self._native.advance(self._x, tau, rate_cmd, tw, self._gimbal_gain, lim, n, self.h, fext, acc, work)
+            self.t_ns += n * step_ns
+            i_sub += n
+        if work is not None:
+            self._work += float(work[0])
         self._tick_accel = acc / (self.substeps * self.h)
         # renormalise the quaternion once per tick (its RK4 drift is O(h^5) per step)
         self._x[3:7] *= 1.0 / np.sqrt(self._x[3:7] @ self._x[3:7])
+
+    def _thruster_wrench(self, t: float, fext: np.ndarray) -> None:
+        """The thrusters' exact mean force over the plant step from t [s], as a wrench on
+        the base joint in B, into ``fext`` (njoints, 6) (the thrusters advance)."""
+        f = self.thrusters.advance(t, self.h)
+        fext[self.robot.base_joint, 0:3] = self._thr_dir.T @ f
+        fext[self.robot.base_joint, 3:6] = self._thr_mom.T @ f
 
     # -- outputs ------------------------------------------------------------------
     def truth(self) -> PlantTruth:

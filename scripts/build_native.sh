@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Build the plant's compiled step (src/spacebot/plant/native/plant_step.cpp) against the
+# pinocchio wheel's headers and libraries in the virtual environment, into
+# VENV/lib/spacebot/libspacebot_plant.so, where spacebot/plant/native.py loads it.
+# Usage: scripts/build_native.sh VENV_DIR   (~2 min: pinocchio's serialization headers)
+set -euo pipefail
+venv=$(cd "${1:?usage: build_native.sh VENV_DIR}" && pwd)
+repo=$(cd "$(dirname "$0")/.." && pwd)
+py="$venv/bin/python"
+prefix=$("$py" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/cmeel.prefix
+for d in "$prefix/include/pinocchio" "$prefix/include/eigen3"; do
+  [ -d "$d" ] || { echo "build_native: $d missing (requirements.lock not installed?)" >&2; exit 1; }
+done
+out="$venv/lib/spacebot"
+mkdir -p "$out"
+# pinocchio's CMake export (cmeel.prefix/lib/cmake/pinocchio/pinocchioTargets.cmake)
+# gives these definitions; with PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION, ABA is the
+# wheel's own compiled instantiation. -ffp-contract=off: no fused multiply-adds, so
+# the arithmetic rounds as numpy's does (the step is bit-identical to the numpy code).
+# -w: the headers' deprecation warnings.
+g++ -O2 -ffp-contract=off -w -std=c++17 -shared -fPIC \
+  -DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION -DBOOST_MPL_LIMIT_LIST_SIZE=30 \
+  -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS \
+  -DBOOST_FUSION_INVOKE_MAX_ARITY=12 \
+  -I"$prefix/include" -I"$prefix/include/eigen3" \
+  "$repo/src/spacebot/plant/native/plant_step.cpp" -o "$out/libspacebot_plant.so.tmp" \
+  -L"$prefix/lib" -lpinocchio_default -lboost_serialization -Wl,-rpath,"$prefix/lib"
+mv "$out/libspacebot_plant.so.tmp" "$out/libspacebot_plant.so"
+echo "built $out/libspacebot_plant.so"

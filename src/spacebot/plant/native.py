@@ -1,0 +1,122 @@
+"""The plant's compiled integration step (native/plant_step.cpp, built by
+scripts/build_native.sh into ``.venv/lib/spacebot/``), loaded through ctypes.
+
+:class:`NativeStep` holds a copy of the plant's pinocchio model (its text archive, which
+round-trips every double) and advances the state ``x = [q, nu]`` in place: per 1 ms plant
+step the VSCMG gimbal-rate servo, one RK4 step with ABA, and the tick's delta-velocity
+sums (plant.py's module docstring gives the equations). Bit-identical to the numpy code
+it replaced (test/plant_reference.py, checked in test/test_plant_physics.py); 0.06 ms
+less per 200 Hz tick, and the loop over a tick's plant steps in one call when no contact
+can act (session 23: README, Benchmarks).
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+LIB_ENV = "SPACEBOT_NATIVE_LIB"        # another build of the library (tests, benchmarks)
+
+
+def library_path() -> Path:
+    return Path(os.environ.get(LIB_ENV) or Path(sys.prefix) / "lib" / "spacebot" / "libspacebot_plant.so")
+
+
+_LIB = None
+
+
+def _lib():
+    global _LIB
+    if _LIB is None:
+        path = library_path()
+        if not path.exists():
+            raise RuntimeError(f"the plant's compiled step is not built ({path} missing): run `make setup` "
+                               "(scripts/build_native.sh)")
+        lib = ctypes.CDLL(str(path))
+        vp, ip, d = ctypes.c_void_p, ctypes.POINTER(ctypes.c_int), ctypes.c_double
+        lib.sb_create.restype = vp
+        lib.sb_create.argtypes = [ctypes.c_char_p, ctypes.c_long, ctypes.c_int, ip, ip]
+        lib.sb_last_error.restype = ctypes.c_char_p
+        lib.sb_destroy.argtypes = [vp]
+        for f in (lib.sb_nq, lib.sb_nv, lib.sb_njoints):
+            f.argtypes, f.restype = [vp], ctypes.c_int
+        lib.sb_advance.argtypes = [vp, vp, vp, vp, vp, d, vp, ctypes.c_int, d, vp, vp, vp]
+        lib.sb_advance.restype = None
+        _LIB = lib
+    return _LIB
+
+
+class NativeStep:
+    """The compiled step on a copy of ``model``.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+    idx_v_gimbal, idx_v_wheel : (k,) int arrays
+        The VSCMG units' gimbal and wheel DoF in nu (empty: no servo).
+    """
+
+    def __init__(self, model, idx_v_gimbal, idx_v_wheel):
+        lib = _lib()
+        self._lib = lib
+        text = model.saveToString().encode()
+        g = np.ascontiguousarray(idx_v_gimbal, dtype=np.intc)
+        w = np.ascontiguousarray(idx_v_wheel, dtype=np.intc)
+        if g.shape != w.shape:
+            raise ValueError("idx_v_gimbal and idx_v_wheel differ in length")
+        ip = ctypes.POINTER(ctypes.c_int)
+        handle = lib.sb_create(text, len(text), g.size, g.ctypes.data_as(ip), w.ctypes.data_as(ip))
+        if not handle:
+            raise RuntimeError(f"compiled plant step: cannot load the model: {lib.sb_last_error().decode()}")
+        self._handle = ctypes.c_void_p(handle)
+        if (lib.sb_nq(self._handle), lib.sb_nv(self._handle)) != (model.nq, model.nv):
+            raise RuntimeError("compiled plant step: the model's copy differs in size")
+        self.k = g.size
+        self.njoints = model.njoints
+        self.nv = model.nv
+        self.nx = model.nq + model.nv
+
+    def advance(self, x: np.ndarray, tau: np.ndarray, gimbal_rate_cmd, wheel_torque, gain: float,
+                torque_limit, n: int, h: float, fext: np.ndarray | None, acc: np.ndarray,
+                work: np.ndarray | None = None) -> None:
+        """``n`` plant steps of ``h`` [s], in place on ``x`` (float64, contiguous, nq + nv).
+
+        tau (nv, float64, contiguous): the torques; its gimbal and wheel entries are set
+        at each step. gimbal_rate_cmd, wheel_torque (k,), gain [N m s/rad] and
+        torque_limit (k,) [N m] or None: the servo. fext: None, or (n, njoints, 6)
+        float64 of [f, m] per joint in its frame, held over each step. acc (6,): += each step's delta-velocity terms.
+        work: None, or a (1,) float64 array += the internal torques' work.
+        """
+        # (what the C++ side reads and writes must be there: a wrong array is an error, not
+        # memory past its end)
+        for a, size in ((x, self.nx), (tau, self.nv), (acc, 6)):
+            if a.dtype != np.float64 or not a.flags.c_contiguous or a.size != size:
+                raise ValueError(f"NativeStep.advance: x, tau and acc must be contiguous float64 arrays of "
+                                 f"{self.nx}, {self.nv} and 6 values")
+        if work is not None and (work.dtype != np.float64 or work.size != 1):
+            raise ValueError("NativeStep.advance: work must be a float64 array of 1 value")
+        if fext is not None and fext.shape != (n, self.njoints, 6):
+            raise ValueError(f"NativeStep.advance: fext shape {fext.shape}, expected {(n, self.njoints, 6)}")
+        rate = tw = lim = None
+        if self.k:
+            rate, tw, lim = (None if a is None else np.ascontiguousarray(a, float)
+                             for a in (gimbal_rate_cmd, wheel_torque, torque_limit))
+            for name, a in (("gimbal_rate_cmd", rate), ("wheel_torque", tw), ("torque_limit", lim)):
+                if a is not None and a.shape != (self.k,):
+                    raise ValueError(f"NativeStep.advance: {name} has shape {a.shape}, expected ({self.k},)")
+        fx = None if fext is None else np.ascontiguousarray(fext, float)
+        self._lib.sb_advance(self._handle, x.ctypes.data, tau.ctypes.data,
+                             None if rate is None else rate.ctypes.data,
+                             None if tw is None else tw.ctypes.data, float(gain),
+                             None if lim is None else lim.ctypes.data, int(n), float(h),
+                             None if fx is None else fx.ctypes.data, acc.ctypes.data,
+                             None if work is None else work.ctypes.data)
+
+    def __del__(self):
+        handle = getattr(self, "_handle", None)
+        if handle is not None and handle.value:
+            self._lib.sb_destroy(handle)
+            self._handle = None

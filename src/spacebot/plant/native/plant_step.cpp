@@ -1,0 +1,158 @@
+// The plant's integration step in C++ (spacebot/plant/plant.py; built by
+// scripts/build_native.sh, loaded by spacebot/plant/native.py through ctypes).
+//
+// sb_advance integrates n plant steps of length h under held inputs: per step the VSCMG
+// gimbal-rate servo torque (a digital inner loop at the plant rate), one classical RK4
+// step of
+//     dp_tb/dt = R_tb v_b,  dquat/dt = 1/2 quat (x) [omega_b, 0],  dq_int/dt = qdot,
+//     dnu/dt = ABA(q, nu, tau, f_ext),
+// and the tick's delta-velocity sums of the IMU's view. ABA is the pinocchio wheel's own
+// instantiation (libpinocchio_default), and every other operation is written in the
+// order of the numpy code it replaced (built with -ffp-contract=off, no fast-math), so
+// the step is bit-identical to it: test/test_plant_physics.py checks it against that
+// code, kept as test/plant_reference.py.
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/serialization.hpp>
+
+#include <algorithm>
+#include <exception>
+#include <string>
+#include <vector>
+
+namespace {
+using pinocchio::Data;
+using pinocchio::Model;
+typedef std::vector<pinocchio::Force, Eigen::aligned_allocator<pinocchio::Force>> ForceVec;
+
+struct Plant {
+  Model model;
+  Data data;
+  ForceVec fext;
+  std::vector<int> idx_v_gimbal, idx_v_wheel;   // rotor DoF in nu (empty: no VSCMG)
+  Eigen::VectorXd k[4], xs, q, v, tau, x0;
+  std::string error;
+};
+
+// dx/dt for x = [q, nu] (Plant._deriv of the Python code)
+void deriv(Plant& p, const double* x, bool with_fext, double* dx) {
+  const int nq = p.model.nq, nv = p.model.nv;
+  p.q = Eigen::Map<const Eigen::VectorXd>(x, nq);
+  p.v = Eigen::Map<const Eigen::VectorXd>(x + nq, nv);
+  if (with_fext)
+    pinocchio::aba(p.model, p.data, p.q, p.v, p.tau, p.fext);
+  else
+    pinocchio::aba(p.model, p.data, p.q, p.v, p.tau);
+  for (int i = 0; i < nv; ++i) dx[nq + i] = p.data.ddq[i];
+  const double qx = x[3], qy = x[4], qz = x[5], qw = x[6];
+  const double vx = x[nq], vy = x[nq + 1], vz = x[nq + 2];
+  const double wx = x[nq + 3], wy = x[nq + 4], wz = x[nq + 5];
+  const double tx = 2.0 * (qy * vz - qz * vy), ty = 2.0 * (qz * vx - qx * vz), tz = 2.0 * (qx * vy - qy * vx);
+  dx[0] = vx + qw * tx + (qy * tz - qz * ty);   // R_tb v_b
+  dx[1] = vy + qw * ty + (qz * tx - qx * tz);
+  dx[2] = vz + qw * tz + (qx * ty - qy * tx);
+  dx[3] = 0.5 * (qw * wx + qy * wz - qz * wy);  // 1/2 quat (x) [omega_b, 0]
+  dx[4] = 0.5 * (qw * wy + qz * wx - qx * wz);
+  dx[5] = 0.5 * (qw * wz + qx * wy - qy * wx);
+  dx[6] = -0.5 * (qx * wx + qy * wy + qz * wz);
+  for (int i = 7; i < nq; ++i) dx[i] = x[nq + 6 + (i - 7)];
+}
+
+// one RK4 step of length h, in place on x (p.tau and p.fext held)
+void rk4(Plant& p, double* x, bool with_fext, double h) {
+  const int nx = p.model.nq + p.model.nv;
+  double *k1 = p.k[0].data(), *k2 = p.k[1].data(), *k3 = p.k[2].data(), *k4 = p.k[3].data();
+  double* xs = p.xs.data();
+  const double hh = 0.5 * h, h6 = h / 6.0;
+  deriv(p, x, with_fext, k1);
+  for (int i = 0; i < nx; ++i) xs[i] = x[i] + hh * k1[i];
+  deriv(p, xs, with_fext, k2);
+  for (int i = 0; i < nx; ++i) xs[i] = x[i] + hh * k2[i];
+  deriv(p, xs, with_fext, k3);
+  for (int i = 0; i < nx; ++i) xs[i] = x[i] + h * k3[i];
+  deriv(p, xs, with_fext, k4);
+  // x0 + (h / 6) * (k1 + 2 (k2 + k3) + k4), numpy's order
+  for (int i = 0; i < nx; ++i) x[i] = x[i] + h6 * ((k1[i] + 2.0 * (k2[i] + k3[i])) + k4[i]);
+}
+}  // namespace
+
+extern "C" {
+// A Plant on a copy of the Python model (pinocchio.Model.saveToString's text archive,
+// which round-trips every double), its k VSCMG units' gimbal and wheel DoF in nu.
+// Null on failure (sb_last_error then says why).
+static std::string g_error;
+
+const char* sb_last_error() { return g_error.c_str(); }
+
+void* sb_create(const char* text, long len, int k, const int* idx_v_gimbal, const int* idx_v_wheel) {
+  try {
+    Plant* p = new Plant();
+    p->model.loadFromString(std::string(text, len));
+    p->data = Data(p->model);
+    p->fext.assign(p->model.njoints, pinocchio::Force::Zero());
+    p->idx_v_gimbal.assign(idx_v_gimbal, idx_v_gimbal + k);
+    p->idx_v_wheel.assign(idx_v_wheel, idx_v_wheel + k);
+    const int nx = p->model.nq + p->model.nv;
+    for (auto& kk : p->k) kk.resize(nx);
+    p->xs.resize(nx);
+    p->x0.resize(nx);
+    p->tau.resize(p->model.nv);
+    return p;
+  } catch (const std::exception& e) {
+    g_error = e.what();
+    return nullptr;
+  }
+}
+
+void sb_destroy(void* handle) { delete static_cast<Plant*>(handle); }
+
+int sb_nq(void* handle) { return static_cast<Plant*>(handle)->model.nq; }
+int sb_nv(void* handle) { return static_cast<Plant*>(handle)->model.nv; }
+int sb_njoints(void* handle) { return static_cast<Plant*>(handle)->model.njoints; }
+
+// n plant steps of length h, in place on x = [q, nu] (nq + nv).
+//   tau (nv): the generalized torque; its gimbal and wheel entries are set per step
+//     (servo) and left as the last step's, as the Python plant's self.tau.
+//   gimbal_rate_cmd, wheel_torque (k): the servo's inputs; gain: its torque per rate
+//     error [N m s/rad]; torque_limit (k) or null: the gimbal torque bound [N m].
+//   fext (n x njoints x 6, [f, m] per joint in its frame) or null: held over each step.
+//   acc (6): += [dv_b + h omega x v_b (midpoints), d omega_b] of each step.
+//   work or null: += tau_int . (q_int(t+h) - q_int(t)) (held torques: their exact work).
+void sb_advance(void* handle, double* x, double* tau, const double* gimbal_rate_cmd,
+                const double* wheel_torque, double gain, const double* torque_limit,
+                int n, double h, const double* fext, double* acc, double* work) {
+  Plant& p = *static_cast<Plant*>(handle);
+  const int nq = p.model.nq, nv = p.model.nv, nj = p.model.njoints;
+  const int k = static_cast<int>(p.idx_v_gimbal.size());
+  for (int s = 0; s < n; ++s) {
+    for (int i = 0; i < k; ++i) {
+      double tg = gain * (gimbal_rate_cmd[i] - x[nq + p.idx_v_gimbal[i]]);
+      if (torque_limit) tg = std::min(std::max(tg, -torque_limit[i]), torque_limit[i]);
+      tau[p.idx_v_gimbal[i]] = tg;
+      tau[p.idx_v_wheel[i]] = wheel_torque[i];
+    }
+    p.tau = Eigen::Map<const Eigen::VectorXd>(tau, nv);
+    const double* f = fext ? fext + static_cast<long>(s) * nj * 6 : nullptr;
+    if (f)
+      for (int j = 0; j < nj; ++j) {
+        p.fext[j].linear() = Eigen::Map<const Eigen::Vector3d>(f + 6 * j);
+        p.fext[j].angular() = Eigen::Map<const Eigen::Vector3d>(f + 6 * j + 3);
+      }
+    const double v0[6] = {x[nq], x[nq + 1], x[nq + 2], x[nq + 3], x[nq + 4], x[nq + 5]};
+    if (work) p.x0 = Eigen::Map<const Eigen::VectorXd>(x, nq + nv);
+    rk4(p, x, f != nullptr, h);
+    const double* v1 = x + nq;
+    // acc[0:3] += (v1 - v0) + h * cross(mean omega, mean v); acc[3:6] += v1w - v0w
+    const double a0 = 0.5 * (v0[3] + v1[3]), a1 = 0.5 * (v0[4] + v1[4]), a2 = 0.5 * (v0[5] + v1[5]);
+    const double b0 = 0.5 * (v0[0] + v1[0]), b1 = 0.5 * (v0[1] + v1[1]), b2 = 0.5 * (v0[2] + v1[2]);
+    const double c[3] = {a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0};
+    for (int i = 0; i < 3; ++i) acc[i] += (v1[i] - v0[i]) + h * c[i];
+    for (int i = 3; i < 6; ++i) acc[i] += v1[i] - v0[i];
+    if (work) {
+      double w = 0.0;
+      for (int i = 7; i < nq; ++i) w += tau[6 + (i - 7)] * (x[i] - p.x0[i]);
+      *work += w;
+    }
+  }
+}
+}

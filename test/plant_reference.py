@@ -1,0 +1,105 @@
+"""The plant's integration step in numpy, as it was before the compiled step
+(src/spacebot/plant/native/plant_step.cpp): the oracle the compiled step must match bit
+for bit (test_plant_physics.py). Only ``step_tick`` differs from ``Plant``."""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from spacebot.model.robot import cross
+from spacebot.plant.plant import ActuatorCommand, Plant
+
+
+class ReferencePlant(Plant):
+    """``Plant`` with the numpy RK4 loop of every plant step (one per substep)."""
+
+    def _deriv(self, x, tau, fext):
+        nq = self._nq
+        dx = np.empty(x.size)
+        if fext is None:
+            dx[nq:] = pin.aba(self.model, self.data, x[:nq], x[nq:], tau)
+        else:
+            dx[nq:] = pin.aba(self.model, self.data, x[:nq], x[nq:], tau, fext)
+        qx, qy, qz, qw = x[3:7].tolist()
+        vx, vy, vz, wx, wy, wz = x[nq:nq + 6].tolist()
+        tx, ty, tz = 2.0 * (qy * vz - qz * vy), 2.0 * (qz * vx - qx * vz), 2.0 * (qx * vy - qy * vx)
+        dx[0:7] = (vx + qw * tx + (qy * tz - qz * ty),
+                   vy + qw * ty + (qz * tx - qx * tz),
+                   vz + qw * tz + (qx * ty - qy * tx),
+                   0.5 * (qw * wx + qy * wz - qz * wy),
+                   0.5 * (qw * wy + qz * wx - qx * wz),
+                   0.5 * (qw * wz + qx * wy - qy * wx),
+                   -0.5 * (qx * wx + qy * wy + qz * wz))
+        dx[7:nq] = x[nq + 6:]
+        return dx
+
+    def _rk4(self, tau, fext):
+        h = self.h
+        x0 = self._x
+        k1 = self._deriv(x0, tau, fext)
+        k2 = self._deriv(x0 + (0.5 * h) * k1, tau, fext)
+        k3 = self._deriv(x0 + (0.5 * h) * k2, tau, fext)
+        k4 = self._deriv(x0 + h * k3, tau, fext)
+        x = x0 + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        if self.track_work:
+            self._work += float(tau[6:] @ (x[7:self._nq] - x0[7:self._nq]))
+        self._x = x
+
+    def _vscmg_torques(self, rate_cmd, tw, tau):
+        tg = self._gimbal_gain * (rate_cmd - self._x[self._nq + self.robot.idx_v_gimbal])
+        if self.nonideal:
+            lim = self.robot.vscmg.gimbal_torque_limit
+            tg = np.minimum(np.maximum(tg, -lim), lim)
+        tau[self.robot.idx_v_gimbal] = tg
+        tau[self.robot.idx_v_wheel] = tw
+
+    def step_tick(self, cmd: ActuatorCommand) -> None:
+        r = self.robot
+        if cmd.thruster_on_time is not None:
+            self.thrusters.command(self.t, cmd.thruster_on_time)
+        tau = np.zeros(self.model.nv)
+        tau[r.idx_v_arm] = np.clip(cmd.joint_torque, -self.p.joint_torque_limit, self.p.joint_torque_limit)
+        self._last_contacts = []
+        if self.k:
+            vs = self.robot.vscmg
+            rate_cmd = np.asarray(cmd.gimbal_rate, float)
+            tw = self._i_ws * np.asarray(cmd.wheel_accel, float)
+            if self.nonideal:
+                rate_cmd = np.clip(rate_cmd, -vs.gimbal_rate_limit, vs.gimbal_rate_limit)
+                tw = np.clip(tw, -vs.wheel_torque_limit, vs.wheel_torque_limit)
+        self.tau = tau
+        acc = np.zeros(6)
+        has_contacts = self.contacts.has_any
+        check_obstacles = True
+        for i_sub in range(self.substeps):
+            if self.k:
+                self._vscmg_torques(rate_cmd, tw, tau)
+            fext = None
+            thrusting = self.thrusters.active
+            t = self.t_ns * 1e-9
+            contacts_now = has_contacts and (check_obstacles or self.contacts.applied_active(t))
+            if not contacts_now:
+                self._last_contacts = []
+            if thrusting or contacts_now:
+                forces = np.zeros((self.model.njoints, 6))
+                if thrusting:
+                    f = self.thrusters.advance(t, self.h)
+                    forces[r.base_joint] = np.r_[self._thr_dir.T @ f, self._thr_mom.T @ f]
+                if contacts_now:
+                    pin.forwardKinematics(self.model, self.data, self.q, self.v)
+                    self._last_contacts = self.contacts.evaluate(t, self.q, self.v, self.data, forces,
+                                                                 obstacles=check_obstacles)
+                    if i_sub == 0 and self.contacts.obstacles:
+                        reach = 2.0 * self.contacts.point_speed_bound(self.v) * self.h * self.substeps + 1e-3
+                        check_obstacles = self.contacts.min_distance <= reach or not self.skip_far_obstacles
+                fext = pin.StdVec_Force()
+                fext.extend([pin.Force(row[:3], row[3:]) for row in forces])
+            v0 = self._x[self._nq:self._nq + 6].copy()
+            self._rk4(tau, fext)
+            v1 = self._x[self._nq:self._nq + 6]
+            acc[0:3] += (v1[0:3] - v0[0:3]) + self.h * cross(0.5 * (v0[3:6] + v1[3:6]),
+                                                                 0.5 * (v0[0:3] + v1[0:3]))
+            acc[3:6] += v1[3:6] - v0[3:6]
+            self.t_ns += self.p.time.plant_step_ns
+        self._tick_accel = acc / (self.substeps * self.h)
+        self._x[3:7] *= 1.0 / np.sqrt(self._x[3:7] @ self._x[3:7])
