@@ -203,7 +203,8 @@ def test_far_obstacle_skip_is_exact(cfg):
     (s1, f1, n1), (s2, f2, n2) = runs
     assert np.abs(f2).max() > 5.0                     # the contact happened
     assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
-    assert n2 == 160 * 5 and n1 < 0.6 * n2            # every plant step vs most skipped
+    assert n2 == 160 * 5 and n1 < 0.45 * n2           # every plant step vs most skipped (322 of 800;
+    #                                                   412 with the skip within a tick only)
 
 
 def test_bench_dynamics_floor_bounds_the_plant_tick(cfg):

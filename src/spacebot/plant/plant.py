@@ -149,7 +149,8 @@ class Plant:
         self._tick_accel = np.zeros(6)
         self._work = 0.0
         self.track_work = False   # accumulate the work of the internal torques (tests)
-        self.skip_far_obstacles = True   # skip obstacle distances out of reach within a tick (step_tick)
+        self.skip_far_obstacles = True   # skip obstacle distances while out of reach (step_tick)
+        self._clearance = None           # obstacle distance left after the ticks skipped since the last evaluation [m]
         self.t_ns = 0
         self.tau = np.zeros(self.model.nv)
         self._last_contacts: list[ContactSample] = []
@@ -210,6 +211,15 @@ class Plant:
         has_contacts = contacts.has_any
         step_ns = self.p.time.plant_step_ns
         check_obstacles = True
+        if self._clearance is not None:
+            # no obstacle in reach at the last distance evaluation: skip this tick's too
+            # while the robot cannot have closed the clearance left (the same bound)
+            travel = 2.0 * contacts.point_speed_bound(self.v) * self.h * self.substeps
+            if self._clearance - travel > 1e-3:
+                self._clearance -= travel
+                check_obstacles = False
+            else:
+                self._clearance = None
         i_sub = 0
         while i_sub < self.substeps:
             t = self.t_ns * 1e-9
@@ -222,12 +232,14 @@ class Plant:
                 pin.forwardKinematics(self.model, self.data, self.q, self.v)
                 self._last_contacts = contacts.evaluate(t, self.q, self.v, self.data, fext[0],
                                                         obstacles=check_obstacles)
-                if i_sub == 0 and contacts.obstacles:
+                if check_obstacles and i_sub == 0 and contacts.obstacles:
                     # obstacles out of reach for the rest of the tick (twice the speed
-                    # bound, plus 1 mm): their distances need not be computed again until
-                    # the next tick (no force either way)
-                    reach = 2.0 * contacts.point_speed_bound(self.v) * self.h * self.substeps + 1e-3
-                    check_obstacles = contacts.min_distance <= reach or not self.skip_far_obstacles
+                    # bound at its start, plus 1 mm): their distances need not be computed
+                    # again this tick (no force either way), nor in the next ticks while
+                    # their travel bounds add up to less than the clearance left
+                    travel = 2.0 * contacts.point_speed_bound(self.v) * self.h * self.substeps
+                    check_obstacles = contacts.min_distance <= travel + 1e-3 or not self.skip_far_obstacles
+                    self._clearance = None if check_obstacles else contacts.min_distance - travel
                 n = 1
             else:
                 self._last_contacts = []
