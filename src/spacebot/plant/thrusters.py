@@ -130,14 +130,17 @@ class ThrusterBank:
 
     def advance(self, t: float, h: float) -> np.ndarray:
         """Advance the lag over [t, t+h]; return the exact mean force per thruster [N]."""
-        mean = np.zeros(self.p.count)
+        p = self.p
+        force = self.force.tolist()       # (Python floats: the same arithmetic, less overhead)
+        mean = [0.0] * p.count
         t_end = t + h
-        for i in range(self.p.count):
+        eps = self._EPS_F
+        for i in range(p.count):
             w = self.windows[i]
-            if not w and self.force[i] < self._EPS_F:
-                self.force[i] = 0.0
+            if not w and force[i] < eps:
+                force[i] = 0.0
                 continue
-            f, s, acc = self.force[i], t, 0.0
+            f, s, acc = force[i], t, 0.0
             while s < t_end:
                 while w and w[0][1] <= s:         # drop finished windows
                     w.pop(0)
@@ -146,16 +149,17 @@ class ThrusterBank:
                 else:                              # closed until the next window opens
                     u, seg_end = 0.0, min(w[0][0], t_end) if w else t_end
                 dt = seg_end - s
-                tau = self.p.tau_rise if u else self.p.tau_fall
-                F = self.p.f_max * u
+                tau = p.tau_rise if u else p.tau_fall
+                F = p.f_max * u
                 e = math.exp(-dt / tau)
                 acc += F * dt + (f - F) * tau * (1.0 - e)
                 f = F + (f - F) * e
                 s = seg_end
-            self.force[i] = f
+            force[i] = f
             mean[i] = acc / h
-        self._update_active()
-        return mean
+        self.force = np.array(force)
+        self._active = any(self.windows) or max(force) >= eps
+        return np.array(mean)
 
     @property
     def active(self) -> bool:
