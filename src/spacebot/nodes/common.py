@@ -619,7 +619,12 @@ def run(node_cls, args=None, names=None) -> int:
     the process: None in each node's ``cpu_ms_per_tick``, the process's in every one's
     ``process_cpu_ms_per_tick`` (TickCpu.of_process), and the garbage-collector counts
     are the process's (``process_nodes`` in the stats file names who shares them)."""
+    import faulthandler
     from rclpy.signals import SignalHandlerOptions
+    # a crash in C (rclpy, Fast DDS) prints every thread's Python stack to stderr, so the
+    # node's log says where it died (a recorder once died of SIGSEGV at stop, after its
+    # bag was closed: README, Known issues)
+    faulthandler.enable()
     classes = list(node_cls) if isinstance(node_cls, (list, tuple)) else [node_cls]
     label = "+".join(c.__name__ for c in classes)
     stop = threading.Event()
