@@ -266,3 +266,28 @@ def test_compiled_step_equals_numpy_reference(cfg, nonideal, lock_vscmg):
         contact_ticks += bool(a.contacts)
     assert 20 < contact_ticks < 140                      # the contacts happened, and ended
     assert plant.work == pytest.approx(ref.work, rel=1e-12, abs=1e-12)   # (a sum in another order)
+
+
+def test_compiled_step_copies_and_refuses_bad_arrays(cfg):
+    """A copied (pickled, deep-copied) compiled step has its own C++ state and steps as
+    the original does; arrays of the wrong size or type are a ValueError, not a read
+    past their end."""
+    import copy
+    import pickle
+    plant = make_plant(cfg, _scenario(initial={"base_angular_velocity": [0.01, -0.02, 0.015]}))
+    step = plant._native
+    rate, tw, lim = np.full(4, 0.1), np.full(4, 0.01), np.full(4, 5.0)
+    outs = []
+    for s in (step, copy.deepcopy(step), pickle.loads(pickle.dumps(step))):
+        x, tau, acc = plant._x.copy(), np.zeros(plant.model.nv), np.zeros(6)
+        s.advance(x, tau, rate, tw, plant._gimbal_gain, lim, 5, plant.h, None, acc)
+        outs.append(np.r_[x, tau, acc])
+    assert not np.array_equal(outs[0][: plant._x.size], plant._x)        # it moved
+    assert np.array_equal(outs[0], outs[1]) and np.array_equal(outs[0], outs[2])
+    x, tau, acc = plant._x.copy(), np.zeros(plant.model.nv), np.zeros(6)
+    bad = [dict(x=x[:-1]), dict(tau=tau[:5]), dict(acc=np.zeros(6, np.float32)), dict(rate=rate[:3]),
+           dict(fext=np.zeros((5, plant.model.njoints - 1, 6))), dict(x=np.repeat(x, 2)[::2])]           # (a strided view)
+    for b in bad:
+        a = dict(x=x, tau=tau, rate=rate, acc=acc, fext=None) | b
+        with pytest.raises(ValueError, match="NativeStep.advance"):
+            step.advance(a["x"], a["tau"], a["rate"], tw, plant._gimbal_gain, lim, 5, plant.h, a["fext"], a["acc"])

@@ -60,9 +60,18 @@ class NativeStep:
     """
 
     def __init__(self, model, idx_v_gimbal, idx_v_wheel):
+        self._init(model.saveToString().encode(), idx_v_gimbal, idx_v_wheel, (model.nq, model.nv, model.njoints))
+
+    def __reduce__(self):
+        # a copy (pickle, deepcopy) rebuilds its own C++ Plant from the model's archive:
+        # two objects never share, nor both free, one handle
+        return (_rebuild, (self._text, self._idx_v_gimbal, self._idx_v_wheel, self._sizes))
+
+    def _init(self, text: bytes, idx_v_gimbal, idx_v_wheel, sizes) -> None:
         lib = _lib()
         self._lib = lib
-        text = model.saveToString().encode()
+        self._text, self._sizes = text, sizes
+        self._idx_v_gimbal, self._idx_v_wheel = np.array(idx_v_gimbal, int), np.array(idx_v_wheel, int)
         g = np.ascontiguousarray(idx_v_gimbal, dtype=np.intc)
         w = np.ascontiguousarray(idx_v_wheel, dtype=np.intc)
         if g.shape != w.shape:
@@ -72,12 +81,13 @@ class NativeStep:
         if not handle:
             raise RuntimeError(f"compiled plant step: cannot load the model: {lib.sb_last_error().decode()}")
         self._handle = ctypes.c_void_p(handle)
-        if (lib.sb_nq(self._handle), lib.sb_nv(self._handle)) != (model.nq, model.nv):
+        nq, nv, njoints = sizes
+        if (lib.sb_nq(self._handle), lib.sb_nv(self._handle), lib.sb_njoints(self._handle)) != sizes:
             raise RuntimeError("compiled plant step: the model's copy differs in size")
         self.k = g.size
-        self.njoints = model.njoints
-        self.nv = model.nv
-        self.nx = model.nq + model.nv
+        self.njoints = njoints
+        self.nv = nv
+        self.nx = nq + nv
 
     def advance(self, x: np.ndarray, tau: np.ndarray, gimbal_rate_cmd, wheel_torque, gain: float,
                 torque_limit, n: int, h: float, fext: np.ndarray | None, acc: np.ndarray,
@@ -120,3 +130,9 @@ class NativeStep:
         if handle is not None and handle.value:
             self._lib.sb_destroy(handle)
             self._handle = None
+
+
+def _rebuild(text: bytes, idx_v_gimbal, idx_v_wheel, sizes) -> NativeStep:
+    step = NativeStep.__new__(NativeStep)
+    step._init(text, idx_v_gimbal, idx_v_wheel, sizes)
+    return step

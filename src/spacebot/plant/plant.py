@@ -192,8 +192,8 @@ class Plant:
             self.thrusters.command(self.t, cmd.thruster_on_time)
         tau = np.zeros(self.model.nv)
         # (np.minimum(np.maximum(...)): np.clip's values, without its ~3 us of wrapping)
-        lim = self.p.joint_torque_limit
-        tau[r.idx_v_arm] = np.minimum(np.maximum(cmd.joint_torque, -lim), lim)
+        joint_lim = self.p.joint_torque_limit
+        tau[r.idx_v_arm] = np.minimum(np.maximum(cmd.joint_torque, -joint_lim), joint_lim)
         self._last_contacts = []
         rate_cmd = tw = lim = None
         if self.k:
