@@ -492,13 +492,24 @@ def _launch_and_act(tmp_path, act, t_sim=0.5, quiet=True, sigint_ignored=False, 
     import rclpy
     from rosgraph_msgs.msg import Clock
 
+    # a domain of its own per run: these runs kill or interrupt nodes, and a participant
+    # killed in the suite's domain left Fast DDS state behind there (shared-memory ports)
+    # on which a later run's node twice died of SIGSEGV in destroy_node at stop (session 23)
+    _launch_and_act.runs = getattr(_launch_and_act, "runs", 0) + 1
+    base = int(os.environ.get("ROS_DOMAIN_ID", "10"))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(10 + (base - 10 + 7 * _launch_and_act.runs) % 90))
     proc = subprocess.Popen([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "20", "--record",
                              str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), *options]
                             + (["--quiet"] if quiet else []),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True,
+                            start_new_session=True, env=env,
                             preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint_ignored else None)
-    rclpy.init()
+    saved = os.environ["ROS_DOMAIN_ID"]
+    os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]          # (the watcher's participant)
+    try:
+        rclpy.init()
+    finally:
+        os.environ["ROS_DOMAIN_ID"] = saved
     node = rclpy.create_node("launch_watcher")
     seen = {"t": 0.0}
     node.create_subscription(Clock, "/clock", lambda m: seen.__setitem__(
