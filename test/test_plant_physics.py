@@ -285,7 +285,7 @@ def test_compiled_step_copies_and_refuses_bad_arrays(cfg):
     assert not np.array_equal(outs[0][: plant._x.size], plant._x)        # it moved
     assert np.array_equal(outs[0], outs[1]) and np.array_equal(outs[0], outs[2])
     x, tau, acc = plant._x.copy(), np.zeros(plant.model.nv), np.zeros(6)
-    bad = [dict(x=x[:-1]), dict(tau=tau[:5]), dict(acc=np.zeros(6, np.float32)), dict(rate=rate[:3]),
+    bad = [dict(x=x[:-1]), dict(tau=tau[:5]), dict(acc=np.zeros(6, np.float32)), dict(rate=rate[:3]), dict(rate=None),
            dict(fext=np.zeros((5, plant.model.njoints - 1, 6))), dict(x=np.repeat(x, 2)[::2])]           # (a strided view)
     for b in bad:
         a = dict(x=x, tau=tau, rate=rate, acc=acc, fext=None) | b

@@ -4,10 +4,10 @@ scripts/build_native.sh into ``.venv/lib/spacebot/``), loaded through ctypes.
 :class:`NativeStep` holds a copy of the plant's pinocchio model (its text archive, which
 round-trips every double) and advances the state ``x = [q, nu]`` in place: per 1 ms plant
 step the VSCMG gimbal-rate servo, one RK4 step with ABA, and the tick's delta-velocity
-sums (plant.py's module docstring gives the equations). Bit-identical to the numpy code
-it replaced (test/plant_reference.py, checked in test/test_plant_physics.py); 0.06 ms
-less per 200 Hz tick, and the loop over a tick's plant steps in one call when no contact
-can act (session 23: README, Benchmarks).
+sums (plant.py's module docstring gives the equations), a tick's steps in one call when
+no contact can act. Bit-identical to the numpy code it replaced (test/plant_reference.py,
+checked in test/test_plant_physics.py); with it `bench plant` runs 22.6x real time with
+idle thrusters against 13.6x (session 23: README, Benchmarks).
 """
 from __future__ import annotations
 
@@ -76,6 +76,8 @@ class NativeStep:
         w = np.ascontiguousarray(idx_v_wheel, dtype=np.intc)
         if g.shape != w.shape:
             raise ValueError("idx_v_gimbal and idx_v_wheel differ in length")
+        if g.size and not (0 <= min(g.min(), w.min()) and max(g.max(), w.max()) < sizes[1]):
+            raise ValueError(f"rotor DoF indices outside nu (0..{sizes[1] - 1})")
         ip = ctypes.POINTER(ctypes.c_int)
         handle = lib.sb_create(text, len(text), g.size, g.ctypes.data_as(ip), w.ctypes.data_as(ip))
         if not handle:
@@ -97,8 +99,9 @@ class NativeStep:
         tau (nv, float64, contiguous): the torques; its gimbal and wheel entries are set
         at each step. gimbal_rate_cmd, wheel_torque (k,), gain [N m s/rad] and
         torque_limit (k,) [N m] or None: the servo. fext: None, or (n, njoints, 6)
-        float64 of [f, m] per joint in its frame, held over each step. acc (6,): += each step's delta-velocity terms.
-        work: None, or a (1,) float64 array += the internal torques' work.
+        float64 of [f, m] per joint in its frame, held over each step. acc (6,): += each
+        step's delta-velocity terms. work: None, or a (1,) float64 array += the internal
+        torques' work.
         """
         # (what the C++ side reads and writes must be there: a wrong array is an error, not
         # memory past its end)
@@ -115,8 +118,9 @@ class NativeStep:
             rate, tw, lim = (None if a is None else np.ascontiguousarray(a, float)
                              for a in (gimbal_rate_cmd, wheel_torque, torque_limit))
             for name, a in (("gimbal_rate_cmd", rate), ("wheel_torque", tw), ("torque_limit", lim)):
-                if a is not None and a.shape != (self.k,):
-                    raise ValueError(f"NativeStep.advance: {name} has shape {a.shape}, expected ({self.k},)")
+                if (a is None and name != "torque_limit") or (a is not None and a.shape != (self.k,)):
+                    raise ValueError(f"NativeStep.advance: {name} has shape {None if a is None else a.shape}, "
+                                     f"expected ({self.k},)")
         fx = None if fext is None else np.ascontiguousarray(fext, float)
         self._lib.sb_advance(self._handle, x.ctypes.data, tau.ctypes.data,
                              None if rate is None else rate.ctypes.data,
