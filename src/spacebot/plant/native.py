@@ -44,7 +44,7 @@ def _lib():
         for f in (lib.sb_nq, lib.sb_nv, lib.sb_njoints):
             f.argtypes, f.restype = [vp], ctypes.c_int
         lib.sb_advance.argtypes = [vp, vp, vp, vp, vp, d, vp, ctypes.c_int, d, vp, vp, vp]
-        lib.sb_advance.restype = None
+        lib.sb_advance.restype = ctypes.c_int
         _LIB = lib
     return _LIB
 
@@ -122,12 +122,13 @@ class NativeStep:
                     raise ValueError(f"NativeStep.advance: {name} has shape {None if a is None else a.shape}, "
                                      f"expected ({self.k},)")
         fx = None if fext is None else np.ascontiguousarray(fext, float)
-        self._lib.sb_advance(self._handle, x.ctypes.data, tau.ctypes.data,
-                             None if rate is None else rate.ctypes.data,
-                             None if tw is None else tw.ctypes.data, float(gain),
-                             None if lim is None else lim.ctypes.data, int(n), float(h),
-                             None if fx is None else fx.ctypes.data, acc.ctypes.data,
-                             None if work is None else work.ctypes.data)
+        if self._lib.sb_advance(self._handle, x.ctypes.data, tau.ctypes.data,
+                                None if rate is None else rate.ctypes.data,
+                                None if tw is None else tw.ctypes.data, float(gain),
+                                None if lim is None else lim.ctypes.data, int(n), float(h),
+                                None if fx is None else fx.ctypes.data, acc.ctypes.data,
+                                None if work is None else work.ctypes.data):
+            raise RuntimeError(f"compiled plant step: {self._lib.sb_last_error().decode()}")
 
     def __del__(self):
         handle = getattr(self, "_handle", None)

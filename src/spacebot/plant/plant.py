@@ -211,7 +211,7 @@ class Plant:
         has_contacts = contacts.has_any
         step_ns = self.p.time.plant_step_ns
         check_obstacles = True
-        if self._clearance is not None:
+        if self._clearance is not None and self.skip_far_obstacles:
             # no obstacle in reach at the last distance evaluation: skip this tick's too
             # while the robot cannot have closed the clearance left (the same bound)
             travel = 2.0 * contacts.point_speed_bound(self.v) * self.h * self.substeps

@@ -118,9 +118,11 @@ int sb_njoints(void* handle) { return static_cast<Plant*>(handle)->model.njoints
 //   fext (n x njoints x 6, [f, m] per joint in its frame) or null: held over each step.
 //   acc (6): += [dv_b + h omega x v_b (midpoints), d omega_b] of each step.
 //   work or null: += tau_int . (q_int(t+h) - q_int(t)) (held torques: their exact work).
-void sb_advance(void* handle, double* x, double* tau, const double* gimbal_rate_cmd,
-                const double* wheel_torque, double gain, const double* torque_limit,
-                int n, double h, const double* fext, double* acc, double* work) {
+// Returns 0, or 1 when pinocchio threw (sb_last_error says what; x is then partial).
+int sb_advance(void* handle, double* x, double* tau, const double* gimbal_rate_cmd,
+               const double* wheel_torque, double gain, const double* torque_limit,
+               int n, double h, const double* fext, double* acc, double* work) {
+  try {
   Plant& p = *static_cast<Plant*>(handle);
   const int nq = p.model.nq, nv = p.model.nv, nj = p.model.njoints;
   const int k = static_cast<int>(p.idx_v_gimbal.size());
@@ -153,6 +155,11 @@ void sb_advance(void* handle, double* x, double* tau, const double* gimbal_rate_
       for (int i = 7; i < nq; ++i) w += tau[6 + (i - 7)] * (x[i] - p.x0[i]);
       *work += w;
     }
+  }
+  return 0;
+  } catch (const std::exception& e) {   // (no exception may cross into C)
+    g_error = e.what();
+    return 1;
   }
 }
 }
