@@ -65,8 +65,8 @@ def dynamics_floor(robot, time_params, calls: int = 5000) -> dict:
     ABA is paid (``budget_left_at_20x_ms_per_tick``; negative: 20x is out of reach at
     this plant rate, whatever the language of the rest). pinocchio's Python binding adds
     nothing measurable to a call: the same ABA called in a C++ loop (compiled against the
-    wheel's headers, ``-O2`` or ``-O3 -march=native``) cost the same, 8.0-9.7 us, on this
-    machine (session 23; README, Known issues)."""
+    wheel's headers, ``-O2`` or ``-O3 -march=native``) cost 8.1-9.8 us against 6.8-9.7 us
+    through it, on this machine (session 23; README, Known issues)."""
     import pinocchio as pin
     model = robot.model
     data = model.createData()

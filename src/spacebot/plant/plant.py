@@ -105,16 +105,6 @@ class PlantTruth:
     wrist_wrench: np.ndarray | None = None   # contacts on the EE link: (f, m about its origin) in its frame
 
 
-def quat_rotate(qx, qy, qz, qw, vx, vy, vz):
-    """R(quat) v for a unit quaternion (x, y, z, w), plain floats (hot path)."""
-    tx = 2.0 * (qy * vz - qz * vy)
-    ty = 2.0 * (qz * vx - qx * vz)
-    tz = 2.0 * (qx * vy - qy * vx)
-    return (vx + qw * tx + (qy * tz - qz * ty),
-            vy + qw * ty + (qz * tx - qx * tz),
-            vz + qw * tz + (qx * ty - qy * tx))
-
-
 class Plant:
     """Plant state and its step. ``step_tick(cmd)`` advances one control tick."""
 

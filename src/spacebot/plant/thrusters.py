@@ -158,7 +158,7 @@ class ThrusterBank:
             force[i] = f
             mean[i] = acc / h
         self.force = np.array(force)
-        self._active = any(self.windows) or max(force) >= eps
+        self._update_active()
         return np.array(mean)
 
     @property

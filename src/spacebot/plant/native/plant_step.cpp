@@ -31,10 +31,9 @@ struct Plant {
   ForceVec fext;
   std::vector<int> idx_v_gimbal, idx_v_wheel;   // rotor DoF in nu (empty: no VSCMG)
   Eigen::VectorXd k[4], xs, q, v, tau, x0;
-  std::string error;
 };
 
-// dx/dt for x = [q, nu] (Plant._deriv of the Python code)
+// dx/dt for x = [q, nu] (ReferencePlant._deriv of test/plant_reference.py)
 void deriv(Plant& p, const double* x, bool with_fext, double* dx) {
   const int nq = p.model.nq, nv = p.model.nv;
   p.q = Eigen::Map<const Eigen::VectorXd>(x, nq);
