@@ -15,6 +15,7 @@ from spacebot.control.law import ControlParams, RobotState
 from spacebot.control.margin import (joint_pd_spectral_radius, stable_up_to,
                                      worst_spectral_radius)
 from spacebot.control.mode import HOLD, ModeState, ModeSwitcher, REACTION
+from spacebot.model.robot import skew
 from spacebot.model.vscmg import VscmgParams
 from spacebot.plant.plant import ActuatorCommand, make_plant
 from spacebot.plant.thrusters import ThrusterParams
@@ -148,6 +149,52 @@ def test_vscmg_torque_within_1_percent(cfg):
         ww = np.full(4, vp.nominal_wheel_speed)
         gd, wd = st.command(m_b, w, gamma, ww)
         np.testing.assert_allclose(st.torque(gd, wd, w, gamma, ww), m_b, atol=0.01 * np.linalg.norm(m_b))
+
+
+def _steering_numpy(st: VscmgSteering, m_b, omega_b, gamma, omega_w):
+    """Eq. (67) in numpy from VscmgSteering's matrices and manipulability gradient (the
+    form the compiled kernel replaced): the SR inverse, the null motion, the limits."""
+    k = st.vp.count
+    G, C, D, U_s = st.matrices(omega_b, gamma, omega_w)
+    rhs = -(np.asarray(m_b, float) + skew(omega_b) @ (U_s @ (st.I_ws * omega_w)))
+    GGt = G @ G.T
+    h = st.I_ws * st.vp.nominal_wheel_speed
+    lam = st.ap.sr_lambda0 * h ** 2 * np.exp(-st.ap.sr_mu * np.linalg.det(GGt) / h ** 6)
+    Gsr = G.T @ np.linalg.inv(GGt + lam * np.eye(3))
+    z = np.zeros(2 * k)
+    if st.ap.wheel_speed_gain > 0:
+        z[k:] = st.ap.wheel_speed_gain * (st.vp.nominal_wheel_speed - omega_w)
+    if st.ap.gimbal_null_gain > 0:
+        grad = st.manipulability_gradient(gamma, omega_w)
+        z[:k] = st.ap.gimbal_null_gain * grad / np.linalg.norm(grad)
+    x = Gsr @ rhs + (np.eye(2 * k) - Gsr @ G) @ z
+    wlim = st.vp.wheel_torque_limit / st.I_ws
+    return np.clip(x[:k], -st.vp.gimbal_rate_limit, st.vp.gimbal_rate_limit), np.clip(x[k:], -wlim, wlim)
+
+
+@pytest.mark.parametrize("null_motion", [True, False])
+def test_compiled_steering_equals_numpy_form(cfg, null_motion):
+    """The compiled steering law (actuation/steering_kernel.py) equals its numpy form to
+    rounding (closed-form 3x3 inverses against LAPACK's) over random torques, body rates,
+    gimbal angles all round and wheel speeds from half to 1.5 times nominal, commands
+    past the rate and torque limits included; a wrong-length input is a ValueError."""
+    vp, ap = VscmgParams.from_config(cfg), AllocationParams.from_config(cfg)
+    if not null_motion:
+        ap = dataclasses.replace(ap, wheel_speed_gain=0.0, gimbal_null_gain=0.0)
+    st = VscmgSteering(vp, ap)
+    rng = np.random.default_rng(5)
+    clipped = 0
+    for _ in range(500):
+        m_b = rng.normal(scale=rng.choice([0.1, 3.0, 300.0]), size=3)
+        w = rng.normal(scale=0.05, size=3)
+        gamma = rng.uniform(-np.pi, np.pi, 4)
+        ww = vp.nominal_wheel_speed * rng.uniform(0.5, 1.5, 4)
+        got, want = np.r_[st.command(m_b, w, gamma, ww)], np.r_[_steering_numpy(st, m_b, w, gamma, ww)]
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        clipped += np.isclose(np.abs(want[:4]), vp.gimbal_rate_limit).any()
+    assert clipped > 10                                    # the limits were exercised
+    with pytest.raises(ValueError, match="gamma must have 4 values"):
+        st.command(m_b, w, gamma[:3], ww)
 
 
 def test_manipulability_gradient_matches_finite_differences(cfg):

@@ -149,3 +149,51 @@ def test_velocity_bad_input_keeps_state(cfg):
     assert f.rej.total == len(bad)
     np.testing.assert_array_equal(f.x, x)
     np.testing.assert_array_equal(f.P, P)
+
+
+def test_compiled_predictions_equal_numpy_forms():
+    """The filters' compiled prediction steps (estimation/filter_kernel.py) equal the
+    numpy forms they replaced to rounding, over random rates, specific forces, steps
+    and covariances (Phi by the 4th-order series, Gam, Q_d to 3rd order in dt)."""
+    import pinocchio as pin
+    from spacebot.estimation.filter_kernel import attitude_covariance_predict, velocity_predict
+    from spacebot.model.robot import skew
+    rng = np.random.default_rng(8)
+    sa2, sba2, sw2, sb2 = 4e-6, 1e-9, 1e-8, 1e-12
+    Qc = np.zeros((12, 12))
+    Qc[3:6, 3:6] = sa2 * np.eye(3)
+    Qc[6:9, 6:9] = sba2 * np.eye(3)
+    A0 = np.zeros((12, 12))
+    A0[0:3, 3:6] = A0[3:6, 6:9] = -np.eye(3)
+    I = np.eye(12)
+    for _ in range(50):
+        w, f = rng.normal(scale=0.3, size=3), rng.normal(scale=0.5, size=3)
+        dt = rng.uniform(1e-3, 2e-2)
+        L = rng.normal(size=(12, 12))
+        x, P = rng.normal(size=12), L @ L.T * 1e-4
+        # velocity filter, the numpy form
+        A = A0.copy()
+        A[0:3, 0:3] = A[3:6, 3:6] = -skew(w)
+        B = np.r_[np.zeros(3), f, np.zeros(6)]
+        Ad = A * dt
+        Phi = I + Ad + Ad @ Ad / 2.0 + Ad @ Ad @ Ad / 6.0 + Ad @ Ad @ Ad @ Ad / 24.0
+        Gam = dt * (I + Ad / 2.0 + Ad @ Ad / 6.0 + Ad @ Ad @ Ad / 24.0)
+        AQ = A @ Qc
+        Qd = Qc * dt + (AQ + AQ.T) * dt ** 2 / 2.0 + (A @ AQ + 2.0 * AQ @ A.T + (A @ AQ).T) * dt ** 3 / 6.0
+        x_np, P_np = Phi @ x + Gam @ B, Phi @ P @ Phi.T + 0.5 * (Qd + Qd.T)
+        x_k, P_k = velocity_predict(A0.copy(), Qc, I, x, P, w, f, dt, dt ** 2, dt ** 3)
+        np.testing.assert_allclose(x_k, x_np, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(P_k, P_np, rtol=1e-12, atol=1e-12 * np.abs(P_np).max())
+        # attitude filter, the numpy form
+        P9 = P[0:9, 0:9]
+        R = pin.exp3(-w * dt)
+        Phi9 = np.eye(9)
+        Phi9[0:3, 0:3] = R
+        Phi9[0:3, 3:6] = -dt * np.eye(3)
+        Q = np.zeros((9, 9))
+        Q[0:3, 0:3] = (sw2 * dt + sb2 * dt ** 3 / 3.0) * np.eye(3)
+        Q[0:3, 3:6] = Q[3:6, 0:3] = -sb2 * dt ** 2 / 2.0 * np.eye(3)
+        Q[3:6, 3:6] = sb2 * dt * np.eye(3)
+        P9_np = Phi9 @ P9 @ Phi9.T + Q
+        P9_k = attitude_covariance_predict(np.ascontiguousarray(P9), R, dt, dt ** 2, dt ** 3, sw2, sb2)
+        np.testing.assert_allclose(P9_k, P9_np, rtol=1e-12, atol=1e-12 * np.abs(P9_np).max())

@@ -22,6 +22,7 @@ omega_w)`` with ``G = [C D]``, using the singularity-robust inverse
 null-space motion ``(E - G^# G) z`` that pulls the wheel speeds to nominal and climbs
 the gradient of the CMG manipulability ``det(C C^T)`` (away from singular sets).
 Gimbal rates and wheel accelerations are clipped at the limits of config/actuators.yaml.
+The steering law runs compiled (steering_kernel.py, numba).
 """
 from __future__ import annotations
 
@@ -33,6 +34,7 @@ from ..config import Config
 from ..model.robot import skew
 from ..model.vscmg import VscmgParams
 from ..plant.thrusters import ThrusterParams
+from .steering_kernel import steering_command, warm_up as steering_warm_up
 
 
 @dataclass(frozen=True)
@@ -151,8 +153,15 @@ class VscmgSteering:
         self.ap = ap
         ws, wt, wg = vp.wheel_inertia_stg
         gs, gt, gg = vp.gimbal_inertia_stg + vp.wheel_inertia_stg
-        self.I_ws = ws                      # wheel alone about spin
-        self.I_cs, self.I_ct, self.I_cg = gs, gt, gg   # gimbal-wheel structure (s, t, g)
+        self.I_ws = float(ws)               # wheel alone about spin [kg m^2]
+        self.I_cs, self.I_ct, self.I_cg = float(gs), float(gt), float(gg)   # gimbal-wheel structure (s, t, g)
+        # the kernel's axes, float64 and contiguous once
+        self._g_b, self._s0_b, self._t0_b = (np.ascontiguousarray(a, float) for a in (vp.g_b, vp.s0_b, vp.t0_b))
+        # the SR damping's normalisation (h = I_ws times the nominal wheel speed [N m s])
+        self._w_nom = float(vp.nominal_wheel_speed)
+        h = self.I_ws * self._w_nom
+        self._h2, self._h6 = h ** 2, h ** 6
+        steering_warm_up()          # compile or load the kernel now, not at the first tick
 
     def matrices(self, omega_b, gamma, omega_w):
         """(G, C, D, U_s) of eqs. (68)-(71)."""
@@ -179,28 +188,21 @@ class VscmgSteering:
         return -2.0 * np.linalg.det(M) * h ** 2 * np.einsum("ji,ji->i", U_s, np.linalg.solve(M, U_t))
 
     def command(self, m_b, omega_b, gamma, omega_w):
-        """Eq. (67) with the SR inverse and null motion -> (gamma_dot [rad/s], omega_w_dot [rad/s^2])."""
+        """Eq. (67) with the SR inverse and null motion -> (gamma_dot [rad/s], omega_w_dot
+        [rad/s^2]), in the compiled kernel (steering_kernel.py; test_control.py checks it
+        against the numpy form of :meth:`matrices` and :meth:`manipulability_gradient`)."""
         k = self.vp.count
-        G, C, D, U_s = self.matrices(omega_b, gamma, omega_w)
-        rhs = -(np.asarray(m_b, float) + skew(omega_b) @ (U_s @ (self.I_ws * omega_w)))
-        GGt = G @ G.T
-        # normalise the determinant by h^6 so mu is dimensionless
-        h = self.I_ws * self.vp.nominal_wheel_speed
-        lam = self.ap.sr_lambda0 * h ** 2 * np.exp(-self.ap.sr_mu * np.linalg.det(GGt) / h ** 6)
-        Gsr = G.T @ np.linalg.inv(GGt + lam * np.eye(3))
-        x = Gsr @ rhs
-        z = np.zeros(2 * k)
-        if self.ap.wheel_speed_gain > 0:
-            z[k:] = self.ap.wheel_speed_gain * (self.vp.nominal_wheel_speed - omega_w)
-        if self.ap.gimbal_null_gain > 0:
-            grad = self.manipulability_gradient(gamma, omega_w)
-            nrm = np.linalg.norm(grad)
-            if nrm > 0:
-                z[:k] = self.ap.gimbal_null_gain * grad / nrm
-        x = x + (np.eye(2 * k) - Gsr @ G) @ z
-        gdot = np.clip(x[:k], -self.vp.gimbal_rate_limit, self.vp.gimbal_rate_limit)
-        wlim = self.vp.wheel_torque_limit / self.I_ws
-        wdot = np.clip(x[k:], -wlim, wlim)
+        args = [np.ascontiguousarray(a, float) for a in (m_b, omega_b, gamma, omega_w)]
+        # (the kernel does not check its indices: a short array would be read past its end)
+        for name, a, size in zip(("m_b", "omega_b", "gamma", "omega_w"), args, (3, 3, k, k)):
+            if a.shape != (size,):
+                raise ValueError(f"VSCMG steering: {name} must have {size} values, got shape {a.shape}")
+        gdot, wdot = np.empty(k), np.empty(k)
+        steering_command(*args,
+                         self._g_b, self._s0_b, self._t0_b, self.I_ws, self.I_cs, self.I_ct, self.I_cg,
+                         self._w_nom, self._h2, self._h6, float(self.ap.sr_lambda0), float(self.ap.sr_mu),
+                         float(self.ap.wheel_speed_gain), float(self.ap.gimbal_null_gain),
+                         float(self.vp.gimbal_rate_limit), float(self.vp.wheel_torque_limit), gdot, wdot)
         return gdot, wdot
 
     def torque(self, gamma_dot, omega_w_dot, omega_b, gamma, omega_w) -> np.ndarray:

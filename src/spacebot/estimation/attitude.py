@@ -24,6 +24,7 @@ import pinocchio as pin
 from ..sensors.models import SensorParams
 from ..timing import TimeParams
 from .common import Rejections, check_vector
+from .filter_kernel import attitude_covariance_predict, warm_up
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,7 @@ class AttitudeFilter:
         self.t_ns: int | None = None
         self._w_prev: np.ndarray | None = None
         self.rej = Rejections()
+        warm_up()           # compile or load the kernels now, not at the first sample
 
     def _init(self, quat_m: np.ndarray):
         p = self.p
@@ -90,16 +92,9 @@ class AttitudeFilter:
         dt = (t_ns - self.t_ns) * 1e-9
         w = 0.5 * (w_m + self._w_prev) - self.b
         self.q = (self.q * pin.Quaternion(pin.exp3(w * dt))).normalized()
-        Phi = np.eye(9)
-        Phi[0:3, 0:3] = pin.exp3(-w * dt)
-        Phi[0:3, 3:6] = -dt * np.eye(3)
-        p = self.p
-        Q = np.zeros((9, 9))
-        sw2, sb2 = p.sigma_w ** 2, p.sigma_b ** 2
-        Q[0:3, 0:3] = (sw2 * dt + sb2 * dt ** 3 / 3.0) * np.eye(3)
-        Q[0:3, 3:6] = Q[3:6, 0:3] = -sb2 * dt ** 2 / 2.0 * np.eye(3)
-        Q[3:6, 3:6] = sb2 * dt * np.eye(3)
-        self.P = Phi @ self.P @ Phi.T + Q
+        # Phi P Phi^T + Q_d, compiled (filter_kernel.py)
+        self.P = attitude_covariance_predict(self.P, pin.exp3(-w * dt), dt, dt ** 2, dt ** 3,
+                                             self.p.sigma_w ** 2, self.p.sigma_b ** 2)
         self.t_ns, self._w_prev = t_ns, w_m
         return True
 

@@ -20,10 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.robot import skew
 from ..sensors.models import SensorParams
 from ..timing import TimeParams
 from .common import Rejections, check_vector
+from .filter_kernel import velocity_predict, warm_up
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,7 @@ class VelocityFilter:
         self._Qc = np.zeros((12, 12))
         self._Qc[3:6, 3:6] = p.sigma_a ** 2 * np.eye(3)
         self._Qc[6:9, 6:9] = p.sigma_ba ** 2 * np.eye(3)
+        warm_up()           # compile or load the kernels now, not at the first sample
 
     def _init(self, z: np.ndarray):
         p = self.p
@@ -97,22 +98,9 @@ class VelocityFilter:
         # gyro: trapezoid; accelerometer: its sample at t_ns is the mean specific force of
         # the interval ending at t_ns (commands change at tick boundaries), so it is held
         wa, fa = 0.5 * (w + self._u_prev[0]), f
-        A, Qc, I = self._A, self._Qc, self._I
-        A[0:3, 0:3] = A[3:6, 3:6] = -skew(wa)
-        B = np.zeros(12)
-        B[3:6] = fa
         # |A| dt ~ 5e-3: the series to 4th order is exact to ~1e-10 (Van Loan's expm would
-        # cost 0.3 ms per tick for nothing)
-        Ad = A * dt
-        Ad2 = Ad @ Ad
-        Ad3 = Ad2 @ Ad
-        Phi = I + Ad + Ad2 / 2.0 + Ad3 / 6.0 + Ad3 @ Ad / 24.0
-        Gam = dt * (I + Ad / 2.0 + Ad2 / 6.0 + Ad3 / 24.0)     # int_0^dt e^{As} ds
-        AQ = A @ Qc
-        Qd = (Qc * dt + (AQ + AQ.T) * dt ** 2 / 2.0
-              + (A @ AQ + 2.0 * AQ @ A.T + (A @ AQ).T) * dt ** 3 / 6.0)
-        self.x = Phi @ self.x + Gam @ B
-        self.P = Phi @ self.P @ Phi.T + 0.5 * (Qd + Qd.T)
+        # cost 0.3 ms per tick for nothing); compiled (filter_kernel.py)
+        self.x, self.P = velocity_predict(self._A, self._Qc, self._I, self.x, self.P, wa, fa, dt, dt ** 2, dt ** 3)
         self.t_ns, self._u_prev = t_ns, (w, f)
         return True
 

@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config, ConfigError
+from .centroidal_kernel import centroidal_terms, warm_up
 from .vscmg import VscmgParams
 
 
@@ -116,6 +117,7 @@ class RobotModel:
         self.model = model
         self.data = model.createData()
         self._lower = np.tril_indices(model.nv, -1)
+        warm_up()           # compile or load the centroidal kernel now, not at the first tick
         self.geom = pin.buildGeomFromUrdf(model, str(robot.urdf), pin.COLLISION)
         self.n_arm = len(self.arm_joint_ids)
         self.idx_v_arm = np.array([model.joints[j].idx_v for j in self.arm_joint_ids])
@@ -212,26 +214,14 @@ class RobotModel:
         return m, p_bc, R, M[0:3, 6:] / m                     # Jv_bar: eq. (10)
 
     def centroidal(self, q: np.ndarray, M: np.ndarray | None = None) -> Centroidal:
-        """Quantities of eqs. (9)-(15) and (33) at q (M from crba unless given)."""
+        """Quantities of eqs. (9)-(15) and (33) at q (M from crba unless given), the
+        algebra compiled (centroidal_kernel.py)."""
         if M is None:
             M = self.mass_matrix(q)
-        m, p_bc, R, Jv_bar = self.com_terms(q, M)
-        M_tr, M_tm = M[0:3, 3:6], M[0:3, 6:]
-        M_r, M_rm, M_m = M[3:6, 3:6], M[3:6, 6:], M[6:, 6:]
-        I_c = M_r - M_tr.T @ M_tr / m                         # inertia about C, in C
-        Jw_bar = np.linalg.solve(I_c, M_rm - M_tr.T @ M_tm / m)   # eq. (14)
-        Mm_tilde = M_m - M_tm.T @ M_tm / m                    # eq. (15)
-        n = M.shape[0] - 6
-        Gamma = np.eye(6 + n)                                 # eq. (9)
-        Gamma[0:3, 0:3] = R
-        Gamma[0:3, 3:6] = -R @ skew(p_bc)
-        Gamma[0:3, 6:] = R @ Jv_bar
-        M_star = np.empty((3 + n, 3 + n))                     # eq. (33)
-        M_star[0:3, 0:3] = I_c
-        M_star[0:3, 3:] = I_c @ Jw_bar
-        M_star[3:, 0:3] = M_star[0:3, 3:].T
-        M_star[3:, 3:] = Mm_tilde
-        p_tc = q[0:3] + R @ p_bc
+        M = np.ascontiguousarray(M, float)
+        R = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
+        m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star = centroidal_terms(
+            M, R, np.ascontiguousarray(q[0:3], float))
         return Centroidal(m=m, p_tc=p_tc, p_bc=p_bc, R_tb=R, M=M, Gamma=Gamma,
                           Jv_bar=Jv_bar, Jw_bar=Jw_bar, Mm_tilde=Mm_tilde, I_c=I_c,
                           M_star=M_star)

@@ -1,0 +1,62 @@
+"""Compiled centroidal quantities from the joint-space inertia (numba, cached on disk).
+
+``RobotModel.centroidal`` needs, after pinocchio's crba, some twenty numpy operations
+on blocks of M (eqs. 9-15, 33); at a few microseconds each they were most of its ~80 us,
+paid by the controller, the mode switcher and the isolator every tick. Here they are one
+compiled function doing the same operations in the same order: numba's matrix products
+and solves are the same OpenBLAS and LAPACK routines numpy calls, so on this machine the
+values are numpy's bit for bit (the sim bags did not change). ``test/test_model.py``
+checks the results against pinocchio's momentum and kinetic energy and eq. (13).
+
+With M = [[m E, M_tr, M_tm], [M_tr^T, M_r, M_rm], [M_tm^T, M_rm^T, M_m]] (B frame;
+M_tr = -m [p_bc]^):
+
+    Jv_bar = M_tm / m                                           (10)
+    I_c = M_r - M_tr^T M_tr / m                                 (inertia about C, in C)
+    Jw_bar = I_c^-1 (M_rm - M_tr^T M_tm / m)                    (14)
+    Mm_tilde = M_m - M_tm^T M_tm / m                            (15)
+    Gamma = [[R_tb, -R_tb [p_bc]^, R_tb Jv_bar], [0, E, 0], [0, 0, E]]   (9)
+    M_star = [[I_c, I_c Jw_bar], [(I_c Jw_bar)^T, Mm_tilde]]    (33)
+    p_tc = p_tb + R_tb p_bc
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .jit_util import skew as _skew
+
+
+@njit(cache=True)
+def centroidal_terms(M, R, p_tb):
+    """(m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star) of the module
+    docstring from the symmetric M (6+n, 6+n), R = R_tb and p_tb [m]."""
+    m = M[0, 0]
+    M_tr = np.ascontiguousarray(M[0:3, 3:6])
+    p_bc = -np.array([M_tr[2, 1], M_tr[0, 2], M_tr[1, 0]]) / m
+    M_tm = np.ascontiguousarray(M[0:3, 6:])
+    Jv_bar = M_tm / m
+    M_r, M_rm, M_m = M[3:6, 3:6], M[3:6, 6:], M[6:, 6:]
+    M_trT = np.ascontiguousarray(M_tr.T)
+    I_c = M_r - M_trT @ M_tr / m
+    Jw_bar = np.linalg.solve(I_c, M_rm - M_trT @ M_tm / m)
+    Mm_tilde = M_m - np.ascontiguousarray(M_tm.T) @ M_tm / m
+    n = M.shape[0] - 6
+    Gamma = np.eye(6 + n)
+    Gamma[0:3, 0:3] = R
+    Gamma[0:3, 3:6] = -R @ _skew(p_bc)
+    Gamma[0:3, 6:] = R @ Jv_bar
+    M_star = np.empty((3 + n, 3 + n))
+    M_star[0:3, 0:3] = I_c
+    IJ = I_c @ Jw_bar
+    M_star[0:3, 3:] = IJ
+    M_star[3:, 0:3] = IJ.T
+    M_star[3:, 3:] = Mm_tilde
+    p_tc = p_tb + R @ p_bc
+    return m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) the kernel on a point-mass-like M."""
+    M = np.eye(8)
+    centroidal_terms(M, np.eye(3), np.zeros(3))
