@@ -1,17 +1,92 @@
 """The plant's integration step in numpy, as it was before the compiled step
-(src/spacebot/plant/native/plant_step.cpp): the oracle the compiled step must match bit
-for bit (test_plant_physics.py). Only ``step_tick`` differs from ``Plant``."""
+(src/spacebot/plant/native/plant_step.cpp), and the thruster lag in Python, as it was
+before the compiled lag (plant/thruster_kernel.py): the oracles they must match bit for
+bit (test_plant_physics.py). Only ``step_tick`` and the thruster bank differ from
+``Plant``'s."""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pinocchio as pin
 
 from spacebot.model.robot import cross
 from spacebot.plant.plant import ActuatorCommand, Plant
+from spacebot.plant.thrusters import ThrusterParams
+
+
+class ReferenceThrusterBank:
+    """The thruster bank with the lag in Python, one plant step per ``advance_py`` call,
+    the windows in lists (thrusters.py's model)."""
+
+    _EPS_F = 1e-14
+
+    def __init__(self, params: ThrusterParams):
+        self.p = params
+        self.force = np.zeros(params.count)
+        self.windows: list[list[tuple[float, float]]] = [[] for _ in range(params.count)]
+        self._active = False
+
+    def command(self, t0: float, on_time: np.ndarray) -> None:
+        on = self.p.effective_on_time(on_time)
+        for i, t_on in enumerate(on):
+            if t_on > 0.0:
+                w = self.windows[i]
+                start, end = t0 + self.p.valve_delay, t0 + self.p.valve_delay + t_on
+                if w and w[-1][1] >= start:       # contiguous with the previous window
+                    w[-1] = (w[-1][0], end)
+                else:
+                    w.append((start, end))
+        self._update_active()
+
+    def advance_py(self, t: float, h: float) -> np.ndarray:
+        """Advance the lag over [t, t+h]; return the exact mean force per thruster [N]."""
+        p = self.p
+        force = self.force.tolist()
+        mean = [0.0] * p.count
+        t_end = t + h
+        eps = self._EPS_F
+        for i in range(p.count):
+            w = self.windows[i]
+            if not w and force[i] < eps:
+                force[i] = 0.0
+                continue
+            f, s, acc = force[i], t, 0.0
+            while s < t_end:
+                while w and w[0][1] <= s:         # drop finished windows
+                    w.pop(0)
+                if w and w[0][0] <= s:             # valve open until the window closes
+                    u, seg_end = 1.0, min(w[0][1], t_end)
+                else:                              # closed until the next window opens
+                    u, seg_end = 0.0, min(w[0][0], t_end) if w else t_end
+                dt = seg_end - s
+                tau = p.tau_rise if u else p.tau_fall
+                F = p.f_max * u
+                e = math.exp(-dt / tau)
+                acc += F * dt + (f - F) * tau * (1.0 - e)
+                f = F + (f - F) * e
+                s = seg_end
+            force[i] = f
+            mean[i] = acc / h
+        self.force = np.array(force)
+        self._update_active()
+        return np.array(mean)
+
+    @property
+    def active(self) -> bool:
+        return self._active
+
+    def _update_active(self) -> None:
+        self._active = any(self.windows) or bool(np.any(self.force >= self._EPS_F))
 
 
 class ReferencePlant(Plant):
-    """``Plant`` with the numpy RK4 loop of every plant step (one per substep)."""
+    """``Plant`` with the numpy RK4 loop of every plant step (one per substep) and the
+    Python thruster lag."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.thrusters = ReferenceThrusterBank(self.thrusters.p)
 
     def _deriv(self, x, tau, fext):
         nq = self._nq
@@ -83,8 +158,8 @@ class ReferencePlant(Plant):
             if thrusting or contacts_now:
                 forces = np.zeros((self.model.njoints, 6))
                 if thrusting:
-                    f = self.thrusters.advance(t, self.h)
-                    forces[r.base_joint] = np.r_[self._thr_dir.T @ f, self._thr_mom.T @ f]
+                    f = self.thrusters.advance_py(t, self.h)
+                    forces[r.base_joint] = np.r_[self._thr_dir_T @ f, self._thr_mom_T @ f]
                 if contacts_now:
                     pin.forwardKinematics(self.model, self.data, self.q, self.v)
                     self._last_contacts = self.contacts.evaluate(t, self.q, self.v, self.data, forces,

@@ -155,7 +155,7 @@ def test_thruster_lag_against_fine_integration(cfg):
     on = np.zeros(p.count)
     on[0] = 0.0137
     bank.command(0.0, on)
-    means = [bank.advance(k * 1e-3, 1e-3)[0] for k in range(40)]
+    means = [bank.advance(k * 1_000_000, 1e-3)[0][0, 0] for k in range(40)]
     dt, f, fine = 1e-6, 0.0, []
     for k in range(40):
         acc = 0.0
@@ -218,6 +218,39 @@ def test_bench_dynamics_floor_bounds_the_plant_tick(cfg):
     assert floor["aba_calls_per_tick"] == 4 * t.plant_rate // t.control_rate
     assert 0.0 < floor["aba_ms_per_tick"] < out["idle_thrusters"]["per_tick_ms"]
     assert floor["aba_only_real_time_factor"] > out["idle_thrusters"]["real_time_factor"]
+
+
+def test_compiled_thruster_lag_equals_python_loop(cfg):
+    """The compiled thruster lag (plant/thruster_kernel.py) against the Python loop it
+    replaced (plant_reference.ReferenceThrusterBank), bit for bit over 1.5 s of random
+    PWM commands (windows that merge across periods, on-times past the period and in
+    the dead zone), in runs of 1 to 5 steps: the mean forces, the forces, the pending
+    windows, and the steps taken as the bank comes to rest after the commands stop."""
+    from plant_reference import ReferenceThrusterBank
+    p = ThrusterParams.from_config(cfg)
+    bank, ref = ThrusterBank(p), ReferenceThrusterBank(p)
+    rng = np.random.default_rng(11)
+    step_ns, h = 1_000_000, 1e-3
+    period_ns = int(round(p.pwm_period * 1e9))
+    t_ns, rests, merged = 0, 0, 0
+    while t_ns < 1_500_000_000:
+        if t_ns % period_ns < step_ns and t_ns < 600_000_000:
+            on = rng.uniform(0.0, 1.2 * p.pwm_period, p.count) * (rng.random(p.count) < 0.4)
+            pending = sum(len(w) for w in ref.windows)
+            bank.command(t_ns * 1e-9, on)
+            ref.command(t_ns * 1e-9, on)
+            merged += sum(len(w) for w in ref.windows) < pending + np.count_nonzero(p.effective_on_time(on))
+        n = int(rng.integers(1, 6))
+        mean, taken = bank.advance(t_ns, h, n, step_ns)
+        expect = [ref.advance_py((t_ns + j * step_ns) * 1e-9, h) for j in range(n) if ref.active]
+        assert taken == len(expect)
+        assert np.array_equal(mean[:taken], np.array(expect).reshape(taken, p.count)), f"t {t_ns} ns"
+        assert not mean[taken:].any()
+        assert np.array_equal(bank.force, ref.force) and bank.windows == ref.windows
+        assert bank.active == ref.active
+        rests += taken < n
+        t_ns += n * step_ns
+    assert merged and rests and not bank.active      # windows merged; the bank came to rest
 
 
 @pytest.mark.parametrize("nonideal, lock_vscmg", [(True, False), (False, False), (True, True)])

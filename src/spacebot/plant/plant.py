@@ -33,6 +33,7 @@ from ..scenario import Scenario
 from ..timing import TimeParams
 from .contacts import ContactModel, ContactSample
 from .native import NativeStep
+from .thruster_kernel import base_wrenches
 from .thrusters import ThrusterBank, ThrusterParams
 
 
@@ -121,8 +122,9 @@ class Plant:
             tp = replace(tp, valve_delay=0.0, min_on_time=0.0, tau_rise=1e-12, tau_fall=1e-12)
         self.thruster_params = tp
         self.thrusters = ThrusterBank(tp)
-        self._thr_dir = tp.direction_b
-        self._thr_mom = np.cross(tp.position_b, tp.direction_b)
+        # (3, N): base force and torque about B, in B, per unit thruster force
+        self._thr_dir_T = tp.direction_b.T
+        self._thr_mom_T = np.cross(tp.position_b, tp.direction_b).T
         self.nonideal = nonideal
         self.contacts = ContactModel(robot, scenario)
         self.h = params.time.plant_step
@@ -218,7 +220,8 @@ class Plant:
             if has_contacts and (check_obstacles or contacts.applied_active(t)):
                 fext = np.zeros((1, self.model.njoints, 6))
                 if self.thrusters.active:
-                    self._thruster_wrench(t, fext[0])
+                    mean, taken = self.thrusters.advance(self.t_ns, self.h)
+                    base_wrenches(mean, taken, self._thr_dir_T, self._thr_mom_T, self.robot.base_joint, fext)
                 pin.forwardKinematics(self.model, self.data, self.q, self.v)
                 self._last_contacts = contacts.evaluate(t, self.q, self.v, self.data, fext[0],
                                                         obstacles=check_obstacles)
@@ -239,11 +242,12 @@ class Plant:
                         has_contacts and contacts.applied_active((self.t_ns + n * step_ns) * 1e-9)):
                     n += 1
                 fext = None
-                for j in range(n):
-                    if self.thrusters.active:
-                        if fext is None:
-                            fext = np.zeros((n, self.model.njoints, 6))
-                        self._thruster_wrench((self.t_ns + j * step_ns) * 1e-9, fext[j])
+                if self.thrusters.active:
+                    # the run's steps in one call of the lag; it stops once the bank is at
+                    # rest (no force, no window left), and those steps get no wrench
+                    mean, taken = self.thrusters.advance(self.t_ns, self.h, n, step_ns)
+                    fext = np.zeros((n, self.model.njoints, 6))
+                    base_wrenches(mean, taken, self._thr_dir_T, self._thr_mom_T, self.robot.base_joint, fext)
             self._native.advance(self._x, tau, rate_cmd, tw, self._gimbal_gain, lim, n, self.h, fext, acc, work)
             self.t_ns += n * step_ns
             i_sub += n
@@ -252,13 +256,6 @@ class Plant:
         self._tick_accel = acc / (self.substeps * self.h)
         # renormalise the quaternion once per tick (its RK4 drift is O(h^5) per step)
         self._x[3:7] *= 1.0 / np.sqrt(self._x[3:7] @ self._x[3:7])
-
-    def _thruster_wrench(self, t: float, fext: np.ndarray) -> None:
-        """The thrusters' exact mean force over the plant step from t [s], as a wrench on
-        the base joint in B, into ``fext`` (njoints, 6) (the thrusters advance)."""
-        f = self.thrusters.advance(t, self.h)
-        fext[self.robot.base_joint, 0:3] = self._thr_dir.T @ f
-        fext[self.robot.base_joint, 3:6] = self._thr_mom.T @ f
 
     # -- outputs ------------------------------------------------------------------
     def truth(self) -> PlantTruth:

@@ -8,7 +8,8 @@ they are clipped to it. The valve opens at ``t0 + valve_delay`` and closes at
 whose solution on a segment of constant u is exact:
 ``f(s) = F + (f0 - F) exp(-s / tau)`` with integral ``F s + (f0 - F) tau (1 - exp(-s/tau))``.
 The plant applies, over each integration step, the exact mean force of that step, so
-the impulse delivered is exact whatever the step.
+the impulse delivered is exact whatever the step. The lag runs compiled
+(thruster_kernel.py), a tick's run of steps per call.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
+from .thruster_kernel import lag_advance, warm_up
 
 
 @dataclass(frozen=True)
@@ -102,64 +104,66 @@ class ThrusterParams:
 
 
 class ThrusterBank:
-    """Mutable thruster state: force per thruster [N] and the scheduled valve windows."""
+    """Mutable thruster state: force per thruster [N] and the scheduled valve windows.
+
+    The lag runs compiled (thruster_kernel.py), a run of plant steps per call; the
+    windows are kept in arrays for it: thruster i's pending (open, close) pairs [s] are
+    ``_win[i, _first[i]:_end[i]]``."""
 
     _EPS_F = 1e-14   # below this force [N] and with no window pending a thruster is idle
+    _CAP = 8         # windows kept per thruster (a PWM period adds one; two are pending at most)
 
     def __init__(self, params: ThrusterParams):
         self.p = params
-        self.force = np.zeros(params.count)
-        # per thruster: list of (open_time, close_time) [s], sorted
-        self.windows: list[list[tuple[float, float]]] = [[] for _ in range(params.count)]
+        n = params.count
+        self.force = np.zeros(n)
+        self._win = np.zeros((n, self._CAP, 2))
+        self._first = np.zeros(n, np.int64)
+        self._end = np.zeros(n, np.int64)
         self._active = False
+        warm_up()           # compile or load the kernels now, not at the first pulse
+
+    @property
+    def windows(self) -> list[list[tuple[float, float]]]:
+        """Per thruster, its pending valve windows (open, close) [s], sorted (a copy)."""
+        return [[(float(a), float(b)) for a, b in self._win[i, self._first[i]:self._end[i]]]
+                for i in range(self.p.count)]
 
     def command(self, t0: float, on_time: np.ndarray) -> None:
         """Start a PWM period at t0 [s] with the given on-times [s]."""
         on = self.p.effective_on_time(on_time)
         if on.shape != (self.p.count,):
             raise ValueError(f"thruster_on_time: expected {self.p.count} values, got {on.size}")
+        win = self._win
         for i, t_on in enumerate(on):
             if t_on > 0.0:
-                w = self.windows[i]
                 start, end = t0 + self.p.valve_delay, t0 + self.p.valve_delay + t_on
-                if w and w[-1][1] >= start:       # contiguous with the previous window
-                    w[-1] = (w[-1][0], end)
-                else:
-                    w.append((start, end))
+                a, b = self._first[i], self._end[i]
+                if b > a and win[i, b - 1, 1] >= start:      # contiguous with the previous window
+                    win[i, b - 1, 1] = end
+                    continue
+                if b == self._CAP:                         # full: move the pending ones to the front
+                    win[i, 0:b - a] = win[i, a:b].copy()
+                    a, b = 0, b - a
+                    self._first[i], self._end[i] = a, b
+                    if b == self._CAP:
+                        raise RuntimeError(f"thruster {self.p.names[i]}: {b} valve windows pending "
+                                           "(the plant is not advancing)")
+                win[i, b] = (start, end)
+                self._end[i] = b + 1
         self._update_active()
 
-    def advance(self, t: float, h: float) -> np.ndarray:
-        """Advance the lag over [t, t+h]; return the exact mean force per thruster [N]."""
+    def advance(self, t_ns: int, h: float, n: int = 1, step_ns: int = 0) -> tuple[np.ndarray, int]:
+        """Advance the lag over ``n`` steps of ``h`` [s], the j-th from ``t_ns + j step_ns``
+        [ns]. Returns each step's exact mean force per thruster (n, N) [N] and the number
+        of steps taken while the bank was active: the rest are at rest (zero rows), as
+        :attr:`active` then is."""
         p = self.p
-        force = self.force.tolist()       # (Python floats: the same arithmetic, less overhead)
-        mean = [0.0] * p.count
-        t_end = t + h
-        eps = self._EPS_F
-        for i in range(p.count):
-            w = self.windows[i]
-            if not w and force[i] < eps:
-                force[i] = 0.0
-                continue
-            f, s, acc = force[i], t, 0.0
-            while s < t_end:
-                while w and w[0][1] <= s:         # drop finished windows
-                    w.pop(0)
-                if w and w[0][0] <= s:             # valve open until the window closes
-                    u, seg_end = 1.0, min(w[0][1], t_end)
-                else:                              # closed until the next window opens
-                    u, seg_end = 0.0, min(w[0][0], t_end) if w else t_end
-                dt = seg_end - s
-                tau = p.tau_rise if u else p.tau_fall
-                F = p.f_max * u
-                e = math.exp(-dt / tau)
-                acc += F * dt + (f - F) * tau * (1.0 - e)
-                f = F + (f - F) * e
-                s = seg_end
-            force[i] = f
-            mean[i] = acc / h
-        self.force = np.array(force)
+        mean = np.empty((n, p.count))
+        taken = lag_advance(self.force, self._win, self._first, self._end, int(t_ns), int(step_ns), float(h),
+                            int(n), p.f_max, p.tau_rise, p.tau_fall, self._EPS_F, mean)
         self._update_active()
-        return np.array(mean)
+        return mean, taken
 
     @property
     def active(self) -> bool:
@@ -167,4 +171,4 @@ class ThrusterBank:
         return self._active
 
     def _update_active(self) -> None:
-        self._active = any(self.windows) or bool(np.any(self.force >= self._EPS_F))
+        self._active = bool((self._end > self._first).any() or (self.force >= self._EPS_F).any())

@@ -1,0 +1,97 @@
+"""Compiled thruster lag and wrench over a run of plant steps (numba, cached on disk).
+
+``ThrusterBank.advance`` and ``Plant.step_tick``'s thruster wrench per 1 ms plant step
+were ~15-20 us of Python each, paid at every step while a thruster fires or its force
+decays: in the collision-handling run 9000 steps, more than the compiled plant step's
+own time. Here a tick's run of steps is one call. The arithmetic is the Python loop's
+(thrusters.py's module docstring gives the model), with the same operations in the same
+order: the C library's exp, numba's matrix-vector products the OpenBLAS routine numpy
+calls; ``test/test_plant_physics.py`` compares it with that loop (kept in
+test/plant_reference.py) bit for bit, and the plant with the compiled step against
+the numpy plant.
+
+Valve windows: thruster i's sorted (open, close) pairs [s] are rows first[i] .. end[i]
+- 1 of ``win[i]``; a window is over once a segment starts at or after its close.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _active(force, first, end, eps):
+    for i in range(force.shape[0]):
+        if first[i] < end[i] or force[i] >= eps:
+            return True
+    return False
+
+
+@njit(cache=True)
+def lag_advance(force, win, first, end, t0_ns, step_ns, h, n, f_max, tau_rise, tau_fall, eps, mean):
+    """Advance the lag over n steps of h [s], the j-th from (t0_ns + j step_ns) 1e-9 [s].
+
+    force (N,) [N], first (N,) advanced in place; mean (n, N) gets each step's exact
+    mean force [N] (0 for a thruster at rest: no window left and a force below eps, which
+    is then set to 0). A step is taken while the bank is active at its start (a window
+    left, or a force >= eps); once at rest it stays so (only a command opens a window),
+    and the rows of the steps not taken are zero. Returns the number of steps taken."""
+    N = force.shape[0]
+    taken = 0
+    for j in range(n):
+        if not _active(force, first, end, eps):
+            break
+        taken += 1
+        t = (t0_ns + j * step_ns) * 1e-9
+        t_end = t + h
+        for i in range(N):
+            w, w_end = first[i], end[i]
+            if w >= w_end and force[i] < eps:
+                force[i] = 0.0
+                mean[j, i] = 0.0
+                continue
+            f, s, acc = force[i], t, 0.0
+            while s < t_end:
+                while w < w_end and win[i, w, 1] <= s:       # drop finished windows
+                    w += 1
+                if w < w_end and win[i, w, 0] <= s:           # open until the window closes
+                    u, seg_end = 1.0, min(win[i, w, 1], t_end)
+                else:                                         # closed until the next opens
+                    u, seg_end = 0.0, min(win[i, w, 0], t_end) if w < w_end else t_end
+                dt = seg_end - s
+                tau = tau_rise if u != 0.0 else tau_fall
+                F = f_max * u
+                e = math.exp(-dt / tau)
+                acc += F * dt + (f - F) * tau * (1.0 - e)
+                f = F + (f - F) * e
+                s = seg_end
+            force[i] = f
+            mean[j, i] = acc / h
+            first[i] = w
+    for j in range(taken, n):
+        for i in range(N):
+            mean[j, i] = 0.0
+    return taken
+
+
+@njit(cache=True)
+def base_wrenches(mean, taken, dir_T, mom_T, base_joint, fext):
+    """fext[j, base_joint] = [dir_T mean[j], mom_T mean[j]] (force and torque about B,
+    in B) for the first ``taken`` steps; dir_T, mom_T (3, N) per unit thruster force."""
+    for j in range(taken):
+        f = mean[j]
+        fext[j, base_joint, 0:3] = dir_T @ f
+        fext[j, base_joint, 3:6] = mom_T @ f
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) both kernels on a one-thruster bank, with
+    the argument types the plant passes."""
+    force, win = np.zeros(1), np.zeros((1, 2, 2))
+    first, end = np.zeros(1, np.int64), np.zeros(1, np.int64)
+    mean = np.zeros((2, 1))
+    taken = lag_advance(force, win, first, end, 0, 1_000_000, 1e-3, 2, 1.0, 1e-3, 1e-3, 1e-14, mean)
+    d = np.zeros((1, 3)).T
+    base_wrenches(mean, taken, d, d, 0, np.zeros((2, 1, 6)))
