@@ -192,7 +192,9 @@ class VscmgSteering:
         [rad/s^2]), in the compiled kernel (steering_kernel.py; test_control.py checks it
         against the numpy form of :meth:`matrices` and :meth:`manipulability_gradient`)."""
         k = self.vp.count
-        args = [np.ascontiguousarray(a, float) for a in (m_b, omega_b, gamma, omega_w)]
+        # (copies: a decoded message's arrays are read-only, and numba would compile the
+        # kernel again for that type at the first tick)
+        args = [np.array(a, dtype=float) for a in (m_b, omega_b, gamma, omega_w)]
         # (the kernel does not check its indices: a short array would be read past its end)
         for name, a, size in zip(("m_b", "omega_b", "gamma", "omega_w"), args, (3, 3, k, k)):
             if a.shape != (size,):

@@ -100,7 +100,9 @@ class VelocityFilter:
         wa, fa = 0.5 * (w + self._u_prev[0]), f
         # |A| dt ~ 5e-3: the series to 4th order is exact to ~1e-10 (Van Loan's expm would
         # cost 0.3 ms per tick for nothing); compiled (filter_kernel.py)
-        self.x, self.P = velocity_predict(self._A, self._Qc, self._I, self.x, self.P, wa, fa, dt, dt ** 2, dt ** 3)
+        # (fa copied: a decoded message's array is read-only, another type for numba)
+        self.x, self.P = velocity_predict(self._A, self._Qc, self._I, self.x, self.P, wa, np.array(fa), dt,
+                                          dt ** 2, dt ** 3)
         self.t_ns, self._u_prev = t_ns, (w, f)
         return True
 

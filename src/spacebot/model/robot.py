@@ -218,10 +218,12 @@ class RobotModel:
         algebra compiled (centroidal_kernel.py)."""
         if M is None:
             M = self.mass_matrix(q)
-        M = np.ascontiguousarray(M, float)
+        # contiguous and writable (a read-only array would make numba compile the kernel
+        # again for that type)
+        M = np.require(M, float, "CW")
         R = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
         m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star = centroidal_terms(
-            M, R, np.ascontiguousarray(q[0:3], float))
+            M, R, np.array(q[0:3], dtype=float))
         return Centroidal(m=m, p_tc=p_tc, p_bc=p_bc, R_tb=R, M=M, Gamma=Gamma,
                           Jv_bar=Jv_bar, Jw_bar=Jw_bar, Mm_tilde=Mm_tilde, I_c=I_c,
                           M_star=M_star)

@@ -87,11 +87,11 @@ def base_wrenches(mean, taken, dir_T, mom_T, base_joint, fext):
 
 
 def warm_up() -> None:
-    """Compile (or load from the on-disk cache) both kernels on a one-thruster bank, with
+    """Compile (or load from the on-disk cache) both kernels on a two-thruster bank, with
     the argument types the plant passes."""
-    force, win = np.zeros(1), np.zeros((1, 2, 2))
-    first, end = np.zeros(1, np.int64), np.zeros(1, np.int64)
-    mean = np.zeros((2, 1))
+    force, win = np.zeros(2), np.zeros((2, 2, 2))
+    first, end = np.zeros(2, np.int64), np.zeros(2, np.int64)
+    mean = np.zeros((2, 2))
     taken = lag_advance(force, win, first, end, 0, 1_000_000, 1e-3, 2, 1.0, 1e-3, 1e-3, 1e-14, mean)
-    d = np.zeros((1, 3)).T
+    d = np.zeros((2, 3)).T          # (3, N) transposed views, as the plant's (F order only)
     base_wrenches(mean, taken, d, d, 0, np.zeros((2, 1, 6)))

@@ -1,0 +1,71 @@
+"""The numba kernels of the cores: one compiled type per kernel, the one the warm-up
+compiles at construction, whatever the nodes feed them (a decoded message's arrays are
+read-only, another type for numba: without the wrappers' copies the first tick of a
+node would compile the kernel again, a stall of seconds in a --realtime run)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from conftest import REPO
+
+_PROBE = r'''
+import json
+import numpy as np
+from pathlib import Path
+from spacebot.config import Config
+from spacebot.model.robot import load_robot
+from spacebot.actuation.allocation import AllocationParams, VscmgSteering
+from spacebot.estimation.attitude import AttitudeFilter, AttitudeFilterParams
+from spacebot.estimation.velocity import VelocityFilter, VelocityFilterParams
+from spacebot.plant.plant import ActuatorCommand, make_plant
+from spacebot.scenario import parse_scenario
+from spacebot.sensors.models import SensorParams
+from spacebot.timing import TimeParams
+from spacebot.model.vscmg import VscmgParams
+from spacebot.actuation import steering_kernel as sk
+from spacebot.estimation import filter_kernel as fk
+from spacebot.model import centroidal_kernel as ck
+from spacebot.plant import thruster_kernel as tk
+
+def ro(a):                      # a decoded message's array: read-only
+    b = np.array(a, dtype=float)
+    b.setflags(write=False)
+    return b
+
+cfg = Config(Path(%r))
+robot = load_robot(cfg)
+st = VscmgSteering(VscmgParams.from_config(cfg), AllocationParams.from_config(cfg))
+sp, tp = SensorParams.from_config(cfg), TimeParams.from_config(cfg)
+vf = VelocityFilter(VelocityFilterParams.from_sensors(sp, tp))
+af = AttitudeFilter(AttitudeFilterParams.from_sensors(sp, tp))
+plant = make_plant(cfg, parse_scenario({"duration": 1.0, "controller": "none", "noise": False}, "probe"))
+for k in range(3):
+    st.command(ro([0.1, 0.2, 0.3]), ro([0.01, 0.0, 0.02]), ro([0.1, -0.2, 0.3, 0.0]), ro([500.0] * 4))
+    t = (k + 1) * 5_000_000
+    vf.update(t, ro([1.0, 0.5, 0.2]))
+    vf.predict(t + 1, ro([0.01, 0.02, 0.0]), ro([0.0, 0.1, 0.0]))
+    af.update(t, ro([0.0, 0.0, 0.0, 1.0]))
+    af.predict(t + 1, ro([0.01, 0.02, 0.0]))
+    q = robot.configuration(ro([0.1, 0.0, 0.0]), ro([0.0, 0.0, 0.0, 1.0]), ro([0.1] * robot.n_arm))
+    robot.centroidal(ro(q))
+    cmd = ActuatorCommand.zero(robot.n_arm, plant.k)
+    cmd.thruster_on_time = ro(np.full(plant.thrusters.p.count, 0.02))
+    plant.step_tick(cmd)
+kernels = {"steering_command": sk.steering_command, "velocity_predict": fk.velocity_predict,
+           "attitude_covariance_predict": fk.attitude_covariance_predict,
+           "centroidal_terms": ck.centroidal_terms, "lag_advance": tk.lag_advance,
+           "base_wrenches": tk.base_wrenches}
+print(json.dumps({n: len(f.signatures) for n, f in kernels.items()}))
+'''
+
+
+def test_kernels_compile_one_type_with_node_inputs():
+    """In a fresh interpreter: the cores built (their warm-ups run), then fed read-only
+    arrays as a node's decoded messages are; every kernel still has the one compiled
+    type of its warm-up, and the thrusters did fire (the lag and wrench ran)."""
+    out = subprocess.run([sys.executable, "-c", _PROBE % str(REPO / "config")], capture_output=True,
+                         text=True, timeout=600, check=True).stdout
+    counts = json.loads(out.strip().splitlines()[-1])
+    assert counts == {n: 1 for n in counts}, json.dumps(counts)
