@@ -197,6 +197,47 @@ def test_compiled_steering_equals_numpy_form(cfg, null_motion):
         st.command(m_b, w, gamma[:3], ww)
 
 
+@pytest.mark.parametrize("gains, free_com", [("reaction", False), ("nominal", True)])
+def test_compiled_law_equals_numpy_form(cfg, robot, gains, free_com):
+    """The compiled reaction law, actuator map (eqs. 35a-35b, 11) and rate limit
+    (control/law_kernel.py) equal their numpy forms to rounding at random states and
+    setpoints, read-only inputs (as a node's decoded messages are) included."""
+    from spacebot.control.law import Setpoint, kinematics, quaternion_error, reaction_law, to_actuator_space
+    from spacebot.control.law_kernel import rate_limited
+    p = ControlParams.from_config(cfg, robot.n_arm)
+    rng = np.random.default_rng(21 + free_com)
+
+    def ro(a):
+        a = np.array(a, float)
+        a.setflags(write=False)
+        return a
+
+    for _ in range(30):
+        quat = rng.normal(size=4)
+        s = RobotState(ro(rng.normal(size=3)), ro(quat / np.linalg.norm(quat)), ro(rng.normal(scale=0.1, size=3)),
+                       ro(rng.normal(scale=0.05, size=3)), ro(rng.normal(scale=0.5, size=7)),
+                       ro(rng.normal(scale=0.1, size=7)), ro(rng.normal(scale=0.3, size=4)),
+                       ro(rng.normal(scale=0.1, size=4)), ro(np.full(4, 500.0)))
+        qd = rng.normal(size=4)
+        sp = Setpoint(None if free_com else ro(rng.normal(size=3)), ro(qd / np.linalg.norm(qd)),
+                      ro(rng.normal(scale=0.5, size=7)), ro(rng.normal(scale=0.1, size=7)), gains)
+        kin = kinematics(robot, s)
+        c = kin.c
+        f_t = np.zeros(3) if free_com else -p.k_c * (c.p_tc - sp.p_tc_d) - p.d_c * kin.v_c
+        eps, eta = quaternion_error(s.quat_tb, sp.quat_d)
+        kq, dq = (p.nominal_k_q, p.nominal_d_q) if gains == "nominal" else (p.k_q, p.d_q)
+        want = (f_t, -2.0 * p.k_att * eta * eps - p.d_att * s.omega_b, -kq * (s.q - sp.q_d) - dq * (s.qdot - sp.qdot_d))
+        got = reaction_law(p, kin, s, sp)
+        for g, w in zip(got, want):
+            np.testing.assert_allclose(g, w, rtol=1e-13, atol=1e-13 * max(1.0, np.abs(w).max()))
+        f_b = c.R_tb.T @ want[0]
+        want_b = (f_b, skew(c.p_bc) @ f_b + want[1], kin.Jv_bar_arm.T @ f_b + want[2])
+        for g, w in zip(to_actuator_space(kin, *want), want_b):
+            np.testing.assert_allclose(g, w, rtol=1e-13, atol=1e-13 * max(1.0, np.abs(w).max()))
+        prev, x, d = rng.normal(size=7), rng.normal(size=7), 0.3
+        np.testing.assert_array_equal(rate_limited(x, prev, d), prev + np.clip(x - prev, -d, d))
+
+
 def test_manipulability_gradient_matches_finite_differences(cfg):
     """The null-motion gradient of det(C0 C0^T) (Jacobi's formula) equals central
     differences of the manipulability at random gimbal angles and wheel speeds."""

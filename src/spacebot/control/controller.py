@@ -19,6 +19,7 @@ import numpy as np
 from ..model.robot import RobotModel
 from .law import (ControlParams, NominalController, RobotState, Setpoint, kinematics,
                   quaternion_error, reaction_law, reaction_setpoint, to_actuator_space)
+from .law_kernel import rate_limited, warm_up
 from .mode import HOLD, REACTION, ModeState
 
 
@@ -46,16 +47,17 @@ class Controller:
         self.last = None                # last (f_b, m_b, tau)
         self.bad_ticks = 0
         self._latch_id = None
+        warm_up()           # compile or load the law's kernels now, not at the first tick
 
     def _rate_limit(self, f_b, m_b, tau):
         if self.last is None:
             return f_b, m_b, tau
         lf, lm, lt = self.last
-        def lim(x, prev, rate):
-            d = rate * self.dt
-            return prev + np.clip(x - prev, -d, d)
-        return (lim(f_b, lf, self.p.base_force_rate_limit), lim(m_b, lm, self.p.base_torque_rate_limit),
-                lim(tau, lt, self.p.joint_torque_rate_limit))
+        dt, p = self.dt, self.p
+        # prev + clip(x - prev, -rate dt, rate dt), compiled (law_kernel.py)
+        return (rate_limited(f_b, lf, p.base_force_rate_limit * dt),
+                rate_limited(m_b, lm, p.base_torque_rate_limit * dt),
+                rate_limited(tau, lt, p.joint_torque_rate_limit * dt))
 
     def _held(self, reason: str) -> ControlOutput | None:
         """Count a bad tick; the last command while within ``bad_input_hold_ticks``."""

@@ -24,6 +24,7 @@ import pinocchio as pin
 
 from ..config import Config
 from ..model.robot import Centroidal, RobotModel, skew
+from .law_kernel import actuator_map, reaction_terms
 
 
 @dataclass(frozen=True)
@@ -139,30 +140,30 @@ def quaternion_error(quat_tb: np.ndarray, quat_d: np.ndarray) -> tuple[np.ndarra
 
 
 def reaction_law(p: ControlParams, kin: Kinematics, s: RobotState, sp: Setpoint):
-    """Eqs. (35a)-(35b): returns (f_t [N] in T, m_c [N m] in C, tau* [N m])."""
+    """Eqs. (35a)-(35b): returns (f_t [N] in T, m_c [N m] in C, tau* [N m]), compiled
+    (law_kernel.py; -(eta E - [eps]^) K_eps 2 eps = -2 K_eps eta eps is J_phi^T of eq. 37)."""
     c = kin.c
-    if sp.p_tc_d is None:
-        f_t = np.zeros(3)
-    else:
-        f_t = -p.k_c * (c.p_tc - sp.p_tc_d) - p.d_c * kin.v_c                    # (35a)
     eps, eta = quaternion_error(s.quat_tb, sp.quat_d)
-    # -(eta E - [eps]^) K_eps 2 eps = -2 K_eps eta eps  (J_phi^T of eq. 37)
-    m_c = -2.0 * p.k_att * eta * eps - p.d_att * s.omega_b                        # (35b)
     if sp.joint_gains == "nominal":
         kq, dq = p.nominal_k_q, p.nominal_d_q
     else:
         kq, dq = p.k_q, p.d_q
-    tau_star = -kq * (s.q - sp.q_d) - dq * (s.qdot - sp.qdot_d)                 # (35b)
-    return f_t, m_c, tau_star
+    has_target = sp.p_tc_d is not None
+    # (copies: a decoded message's arrays are read-only, another type for numba)
+    a = np.array
+    return reaction_terms(has_target, c.p_tc, a(sp.p_tc_d, float) if has_target else c.p_tc, c.Gamma, kin.nu,
+                          p.k_c, p.d_c, eps, eta, p.k_att, p.d_att, a(s.omega_b, float), kq, dq,
+                          a(s.q, float), a(sp.q_d, float), a(s.qdot, float), a(sp.qdot_d, float))
 
 
 def to_actuator_space(kin: Kinematics, f_t, m_c, tau_star):
-    """Eq. (11): [f_b; m_b; tau] = Gamma^T [f_t; m_c; tau*] (f_b, m_b in B, m_b about B)."""
-    R = kin.c.R_tb
-    f_b = R.T @ f_t
-    m_b = skew(kin.c.p_bc) @ f_b + m_c
-    tau = kin.Jv_bar_arm.T @ f_b + tau_star
-    return f_b, m_b, tau
+    """Eq. (11): [f_b; m_b; tau] = Gamma^T [f_t; m_c; tau*] (f_b, m_b in B, m_b about B),
+    compiled (law_kernel.py)."""
+    a = np.array
+    # (Jv_bar_arm, a column selection, in Fortran order as numpy's indexing gives it: one
+    # type for the kernel whatever numpy returns)
+    return actuator_map(kin.c.R_tb, kin.c.p_bc, np.asfortranarray(kin.Jv_bar_arm), a(f_t, float), a(m_c, float),
+                        a(tau_star, float))
 
 
 def reaction_setpoint(p: ControlParams, kin: Kinematics, p_tc_td: np.ndarray, q_td: np.ndarray,

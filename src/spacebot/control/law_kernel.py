@@ -1,0 +1,63 @@
+"""Compiled reaction law, actuator map and rate limit (numba, cached on disk).
+
+``reaction_law``, ``to_actuator_space`` (law.py) and the controller's rate limit were
+some twenty numpy operations on 3- and 7-vectors per tick, ~1-3 us each. Here each is
+one compiled function doing the numpy form's operations in their order (the matrix
+products are the OpenBLAS routines numpy calls), so on this machine the values are the
+numpy form's bit for bit (the sim bags did not change); test/test_control.py compares
+them.
+
+    f_t = -k_c (p_tc - p_tc_d) - d_c v_c,  v_c = Gamma[0:3] nu      (35a, 9)
+    m_c = -2 k_att eta eps - d_att omega_b                          (35b)
+    tau* = -k_q (q - q_d) - d_q (qdot - qdot_d)                     (35b)
+    f_b = R_tb^T f_t,  m_b = [p_bc]^ f_b + m_c,  tau = Jv_bar_arm^T f_b + tau*   (11)
+    rate limit: prev + clip(x - prev, -d, d)
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..model.jit_util import skew
+
+
+@njit(cache=True)
+def reaction_terms(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, eps, eta, k_att, d_att, omega_b,
+                   kq, dq, q, q_d, qdot, qdot_d):
+    """(f_t [N] in T, m_c [N m] in C, tau* [N m]) of eqs. (35a)-(35b); f_t = 0 when not
+    has_target (the CoM left free; p_tc_d is then not read)."""
+    if has_target:
+        v_c = Gamma[0:3, :] @ nu
+        f_t = -k_c * (p_tc - p_tc_d) - d_c * v_c
+    else:
+        f_t = np.zeros(3)
+    m_c = -2.0 * k_att * eta * eps - d_att * omega_b
+    tau_star = -kq * (q - q_d) - dq * (qdot - qdot_d)
+    return f_t, m_c, tau_star
+
+
+@njit(cache=True)
+def actuator_map(R_tb, p_bc, Jv_bar_arm, f_t, m_c, tau_star):
+    """Eq. (11): (f_b, m_b in B, about B; tau) from (f_t, m_c, tau*)."""
+    f_b = R_tb.T @ f_t
+    m_b = skew(p_bc) @ f_b + m_c
+    tau = Jv_bar_arm.T @ f_b + tau_star
+    return f_b, m_b, tau
+
+
+@njit(cache=True)
+def rate_limited(x, prev, d):
+    """prev + clip(x - prev, -d, d), element by element."""
+    out = np.empty_like(x)
+    for i in range(x.shape[0]):
+        out[i] = prev[i] + min(max(x[i] - prev[i], -d), d)
+    return out
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) the three kernels on zeros."""
+    z3, z2 = np.zeros(3), np.zeros(2)
+    reaction_terms(True, z3, z3, np.zeros((3, 8)), np.zeros(8), 1.0, 1.0, z3, 1.0, 1.0, 1.0, z3,
+                   z2, z2, z2, z2, z2, z2)
+    actuator_map(np.eye(3), z3, np.asfortranarray(np.zeros((3, 2))), z3, z3, z2)
+    rate_limited(z3, z3, 1.0)
