@@ -28,6 +28,14 @@ from spacebot.actuation import steering_kernel as sk
 from spacebot.estimation import filter_kernel as fk
 from spacebot.model import centroidal_kernel as ck
 from spacebot.plant import thruster_kernel as tk
+from spacebot.control import law_kernel as lk
+from spacebot.control.controller import Controller
+from spacebot.control.law import ControlParams, RobotState
+from spacebot.control.mode import HOLD, REACTION, ModeState, ReactionLatch
+from spacebot.observer import momentum_kernel as mk
+from spacebot.observer.residuals import MomentumObserver, ObserverInput, ObserverParams
+from spacebot.observer import episode_kernel as ek
+from spacebot.observer.isolation import Isolator, IsolatorParams
 
 def ro(a):                      # a decoded message's array: read-only
     b = np.array(a, dtype=float)
@@ -41,7 +49,23 @@ sp, tp = SensorParams.from_config(cfg), TimeParams.from_config(cfg)
 vf = VelocityFilter(VelocityFilterParams.from_sensors(sp, tp))
 af = AttitudeFilter(AttitudeFilterParams.from_sensors(sp, tp))
 plant = make_plant(cfg, parse_scenario({"duration": 1.0, "controller": "none", "noise": False}, "probe"))
+sc = parse_scenario({"duration": 1.0, "controller": "hold", "noise": False}, "probe")
+ctl = Controller(ControlParams.from_config(cfg, robot.n_arm), robot, sc, 0.005)
+latch = ReactionLatch(0.0, ro([0.1, 0.0, 0.0]), ro([0.1] * robot.n_arm), ro([1.0, 0.0, 0.0]), ro([0.1] * robot.n_arm))
+obs = MomentumObserver(ObserverParams.from_config(cfg, robot.n_arm), robot)
+iso = Isolator(robot, IsolatorParams.from_config(cfg, robot.n_arm))
+episode = {n: f for n, f in vars(ek).items() if hasattr(f, "signatures")}
+built = {n: len(f.signatures) for n, f in episode.items()}
 for k in range(3):
+    q_iso = robot.configuration(np.zeros(3), ro([0.0, 0.0, 0.0, 1.0]), ro([0.1] * robot.n_arm))
+    iso.isolate(q_iso, ro([0.5, -0.2, 0.1]), ro(np.linspace(-1.0, 1.0, robot.n_arm)), (k + 1) * 5_000_000,
+                ro([1.0, 0.5, 0.0]))
+    obs.step(ObserverInput((k + 1) * 5_000_000, ro([0.0, 0.01, 0.0]), ro([0.0, 0.0, 0.0, 1.0]), ro([0.01, 0.0, 0.0]),
+                           ro([0.1] * robot.n_arm), ro([0.0] * robot.n_arm), ro([0.2] * robot.n_arm), ro([0.0] * 4),
+                           ro([0.0] * 4), ro([500.0] * 4), ro([0.0] * 3), ro([0.0] * 3)))
+    s = RobotState(ro([0.1, 0.0, 0.0]), ro([0.0, 0.0, 0.0, 1.0]), ro([0.01, 0.0, 0.0]), ro([0.0, 0.01, 0.0]),
+                   ro([0.1] * robot.n_arm), ro([0.0] * robot.n_arm), ro([0.0] * 4), ro([0.0] * 4), ro([500.0] * 4))
+    ctl.step(k * 0.005, s, ModeState(HOLD if k == 0 else REACTION, 0.0, "probe", latch))
     st.command(ro([0.1, 0.2, 0.3]), ro([0.01, 0.0, 0.02]), ro([0.1, -0.2, 0.3, 0.0]), ro([500.0] * 4))
     t = (k + 1) * 5_000_000
     vf.update(t, ro([1.0, 0.5, 0.2]))
@@ -56,16 +80,24 @@ for k in range(3):
 kernels = {"steering_command": sk.steering_command, "velocity_predict": fk.velocity_predict,
            "attitude_covariance_predict": fk.attitude_covariance_predict,
            "centroidal_terms": ck.centroidal_terms, "lag_advance": tk.lag_advance,
-           "base_wrenches": tk.base_wrenches}
-print(json.dumps({n: len(f.signatures) for n, f in kernels.items()}))
+           "base_wrenches": tk.base_wrenches, "reaction_terms": lk.reaction_terms,
+           "actuator_map": lk.actuator_map, "rate_limited": lk.rate_limited,
+           "com_velocity": mk.com_velocity, "momentum_terms": mk.momentum_terms}
+print(json.dumps({"new": {n: len(f.signatures) for n, f in kernels.items()},
+                  "episode_built": built, "episode_fed": {n: len(f.signatures) for n, f in episode.items()}}))
 '''
 
 
 def test_kernels_compile_one_type_with_node_inputs():
     """In a fresh interpreter: the cores built (their warm-ups run), then fed read-only
-    arrays as a node's decoded messages are; every kernel still has the one compiled
-    type of its warm-up, and the thrusters did fire (the lag and wrench ran)."""
+    arrays as a node's decoded messages are (steering, filters, centroidal terms, plant
+    with a thruster pulse, controller in hold and reaction, observer, isolator); every
+    kernel still has the one compiled type of its warm-up (the isolator's episode
+    kernels: no type beyond their warm-up's)."""
     out = subprocess.run([sys.executable, "-c", _PROBE % str(REPO / "config")], capture_output=True,
                          text=True, timeout=600, check=True).stdout
-    counts = json.loads(out.strip().splitlines()[-1])
+    out = json.loads(out.strip().splitlines()[-1])
+    counts = out["new"]
     assert counts == {n: 1 for n in counts}, json.dumps(counts)
+    # the isolator's episode kernels: no type beyond those their warm-up compiled
+    assert out["episode_fed"] == out["episode_built"] and out["episode_built"], json.dumps(out)

@@ -624,7 +624,9 @@ class Isolator:
                        for jid in jids])
         A_ep = GiT[self.ep_rows] @ Js.transpose(0, 2, 1)         # (L, nf + 3 + n, 6)
         A_os = np.ascontiguousarray(A_ep[:, self.nf:])            # (L, 3 + n, 6): eqs. (24)-(30)
-        Rs = np.stack([self.data.oMi[jid].rotation for jid in jids])
+        # (C order: np.stack of pinocchio's column-major rotations is not, another type for
+        # numba than the warm-up's, compiled at the first alarm)
+        Rs = np.ascontiguousarray(np.stack([self.data.oMi[jid].rotation for jid in jids]))
         # eqs. (27)-(30) for all candidates at once (compiled: episode_kernel.candidate_lines)
         W = self.W = self._whitening(ct)
         S = self.surfaces

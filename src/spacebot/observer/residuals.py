@@ -157,8 +157,9 @@ class MomentumObserver:
         # (the Coriolis pass leaves data.M as crba left it: the kernel test would see otherwise)
         Cmat = pin.computeCoriolisMatrix(self.model, self.data, q, self._nu_bar)
         terms = np.empty(15 + 3 * self.n)
-        # contiguous float64 inputs: the kernels' compiled (cached) signature
-        c64 = np.ascontiguousarray
+        # contiguous, writable float64 copies: the kernels' compiled (cached) signature (a
+        # decoded message's arrays are read-only, another type for numba)
+        c64 = np.array
         momentum_terms(M_u, Cmat, self._nu_bar, self._R, self._p_bc, m_tot, self._v_c, self.arm_i,
                        c64(u.tau, float), c64(u.f_thr_b, float), c64(u.m_thr_b, float), terms)
         extra = None
