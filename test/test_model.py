@@ -80,3 +80,15 @@ def test_vscmg_pyramid_momentum_cancels(robot):
     g, s, t = vs.axes(np.array([0.3, -0.2, 0.1, 0.5]))
     for i in range(vs.count):   # right-handed orthonormal (s, t, g)
         np.testing.assert_allclose(np.cross(s[:, i], t[:, i]), g[:, i], atol=1e-15)
+
+
+def test_norm_is_numpys_bit_for_bit():
+    """model.robot.norm (the cores' fast path) gives np.linalg.norm's value exactly, for
+    3- to 21-vectors over many magnitudes, and propagates NaN and inf as it does."""
+    from spacebot.model.robot import norm
+    rng = np.random.default_rng(4)
+    for n in (3, 4, 7, 21):
+        for _ in range(2000):
+            v = rng.normal(size=n) * 10.0 ** rng.uniform(-8, 8)
+            assert norm(v) == np.linalg.norm(v)
+    assert np.isnan(norm(np.array([1.0, np.nan, 0.0]))) and norm(np.array([np.inf, 1.0, 0.0])) == np.inf

@@ -10,6 +10,7 @@ Use the ``idx_*`` index arrays rather than positions. Configuration
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +25,13 @@ from .vscmg import VscmgParams
 def skew(v: np.ndarray) -> np.ndarray:
     """[v]^ such that [v]^ w = v x w."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def norm(v: np.ndarray) -> float:
+    """Euclidean norm of a vector: np.linalg.norm's value bit for bit (it computes
+    sqrt(v . v) too), without its ~3 us of argument handling per call."""
+    v = np.asarray(v, float).ravel()
+    return math.sqrt(v.dot(v))
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -176,8 +184,8 @@ class RobotModel:
         q = np.zeros(self.nq)
         q[0:3] = p_tb
         quat = np.asarray(quat_tb, float)
-        nrm = np.linalg.norm(quat)
-        if not np.isfinite(nrm) or nrm < 1e-12:
+        nrm = norm(quat)
+        if not math.isfinite(nrm) or nrm < 1e-12:
             raise ValueError(f"attitude quaternion of zero or non-finite norm: {quat.tolist()}")
         q[3:7] = quat / nrm
         q[self.idx_q_arm] = q_arm

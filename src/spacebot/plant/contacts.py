@@ -13,7 +13,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from ..model.robot import RobotModel, cross
+from ..model.robot import RobotModel, cross, norm
 from ..scenario import Scenario
 
 
@@ -79,7 +79,7 @@ class ContactModel:
         """Upper bound [m/s] on the speed in T of any point of the robot's collision
         geometry: |v_b| + (|omega_b| + sum |qdot_arm|) * reach."""
         r = self.robot
-        return float(np.linalg.norm(v[0:3]) + (np.linalg.norm(v[3:6]) + np.abs(v[r.idx_v_arm]).sum()) * self.reach)
+        return float(norm(v[0:3]) + (norm(v[3:6]) + np.abs(v[r.idx_v_arm]).sum()) * self.reach)
 
     def evaluate(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data,
                  fext: np.ndarray, obstacles: bool = True) -> list[ContactSample]:
