@@ -49,6 +49,16 @@ if ! step_done pkg "$s"; then
   "$venv/bin/python" -m pip install -q --no-deps --no-build-isolation -e .
   mark pkg "$s"
 fi
-# compile the observer's and the isolator's numba kernels once (cached next to the source; ~12 s)
-"$venv/bin/python" -c "from spacebot.observer import episode_kernel, momentum_kernel; episode_kernel.warm_up(); momentum_kernel.warm_up()"
+# compile the cores' numba kernels once (cached next to the source; ~40 s from scratch,
+# ~1 s when cached): else a fresh checkout's first launch compiles them in every node at once
+"$venv/bin/python" -c "
+from spacebot.observer import episode_kernel, momentum_kernel
+from spacebot.model import centroidal_kernel
+from spacebot.estimation import filter_kernel
+from spacebot.control import law_kernel
+from spacebot.actuation import steering_kernel
+from spacebot.plant import thruster_kernel
+for m in (episode_kernel, momentum_kernel, centroidal_kernel, filter_kernel, law_kernel, steering_kernel,
+          thruster_kernel):
+    m.warm_up()"
 echo "[setup] ready: $venv"

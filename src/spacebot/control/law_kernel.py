@@ -27,7 +27,7 @@ def reaction_terms(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, eps, eta, k_at
     """(f_t [N] in T, m_c [N m] in C, tau* [N m]) of eqs. (35a)-(35b); f_t = 0 when not
     has_target (the CoM left free; p_tc_d is then not read)."""
     if has_target:
-        v_c = Gamma[0:3, :] @ nu
+        v_c = np.ascontiguousarray(Gamma[0:3, :]) @ nu
         f_t = -k_c * (p_tc - p_tc_d) - d_c * v_c
     else:
         f_t = np.zeros(3)
