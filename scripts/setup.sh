@@ -51,6 +51,7 @@ if ! step_done pkg "$s"; then
 fi
 # compile the cores' numba kernels once (cached next to the source; ~40 s from scratch,
 # ~1 s when cached): else a fresh checkout's first launch compiles them in every node at once
+echo "[setup] compiling (or loading) the cores' numba kernels (~40 s the first time)"
 "$venv/bin/python" -c "
 from spacebot.observer import episode_kernel, momentum_kernel
 from spacebot.model import centroidal_kernel
