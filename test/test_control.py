@@ -223,7 +223,7 @@ def test_compiled_law_equals_numpy_form(cfg, robot, gains, free_com):
                       ro(rng.normal(scale=0.5, size=7)), ro(rng.normal(scale=0.1, size=7)), gains)
         kin = kinematics(robot, s)
         c = kin.c
-        f_t = np.zeros(3) if free_com else -p.k_c * (c.p_tc - sp.p_tc_d) - p.d_c * kin.v_c
+        f_t = np.zeros(3) if free_com else -p.k_c * (c.p_tc - sp.p_tc_d) - p.d_c * (c.Gamma[0:3, :] @ kin.nu)
         eps, eta = quaternion_error(s.quat_tb, sp.quat_d)
         kq, dq = (p.nominal_k_q, p.nominal_d_q) if gains == "nominal" else (p.k_q, p.d_q)
         want = (f_t, -2.0 * p.k_att * eta * eps - p.d_att * s.omega_b, -kq * (s.q - sp.q_d) - dq * (s.qdot - sp.qdot_d))

@@ -80,7 +80,7 @@ for k in range(3):
 kernels = {"steering_command": sk.steering_command, "velocity_predict": fk.velocity_predict,
            "attitude_covariance_predict": fk.attitude_covariance_predict,
            "centroidal_terms": ck.centroidal_terms, "lag_advance": tk.lag_advance,
-           "base_wrenches": tk.base_wrenches, "reaction_terms": lk.reaction_terms,
+           "base_wrenches": tk.base_wrenches, "bank_active": tk.bank_active, "reaction_terms": lk.reaction_terms,
            "actuator_map": lk.actuator_map, "rate_limited": lk.rate_limited,
            "com_velocity": mk.com_velocity, "momentum_terms": mk.momentum_terms}
 print(json.dumps({"new": {n: len(f.signatures) for n, f in kernels.items()},

@@ -115,11 +115,6 @@ class Kinematics:
     def Jv_bar_arm(self) -> np.ndarray:
         return self.c.Jv_bar[:, self.arm_cols]
 
-    @property
-    def v_c(self) -> np.ndarray:
-        """System CoM velocity in T, eq. (9) [m/s]."""
-        return (self.c.Gamma[0:3, :] @ self.nu)
-
 
 def kinematics(robot: RobotModel, s: RobotState) -> Kinematics:
     q = robot.configuration(s.p_tb, s.quat_tb, s.q, s.gamma if robot.idx_q_gimbal.size else None)

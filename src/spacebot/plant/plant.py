@@ -203,10 +203,11 @@ class Plant:
         has_contacts = contacts.has_any
         step_ns = self.p.time.plant_step_ns
         check_obstacles = True
+        # the most any point can travel this tick: twice the speed bound at its start
+        travel = 2.0 * contacts.point_speed_bound(self.v) * self.h * self.substeps if contacts.obstacles else 0.0
         if self._clearance is not None and self.skip_far_obstacles:
             # no obstacle in reach at the last distance evaluation: skip this tick's too
             # while the robot cannot have closed the clearance left (the same bound)
-            travel = 2.0 * contacts.point_speed_bound(self.v) * self.h * self.substeps
             if self._clearance - travel > 1e-3:
                 self._clearance -= travel
                 check_obstacles = False
@@ -220,8 +221,7 @@ class Plant:
             if has_contacts and (check_obstacles or contacts.applied_active(t)):
                 fext = np.zeros((1, self.model.njoints, 6))
                 if self.thrusters.active:
-                    mean, taken = self.thrusters.advance(self.t_ns, self.h)
-                    base_wrenches(mean, taken, self._thr_dir_T, self._thr_mom_T, self.robot.base_joint, fext)
+                    self._thruster_wrenches(fext)
                 pin.forwardKinematics(self.model, self.data, self.q, self.v)
                 self._last_contacts = contacts.evaluate(t, self.q, self.v, self.data, fext[0],
                                                         obstacles=check_obstacles)
@@ -230,7 +230,6 @@ class Plant:
                     # bound at its start, plus 1 mm): their distances need not be computed
                     # again this tick (no force either way), nor in the next ticks while
                     # their travel bounds add up to less than the clearance left
-                    travel = 2.0 * contacts.point_speed_bound(self.v) * self.h * self.substeps
                     check_obstacles = contacts.min_distance <= travel + 1e-3 or not self.skip_far_obstacles
                     self._clearance = None if check_obstacles else contacts.min_distance - travel
                 n = 1
@@ -243,11 +242,8 @@ class Plant:
                     n += 1
                 fext = None
                 if self.thrusters.active:
-                    # the run's steps in one call of the lag; it stops once the bank is at
-                    # rest (no force, no window left), and those steps get no wrench
-                    mean, taken = self.thrusters.advance(self.t_ns, self.h, n, step_ns)
                     fext = np.zeros((n, self.model.njoints, 6))
-                    base_wrenches(mean, taken, self._thr_dir_T, self._thr_mom_T, self.robot.base_joint, fext)
+                    self._thruster_wrenches(fext)
             self._native.advance(self._x, tau, rate_cmd, tw, self._gimbal_gain, lim, n, self.h, fext, acc, work)
             self.t_ns += n * step_ns
             i_sub += n
@@ -256,6 +252,14 @@ class Plant:
         self._tick_accel = acc / (self.substeps * self.h)
         # renormalise the quaternion once per tick (its RK4 drift is O(h^5) per step)
         self._x[3:7] *= 1.0 / np.sqrt(self._x[3:7] @ self._x[3:7])
+
+    def _thruster_wrenches(self, fext: np.ndarray) -> None:
+        """Advance the thrusters over the fext.shape[0] plant steps from now, in one call
+        of the compiled lag, and put each step's mean thrust, as a wrench on the base
+        joint in B, into ``fext`` (n, njoints, 6); the steps after the bank comes to rest
+        (no force, no window left) get none."""
+        mean, taken = self.thrusters.advance(self.t_ns, self.h, fext.shape[0], self.p.time.plant_step_ns)
+        base_wrenches(mean, taken, self._thr_dir_T, self._thr_mom_T, self.robot.base_joint, fext)
 
     # -- outputs ------------------------------------------------------------------
     def truth(self) -> PlantTruth:

@@ -22,7 +22,8 @@ from numba import njit
 
 
 @njit(cache=True)
-def _active(force, first, end, eps):
+def bank_active(force, first, end, eps):
+    """Whether a thruster has a window left or a force >= eps (ThrusterBank.active)."""
     for i in range(force.shape[0]):
         if first[i] < end[i] or force[i] >= eps:
             return True
@@ -41,7 +42,7 @@ def lag_advance(force, win, first, end, t0_ns, step_ns, h, n, f_max, tau_rise, t
     N = force.shape[0]
     taken = 0
     for j in range(n):
-        if not _active(force, first, end, eps):
+        if not bank_active(force, first, end, eps):
             break
         taken += 1
         t = (t0_ns + j * step_ns) * 1e-9

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
-from .thruster_kernel import lag_advance, warm_up
+from .thruster_kernel import bank_active, lag_advance, warm_up
 
 
 @dataclass(frozen=True)
@@ -171,4 +171,4 @@ class ThrusterBank:
         return self._active
 
     def _update_active(self) -> None:
-        self._active = bool((self._end > self._first).any() or (self.force >= self._EPS_F).any())
+        self._active = bank_active(self.force, self._first, self._end, self._EPS_F)
