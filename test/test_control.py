@@ -75,6 +75,25 @@ def test_thruster_allocation_delivers_the_command(cfg, f):
     np.testing.assert_allclose(delivered, f, atol=0.02 * np.linalg.norm(f))
 
 
+def test_zero_force_allocates_what_bvls_gives(cfg):
+    """A zero base force skips the bounded least squares: its answer must be BVLS's own
+    (no thrust, scale 1), and it must leave a remainder carried from the periods before
+    as it is, to fire when later periods add to it."""
+    from scipy.optimize import lsq_linear
+    alloc = ThrusterAllocator(ThrusterParams.from_config(cfg), AllocationParams.from_config(cfg))
+    u, alpha = alloc._solve(np.zeros(3))
+    ref = lsq_linear(alloc.Aw, np.zeros(6), bounds=(0.0, alloc.tp.f_max), method="bvls").x
+    assert alpha == 1.0 and np.array_equal(u, ref) and not u.any()
+    first = alloc.allocate(np.r_[0.04, 0.0, 0.0])     # sub-minimum on-times: carried over
+    carried = alloc.carry.copy()
+    assert not first.on_time.any() and carried.any()
+    a = alloc.allocate(np.zeros(3))                    # nothing added: the carry stays, unfired
+    assert not a.clipped and a.scale == 1.0
+    assert not a.on_time.any() and np.array_equal(alloc.carry, carried)
+    # the small force's next periods add to the carry until it fires
+    assert any(alloc.allocate(np.r_[0.04, 0.0, 0.0]).on_time.any() for _ in range(50))
+
+
 def test_commanded_thrust_mean_is_the_pulse_train_integral(cfg):
     """The observer's commanded thrust (CommandedThrust.mean_wrench): the mean base wrench
     over an interval is the integral of the ideal pulse train (f_max on [t0, t0 + t_on)
@@ -311,6 +330,32 @@ def test_mode_switcher_latch_and_requests():
     s = m.step(2.105, False, None, None, None, np.zeros(3), np.zeros(7))
     assert s.mode == HOLD and s.changed
     assert not m.step(2.110, False, None, None, None, np.zeros(3), np.zeros(7)).changed
+
+
+def test_mode_snapshot_is_a_full_independent_copy():
+    """The controller gets the switcher's state of escape_delay_ticks earlier: its
+    snapshot must equal the state in every field (a field added to ModeState or
+    ReactionLatch and left out of the copy fails here) and keep its values when the
+    switcher changes the state in place; the CoM is read at the switch only."""
+    m = ModeSwitcher("nominal_with_reaction", escape_settle_time=0.01)
+    assert m.switches(True) and not m.switches(False)
+    with pytest.raises(ValueError, match="p_tc"):
+        m.step(1.0, True, 0.995, None, None, None, np.zeros(7))
+    m = ModeSwitcher("nominal_with_reaction", escape_settle_time=0.01)
+    s0 = m.step(1.0, True, 0.995, None, None, np.r_[1.0, 2.0, 3.0], np.arange(7.0))
+    assert not m.switches(True)                          # latched: no CoM needed any more
+    snap = s0.snapshot()
+    for f in dataclasses.fields(ModeState):
+        a, b = getattr(snap, f.name), getattr(s0, f.name)
+        assert (a is None) == (b is None) and (f.name == "latch" or a == b)
+    for f in dataclasses.fields(type(s0.latch)):
+        a, b = getattr(snap.latch, f.name), getattr(s0.latch, f.name)
+        assert (a is None and b is None) or np.array_equal(a, b)
+    assert snap.latch is not s0.latch
+    m.step(1.02, True, 0.995, np.r_[0, -5.0, 0], np.ones(7), None, np.zeros(7))   # the latch fills in place
+    assert s0.latch.f_hat_t is not None and snap.latch.f_hat_t is None
+    m.step(1.03, True, 0.995, np.r_[0, -5.0, 0], np.ones(7), None, np.zeros(7))   # no change this step
+    assert snap.changed and not s0.changed                # the snapshot keeps its own step's flag
 
 
 @pytest.fixture(scope="module")

@@ -115,6 +115,11 @@ class ThrusterAllocator:
         self._lp = _ScaleLp(self.A, tp.f_max)
 
     def _solve(self, f_b: np.ndarray) -> tuple[np.ndarray, float]:
+        if not f_b.any():
+            # no force asked (the nominal controller leaves the CoM free): u = 0 is the
+            # bounded least squares' optimum (residual 0) and what BVLS returns for it,
+            # without its ~0.8 ms (half the PWM periods of collision handling)
+            return np.zeros(self.tp.count), 1.0
         target = np.r_[f_b, np.zeros(3)]
         res = self._lsq_linear(self.Aw, target * self.weights, bounds=(0.0, self.tp.f_max), method="bvls")
         u = res.x

@@ -11,7 +11,7 @@ no alarm is active; a refused request returns its reason.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -41,8 +41,13 @@ class ModeState:
 
     def snapshot(self) -> "ModeState":
         """A copy the switcher's later steps leave alone (they change the state and its
-        latch in place): what the controller receives ``time.escape_delay_ticks`` later."""
-        return replace(self, latch=None if self.latch is None else replace(self.latch))
+        latch in place): what the controller receives ``time.escape_delay_ticks`` later.
+        (The constructors, not dataclasses.replace: the same copy in ~1 us instead of
+        ~8, once per tick; test_control checks it copies every field.)"""
+        la = self.latch
+        if la is not None:
+            la = ReactionLatch(la.t_detect, la.p_tc, la.q, la.f_hat_t, la.tau_hat_star)
+        return ModeState(self.mode, self.since, self.reason, la, self.changed, self.requested)
 
 
 class ModeSwitcher:
@@ -56,14 +61,23 @@ class ModeSwitcher:
         self.reacts = controller == "nominal_with_reaction"
         self.alarm_active = False
 
+    def switches(self, alarm_active: bool) -> bool:
+        """Whether a step with this alarm state switches to REACTION (and latches the CoM
+        position, the one step that needs it)."""
+        return self.reacts and alarm_active and self.state.mode != REACTION
+
     def step(self, t: float, alarm_active: bool, detection_time: float | None,
              estimate_force_t: np.ndarray | None, tau_hat_star: np.ndarray | None,
-             p_tc: np.ndarray, q: np.ndarray) -> ModeState:
+             p_tc: np.ndarray | None, q: np.ndarray) -> ModeState:
+        """One step at t [s]. ``p_tc`` (CoM in T [m]) is read only when the step switches
+        (:meth:`switches`); None is accepted on every other step."""
         st = self.state
         st.changed = st.requested      # a granted request is this tick's change
         st.requested = False
         self.alarm_active = alarm_active
-        if self.reacts and alarm_active and st.mode != REACTION:
+        if self.switches(alarm_active):
+            if p_tc is None:
+                raise ValueError("ModeSwitcher.step: the switch to REACTION latches the CoM position: p_tc is None")
             td = t if detection_time is None else detection_time
             st.mode, st.since, st.reason = REACTION, t, "collision alarm"
             st.latch = ReactionLatch(td, p_tc.copy(), q.copy())

@@ -121,9 +121,10 @@ class ModeStage:
 
     def step(self, t_ns: int, alarm_active: bool, detection_ns: int | None,
              est: ContactEstimate, tau_ext_star, quat_tb, p_bt, q, gamma) -> ModeState:
-        q_full = self.robot.configuration(base_position(quat_tb, p_bt), quat_tb, q,
-                                          gamma if self.k_vs else None)
-        p_tc = self.robot.com(q_full)
+        p_tc = None
+        if self.core.switches(alarm_active):       # (the CoM is latched at the switch only)
+            p_tc = self.robot.com(self.robot.configuration(base_position(quat_tb, p_bt), quat_tb, q,
+                                                           gamma if self.k_vs else None))
         return self.core.step(t_ns * 1e-9, alarm_active,
                               None if detection_ns is None else detection_ns * 1e-9,
                               est.f_hat_t if est.valid else None, tau_ext_star, p_tc, q)
