@@ -82,7 +82,8 @@ kernels = {"steering_command": sk.steering_command, "velocity_predict": fk.veloc
            "centroidal_terms": ck.centroidal_terms, "lag_advance": tk.lag_advance,
            "base_wrenches": tk.base_wrenches, "bank_active": tk.bank_active, "reaction_terms": lk.reaction_terms,
            "actuator_map": lk.actuator_map, "rate_limited": lk.rate_limited,
-           "com_velocity": mk.com_velocity, "momentum_terms": mk.momentum_terms}
+           "com_velocity": mk.com_velocity, "momentum_terms": mk.momentum_terms,
+           "residual_update": mk.residual_update}
 print(json.dumps({"new": {n: len(f.signatures) for n, f in kernels.items()},
                   "episode_built": built, "episode_fed": {n: len(f.signatures) for n, f in episode.items()}}))
 '''

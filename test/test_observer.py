@@ -74,6 +74,32 @@ def test_compiled_terms_match_the_numpy_forms(robot, rng):
             np.testing.assert_allclose(got[k], v, rtol=1e-12, atol=1e-12 * (1.0 + np.abs(v).max()), err_msg=k)
 
 
+def test_compiled_residual_update_equals_numpy_form(robot, rng):
+    """momentum_kernel.residual_update (eq. 21 over one interval) against the numpy form
+    it replaced in MomentumObserver.step, bit for bit, with and without the wrist
+    wrench's terms, over random terms vectors, intervals and residuals."""
+    from spacebot.observer.momentum_kernel import residual_update, term_slices
+    n = robot.n_arm
+    S = term_slices(n)
+    for k in range(200):
+        m, m0 = rng.normal(scale=10.0, size=(2, 15 + 3 * n))
+        dt = rng.uniform(1e-3, 0.05)
+        a_m, a_t, a_f = np.exp(-rng.uniform(1.0, 100.0, 3) * dt)
+        r_m, r_tau, r_f = rng.normal(size=3), rng.normal(size=n), rng.normal(size=3)
+        extra = (rng.normal(size=3), rng.normal(size=3), rng.normal(size=n)) if k % 2 else None
+        x_m = (m[S["h_c"]] - m0[S["h_c"]]) / dt - 0.5 * (m0[S["gyro_r"]] + m[S["gyro_r"]]) - m[S["m_thr_c"]]
+        x_tau = (m[S["h_j"]] - m0[S["h_j"]]) / dt - 0.5 * (m0[S["dTdq"]] + m[S["dTdq"]]) - m[S["tau_star"]]
+        x_f = (m[S["h_t"]] - m0[S["h_t"]]) / dt - m[S["f_t"]]
+        if extra is not None:
+            x_f, x_m, x_tau = x_f - extra[0], x_m - extra[1], x_tau - extra[2]
+        want = (a_m * r_m + (1.0 - a_m) * x_m, a_t * r_tau + (1.0 - a_t) * x_tau, a_f * r_f + (1.0 - a_f) * x_f)
+        got = (r_m.copy(), r_tau.copy(), r_f.copy())
+        ex = extra if extra is not None else (np.zeros(3), np.zeros(3), np.zeros(n))
+        residual_update(m, m0, dt, a_m, a_t, a_f, extra is not None, ex[0], ex[1], ex[2], *got)
+        for g, w in zip(got, want):
+            assert np.array_equal(g, w), (k, g - w)
+
+
 def test_residuals_do_not_depend_on_v_b(robot, rng):
     """m_ext_c and tau_ext_star are the same to the last bit whatever v_b is fed."""
     outs = []

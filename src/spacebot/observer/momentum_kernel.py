@@ -133,8 +133,43 @@ def momentum_terms(M_u, C, nu_bar, R, p_bc, m, v_c, arm, tau, f_thr_b, m_thr_b, 
         out[o + a] = R[a, 0] * f_thr_b[0] + R[a, 1] * f_thr_b[1] + R[a, 2] * f_thr_b[2]
 
 
+@njit(cache=True)
+def residual_update(m, m0, dt, a_m, a_t, a_f, has_extra, extra_f, extra_m, extra_tau, r_m, r_tau, r_f):
+    """Eq. (21), the exact first-order filter over one interval of ``dt`` [s], in place
+    on the residuals r_m (3), r_tau (n), r_f (3): r <- a r + (1 - a) x, with a =
+    exp(-gain dt) per residual (computed by the caller) and x the mean external term
+    over the interval from the terms vectors m0 (its start) and m (its end; module
+    docstring layout):
+
+    x_m = (h_c - h_c0) / dt - (gyro_r0 + gyro_r) / 2 - m_thr_c,
+    x_tau = (h_j - h_j0) / dt - (dTdq0 + dTdq) / 2 - tau_star,
+    x_f = (h_t - h_t0) / dt - f_t,
+
+    less the wrist wrench's terms (extra_f, extra_m, extra_tau) when ``has_extra``.
+    residuals.py's numpy form of it, element by element in the same order: the same
+    values bit for bit (test_observer)."""
+    n = r_tau.shape[0]
+    g, dT, mt, ts, ft, ht = 6 + n, 9 + n, 9 + 2 * n, 12 + 2 * n, 12 + 3 * n, 3 + n
+    b_m, b_t, b_f = 1.0 - a_m, 1.0 - a_t, 1.0 - a_f
+    for a in range(3):
+        x = (m[a] - m0[a]) / dt - 0.5 * (m0[g + a] + m[g + a]) - m[mt + a]
+        if has_extra:
+            x = x - extra_m[a]
+        r_m[a] = a_m * r_m[a] + b_m * x
+    for k in range(n):
+        x = (m[3 + k] - m0[3 + k]) / dt - 0.5 * (m0[dT + k] + m[dT + k]) - m[ts + k]
+        if has_extra:
+            x = x - extra_tau[k]
+        r_tau[k] = a_t * r_tau[k] + b_t * x
+    for a in range(3):
+        x = (m[ht + a] - m0[ht + a]) / dt - m[ft + a]
+        if has_extra:
+            x = x - extra_f[a]
+        r_f[a] = a_f * r_f[a] + b_f * x
+
+
 def warm_up() -> None:
-    """Compile (or load from the on-disk cache) both kernels on tiny inputs."""
+    """Compile (or load from the on-disk cache) the kernels on tiny inputs."""
     nv, n = 8, 2
     M = np.eye(nv)
     M[0, 0] = M[1, 1] = M[2, 2] = 2.0
@@ -143,3 +178,5 @@ def warm_up() -> None:
     m = com_velocity(M, quat, nu, R, p, v, nb)
     momentum_terms(M, np.zeros((nv, nv)), nb, R, p, m, v, np.array([6, 7], np.int64), np.zeros(n),
                    np.zeros(3), np.zeros(3), np.zeros(15 + 3 * n))
+    residual_update(np.zeros(15 + 3 * n), np.zeros(15 + 3 * n), 0.005, 0.9, 0.9, 0.9, False, np.zeros(3),
+                    np.zeros(3), np.zeros(n), np.zeros(3), np.zeros(n), np.zeros(3))

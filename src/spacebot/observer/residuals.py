@@ -41,7 +41,7 @@ import pinocchio as pin
 from ..config import Config
 from ..estimation.common import Rejections, check_vector
 from ..model.robot import RobotModel
-from .momentum_kernel import com_velocity, momentum_terms, term_slices, warm_up
+from .momentum_kernel import com_velocity, momentum_terms, residual_update, term_slices, warm_up
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,7 @@ class MomentumObserver:
         self.slices = term_slices(self.n)
         self._R, self._p_bc, self._v_c = np.zeros((3, 3)), np.zeros(3), np.zeros(3)
         self._nu_bar = np.zeros(robot.nv)
+        self._no_extra = (np.zeros(3), np.zeros(3), np.zeros(self.n))     # (no wrist wrench)
         warm_up()           # compile or load the kernels now, not at the first sample
         self.rej = Rejections()
         self.gaps = 0                  # input gaps longer than max_gap (re-anchored)
@@ -226,16 +227,14 @@ class MomentumObserver:
                 self.r_m, self.r_tau, self.r_f = a_m * self.r_m, a_t * self.r_tau, a_f * self.r_f
             else:
                 # mean external force over the interval (trapezoid for the state-dependent
-                # terms, the held torque and thrust of the interval), then the exact filter
-                S = self.slices
-                x_m = (m[S["h_c"]] - m0[S["h_c"]]) / dt - 0.5 * (m0[S["gyro_r"]] + m[S["gyro_r"]]) - m[S["m_thr_c"]]
-                x_tau = (m[S["h_j"]] - m0[S["h_j"]]) / dt - 0.5 * (m0[S["dTdq"]] + m[S["dTdq"]]) - m[S["tau_star"]]
-                x_f = (m[S["h_t"]] - m0[S["h_t"]]) / dt - m[S["f_t"]]
-                if extra is not None:      # planned wrist contact: not an unexpected one
-                    x_f, x_m, x_tau = x_f - extra[0], x_m - extra[1], x_tau - extra[2]
-                self.r_m = a_m * self.r_m + (1.0 - a_m) * x_m
-                self.r_tau = a_t * self.r_tau + (1.0 - a_t) * x_tau
-                self.r_f = a_f * self.r_f + (1.0 - a_f) * x_f
+                # terms, the held torque and thrust of the interval), then the exact filter,
+                # less the wrist wrench's terms (a planned wrist contact is not an
+                # unexpected one): momentum_kernel.residual_update, in place on fresh
+                # copies (a caller may hold the arrays of the step before)
+                r_m, r_tau, r_f = self.r_m.copy(), self.r_tau.copy(), self.r_f.copy()
+                ex = self._no_extra if extra is None else tuple(np.array(e, float) for e in extra)
+                residual_update(m, m0, dt, a_m, a_t, a_f, extra is not None, ex[0], ex[1], ex[2], r_m, r_tau, r_f)
+                self.r_m, self.r_tau, self.r_f = r_m, r_tau, r_f
         self.prev = (u.t_ns, m)
         return self._detect(u.t_ns)
 
