@@ -27,6 +27,8 @@ from spacebot.model.vscmg import VscmgParams
 from spacebot.actuation import steering_kernel as sk
 from spacebot.estimation import filter_kernel as fk
 from spacebot.model import centroidal_kernel as ck
+from spacebot.model import jit_util as ju
+from spacebot.runner.stages import base_position
 from spacebot.plant import thruster_kernel as tk
 from spacebot.control import law_kernel as lk
 from spacebot.control.controller import Controller
@@ -74,6 +76,8 @@ for k in range(3):
     af.predict(t + 1, ro([0.01, 0.02, 0.0]))
     q = robot.configuration(ro([0.1, 0.0, 0.0]), ro([0.0, 0.0, 0.0, 1.0]), ro([0.1] * robot.n_arm))
     robot.centroidal(ro(q))
+    robot.com_terms(ro(q), robot.mass_matrix(q))
+    base_position(ro([0.0, 0.0, 0.0, 1.0]), ro([1.0, 0.0, 0.0]))
     cmd = ActuatorCommand.zero(robot.n_arm, plant.k)
     cmd.thruster_on_time = ro(np.full(plant.thrusters.p.count, 0.02))
     plant.step_tick(cmd)
@@ -83,7 +87,8 @@ kernels = {"steering_command": sk.steering_command, "velocity_predict": fk.veloc
            "base_wrenches": tk.base_wrenches, "bank_active": tk.bank_active, "reaction_terms": lk.reaction_terms,
            "actuator_map": lk.actuator_map, "rate_limited": lk.rate_limited,
            "com_velocity": mk.com_velocity, "momentum_terms": mk.momentum_terms,
-           "residual_update": mk.residual_update}
+           "residual_update": mk.residual_update, "quat_normalized": ju.quat_normalized,
+           "quat_product": ju.quat_product, "quat_to_rotation": ju.quat_to_rotation, "quat_error": ju.quat_error}
 print(json.dumps({"new": {n: len(f.signatures) for n, f in kernels.items()},
                   "episode_built": built, "episode_fed": {n: len(f.signatures) for n, f in episode.items()}}))
 '''

@@ -82,6 +82,35 @@ def test_vscmg_pyramid_momentum_cancels(robot):
         np.testing.assert_allclose(np.cross(s[:, i], t[:, i]), g[:, i], atol=1e-15)
 
 
+def test_quaternion_helpers_are_pinocchios_bit_for_bit():
+    """model/jit_util.py's quaternion arithmetic (what the cores call instead of
+    pinocchio's Quaternion, whose wrapping costs ~5 us a call) against pinocchio's own,
+    bit for bit, over random unnormalised quaternions of many magnitudes: normalized,
+    the product (Eigen's SSE2 kernel), the conjugate product, toRotationMatrix, and the
+    callers' forms (RobotModel's R_tb, the stages' base position, the control law's
+    attitude error, whose scalar part is made >= 0)."""
+    import pinocchio as pin
+    from spacebot.control.law import quaternion_error
+    from spacebot.model.jit_util import quat_normalized, quat_product, quat_to_rotation
+    from spacebot.model.robot import rotation_tb
+    from spacebot.runner.stages import base_position
+    rng = np.random.default_rng(12)
+    for _ in range(20000):
+        a, b = rng.normal(size=(2, 4)) * 10.0 ** rng.uniform(-3, 3, (2, 1))
+        p = rng.normal(size=3)
+        qa, qb = pin.Quaternion(a), pin.Quaternion(b)
+        assert np.array_equal(quat_normalized(a), qa.normalized().coeffs())
+        assert np.array_equal(quat_product(a, b), (qa * qb).coeffs())
+        assert np.array_equal(quat_to_rotation(a), qa.toRotationMatrix())
+        assert np.array_equal(rotation_tb(a), qa.normalized().toRotationMatrix())
+        assert np.array_equal(base_position(a, p), -qa.toRotationMatrix() @ p)
+        e = (qb.normalized().conjugate() * qa.normalized()).coeffs()
+        e = -e if e[3] < 0.0 else e
+        eps, eta = quaternion_error(a, b)
+        assert np.array_equal(eps, e[0:3]) and eta == e[3]
+    assert np.array_equal(quat_normalized(np.zeros(4)), np.zeros(4))     # Eigen leaves a zero one as it is
+
+
 def test_norm_is_numpys_bit_for_bit():
     """model.robot.norm (the cores' fast path) gives np.linalg.norm's value exactly, for
     3- to 21-vectors over many magnitudes, and propagates NaN and inf as it does."""

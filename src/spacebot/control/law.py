@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config
+from ..model.jit_util import quat_error
 from ..model.robot import Centroidal, RobotModel, skew
 from .law_kernel import actuator_map, reaction_terms
 
@@ -124,14 +125,11 @@ def kinematics(robot: RobotModel, s: RobotState) -> Kinematics:
 
 
 def quaternion_error(quat_tb: np.ndarray, quat_d: np.ndarray) -> tuple[np.ndarray, float]:
-    """(eps, eta) of R_bdb = R_tbd^T R_tb (vector part, scalar part >= 0), eq. (35b)."""
-    qd = pin.Quaternion(np.asarray(quat_d, float)).normalized()
-    qb = pin.Quaternion(np.asarray(quat_tb, float)).normalized()
-    e = qd.conjugate() * qb
-    coeffs = e.coeffs()            # x y z w
-    if coeffs[3] < 0.0:
-        coeffs = -coeffs
-    return np.array(coeffs[0:3]), float(coeffs[3])
+    """(eps, eta) of R_bdb = R_tbd^T R_tb (vector part, scalar part >= 0), eq. (35b):
+    normalized(quat_d)^* normalized(quat_tb), compiled (model/jit_util.quat_error: Eigen's
+    quaternion arithmetic operation for operation, pinocchio's values bit for bit)."""
+    e = quat_error(np.array(quat_d, dtype=float), np.array(quat_tb, dtype=float))     # x y z w
+    return e[0:3].copy(), float(e[3])
 
 
 def reaction_law(p: ControlParams, kin: Kinematics, s: RobotState, sp: Setpoint):

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import jit_util
 from .jit_util import skew as _skew
 
 
@@ -57,6 +58,8 @@ def centroidal_terms(M, R, p_tb):
 
 
 def warm_up() -> None:
-    """Compile (or load from the on-disk cache) the kernel on a point-mass-like M."""
+    """Compile (or load from the on-disk cache) the kernel on a point-mass-like M, and
+    the quaternion helpers that RobotModel and the stages call (jit_util)."""
     M = np.eye(8)
     centroidal_terms(M, np.eye(3), np.zeros(3))
+    jit_util.warm_up()

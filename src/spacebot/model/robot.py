@@ -19,12 +19,21 @@ import pinocchio as pin
 
 from ..config import Config, ConfigError
 from .centroidal_kernel import centroidal_terms, warm_up
+from .jit_util import quat_normalized, quat_to_rotation
 from .vscmg import VscmgParams
 
 
 def skew(v: np.ndarray) -> np.ndarray:
     """[v]^ such that [v]^ w = v x w."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def rotation_tb(quat) -> np.ndarray:
+    """R_tb (3 x 3) of the attitude quaternion (x y z w), normalised first: pinocchio's
+    ``Quaternion(quat).normalized().toRotationMatrix()`` bit for bit, compiled
+    (model/jit_util.py; test_model compares them), without its ~5 us of wrapping."""
+    # (a copy: contiguous, writable float64, the kernels' one compiled type)
+    return quat_to_rotation(quat_normalized(np.array(quat, dtype=float)))
 
 
 def norm(v: np.ndarray) -> float:
@@ -218,7 +227,7 @@ class RobotModel:
         m = M[0, 0]
         M_tr = M[0:3, 3:6]           # -m [p_bc]^  (linear momentum m (v_b + omega_b x p_bc) in B)
         p_bc = -np.array([M_tr[2, 1], M_tr[0, 2], M_tr[1, 0]]) / m
-        R = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
+        R = rotation_tb(q[3:7])
         return m, p_bc, R, M[0:3, 6:] / m                     # Jv_bar: eq. (10)
 
     def centroidal(self, q: np.ndarray, M: np.ndarray | None = None) -> Centroidal:
@@ -229,7 +238,7 @@ class RobotModel:
         # contiguous and writable (a read-only array would make numba compile the kernel
         # again for that type)
         M = np.require(M, float, "CW")
-        R = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
+        R = rotation_tb(q[3:7])
         m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star = centroidal_terms(
             M, R, np.array(q[0:3], dtype=float))
         return Centroidal(m=m, p_tc=p_tc, p_bc=p_bc, R_tb=R, M=M, Gamma=Gamma,

@@ -7,7 +7,6 @@ in-process loop and the DDS suite compute the same numbers from the same values.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from ..actuation.allocator import Allocator, CommandedThrust
 from ..config import Config
@@ -16,6 +15,7 @@ from ..control.law import ControlParams, RobotState
 from ..control.mode import ModeState, ModeSwitcher
 from ..estimation.attitude import AttitudeEstimate, AttitudeFilter, AttitudeFilterParams
 from ..estimation.velocity import VelocityEstimate, VelocityFilter, VelocityFilterParams
+from ..model.jit_util import quat_to_rotation
 from ..model.robot import RobotModel
 from ..observer.contact import ContactEstimate
 from ..observer.residuals import MomentumObserver, ObserverInput, ObserverParams, ResidualSample
@@ -27,8 +27,9 @@ from ..timing import TimeParams
 
 
 def base_position(quat_tb: np.ndarray, p_bt: np.ndarray) -> np.ndarray:
-    """p_tb in T from the camera's p_bt in B (target at the origin of T): -R_tb p_bt."""
-    return -pin.Quaternion(np.asarray(quat_tb, float)).toRotationMatrix() @ p_bt
+    """p_tb in T from the camera's p_bt in B (target at the origin of T): -R_tb p_bt,
+    R_tb of quat_tb as given (pinocchio's toRotationMatrix, bit for bit: jit_util)."""
+    return -quat_to_rotation(np.array(quat_tb, dtype=float)) @ p_bt
 
 
 class AttitudeStage:
