@@ -82,6 +82,29 @@ def test_vscmg_pyramid_momentum_cancels(robot):
         np.testing.assert_allclose(np.cross(s[:, i], t[:, i]), g[:, i], atol=1e-15)
 
 
+def test_packing_slices_select_the_index_sets(robot):
+    """RobotModel packs q and nu through slices where its index sets are evenly spaced:
+    each must select exactly its index set, in order (random index sets too), and the
+    packed vectors carry every part at its pinocchio index."""
+    from spacebot.model.robot import _as_slice
+    rng = np.random.default_rng(5)
+    a = np.arange(40.0)
+    for _ in range(500):
+        idx = np.sort(rng.choice(30, rng.integers(0, 6), replace=False)) if rng.random() < 0.5 else \
+            np.arange(rng.integers(0, 10), 40, rng.integers(1, 4))[: rng.integers(0, 6)]
+        assert np.array_equal(a[_as_slice(idx)], a[idx]), idx
+    n, k = robot.n_arm, robot.idx_q_gimbal.size
+    parts = [rng.normal(size=s) for s in (3, n, k, k)]
+    q = robot.configuration(parts[0], [0.1, 0.2, 0.3, 0.9], parts[1], parts[2], parts[3])
+    assert np.array_equal(q[robot.idx_q_arm], parts[1]) and np.array_equal(q[robot.idx_q_gimbal], parts[2])
+    assert np.array_equal(q[robot.idx_q_wheel], parts[3]) and np.array_equal(q[0:3], parts[0])
+    v_parts = [rng.normal(size=s) for s in (3, 3, n, k, k)]
+    v = robot.velocity(*v_parts)
+    for idx, part in zip((np.arange(3), np.arange(3, 6), robot.idx_v_arm, robot.idx_v_gimbal, robot.idx_v_wheel), v_parts):
+        assert np.array_equal(v[idx], part)
+    assert np.count_nonzero(q) == robot.nq and np.count_nonzero(v) == robot.nv     # nothing left unset
+
+
 def test_quaternion_helpers_are_pinocchios_bit_for_bit():
     """model/jit_util.py's quaternion arithmetic (what the cores call instead of
     pinocchio's Quaternion, whose wrapping costs ~5 us a call) against pinocchio's own,

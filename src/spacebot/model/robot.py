@@ -43,6 +43,17 @@ def norm(v: np.ndarray) -> float:
     return math.sqrt(v.dot(v))
 
 
+def _as_slice(idx: np.ndarray):
+    """``idx`` (int array) as the slice that selects the same entries in the same order
+    when they are evenly spaced and increasing, else ``idx`` itself."""
+    if idx.size == 0:
+        return idx
+    step = int(idx[1] - idx[0]) if idx.size > 1 else 1
+    if step > 0 and np.array_equal(idx, np.arange(idx[0], idx[0] + step * idx.size, step)):
+        return slice(int(idx[0]), int(idx[0]) + step * idx.size, step)
+    return idx
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors (np.cross costs ~15 us of argument handling per call)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
@@ -143,6 +154,11 @@ class RobotModel:
         self.idx_q_gimbal = np.array([model.joints[j].idx_q for j in self.gimbal_joint_ids], int)
         self.idx_v_wheel = np.array([model.joints[j].idx_v for j in self.wheel_joint_ids], int)
         self.idx_q_wheel = np.array([model.joints[j].idx_q for j in self.wheel_joint_ids], int)
+        # the same index sets as slices for configuration() and velocity(), where they
+        # are evenly spaced (the arm's run, the interleaved gimbals and wheels): a slice
+        # assignment writes the same entries without fancy indexing's ~1 us a call
+        self._packing = tuple(_as_slice(i) for i in (self.idx_q_arm, self.idx_q_gimbal, self.idx_q_wheel,
+                                                     self.idx_v_arm, self.idx_v_gimbal, self.idx_v_wheel))
         self.link_joint = {}
         for link in robot.contact_links:
             if not model.existBodyName(link):
@@ -197,10 +213,11 @@ class RobotModel:
         if not math.isfinite(nrm) or nrm < 1e-12:
             raise ValueError(f"attitude quaternion of zero or non-finite norm: {quat.tolist()}")
         q[3:7] = quat / nrm
-        q[self.idx_q_arm] = q_arm
+        arm, gimbal, wheel = self._packing[0:3]
+        q[arm] = q_arm
         if self.idx_q_gimbal.size:
-            q[self.idx_q_gimbal] = 0.0 if gamma is None else gamma
-            q[self.idx_q_wheel] = 0.0 if theta_w is None else theta_w
+            q[gimbal] = 0.0 if gamma is None else gamma
+            q[wheel] = 0.0 if theta_w is None else theta_w
         return q
 
     def velocity(self, v_b, omega_b, qdot_arm, gamma_dot=None, omega_w=None) -> np.ndarray:
@@ -208,10 +225,11 @@ class RobotModel:
         v = np.zeros(self.nv)
         v[0:3] = v_b
         v[3:6] = omega_b
-        v[self.idx_v_arm] = qdot_arm
+        arm, gimbal, wheel = self._packing[3:6]
+        v[arm] = qdot_arm
         if self.idx_v_gimbal.size:
-            v[self.idx_v_gimbal] = 0.0 if gamma_dot is None else gamma_dot
-            v[self.idx_v_wheel] = 0.0 if omega_w is None else omega_w
+            v[gimbal] = 0.0 if gamma_dot is None else gamma_dot
+            v[wheel] = 0.0 if omega_w is None else omega_w
         return v
 
     # Centroidal quantities -------------------------------------------------------

@@ -153,6 +153,10 @@ class Sensors:
                     for name, sid in _STREAMS.items()}
         dt = time.tick
         self.dt = dt
+        # per-sample sigmas of the IMU [rad/s, m/s^2]: the bias random walks' (sigma sqrt(dt))
+        # and the white noises' (density / sqrt(dt)), fixed by the tick
+        self._imu_sigmas = (p.gyro_bias_rw * np.sqrt(dt), p.accel_bias_rw * np.sqrt(dt),
+                            p.gyro_arw / np.sqrt(dt), p.accel_vrw / np.sqrt(dt))
         r0 = self.rng["bias0"]
         if noise:
             self.b_g = p.gyro_bias_0 * r0.choice([-1.0, 1.0], 3)
@@ -172,14 +176,15 @@ class Sensors:
         return self.rng[stream].normal(0.0, sigma, shape)
 
     def imu(self, tr: PlantTruth) -> ImuSample:
-        p, dt = self.p, self.dt
+        p = self.p
+        s_bg, s_ba, s_g, s_a = self._imu_sigmas
         if self.noise:
-            self.b_g = self.b_g + self._n("gyro", p.gyro_bias_rw * np.sqrt(dt), 3)
-            self.b_a = self.b_a + self._n("accel", p.accel_bias_rw * np.sqrt(dt), 3)
+            self.b_g = self.b_g + self._n("gyro", s_bg, 3)
+            self.b_a = self.b_a + self._n("accel", s_ba, 3)
         r = p.imu_position_b
         a_imu = tr.a_b + cross(tr.omega_dot_b, r) + cross(tr.omega_b, cross(tr.omega_b, r))
-        return ImuSample(tr.t_ns, tr.omega_b + self.b_g + self._n("gyro", p.gyro_arw / np.sqrt(dt), 3),
-                         a_imu + self.b_a + self._n("accel", p.accel_vrw / np.sqrt(dt), 3))
+        return ImuSample(tr.t_ns, tr.omega_b + self.b_g + self._n("gyro", s_g, 3),
+                         a_imu + self.b_a + self._n("accel", s_a, 3))
 
     def joints(self, tr: PlantTruth) -> JointSample:
         p, n = self.p, tr.q.size
