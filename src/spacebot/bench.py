@@ -149,7 +149,11 @@ def reference_us(iterations: int = 3000, repeats: int = 5) -> float:
 
 def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     """``spacebot sim`` real-time factor on the 12 s collision-handling scenario (no
-    recording): the median of ``repeat`` runs, and every run's factor."""
+    recording): simulated time over the wall time of ``Simulation.run``, the median of
+    ``repeat`` runs, and every run's factor. Building the simulation is timed apart
+    (``startup_s``, each run's): the process's first build loads the cores' compiled
+    kernels and models (~1.5 s), a fixed cost that a longer run does not repeat, and
+    which ``bench all`` pays in its earlier benches."""
     from pathlib import Path
 
     from .runner.sim import Simulation
@@ -159,11 +163,15 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     runs = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        m = Simulation(cfg, sc).run().metrics
-        wall = time.perf_counter() - t0
-        runs.append({"wall_s": wall, "real_time_factor": sc.duration / wall, "detected": m["detected"]})
+        sim = Simulation(cfg, sc)
+        t1 = time.perf_counter()
+        m = sim.run().metrics
+        wall = time.perf_counter() - t1
+        runs.append({"wall_s": wall, "startup_s": t1 - t0, "real_time_factor": sc.duration / wall,
+                     "detected": m["detected"]})
     med = _median_run(runs, "real_time_factor")
-    return {"simulated_s": sc.duration, **med, "runs": [r["real_time_factor"] for r in runs]}
+    return {"simulated_s": sc.duration, **med, "runs": [r["real_time_factor"] for r in runs],
+            "startup_s": [r["startup_s"] for r in runs]}
 
 
 LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides, --sched, --compose):
