@@ -132,6 +132,9 @@ def test_quaternion_helpers_are_pinocchios_bit_for_bit():
         eps, eta = quaternion_error(a, b)
         assert np.array_equal(eps, e[0:3]) and eta == e[3]
     assert np.array_equal(quat_normalized(np.zeros(4)), np.zeros(4))     # Eigen leaves a zero one as it is
+    for f in (quat_normalized, quat_to_rotation, lambda q: quat_product(q, np.ones(4)), lambda q: base_position(q, p)):
+        with pytest.raises(ValueError, match="4 coefficients"):
+            f(np.ones(3))                                                  # not read past its end
 
 
 def test_norm_is_numpys_bit_for_bit():

@@ -16,13 +16,22 @@ def skew(w):
 
 # Eigen's quaternion arithmetic, operation for operation, so the values are pinocchio's
 # (Eigen's) bit for bit (test_model.py compares them over random quaternions): the
-# product as Eigen's SSE2 kernel for double computes it (Geometry/arch/Geometry_SIMD.h),
-# the norm as its vectorised reduction ((x^2 + z^2) + (y^2 + w^2)), the rotation matrix
-# as QuaternionBase::toRotationMatrix. Coefficients in Eigen's order (x, y, z, w).
+# product as Eigen's packet kernel for double computes it (Geometry/arch/Geometry_SIMD.h,
+# used with SSE and on ARM64), the norm as its vectorised reduction ((x^2 + z^2) +
+# (y^2 + w^2)), the rotation matrix as QuaternionBase::toRotationMatrix. Coefficients in
+# Eigen's order (x, y, z, w). Each checks its inputs' length (compiled code does not
+# check its indices: a short array would be read past its end).
+
+
+@njit(cache=True)
+def _check4(q):
+    if q.shape[0] != 4:
+        raise ValueError("a quaternion has 4 coefficients (x, y, z, w)")
 
 @njit(cache=True)
 def quat_normalized(q):
     """q / |q| (Eigen's normalized(); q unchanged when |q| = 0)."""
+    _check4(q)
     x, y, z, w = q[0], q[1], q[2], q[3]
     n2 = (x * x + z * z) + (y * y + w * w)
     out = np.empty(4)
@@ -36,7 +45,9 @@ def quat_normalized(q):
 
 @njit(cache=True)
 def quat_product(a, b):
-    """a * b (Hamilton product, Eigen's quat_product for double with SSE2)."""
+    """a * b (Hamilton product, Eigen's quat_product for double)."""
+    _check4(a)
+    _check4(b)
     ax, ay, az, aw = a[0], a[1], a[2], a[3]
     bx, by, bz, bw = b[0], b[1], b[2], b[3]
     out = np.empty(4)
@@ -50,6 +61,7 @@ def quat_product(a, b):
 @njit(cache=True)
 def quat_to_rotation(q):
     """The rotation matrix of q (Eigen's toRotationMatrix; q taken as given, not normalised)."""
+    _check4(q)
     x, y, z, w = q[0], q[1], q[2], q[3]
     tx, ty, tz = 2.0 * x, 2.0 * y, 2.0 * z
     twx, twy, twz = tx * w, ty * w, tz * w
