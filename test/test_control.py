@@ -75,6 +75,29 @@ def test_thruster_allocation_delivers_the_command(cfg, f):
     np.testing.assert_allclose(delivered, f, atol=0.02 * np.linalg.norm(f))
 
 
+def test_compiled_bvls_equals_scipys_bit_for_bit(cfg):
+    """actuation/bvls_kernel.py against scipy's lsq_linear(method="bvls"), bit for bit:
+    over the allocator's own problem (its weighted thruster matrix, bounds [0, f_max],
+    forces from 0.01 N to beyond the thrusters' capacity) and over random dense
+    problems of other shapes and bounds (both of scipy's loops, a free set emptied)."""
+    from scipy.optimize import lsq_linear
+    from spacebot.actuation.bvls_kernel import bvls
+    alloc = ThrusterAllocator(ThrusterParams.from_config(cfg), AllocationParams.from_config(cfg))
+    Aw, f_max = np.ascontiguousarray(alloc.Aw), alloc.tp.f_max
+    rng = np.random.default_rng(21)
+    for _ in range(1500):
+        b = np.r_[rng.normal(size=3) * 10.0 ** rng.uniform(-2, 1.5), np.zeros(3)] * alloc.weights
+        want = lsq_linear(Aw, b, bounds=(0.0, f_max), method="bvls").x
+        assert np.array_equal(bvls(Aw, b, np.zeros(12), np.full(12, f_max), 1e-10), want), b
+    for _ in range(1500):
+        m, n = rng.integers(2, 9), rng.integers(2, 14)
+        A, b = rng.normal(size=(m, n)), 3.0 * rng.normal(size=m)
+        lo = rng.uniform(-1.0, 0.0, n)
+        hi = lo + rng.uniform(0.1, 2.0, n)
+        want = lsq_linear(A, b, bounds=(lo, hi), method="bvls").x
+        assert np.array_equal(bvls(A, b, lo, hi, 1e-10), want), (m, n)
+
+
 def test_zero_force_allocates_what_bvls_gives(cfg):
     """A zero base force skips the bounded least squares: its answer must be BVLS's own
     (no thrust, scale 1), and it must leave a remainder carried from the periods before

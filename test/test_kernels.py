@@ -16,7 +16,9 @@ import numpy as np
 from pathlib import Path
 from spacebot.config import Config
 from spacebot.model.robot import load_robot
-from spacebot.actuation.allocation import AllocationParams, VscmgSteering
+from spacebot.actuation.allocation import AllocationParams, ThrusterAllocator, VscmgSteering
+from spacebot.actuation import bvls_kernel as bk
+from spacebot.plant.thrusters import ThrusterParams
 from spacebot.estimation.attitude import AttitudeFilter, AttitudeFilterParams
 from spacebot.estimation.velocity import VelocityFilter, VelocityFilterParams
 from spacebot.plant.plant import ActuatorCommand, make_plant
@@ -47,6 +49,7 @@ def ro(a):                      # a decoded message's array: read-only
 cfg = Config(Path(%r))
 robot = load_robot(cfg)
 st = VscmgSteering(VscmgParams.from_config(cfg), AllocationParams.from_config(cfg))
+ta = ThrusterAllocator(ThrusterParams.from_config(cfg), AllocationParams.from_config(cfg))
 sp, tp = SensorParams.from_config(cfg), TimeParams.from_config(cfg)
 vf = VelocityFilter(VelocityFilterParams.from_sensors(sp, tp))
 af = AttitudeFilter(AttitudeFilterParams.from_sensors(sp, tp))
@@ -69,6 +72,7 @@ for k in range(3):
                    ro([0.1] * robot.n_arm), ro([0.0] * robot.n_arm), ro([0.0] * 4), ro([0.0] * 4), ro([500.0] * 4))
     ctl.step(k * 0.005, s, ModeState(HOLD if k == 0 else REACTION, 0.0, "probe", latch))
     st.command(ro([0.1, 0.2, 0.3]), ro([0.01, 0.0, 0.02]), ro([0.1, -0.2, 0.3, 0.0]), ro([500.0] * 4))
+    ta.allocate(ro([1.0 + k, 0.5, -30.0 * k]))          # feasible, then beyond capacity
     t = (k + 1) * 5_000_000
     vf.update(t, ro([1.0, 0.5, 0.2]))
     vf.predict(t + 1, ro([0.01, 0.02, 0.0]), ro([0.0, 0.1, 0.0]))
@@ -88,7 +92,8 @@ kernels = {"steering_command": sk.steering_command, "velocity_predict": fk.veloc
            "actuator_map": lk.actuator_map, "rate_limited": lk.rate_limited,
            "com_velocity": mk.com_velocity, "momentum_terms": mk.momentum_terms,
            "residual_update": mk.residual_update, "quat_normalized": ju.quat_normalized,
-           "quat_product": ju.quat_product, "quat_to_rotation": ju.quat_to_rotation, "quat_error": ju.quat_error}
+           "quat_product": ju.quat_product, "quat_to_rotation": ju.quat_to_rotation, "quat_error": ju.quat_error,
+           "bvls": bk.bvls}
 print(json.dumps({"new": {n: len(f.signatures) for n, f in kernels.items()},
                   "episode_built": built, "episode_fed": {n: len(f.signatures) for n, f in episode.items()}}))
 '''

@@ -1,9 +1,11 @@
 """Thruster and VSCMG allocation (paper sections V.E, VI.A).
 
 Thrusters. The base force f_b (B frame) is distributed over the N thrusters by bounded
-least squares (scipy ``lsq_linear``): minimise ``|A u - [f_b; 0]|`` with
-``0 <= u <= f_max``, where A stacks the unit forces and their moments about B (so the
-allocation asks for no torque about B; the VSCMGs make the torque). If f_b is beyond
+least squares: minimise ``|A u - [f_b; 0]|`` with ``0 <= u <= f_max``, where A stacks
+the unit forces and their moments about B (so the allocation asks for no torque about
+B; the VSCMGs make the torque). The solver is scipy's ``lsq_linear(method="bvls")``
+compiled step for step (bvls_kernel.py, numba: the same answer bit for bit, ~30 us a
+solve against ~200-800 us; session 25). If f_b is beyond
 the thrusters' capacity, a linear program (HiGHS, through its own Python bindings
 ``highspy``) finds the largest ``alpha <= 1`` with ``alpha [f_b; 0]`` feasible: the force
 is clipped along its own direction, never rotated. scipy's ``linprog(method="highs")``
@@ -34,6 +36,7 @@ from ..config import Config
 from ..model.robot import skew
 from ..model.vscmg import VscmgParams
 from ..plant.thrusters import ThrusterParams
+from .bvls_kernel import bvls, warm_up as bvls_warm_up
 from .steering_kernel import steering_command, warm_up as steering_warm_up
 
 
@@ -108,10 +111,9 @@ class ThrusterAllocator:
         self.weights = np.r_[np.ones(3), np.full(3, ap.thruster_torque_weight)]
         self.Aw = A * self.weights[:, None]
         self.carry = np.zeros(tp.count)         # impulse not yet fired [N s]
-        # scipy.optimize takes ~0.5 s to import: here, not at module level, so that the
-        # nodes that only import this module's types start faster
-        from scipy.optimize import lsq_linear
-        self._lsq_linear = lsq_linear
+        self._lb, self._ub = np.zeros(tp.count), np.full(tp.count, float(tp.f_max))
+        self._Aw_c = np.ascontiguousarray(self.Aw, dtype=float)
+        bvls_warm_up()          # compile or load the solver now, not at the first PWM period
         self._lp = _ScaleLp(self.A, tp.f_max)
 
     def _solve(self, f_b: np.ndarray) -> tuple[np.ndarray, float]:
@@ -121,8 +123,8 @@ class ThrusterAllocator:
             # without its ~0.8 ms (half the PWM periods of collision handling)
             return np.zeros(self.tp.count), 1.0
         target = np.r_[f_b, np.zeros(3)]
-        res = self._lsq_linear(self.Aw, target * self.weights, bounds=(0.0, self.tp.f_max), method="bvls")
-        u = res.x
+        # scipy's lsq_linear(Aw, target w, bounds=(0, f_max), method="bvls").x, compiled
+        u = bvls(self._Aw_c, target * self.weights, self._lb, self._ub, 1e-10)
         err = np.linalg.norm(self.A @ u - target)
         if err <= 1e-6 * max(1.0, np.linalg.norm(f_b)):
             return u, 1.0
