@@ -96,6 +96,8 @@ def test_compiled_bvls_equals_scipys_bit_for_bit(cfg):
         hi = lo + rng.uniform(0.1, 2.0, n)
         want = lsq_linear(A, b, bounds=(lo, hi), method="bvls").x
         assert np.array_equal(bvls(A, b, lo, hi, 1e-10), want), (m, n)
+    with pytest.raises(ValueError, match="bvls"):
+        bvls(Aw, np.zeros(5), np.zeros(12), np.full(12, f_max), 1e-10)
 
 
 def test_zero_force_allocates_what_bvls_gives(cfg):

@@ -32,6 +32,9 @@ def bvls(A, b, lb, ub, tol):
     """argmin ||A x - b|| subject to lb <= x <= ub (A dense, m x n, C-contiguous):
     ``lsq_linear(..., method="bvls", tol=tol).x``."""
     m, n = A.shape
+    if b.shape[0] != m or lb.shape[0] != n or ub.shape[0] != n:
+        # (compiled code does not check indices: a short array would be read past its end)
+        raise ValueError("bvls: b must have A's rows, lb and ub its columns")
     x_lsq = np.linalg.lstsq(A, b, rcond=-1.0)[0]
     inside = True
     for i in range(n):
