@@ -28,6 +28,28 @@ def _kkt_optimality(g, on_bound):
 
 
 @njit(cache=True)
+def _cost_gradient(A, b, x):
+    """(0.5 |A x - b|^2, A^T (A x - b))."""
+    r = np.dot(A, x) - b
+    return 0.5 * np.dot(r, r), np.dot(A.T, r)
+
+
+@njit(cache=True)
+def _free_solution(A, b, x, on_bound, free):
+    """The least-squares solution on the variables ``free``, the others held at x:
+    scipy's lstsq(A[:, free], b - A (x * active)) with numpy's rcond=None (eps max(m,
+    k)); empty when none is free (numpy's lstsq returns that, numba's refuses)."""
+    m, k = A.shape[0], free.shape[0]
+    if k == 0:
+        return np.empty(0)
+    b_free = b - np.dot(A, x * (on_bound != 0))
+    A_free = np.empty((m, k))
+    for j in range(k):
+        A_free[:, j] = A[:, free[j]]
+    return np.linalg.lstsq(A_free, b_free, rcond=np.finfo(np.float64).eps * max(m, k))[0]
+
+
+@njit(cache=True)
 def bvls(A, b, lb, ub, tol):
     """argmin ||A x - b|| subject to lb <= x <= ub (A dense, m x n, C-contiguous):
     ``lsq_linear(..., method="bvls", tol=tol).x``."""
@@ -52,44 +74,30 @@ def bvls(A, b, lb, ub, tol):
         if x[i] >= ub[i]:
             x[i] = ub[i]
             on_bound[i] = 1.0
-    r = np.dot(A, x) - b
-    cost = 0.5 * np.dot(r, r)
-    g = np.dot(A.T, r)
+    cost, g = _cost_gradient(A, b, x)
     iteration = 0
     # initialization loop: free variables' least squares until it is feasible
     free = np.nonzero(on_bound == 0)[0]
     while free.shape[0] > 0:
         iteration += 1
-        held = x * (on_bound != 0)
-        b_free = b - np.dot(A, held)
-        A_free = np.empty((m, free.shape[0]))
-        for j in range(free.shape[0]):
-            A_free[:, j] = A[:, free[j]]
-        # (numpy's rcond=None, which scipy's loops use: eps * max(m, k))
-        z = np.linalg.lstsq(A_free, b_free, rcond=np.finfo(np.float64).eps * max(m, free.shape[0]))[0]
-        any_v = False
+        z = _free_solution(A, b, x, on_bound, free)
+        keep = np.empty(free.shape[0], np.bool_)      # the free variables z keeps in bounds
         for j in range(free.shape[0]):
             i = free[j]
+            keep[j] = False
             if z[j] < lb[i]:
                 x[i] = lb[i]
                 on_bound[i] = -1.0
-                any_v = True
             elif z[j] > ub[i]:
                 x[i] = ub[i]
                 on_bound[i] = 1.0
-                any_v = True
             else:
                 x[i] = z[j]
-        r = np.dot(A, x) - b
-        cost = 0.5 * np.dot(r, r)
-        g = np.dot(A.T, r)
-        if any_v:
-            keep = np.empty(free.shape[0], np.bool_)
-            for j in range(free.shape[0]):
-                keep[j] = not (z[j] < lb[free[j]] or z[j] > ub[free[j]])
-            free = free[keep]
-        else:
+                keep[j] = True
+        cost, g = _cost_gradient(A, b, x)
+        if keep.all():
             break
+        free = free[keep]
     max_iter = n + iteration
     optimality = _kkt_optimality(g, on_bound)
     status = -1
@@ -110,13 +118,7 @@ def bvls(A, b, lb, ub, tol):
                 x_free[j] = x[free[j]]
                 lb_free[j] = lb[free[j]]
                 ub_free[j] = ub[free[j]]
-            held = x * (on_bound != 0)
-            b_free = b - np.dot(A, held)
-            A_free = np.empty((m, k))
-            for j in range(k):
-                A_free[:, j] = A[:, free[j]]
-            # (no free variable left: numpy's lstsq returns the empty solution, numba's refuses)
-            z = np.linalg.lstsq(A_free, b_free, rcond=np.finfo(np.float64).eps * max(m, k))[0] if k else np.empty(0)
+            z = _free_solution(A, b, x, on_bound, free)
             lbv = np.nonzero(z < lb_free)[0]
             ubv = np.nonzero(z > ub_free)[0]
             nv = lbv.shape[0] + ubv.shape[0]
@@ -143,13 +145,10 @@ def bvls(A, b, lb, ub, tol):
                 for j in range(k):
                     x[free[j]] = z[j]
                 break
-        r = np.dot(A, x) - b
-        cost_new = 0.5 * np.dot(r, r)
-        cost_change = cost - cost_new
-        if cost_change < tol * cost:
+        cost_new, g = _cost_gradient(A, b, x)
+        if cost - cost_new < tol * cost:
             status = 2
         cost = cost_new
-        g = np.dot(A.T, r)
         optimality = _kkt_optimality(g, on_bound)
     return x
 
