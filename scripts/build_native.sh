@@ -18,7 +18,7 @@ mkdir -p "$out"
 # wheel's own compiled instantiation. -ffp-contract=off: no fused multiply-adds, so
 # the arithmetic rounds as numpy's does (the step is bit-identical to the numpy code).
 # -w: the headers' deprecation warnings.
-g++ -O2 -ffp-contract=off -w -std=c++17 -shared -fPIC \
+g++ -O2 -ffp-contract=off -w -std=c++17 -shared -fPIC -pthread \
   -DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION -DBOOST_MPL_LIMIT_LIST_SIZE=30 \
   -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS \
   -DBOOST_FUSION_INVOKE_MAX_ARITY=12 \

@@ -301,6 +301,74 @@ def test_compiled_step_equals_numpy_reference(cfg, nonideal, lock_vscmg):
     assert plant.work == pytest.approx(ref.work, rel=1e-12, abs=1e-12)   # (a sum in another order)
 
 
+def _random_commands(plant, ticks, seed=3):
+    rng = np.random.default_rng(seed)
+    n_thr = plant.thrusters.p.count
+    for k in range(ticks):
+        cmd = ActuatorCommand.zero(7, plant.k)
+        cmd.joint_torque = rng.normal(0.0, 30.0, 7)
+        cmd.gimbal_rate = rng.normal(0.0, 2.0, plant.k)
+        cmd.wheel_accel = rng.normal(0.0, 50.0, plant.k)
+        cmd.thruster_on_time = rng.uniform(0.0, 0.05, n_thr) * (rng.random(n_thr) < 0.3) if k % 10 == 0 else None
+        yield cmd
+
+
+def test_background_tick_equals_step_tick(cfg):
+    """Plant.begin_tick (the tick's last run of steps on the compiled step's own thread,
+    as `spacebot sim` runs it) gives step_tick's state bit for bit, with contact ticks
+    (single steps before the last) among them; the steps are under way after
+    begin_tick, and reading the state waits for them."""
+    sc = _scenario(initial={"base_angular_velocity": [0.01, -0.02, 0.0]},
+                   contacts=[{"type": "applied_force", "link": "link3", "point": [0.0, 0.02, 0.05],
+                              "force": [3.0, -2.0, 1.0], "frame": "link", "start": 0.1123, "duration": 0.1071}])
+    a, b = make_plant(cfg, sc), make_plant(cfg, sc)
+    for p in (a, b):
+        p.track_work = True
+    under_way = 0
+    for cmd in _random_commands(a, 60):
+        a.step_tick(cmd)
+        b.begin_tick(cmd)
+        under_way += b._native.running
+        tb = b.truth()                    # (waits for the steps)
+        assert not b._native.running
+        ta = a.truth()
+        assert a.t_ns == b.t_ns and np.array_equal(a._x, b._x) and np.array_equal(a.tau, b.tau)
+        assert np.array_equal(ta.a_b, tb.a_b) and np.array_equal(ta.omega_dot_b, tb.omega_dot_b)
+        assert [c.force_world.tolist() for c in ta.contacts] == [c.force_world.tolist() for c in tb.contacts]
+    assert under_way == 60 and a.work == b.work
+
+
+def test_background_tick_after_fork(cfg):
+    """A fork's child (a process pool's worker) steps a plant it inherited in the
+    background as its parent does: it starts its own thread for the compiled steps (the
+    parent's is not in the child), and gets the parent's state bit for bit."""
+    import multiprocessing as mp
+    plant = make_plant(cfg, _scenario(initial={"base_angular_velocity": [0.01, -0.02, 0.015]}))
+    cmds = list(_random_commands(plant, 20, seed=5))
+    plant.begin_tick(cmds[0])
+    plant.end_tick()                      # (the parent's thread exists now)
+    ctx = mp.get_context("fork")
+    out = ctx.Queue()
+
+    def child():
+        for c in cmds[1:]:
+            plant.begin_tick(c)
+        plant.end_tick()
+        out.put(plant._x.copy())
+    proc = ctx.Process(target=child)
+    proc.start()
+    try:
+        x_child = out.get(timeout=30)    # (a child waiting for the parent's thread: queue.Empty)
+        proc.join(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.exitcode == 0
+    for c in cmds[1:]:
+        plant.begin_tick(c)
+    plant.end_tick()
+    assert np.array_equal(plant._x, x_child)
+
+
 def test_compiled_step_copies_and_refuses_bad_arrays(cfg):
     """A copied (pickled, deep-copied) compiled step has its own C++ state and steps as
     the original does; arrays of the wrong size or type are a ValueError, not a read

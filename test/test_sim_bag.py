@@ -281,3 +281,75 @@ def test_sim_metrics_equal_the_metrics_analyze_reads_from_its_bag(tmp_path):
     skip = {"wall_time_s", "real_time_factor"}
     assert m_sim["max_attitude_error_rad"] > 0.0
     assert {k: v for k, v in m_sim.items() if k not in skip} == {k: v for k, v in m_bag.items() if k not in skip}
+
+
+def _same(a, b) -> bool:
+    """a and b equal bit for bit, field by field (dataclasses, arrays, containers)."""
+    import dataclasses
+    if dataclasses.is_dataclass(a):
+        return type(a) is type(b) and all(_same(getattr(a, f.name), getattr(b, f.name))
+                                          for f in dataclasses.fields(a))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return np.array_equal(a, b, equal_nan=a.dtype.kind == "f" and b.dtype.kind == "f")   # (no estimate: NaN)
+    if isinstance(a, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return a == b or (a != a and b != b)          # (NaN == NaN)
+
+
+def test_sim_tick_side_by_side_equals_stages_one_after_the_other():
+    """`spacebot sim`'s tick (Pipeline.begin, then the plant stepping on its own thread
+    while Pipeline.finish runs the detection branch) against the stages called one
+    after the other in the graph's order (observer, isolator, mode switcher, controller,
+    allocator, then the plant): every stage output and the plant's truth bit for bit at
+    every tick of 3.6 s of collision handling, with the contact, the alarm and the
+    switch to the reaction in them."""
+    from spacebot.config import Config
+    from spacebot.runner.pipeline import TickOutputs
+    from spacebot.runner.sim import Simulation
+    from spacebot.scenario import load_scenario
+    cfg = Config(REPO / "config")
+    sc = load_scenario(REPO / "config/scenarios/collision_handling.yaml")
+    serial, side_by_side = Simulation(cfg, sc, duration=3.6), Simulation(cfg, sc, duration=3.6)
+    serial.plant_in_background = False
+    pipe = serial.pipeline
+
+    def one_after_the_other(k, tr):      # (Pipeline.finish then adds the observer's view of the command)
+        t_ns = pipe.time.tick_time_ns(k)
+        imu, js, vs, slow, ae, ve, omega = pipe.estimate(k, tr)
+        wrist = pipe.sensors.wrist(tr)
+        res = pipe.observer.step(t_ns, omega, ae.quat_tb, ve.v_b, js, vs, wrist)
+        est = pipe.isolator.step(res, ae.quat_tb, ve.p_bt, js.q, vs.gamma)
+        mode = pipe.modes.step(t_ns, res.alarm_active, res.detection_time_ns, est, res.tau_ext_star,
+                               ae.quat_tb, ve.p_bt, js.q, vs.gamma).snapshot()
+        pipe._escapes.append(mode)
+        ctl = pipe.controller.step(t_ns, ae.quat_tb, omega, ve.v_b, ve.p_bt, js, vs, pipe._escapes.popleft())
+        cmd = pipe.allocator.step(k, ctl, omega, vs)
+        return TickOutputs(t_ns, imu, js, vs, slow, ae, ve, omega, wrist, res, est, mode, ctl, cmd)
+    pipe.begin = one_after_the_other
+    ticks = ([], [])
+    for sim, rows in zip((serial, side_by_side), ticks):
+        sim.on_tick = lambda tr, out, rows=rows: rows.append((tr, out))
+    m0 = serial.run().metrics
+    result = side_by_side.run()
+    m1 = result.metrics
+    assert m1["detected"] and m1["mode_switch_time_s"] is not None     # (the contact and the reaction)
+    assert len(ticks[0]) == len(ticks[1]) == 721
+    r = side_by_side.robot
+    estimates = 0
+    for k, (a, b) in enumerate(zip(*ticks)):
+        assert _same(a[0], b[0]), f"tick {k}: the plant's truth differs"
+        assert _same(a[1], b[1]), f"tick {k}: a stage's output differs"
+        tr, est = b
+        if est.contact.valid:    # the estimate placed with the true kinematics of t_k, not the plant's next
+            q = r.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma)
+            p = r.link_placements(q)[est.contact.link].act(est.contact.point_link)
+            # (q rebuilt from the truth's parts: equal to the plant's to rounding; a tick
+            # later the point is ~1e-5-1e-4 m away)
+            assert np.allclose(result.trace.est_point_true_kin[k], p, rtol=0.0, atol=1e-12)
+            estimates += 1
+    assert estimates > 50
+    wall = ("wall_time_s", "real_time_factor")
+    assert {k: v for k, v in m0.items() if k not in wall} == {k: v for k, v in m1.items() if k not in wall}

@@ -97,6 +97,7 @@ def bench_components(cfg: Config, seconds: float = 4.0) -> dict:
     from .scenario import load_scenario
     sc = load_scenario(Path(cfg.dir) / "scenarios" / "observer_validation.yaml")
     sim = Simulation(cfg, sc, duration=seconds)
+    sim.plant_in_background = False      # (the plant's tick timed alone, after the stages)
     pipe = sim.pipeline
     timings: dict[str, list] = {}
 

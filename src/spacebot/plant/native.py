@@ -7,7 +7,9 @@ step the VSCMG gimbal-rate servo, one RK4 step with ABA, and the tick's delta-ve
 sums (plant.py's module docstring gives the equations), a tick's steps in one call when
 no contact can act. Bit-identical to the numpy code it replaced (test/plant_reference.py,
 checked in test/test_plant_physics.py); with it `bench plant` runs 22.6x real time with
-idle thrusters against 13.6x (session 23: README, Benchmarks).
+idle thrusters against 13.6x (session 23: README, Benchmarks). ``start``/``wait`` run
+the steps on a thread of the library's own, outside the GIL, while the caller goes on
+(``Plant.begin_tick``; `spacebot sim` steps the plant so while the detection branch runs).
 """
 from __future__ import annotations
 
@@ -36,6 +38,10 @@ def _lib():
             raise RuntimeError(f"the plant's compiled step is not built ({path} missing): run `make setup` "
                                "(scripts/build_native.sh)")
         lib = ctypes.CDLL(str(path))
+        missing = [f for f in ("sb_advance", "sb_advance_start", "sb_advance_wait") if not hasattr(lib, f)]
+        if missing:
+            raise RuntimeError(f"the plant's compiled step ({path}) is older than its source (no "
+                               f"{', '.join(missing)}): run `make setup` (scripts/build_native.sh)")
         vp, ip, d = ctypes.c_void_p, ctypes.POINTER(ctypes.c_int), ctypes.c_double
         lib.sb_create.restype = vp
         lib.sb_create.argtypes = [ctypes.c_char_p, ctypes.c_long, ctypes.c_int, ip, ip]
@@ -43,8 +49,10 @@ def _lib():
         lib.sb_destroy.argtypes = [vp]
         for f in (lib.sb_nq, lib.sb_nv, lib.sb_njoints):
             f.argtypes, f.restype = [vp], ctypes.c_int
-        lib.sb_advance.argtypes = [vp, vp, vp, vp, vp, d, vp, ctypes.c_int, d, vp, vp, vp]
-        lib.sb_advance.restype = ctypes.c_int
+        for f in (lib.sb_advance, lib.sb_advance_start):
+            f.argtypes = [vp, vp, vp, vp, vp, d, vp, ctypes.c_int, d, vp, vp, vp]
+            f.restype = ctypes.c_int
+        lib.sb_advance_wait.argtypes, lib.sb_advance_wait.restype = [vp], ctypes.c_int
         _LIB = lib
     return _LIB
 
@@ -90,6 +98,7 @@ class NativeStep:
         self.njoints = njoints
         self.nv = nv
         self.nx = nq + nv
+        self._running = None      # the arrays of the steps start() began, until wait()
 
     def advance(self, x: np.ndarray, tau: np.ndarray, gimbal_rate_cmd, wheel_torque, gain: float,
                 torque_limit, n: int, h: float, fext: np.ndarray | None, acc: np.ndarray,
@@ -103,6 +112,42 @@ class NativeStep:
         step's delta-velocity terms. work: None, or a (1,) float64 array += the internal
         torques' work.
         """
+        self.wait()
+        args, _ = self._arguments(x, tau, gimbal_rate_cmd, wheel_torque, gain, torque_limit, n, h, fext, acc, work)
+        if self._lib.sb_advance(self._handle, *args):
+            raise RuntimeError(f"compiled plant step: {self._lib.sb_last_error().decode()}")
+
+    def start(self, x: np.ndarray, tau: np.ndarray, gimbal_rate_cmd, wheel_torque, gain: float,
+              torque_limit, n: int, h: float, fext: np.ndarray | None, acc: np.ndarray,
+              work: np.ndarray | None = None) -> None:
+        """:meth:`advance` on the compiled step's own thread: returns at once, the steps
+        running while the caller goes on (outside the GIL); :meth:`wait` ends them. Until
+        then ``x``, ``tau``, ``acc`` and ``work`` are the thread's: not to be read or
+        written (``running`` says whether steps are under way)."""
+        self.wait()
+        args, keep = self._arguments(x, tau, gimbal_rate_cmd, wheel_torque, gain, torque_limit, n, h, fext,
+                                     acc, work)
+        rc = self._lib.sb_advance_start(self._handle, *args)
+        if rc:
+            raise RuntimeError("compiled plant step: " + ("a run already under way" if rc == 2 else
+                                                           self._lib.sb_last_error().decode()))
+        self._running = keep      # (the arrays the thread uses: alive until wait)
+
+    @property
+    def running(self) -> bool:
+        return self._running is not None
+
+    def wait(self) -> None:
+        """Ends the steps :meth:`start` began (at once if none)."""
+        if self._running is None:
+            return
+        rc = self._lib.sb_advance_wait(self._handle)
+        self._running = None
+        if rc:
+            raise RuntimeError(f"compiled plant step: {self._lib.sb_last_error().decode()}")
+
+    def _arguments(self, x, tau, gimbal_rate_cmd, wheel_torque, gain, torque_limit, n, h, fext, acc, work):
+        """sb_advance's arguments after the handle, and the arrays they point into."""
         # (what the C++ side reads and writes must be there: a wrong array is an error, not
         # memory past its end)
         for a, size in ((x, self.nx), (tau, self.nv), (acc, 6)):
@@ -122,18 +167,17 @@ class NativeStep:
                     raise ValueError(f"NativeStep.advance: {name} has shape {None if a is None else a.shape}, "
                                      f"expected ({self.k},)")
         fx = None if fext is None else np.ascontiguousarray(fext, float)
-        if self._lib.sb_advance(self._handle, x.ctypes.data, tau.ctypes.data,
-                                None if rate is None else rate.ctypes.data,
-                                None if tw is None else tw.ctypes.data, float(gain),
-                                None if lim is None else lim.ctypes.data, int(n), float(h),
-                                None if fx is None else fx.ctypes.data, acc.ctypes.data,
-                                None if work is None else work.ctypes.data):
-            raise RuntimeError(f"compiled plant step: {self._lib.sb_last_error().decode()}")
+        keep = (x, tau, rate, tw, lim, fx, acc, work)
+        args = (x.ctypes.data, tau.ctypes.data, None if rate is None else rate.ctypes.data,
+                None if tw is None else tw.ctypes.data, float(gain), None if lim is None else lim.ctypes.data,
+                int(n), float(h), None if fx is None else fx.ctypes.data, acc.ctypes.data,
+                None if work is None else work.ctypes.data)
+        return args, keep
 
     def __del__(self):
         handle = getattr(self, "_handle", None)
         if handle is not None and handle.value:
-            self._lib.sb_destroy(handle)
+            self._lib.sb_destroy(handle)      # (after the steps under way, if any)
             self._handle = None
 
 

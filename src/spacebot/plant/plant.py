@@ -153,24 +153,29 @@ class Plant:
             self._i_ws = vs.wheel_inertia_stg[0]
             self._gimbal_torque_limit = np.full(self.k, float(vs.gimbal_torque_limit))   # [N m]
         self._native = NativeStep(self.model, robot.idx_v_gimbal[: self.k], robot.idx_v_wheel[: self.k])
+        self._running = None      # (time [ns], acc, work) of the last run begin_tick left under way
 
     # -- time ---------------------------------------------------------------------
     @property
     def t(self) -> float:
+        self.end_tick()
         return self.t_ns * 1e-9
 
-    # state views
+    # state views (after the tick under way, if any: begin_tick)
     @property
     def q(self) -> np.ndarray:
+        self.end_tick()
         return self._x[:self._nq]
 
     @property
     def v(self) -> np.ndarray:
+        self.end_tick()
         return self._x[self._nq:]
 
     @property
     def work(self) -> float:
         """Work done by joint, gimbal and wheel torques since the start [J]."""
+        self.end_tick()
         return self._work
 
     def step_tick(self, cmd: ActuatorCommand) -> None:
@@ -179,6 +184,26 @@ class Plant:
         The steps run in the compiled step (native.py) a run of them at a time: the
         whole tick in one call unless a contact can act, then one step per call, the
         contact forces evaluated at each step's start."""
+        self._tick(cmd, background=False)
+
+    def begin_tick(self, cmd: ActuatorCommand) -> None:
+        """:meth:`step_tick`, its last run of steps left running on the compiled step's
+        own thread (outside the GIL) while the caller goes on; :meth:`end_tick` ends the
+        tick. Reading the state (``q``, ``v``, ``t``, :meth:`truth`, ...) ends it too,
+        so the two calls give the state :meth:`step_tick` does, bit for bit. (A run of
+        steps costs ~0.2 ms, and handing it over ~10 us: worth it when the caller has
+        other work meanwhile, as `spacebot sim` has.)"""
+        self._tick(cmd, background=True)
+
+    def end_tick(self) -> None:
+        """Ends the tick :meth:`begin_tick` began (at once if none is under way)."""
+        if self._running is not None:
+            self._native.wait()
+            running, self._running = self._running, None
+            self._finish_tick(*running)
+
+    def _tick(self, cmd: ActuatorCommand, background: bool) -> None:
+        self.end_tick()
         r = self.robot
         if cmd.thruster_on_time is not None:
             self.thrusters.command(self.t, cmd.thruster_on_time)
@@ -244,9 +269,18 @@ class Plant:
                 if self.thrusters.active:
                     fext = np.zeros((n, self.model.njoints, 6))
                     self._thruster_wrenches(fext)
+            if background and i_sub + n == self.substeps:     # the tick's last run: end_tick ends it
+                self._native.start(self._x, tau, rate_cmd, tw, self._gimbal_gain, lim, n, self.h, fext, acc, work)
+                self._running = (n * step_ns, acc, work)
+                return
             self._native.advance(self._x, tau, rate_cmd, tw, self._gimbal_gain, lim, n, self.h, fext, acc, work)
             self.t_ns += n * step_ns
             i_sub += n
+        self._finish_tick(0, acc, work)
+
+    def _finish_tick(self, dt_ns: int, acc: np.ndarray, work: np.ndarray | None) -> None:
+        """The tick's bookkeeping after its steps (dt_ns: the time of a run still to add)."""
+        self.t_ns += dt_ns
         if work is not None:
             self._work += float(work[0])
         self._tick_accel = acc / (self.substeps * self.h)

@@ -31,6 +31,10 @@ from ..timing import TimeParams
 
 @dataclass
 class TickOutputs:
+    """A tick's samples, estimates and stage outputs. :meth:`Pipeline.begin` returns it
+    with the detection branch's (``residual``, ``contact``, ``mode``) still None when
+    E > 0; :meth:`Pipeline.finish` fills them in."""
+    t_ns: int
     imu: ImuSample
     joints: JointSample
     vscmg: VscmgSample
@@ -38,12 +42,12 @@ class TickOutputs:
     attitude: AttitudeEstimate
     velocity: VelocityEstimate
     omega_b: np.ndarray
-    residual: ResidualSample
-    contact: ContactEstimate
-    mode: ModeState
-    control: ControlOutput | None
-    command: ActuatorCommand
     wrist: np.ndarray | None = None      # wrist F/T sample (sensors.wrist_ft.enabled)
+    residual: ResidualSample | None = None
+    contact: ContactEstimate | None = None
+    mode: ModeState | None = None
+    control: ControlOutput | None = None
+    command: ActuatorCommand | None = None
 
 
 class Pipeline:
@@ -84,17 +88,44 @@ class Pipeline:
         return imu, js, vs, slow, ae, ve, omega
 
     def tick(self, k: int, tr: PlantTruth) -> TickOutputs:
+        """Every stage at tick k, on the plant's truth at t_k."""
+        return self.finish(self.begin(k, tr))
+
+    def begin(self, k: int, tr: PlantTruth) -> TickOutputs:
+        """The stages the tick's actuator command needs (``.command``): the sensors, the
+        filters, the controller and the allocator, and with ``escape_delay_ticks`` = 0
+        the detection branch before them (the controller then takes its mode of this
+        tick). :meth:`finish` runs the rest: the same stages in the same order as far as
+        each stage's inputs go, so begin + finish = :meth:`tick` bit for bit, and the
+        plant can step on the command meanwhile (`spacebot sim`)."""
         t_ns = self.time.tick_time_ns(k)
         imu, js, vs, slow, ae, ve, omega = self.estimate(k, tr)
         wrist = self.sensors.wrist(tr)
-        res = self.observer.step(t_ns, omega, ae.quat_tb, ve.v_b, js, vs, wrist)
+        tick = TickOutputs(t_ns, imu, js, vs, slow, ae, ve, omega, wrist)
+        if self.time.escape_delay_ticks == 0:     # the controller needs this tick's mode
+            self._detect(tick)
+            mode_ctl = tick.mode
+        else:                                     # the mode switcher's of t_{k-E}
+            mode_ctl = self._escapes.popleft()
+        tick.control = self.controller.step(t_ns, ae.quat_tb, omega, ve.v_b, ve.p_bt, js, vs, mode_ctl)
+        tick.command = self.allocator.step(k, tick.control, omega, vs)
+        return tick
+
+    def finish(self, tick: TickOutputs) -> TickOutputs:
+        """The rest of the tick :meth:`begin` began: the detection branch (observer,
+        isolator, mode switcher; E > 0) and the observer's view of the command."""
+        if tick.mode is None:
+            self._detect(tick)
+            self._escapes.append(tick.mode)
+        self.observer.on_command(tick.t_ns, tick.command)
+        return tick
+
+    def _detect(self, tick: TickOutputs) -> None:
+        """The detection branch: residuals, isolation, mode."""
+        js, vs, ae, ve = tick.joints, tick.vscmg, tick.attitude, tick.velocity
+        res = self.observer.step(tick.t_ns, tick.omega_b, ae.quat_tb, ve.v_b, js, vs, tick.wrist)
         est = self.isolator.step(res, ae.quat_tb, ve.p_bt, js.q, vs.gamma)
         # (a snapshot: the switcher changes its state in place at later ticks)
-        mode = self.modes.step(t_ns, res.alarm_active, res.detection_time_ns, est, res.tau_ext_star,
-                               ae.quat_tb, ve.p_bt, js.q, vs.gamma).snapshot()
-        self._escapes.append(mode)
-        mode_ctl = self._escapes.popleft()
-        out = self.controller.step(t_ns, ae.quat_tb, omega, ve.v_b, ve.p_bt, js, vs, mode_ctl)
-        cmd = self.allocator.step(k, out, omega, vs)
-        self.observer.on_command(t_ns, cmd)
-        return TickOutputs(imu, js, vs, slow, ae, ve, omega, res, est, mode, out, cmd, wrist)
+        tick.mode = self.modes.step(tick.t_ns, res.alarm_active, res.detection_time_ns, est, res.tau_ext_star,
+                                    ae.quat_tb, ve.p_bt, js.q, vs.gamma).snapshot()
+        tick.residual, tick.contact = res, est

@@ -14,7 +14,8 @@ def run_parallel(fn, work: list, jobs: int | None = None, progress: bool = False
         from tqdm import tqdm
         bar = tqdm(total=len(work), unit=unit, desc=desc, leave=False)
     out = []
-    with ProcessPoolExecutor(jobs) as ex:
+    # (runs side by side keep every core busy already: each steps its plant in its main thread)
+    with ProcessPoolExecutor(jobs, initializer=_plant_in_foreground if jobs > 1 else None) as ex:
         for r in ex.map(fn, work):
             out.append(r)
             if bar is not None:
@@ -22,3 +23,8 @@ def run_parallel(fn, work: list, jobs: int | None = None, progress: bool = False
     if bar is not None:
         bar.close()
     return out
+
+
+def _plant_in_foreground() -> None:
+    from .sim import Simulation
+    Simulation.plant_in_background = False

@@ -16,16 +16,52 @@
 #include <pinocchio/serialization.hpp>
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <exception>
+#include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
+
+#include <unistd.h>
 
 namespace {
 using pinocchio::Data;
 using pinocchio::Model;
 typedef std::vector<pinocchio::Force, Eigen::aligned_allocator<pinocchio::Force>> ForceVec;
 
+// sb_advance's arguments, for a run on the worker thread (sb_advance_start)
+struct Job {
+  double* x;
+  double* tau;
+  const double *gimbal_rate_cmd, *wheel_torque;
+  double gain;
+  const double* torque_limit;
+  int n;
+  double h;
+  const double* fext;
+  double *acc, *work;
+};
+
+// The thread that runs sb_advance_start's jobs, one at a time (created at the first).
+// A fork's child has none of its parent's threads: there `owner` is not the process, and
+// the Worker is dropped (left allocated: its mutex may have been held at the fork).
+struct Worker {
+  pid_t owner = getpid();
+  std::thread thread;
+  std::mutex m;
+  std::condition_variable cv;
+  bool queued = false, quit = false;
+  std::atomic<bool> busy{false};   // a job queued or running (sb_advance_wait polls it first)
+  Job job;
+  int rc = 0;
+};
+
 struct Plant {
+  std::unique_ptr<Worker> worker;
   Model model;
   Data data;
   ForceVec fext;
@@ -103,7 +139,29 @@ void* sb_create(const char* text, long len, int k, const int* idx_v_gimbal, cons
   }
 }
 
-void sb_destroy(void* handle) { delete static_cast<Plant*>(handle); }
+int sb_advance(void* handle, double* x, double* tau, const double* gimbal_rate_cmd,
+               const double* wheel_torque, double gain, const double* torque_limit,
+               int n, double h, const double* fext, double* acc, double* work);
+
+// a fork's child drops the parent's Worker (see Worker)
+void drop_inherited_worker(Plant* p) {
+  if (p->worker && p->worker->owner != getpid()) p->worker.release();
+}
+
+void sb_destroy(void* handle) {
+  Plant* p = static_cast<Plant*>(handle);
+  drop_inherited_worker(p);
+  if (p->worker) {   // (after its job, if one runs)
+    {
+      std::unique_lock<std::mutex> lk(p->worker->m);
+      p->worker->cv.wait(lk, [p] { return !p->worker->busy; });
+      p->worker->quit = true;
+    }
+    p->worker->cv.notify_all();
+    p->worker->thread.join();
+  }
+  delete p;
+}
 
 int sb_nq(void* handle) { return static_cast<Plant*>(handle)->model.nq; }
 int sb_nv(void* handle) { return static_cast<Plant*>(handle)->model.nv; }
@@ -160,5 +218,70 @@ int sb_advance(void* handle, double* x, double* tau, const double* gimbal_rate_c
     g_error = e.what();
     return 1;
   }
+}
+
+// sb_advance on the Plant's worker thread: returns at once (0), or 2 when a job is
+// still running (sb_advance_wait first). Every array must stay valid, and x, tau, acc
+// and work untouched by the caller, until sb_advance_wait returns.
+int sb_advance_start(void* handle, double* x, double* tau, const double* gimbal_rate_cmd,
+                     const double* wheel_torque, double gain, const double* torque_limit,
+                     int n, double h, const double* fext, double* acc, double* work) {
+  Plant* p = static_cast<Plant*>(handle);
+  drop_inherited_worker(p);
+  try {
+    if (!p->worker) {
+      p->worker.reset(new Worker());
+      Worker* w = p->worker.get();
+      w->thread = std::thread([p, w] {
+        std::unique_lock<std::mutex> lk(w->m);
+        for (;;) {
+          w->cv.wait(lk, [w] { return w->queued || w->quit; });
+          if (w->quit) return;
+          w->queued = false;
+          const Job j = w->job;
+          lk.unlock();
+          const int rc = sb_advance(p, j.x, j.tau, j.gimbal_rate_cmd, j.wheel_torque, j.gain,
+                                    j.torque_limit, j.n, j.h, j.fext, j.acc, j.work);
+          lk.lock();
+          w->rc = rc;
+          w->busy = false;
+          w->cv.notify_all();
+        }
+      });
+    }
+  } catch (const std::exception& e) {
+    p->worker.reset();
+    g_error = e.what();
+    return 1;
+  }
+  Worker* w = p->worker.get();
+  {
+    std::lock_guard<std::mutex> lk(w->m);
+    if (w->busy) return 2;
+    w->job = Job{x, tau, gimbal_rate_cmd, wheel_torque, gain, torque_limit, n, h, fext, acc, work};
+    w->queued = w->busy = true;
+  }
+  w->cv.notify_all();
+  return 0;
+}
+
+// Waits for sb_advance_start's job (at once if none): its sb_advance's return value.
+// It polls for up to 1 ms first (a job's rest is ~0.1-0.3 ms; waking from a sleep costs
+// ~50 us on a virtual CPU), then sleeps.
+int sb_advance_wait(void* handle) {
+  Plant* p = static_cast<Plant*>(handle);
+  drop_inherited_worker(p);
+  if (!p->worker) return 0;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1);
+  while (p->worker->busy.load(std::memory_order_acquire) && std::chrono::steady_clock::now() < until) {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+  }
+  std::unique_lock<std::mutex> lk(p->worker->m);
+  p->worker->cv.wait(lk, [p] { return !p->worker->busy; });
+  const int rc = p->worker->rc;
+  p->worker->rc = 0;
+  return rc;
 }
 }
