@@ -154,7 +154,9 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     ``repeat`` runs, and every run's factor. Building the simulation is timed apart
     (``startup_s``, each run's): the process's first build loads the cores' compiled
     kernels and models (~1.5 s), a fixed cost that a longer run does not repeat, and
-    which ``bench all`` pays in its earlier benches."""
+    which ``bench all`` pays in its earlier benches. ``cpu_s``: the process's CPU over
+    each run, all threads (the plant's compiled steps run on a thread of their own beside
+    the detection branch: ``Simulation``), so ``cpu_s / wall_s`` is the cores it kept busy."""
     from pathlib import Path
 
     from .runner.sim import Simulation
@@ -165,10 +167,10 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     for _ in range(repeat):
         t0 = time.perf_counter()
         sim = Simulation(cfg, sc)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         m = sim.run().metrics
-        wall = time.perf_counter() - t1
-        runs.append({"wall_s": wall, "startup_s": t1 - t0, "real_time_factor": sc.duration / wall,
+        wall, cpu = time.perf_counter() - t1, time.process_time() - c1
+        runs.append({"wall_s": wall, "cpu_s": cpu, "startup_s": t1 - t0, "real_time_factor": sc.duration / wall,
                      "detected": m["detected"]})
     med = _median_run(runs, "real_time_factor")
     return {"simulated_s": sc.duration, **med, "runs": [r["real_time_factor"] for r in runs],
