@@ -190,16 +190,19 @@ class Plant:
         """:meth:`step_tick`, its last run of steps left running on the compiled step's
         own thread (outside the GIL) while the caller goes on; :meth:`end_tick` ends the
         tick. Reading the state (``q``, ``v``, ``t``, :meth:`truth`, ...) ends it too,
-        so the two calls give the state :meth:`step_tick` does, bit for bit. (A run of
-        steps costs ~0.2 ms, and handing it over ~10 us: worth it when the caller has
-        other work meanwhile, as `spacebot sim` has.)"""
+        so the two calls give the state :meth:`step_tick` does, bit for bit (``t_ns``,
+        an attribute, holds the time before the last run until then). A run of steps
+        costs ~0.2 ms; handing it over ~20 us, and the other core's waking ~30 us more
+        before it starts: worth it when the caller has other work meanwhile, as `spacebot
+        sim` has (README, How time works)."""
         self._tick(cmd, background=True)
 
     def end_tick(self) -> None:
-        """Ends the tick :meth:`begin_tick` began (at once if none is under way)."""
+        """Ends the tick :meth:`begin_tick` began (at once if none is under way). If the
+        compiled step failed, its RuntimeError is raised here, once."""
         if self._running is not None:
-            self._native.wait()
             running, self._running = self._running, None
+            self._native.wait()
             self._finish_tick(*running)
 
     def _tick(self, cmd: ActuatorCommand, background: bool) -> None:
