@@ -353,3 +353,24 @@ def test_sim_tick_side_by_side_equals_stages_one_after_the_other():
     assert estimates > 50
     wall = ("wall_time_s", "real_time_factor")
     assert {k: v for k, v in m0.items() if k not in wall} == {k: v for k, v in m1.items() if k not in wall}
+
+
+def test_sim_stopped_by_an_error_leaves_no_steps_running():
+    """A run stopped by an error while the plant steps on its own thread (here the
+    on_tick callback's, at tick 10) ends that tick first: no steps left running, the
+    plant at t_11, its tick's bookkeeping done, and the error raised as it was."""
+    from spacebot.config import Config
+    from spacebot.runner.sim import Simulation
+    from spacebot.scenario import load_scenario
+    sim = Simulation(Config(REPO / "config"), load_scenario(REPO / "config/scenarios/free_floating.yaml"),
+                     duration=0.5)
+
+    def stop(tr, out):
+        if tr.t_ns == 10 * sim.time.tick_ns:
+            assert sim.plant._native.running          # (the step to t_11 is under way)
+            raise KeyboardInterrupt
+    sim.on_tick = stop
+    with pytest.raises(KeyboardInterrupt):
+        sim.run()
+    assert not sim.plant._native.running and sim.plant._running is None
+    assert sim.plant.t_ns == 11 * sim.time.tick_ns

@@ -171,6 +171,9 @@ class Simulation:
                 bar.close()
             if writer is not None:
                 writer.close()
+            # (a run stopped early, by an error or Ctrl-C, leaves no steps running on the
+            # plant's thread: the plant's state is the tick's end, as with step_tick)
+            self.plant.end_tick()
         wall = time.perf_counter() - wall0
         metrics = compute_metrics(trace, self.scenario.name, self.seed, self.duration, wall)
         return SimResult(metrics, trace, self.plant)
