@@ -253,6 +253,20 @@ def test_compiled_thruster_lag_equals_python_loop(cfg):
     assert merged and rests and not bank.active      # windows merged; the bank came to rest
 
 
+def _random_commands(plant, ticks, seed=3):
+    """A command per tick: arm, gimbal and wheel commands past their limits, thruster
+    pulses at every PWM period start (every 10 ticks)."""
+    rng = np.random.default_rng(seed)
+    n_thr = plant.thrusters.p.count
+    for k in range(ticks):
+        cmd = ActuatorCommand.zero(7, plant.k)
+        cmd.joint_torque = rng.normal(0.0, 30.0, 7)
+        cmd.gimbal_rate = rng.normal(0.0, 2.0, plant.k)
+        cmd.wheel_accel = rng.normal(0.0, 50.0, plant.k)
+        cmd.thruster_on_time = rng.uniform(0.0, 0.05, n_thr) * (rng.random(n_thr) < 0.3) if k % 10 == 0 else None
+        yield cmd
+
+
 @pytest.mark.parametrize("nonideal, lock_vscmg", [(True, False), (False, False), (True, True)])
 def test_compiled_step_equals_numpy_reference(cfg, nonideal, lock_vscmg):
     """The compiled plant step (plant/native/plant_step.cpp) against the numpy code it
@@ -278,15 +292,8 @@ def test_compiled_step_equals_numpy_reference(cfg, nonideal, lock_vscmg):
     ref = ReferencePlant(PlantParams.from_config(cfg), plant.robot, sc)
     for p in (plant, ref):
         p.track_work = True
-    rng = np.random.default_rng(3)
-    cmd = ActuatorCommand.zero(7, plant.k)
-    n_thr = plant.thrusters.p.count
     contact_ticks = 0
-    for k in range(160):
-        cmd.joint_torque = rng.normal(0.0, 30.0, 7)
-        cmd.gimbal_rate = rng.normal(0.0, 2.0, plant.k)
-        cmd.wheel_accel = rng.normal(0.0, 50.0, plant.k)
-        cmd.thruster_on_time = rng.uniform(0.0, 0.05, n_thr) * (rng.random(n_thr) < 0.3) if k % 10 == 0 else None
+    for k, cmd in enumerate(_random_commands(plant, 160)):
         plant.step_tick(cmd)
         ref.step_tick(cmd)
         a, b = plant.truth(), ref.truth()
@@ -299,18 +306,6 @@ def test_compiled_step_equals_numpy_reference(cfg, nonideal, lock_vscmg):
         contact_ticks += bool(a.contacts)
     assert 20 < contact_ticks < 140                      # the contacts happened, and ended
     assert plant.work == pytest.approx(ref.work, rel=1e-12, abs=1e-12)   # (a sum in another order)
-
-
-def _random_commands(plant, ticks, seed=3):
-    rng = np.random.default_rng(seed)
-    n_thr = plant.thrusters.p.count
-    for k in range(ticks):
-        cmd = ActuatorCommand.zero(7, plant.k)
-        cmd.joint_torque = rng.normal(0.0, 30.0, 7)
-        cmd.gimbal_rate = rng.normal(0.0, 2.0, plant.k)
-        cmd.wheel_accel = rng.normal(0.0, 50.0, plant.k)
-        cmd.thruster_on_time = rng.uniform(0.0, 0.05, n_thr) * (rng.random(n_thr) < 0.3) if k % 10 == 0 else None
-        yield cmd
 
 
 def test_background_tick_equals_step_tick(cfg):
