@@ -36,6 +36,15 @@ def test_delay_queue_returns_zero_then_the_command_d_ticks_back():
     assert [o.joint_torque[0] for o in out[2:]] == [0.0, 1.0, 2.0]
     c = cmds[0]
     assert ActuationDelay(0, 7, 4).push(c) is c
+    # due() before the tick's command, put() after it (`spacebot sim` with D >= 1): push's order
+    q = ActuationDelay(2, n_arm=7, k_vscmg=4)
+    out = []
+    for c in cmds:
+        out.append(q.due())
+        q.put(c)
+    assert [o.joint_torque[0] for o in out] == [0.0, 0.0, 0.0, 1.0, 2.0]
+    with pytest.raises(RuntimeError, match="with D = 0"):
+        ActuationDelay(0, 7, 4).due()
 
 
 def test_plant_applies_the_command_of_t_k_from_t_k_plus_d(tmp_path):

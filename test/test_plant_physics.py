@@ -387,3 +387,47 @@ def test_compiled_step_copies_and_refuses_bad_arrays(cfg):
         a = dict(x=x, tau=tau, rate=rate, acc=acc, fext=None) | b
         with pytest.raises(ValueError, match="NativeStep.advance"):
             step.advance(a["x"], a["tau"], a["rate"], tw, plant._gimbal_gain, lim, 5, plant.h, a["fext"], a["acc"])
+
+
+def test_copied_plant_steps_its_own_buffers(cfg):
+    """The compiled step writes into buffers bound once (NativeStep.bind): a plant copied
+    mid-run (deepcopy, pickle) binds its copy to its own, so it steps as the original
+    does, bit for bit, without writing into the original's state or torques."""
+    import copy
+    import pickle
+    sc = _scenario(initial={"base_angular_velocity": [0.01, -0.02, 0.015]})
+    plant = make_plant(cfg, sc)
+    cmds = list(_random_commands(plant, 30, seed=7))
+    for c in cmds[:10]:
+        plant.begin_tick(c)
+    plant.end_tick()
+    copies = [copy.deepcopy(plant), pickle.loads(pickle.dumps(plant))]
+    x10, tau10 = plant._x.copy(), plant.tau.copy()
+    for c in cmds[10:]:
+        for p in copies:
+            p.begin_tick(c)
+        for p in copies:
+            p.end_tick()
+    assert np.array_equal(plant._x, x10) and np.array_equal(plant.tau, tau10)    # (untouched)
+    for c in cmds[10:]:
+        plant.begin_tick(c)
+    plant.end_tick()
+    for p in copies:
+        assert p.t_ns == plant.t_ns and np.array_equal(p._x, plant._x) and np.array_equal(p.tau, plant.tau)
+
+
+def test_command_of_the_wrong_length_is_refused(cfg):
+    """A command with the wrong number of joints or VSCMG units is a ValueError naming
+    the field, before anything moves, not broadcast (a 1-element array would fill all)."""
+    from spacebot.plant.plant import ActuatorCommand
+    plant = make_plant(cfg, _scenario())
+    x0 = plant._x.copy()
+    n, k = plant.robot.n_arm, plant.k
+    on = np.full(plant.thrusters.p.count, 0.01)
+    for bad in (ActuatorCommand(np.array([1.0]), np.zeros(k), np.zeros(k), on),
+                ActuatorCommand(np.zeros(n), np.array([0.1]), np.zeros(k), on),
+                ActuatorCommand(np.zeros(n), np.zeros(k), np.zeros(k + 1), on)):
+        with pytest.raises(ValueError, match=r"ActuatorCommand\.(joint_torque|gimbal_rate|wheel_accel) has shape"):
+            plant.step_tick(bad)
+    assert plant.thrusters.windows == [[] for _ in on]          # (no pulse commanded either)
+    assert np.array_equal(plant._x, x0) and plant.t_ns == 0

@@ -135,3 +135,31 @@ def test_slow_rate_counts(cfg):
     ticks = [k for k in range(4000) if tp.is_slow_sample(k)]
     assert len(ticks) == 60
     assert set(np.diff(ticks)) <= {66, 67}
+
+
+def test_noise_drawn_ahead_equals_noise_drawn_at_sampling(cfg):
+    """Sensors.prepare (`spacebot sim` draws the next tick's noise while the plant steps)
+    gives the samples of drawing at sampling time bit for bit: every sensor, the slow
+    ticks and the wrist F/T among them; a sample of another tick than the one drawn
+    for is an error, not a silent shift of the streams."""
+    p = dataclasses.replace(SensorParams.from_config(cfg), wrist_enabled=True, wrist_sigma_force=0.1,
+                            wrist_sigma_torque=0.01)
+    tp = TimeParams.from_config(cfg)
+    a, b = Sensors(p, tp, seed=4, noise=True), Sensors(p, tp, seed=4, noise=True)
+    slow_ticks = 0
+    for k in range(150):
+        tr = _truth(tp.tick_time_ns(k))
+        b.prepare(k, tr.q.size, tr.gamma.size)
+        sa, sb = a.sample(tr, k), b.sample(tr, k)
+        for x, y in zip(sa[:3], sb[:3]):
+            for f in dataclasses.fields(x):
+                assert np.array_equal(getattr(x, f.name), getattr(y, f.name)), (k, f.name)
+        assert (sa[3] is None) == (sb[3] is None)
+        if sa[3] is not None:
+            slow_ticks += 1
+            assert np.array_equal(sa[3].p_bt, sb[3].p_bt) and np.array_equal(sa[3].quat_tb, sb[3].quat_tb)
+        assert np.array_equal(a.wrist(tr), b.wrist(tr))
+    assert slow_ticks == 3                  # (ticks 0, 67, 134 at 3 Hz)
+    b.prepare(150, 7, 4)
+    with pytest.raises(RuntimeError, match="tick 151's sample, but the noise drawn is tick 150's"):
+        b.sample(_truth(tp.tick_time_ns(151)), 151)

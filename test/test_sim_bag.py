@@ -299,18 +299,21 @@ def _same(a, b) -> bool:
     return a == b or (a != a and b != b)          # (NaN == NaN)
 
 
-def test_sim_tick_side_by_side_equals_stages_one_after_the_other():
+@pytest.mark.parametrize("delay", [0, 1])
+def test_sim_tick_side_by_side_equals_stages_one_after_the_other(delay):
     """`spacebot sim`'s tick (Pipeline.begin, then the plant stepping on its own thread
-    while Pipeline.finish runs the detection branch) against the stages called one
-    after the other in the graph's order (observer, isolator, mode switcher, controller,
-    allocator, then the plant): every stage output and the plant's truth bit for bit at
-    every tick of 3.6 s of collision handling, with the contact, the alarm and the
-    switch to the reaction in them."""
+    while Pipeline.finish runs the detection branch and the next tick's sensor noise is
+    drawn; with an actuation delay D = 1 the plant steps on t_{k-1}'s command while every
+    stage runs) against the stages called one after the other in the graph's order
+    (observer, isolator, mode switcher, controller, allocator, then the plant), the noise
+    drawn at sampling: every stage output and the plant's truth bit for bit at every tick
+    of 3.6 s of collision handling, with the contact, the alarm and the switch to the
+    reaction in them."""
     from spacebot.config import Config
     from spacebot.runner.pipeline import TickOutputs
     from spacebot.runner.sim import Simulation
     from spacebot.scenario import load_scenario
-    cfg = Config(REPO / "config")
+    cfg = Config(REPO / "config").with_overrides([("time.actuation_delay_ticks", delay)])
     sc = load_scenario(REPO / "config/scenarios/collision_handling.yaml")
     serial, side_by_side = Simulation(cfg, sc, duration=3.6), Simulation(cfg, sc, duration=3.6)
     serial.plant_in_background = False

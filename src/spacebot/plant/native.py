@@ -174,11 +174,71 @@ class NativeStep:
                 None if work is None else work.ctypes.data)
         return args, keep
 
+    def bind(self, x: np.ndarray, tau: np.ndarray, gimbal_rate_cmd, wheel_torque, torque_limit,
+             fext: np.ndarray | None, acc: np.ndarray, work: np.ndarray | None) -> "BoundStep":
+        """:meth:`advance` and :meth:`start` on arrays fixed once (the caller's own
+        buffers, filled in place before each run): their checks and pointers are taken
+        here, not at every call (~11 us a call). ``fext``: (n_max, njoints, 6), of which a
+        run of n steps reads the first n blocks."""
+        arrays = (x, tau, gimbal_rate_cmd, wheel_torque, torque_limit, fext, acc, work)
+        if any(a is not None and not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous)
+               for a in arrays):
+            raise ValueError("NativeStep.bind: every array must be contiguous float64 (the buffers the "
+                             "steps read and write in place)")
+        n_max = 0 if fext is None else fext.shape[0]
+        args, _ = self._arguments(x, tau, gimbal_rate_cmd, wheel_torque, 0.0, torque_limit, n_max, 0.0,
+                                  fext, acc, work)     # (the sizes' checks; the pointers: the arrays' own)
+        return BoundStep(self, arrays, args, n_max)
+
     def __del__(self):
         handle = getattr(self, "_handle", None)
         if handle is not None and handle.value:
             self._lib.sb_destroy(handle)      # (after the steps under way, if any)
             self._handle = None
+
+
+class BoundStep:
+    """A :class:`NativeStep` bound to fixed buffers (:meth:`NativeStep.bind`):
+    ``advance(n, gain, h, with_fext, with_work)`` and ``start(...)`` are the step's
+    :meth:`~NativeStep.advance` and :meth:`~NativeStep.start` on them. A copy (pickle,
+    deepcopy) binds the copied step to the copied buffers, never to the original's."""
+
+    def __init__(self, step: NativeStep, arrays: tuple, args: tuple, n_max: int):
+        self._step, self._arrays, self._n_max = step, arrays, n_max
+        x, tau, rate, tw, _, lim, _, _, fext, acc, work = args
+        self._ptr = (step._handle, x, tau, rate, tw, lim, fext, acc, work)
+
+    def __reduce__(self):
+        return (_rebind, (self._step, self._arrays))
+
+    def _args(self, n: int, gain: float, h: float, with_fext: bool, with_work: bool) -> tuple:
+        handle, x, tau, rate, tw, lim, fext, acc, work = self._ptr
+        if with_fext and not (fext is not None and n <= self._n_max):
+            raise ValueError(f"BoundStep: a run of {n} steps with fext, its buffer holds {self._n_max}")
+        if with_work and work is None:
+            raise ValueError("BoundStep: bound without a work buffer")
+        return (handle, x, tau, rate, tw, gain, lim, n, h, fext if with_fext else None, acc,
+                work if with_work else None)
+
+    def advance(self, n: int, gain: float, h: float, with_fext: bool, with_work: bool) -> None:
+        step = self._step
+        step.wait()
+        if step._lib.sb_advance(*self._args(n, gain, h, with_fext, with_work)):
+            raise RuntimeError(f"compiled plant step: {step._lib.sb_last_error().decode()}")
+
+    def start(self, n: int, gain: float, h: float, with_fext: bool, with_work: bool) -> None:
+        step = self._step
+        step.wait()
+        rc = step._lib.sb_advance_start(*self._args(n, gain, h, with_fext, with_work))
+        if rc:
+            raise RuntimeError("compiled plant step: " + ("a run already under way" if rc == 2 else
+                                                           step._lib.sb_last_error().decode()))
+        step._running = self._arrays      # (the arrays the thread uses: alive until wait)
+
+
+def _rebind(step: NativeStep, arrays: tuple) -> BoundStep:
+    x, tau, rate, tw, lim, fext, acc, work = arrays
+    return step.bind(x, tau, rate, tw, lim, fext, acc, work)
 
 
 def _rebuild(text: bytes, idx_v_gimbal, idx_v_wheel, sizes) -> NativeStep:

@@ -153,7 +153,23 @@ class Plant:
             self._i_ws = vs.wheel_inertia_stg[0]
             self._gimbal_torque_limit = np.full(self.k, float(vs.gimbal_torque_limit))   # [N m]
         self._native = NativeStep(self.model, robot.idx_v_gimbal[: self.k], robot.idx_v_wheel[: self.k])
+        # the compiled step's inputs and outputs, filled in place each tick (tau: the torque
+        # applied over the last tick, its rotor entries the servo's of its last step)
+        self._rate_cmd = np.zeros(self.k)           # gimbal rate command [rad/s]
+        self._wheel_torque = np.zeros(self.k)       # [N m]
+        self._acc = np.zeros(6)                     # the tick's delta-velocity sums
+        self._work_tick = np.zeros(1)               # [J]
+        self._fext = np.zeros((self.substeps, self.model.njoints, 6))   # per step, per joint [f, m]
+        self._bound = self._native.bind(
+            self._x, self.tau, self._rate_cmd if self.k else None, self._wheel_torque if self.k else None,
+            self._gimbal_torque_limit if self.k and nonideal else None, self._fext, self._acc, self._work_tick)
         self._running = None      # (time [ns], acc, work) of the last run begin_tick left under way
+
+    def __getstate__(self):
+        # a copy (deepcopy, pickle) is of the tick's end, not of a state being stepped;
+        # its compiled step is bound to its own copies of the buffers (native.BoundStep)
+        self.end_tick()
+        return self.__dict__
 
     # -- time ---------------------------------------------------------------------
     @property
@@ -208,31 +224,42 @@ class Plant:
     def _tick(self, cmd: ActuatorCommand, background: bool) -> None:
         self.end_tick()
         r = self.robot
+        # (lengths checked before anything moves: numpy would broadcast a 1-element array)
+        for name, size in (("joint_torque", r.n_arm),) + ((("gimbal_rate", self.k), ("wheel_accel", self.k))
+                                                          if self.k else ()):
+            if np.shape(getattr(cmd, name)) != (size,):
+                raise ValueError(f"ActuatorCommand.{name} has shape {np.shape(getattr(cmd, name))}, "
+                                 f"expected ({size},)")
         if cmd.thruster_on_time is not None:
-            self.thrusters.command(self.t, cmd.thruster_on_time)
-        tau = np.zeros(self.model.nv)
+            self.thrusters.command(self.t_ns * 1e-9, cmd.thruster_on_time)
+        tau = self.tau          # (in place: the compiled step's buffer)
         # (np.minimum(np.maximum(...)): np.clip's values, without its ~3 us of wrapping)
         joint_lim = self.p.joint_torque_limit
         tau[r.idx_v_arm] = np.minimum(np.maximum(cmd.joint_torque, -joint_lim), joint_lim)
         self._last_contacts = []
-        rate_cmd = tw = lim = None
         if self.k:
             vs = self.robot.vscmg
-            rate_cmd = np.asarray(cmd.gimbal_rate, float)
-            tw = self._i_ws * np.asarray(cmd.wheel_accel, float)
+            rate_cmd, tw = self._rate_cmd, self._wheel_torque
+            rate_cmd[:] = cmd.gimbal_rate
+            np.multiply(self._i_ws, cmd.wheel_accel, out=tw)
             if self.nonideal:
-                rate_cmd = np.minimum(np.maximum(rate_cmd, -vs.gimbal_rate_limit), vs.gimbal_rate_limit)
-                tw = np.minimum(np.maximum(tw, -vs.wheel_torque_limit), vs.wheel_torque_limit)
-                lim = self._gimbal_torque_limit
-        self.tau = tau
-        acc = np.zeros(6)
-        work = np.zeros(1) if self.track_work else None
+                np.minimum(np.maximum(rate_cmd, -vs.gimbal_rate_limit, out=rate_cmd), vs.gimbal_rate_limit,
+                           out=rate_cmd)
+                np.minimum(np.maximum(tw, -vs.wheel_torque_limit, out=tw), vs.wheel_torque_limit, out=tw)
+        gain = self._gimbal_gain
+        acc = self._acc
+        acc.fill(0.0)
+        track_work = self.track_work
+        if track_work:
+            self._work_tick.fill(0.0)
         contacts = self.contacts
         has_contacts = contacts.has_any
+        applied = contacts.applied
         step_ns = self.p.time.plant_step_ns
         check_obstacles = True
         # the most any point can travel this tick: twice the speed bound at its start
-        travel = 2.0 * contacts.point_speed_bound(self.v) * self.h * self.substeps if contacts.obstacles else 0.0
+        travel = (2.0 * contacts.point_speed_bound(self._x[self._nq:]) * self.h * self.substeps
+                  if contacts.obstacles else 0.0)
         if self._clearance is not None and self.skip_far_obstacles:
             # no obstacle in reach at the last distance evaluation: skip this tick's too
             # while the robot cannot have closed the clearance left (the same bound)
@@ -241,13 +268,15 @@ class Plant:
                 check_obstacles = False
             else:
                 self._clearance = None
+        bound, h = self._bound, self.h
         i_sub = 0
         while i_sub < self.substeps:
             t = self.t_ns * 1e-9
             # contacts to evaluate at this step: obstacles in reach, or an applied force on
             # (otherwise none can act, and ABA without f_ext equals ABA with zero f_ext)
             if has_contacts and (check_obstacles or contacts.applied_active(t)):
-                fext = np.zeros((1, self.model.njoints, 6))
+                fext = self._fext[:1]
+                fext.fill(0.0)
                 if self.thrusters.active:
                     self._thruster_wrenches(fext)
                 pin.forwardKinematics(self.model, self.data, self.q, self.v)
@@ -260,26 +289,28 @@ class Plant:
                     # their travel bounds add up to less than the clearance left
                     check_obstacles = contacts.min_distance <= travel + 1e-3 or not self.skip_far_obstacles
                     self._clearance = None if check_obstacles else contacts.min_distance - travel
-                n = 1
+                n, with_fext = 1, True
             else:
                 self._last_contacts = []
                 # the run of steps from here in which no contact can act
-                n = 1
-                while i_sub + n < self.substeps and not (
-                        has_contacts and contacts.applied_active((self.t_ns + n * step_ns) * 1e-9)):
-                    n += 1
-                fext = None
-                if self.thrusters.active:
-                    fext = np.zeros((n, self.model.njoints, 6))
+                n = self.substeps - i_sub
+                if applied:
+                    n = 1
+                    while i_sub + n < self.substeps and not contacts.applied_active((self.t_ns + n * step_ns) * 1e-9):
+                        n += 1
+                with_fext = self.thrusters.active
+                if with_fext:
+                    fext = self._fext[:n]
+                    fext.fill(0.0)
                     self._thruster_wrenches(fext)
             if background and i_sub + n == self.substeps:     # the tick's last run: end_tick ends it
-                self._native.start(self._x, tau, rate_cmd, tw, self._gimbal_gain, lim, n, self.h, fext, acc, work)
-                self._running = (n * step_ns, acc, work)
+                bound.start(n, gain, h, with_fext, track_work)
+                self._running = (n * step_ns, acc, self._work_tick if track_work else None)
                 return
-            self._native.advance(self._x, tau, rate_cmd, tw, self._gimbal_gain, lim, n, self.h, fext, acc, work)
+            bound.advance(n, gain, h, with_fext, track_work)
             self.t_ns += n * step_ns
             i_sub += n
-        self._finish_tick(0, acc, work)
+        self._finish_tick(0, acc, self._work_tick if track_work else None)
 
     def _finish_tick(self, dt_ns: int, acc: np.ndarray, work: np.ndarray | None) -> None:
         """The tick's bookkeeping after its steps (dt_ns: the time of a run still to add)."""
@@ -349,6 +380,19 @@ class ActuationDelay:
             return cmd
         self._queue.append(cmd)
         return self._queue.popleft()
+
+    def due(self) -> ActuatorCommand:
+        """With D > 0, the command to apply over the coming tick k, known before tick k's
+        is computed (that of k - D), taken off the queue; :meth:`put` then queues tick
+        k's. ``due()`` then ``put(cmd)`` is ``push(cmd)``."""
+        if not self.d:
+            raise RuntimeError("ActuationDelay.due: with D = 0 the coming tick's command is its own (push)")
+        return self._queue.popleft()
+
+    def put(self, cmd: ActuatorCommand) -> None:
+        if not self.d:
+            raise RuntimeError("ActuationDelay.put: with D = 0 a command is applied at once (push)")
+        self._queue.append(cmd)
 
 
 def make_plant(cfg: Config, scenario: Scenario, lock_vscmg: bool = False) -> Plant:

@@ -120,6 +120,11 @@ class Pipeline:
         self.observer.on_command(tick.t_ns, tick.command)
         return tick
 
+    def draw_ahead(self, k: int) -> None:
+        """Draw tick k's sensor noise now (`spacebot sim`: while the plant steps to t_k),
+        the same draws in the same order as at its sampling (Sensors.prepare)."""
+        self.sensors.prepare(k, self.robot.n_arm, self.robot.idx_q_gimbal.size)
+
     def _detect(self, tick: TickOutputs) -> None:
         """The detection branch: residuals, isolation, mode."""
         js, vs, ae, ve = tick.joints, tick.vscmg, tick.attitude, tick.velocity

@@ -68,7 +68,10 @@ class Simulation:
     At each tick the plant steps on the tick's command while the detection branch
     (observer, isolator, mode switcher) runs, its compiled steps on their own thread, as
     the plant and observer nodes run side by side (Pipeline.begin, Plant.begin_tick):
-    the same values as one stage after the other, ~10-25 % less wall time on 2 cores.
+    the same values as one stage after the other, ~7 % less wall time on 2 cores (README,
+    Benchmarks). With an actuation delay (``time.actuation_delay_ticks`` = D >= 1) the
+    coming tick's command is t_{k-D}'s, known before the tick's stages run: the plant
+    then steps while all of them run.
     ``plant_in_background = False`` steps it after the tick instead (a process pool's
     runs, which have every core busy already; ``bench components``, which times the
     plant's tick alone).
@@ -123,21 +126,31 @@ class Simulation:
             from tqdm import tqdm
             bar = tqdm(total=n, unit="tick", desc=self.scenario.name, leave=False)
         delay = ActuationDelay(self.time.actuation_delay_ticks, self.robot.n_arm, self.plant.k)
+        ahead = self.plant_in_background and delay.d > 0     # the plant's tick begins before the stages
         wall0 = time.perf_counter()
         try:
             for k in range(n + 1):
                 t_ns = self.time.tick_time_ns(k)
                 tr = self.plant.truth()     # (after the plant's tick under way, if any)
                 q_k = self.plant.q.copy()
-                # the stages the command needs; then the plant steps on it (its compiled
-                # steps on their own thread) while the detection branch runs, as the
-                # plant and observer nodes run side by side (Pipeline.begin)
+                # with D >= 1 the coming tick's command is t_{k-D}'s, known now: the plant
+                # steps on it (its compiled steps on their own thread) while every stage runs
+                early = ahead and k < n
+                if early:
+                    self.plant.begin_tick(delay.due())
+                # the stages the command needs; then (D = 0) the plant steps on it while the
+                # detection branch runs, as the plant and observer nodes run side by side
+                # (Pipeline.begin)
                 tick = self.pipeline.begin(k, tr)
                 cmd = tick.command
-                if k < n:
+                if early:
+                    delay.put(cmd)
+                elif k < n:
                     step = self.plant.begin_tick if self.plant_in_background else self.plant.step_tick
                     step(delay.push(cmd))     # (time.actuation_delay_ticks)
                 out = self.pipeline.finish(tick)
+                if k < n and self.plant_in_background:
+                    self.pipeline.draw_ahead(k + 1)     # (the next tick's noise, while the plant steps)
                 c = max(tr.contacts, key=lambda s: float(np.linalg.norm(s.force_world))) if tr.contacts else None
                 est = out.contact
                 p_true_kin = None

@@ -97,7 +97,15 @@ class ExpCorrelated:
         self.eps = rng.normal(0.0, sigma, dim)        # stationary start
 
     def sample(self) -> np.ndarray:
-        self.eps = self.K * self.eps + np.sqrt(1.0 - self.K ** 2) * self.rng.normal(0.0, self.sigma, self.eps.shape)
+        return self.step(self.draw())
+
+    def draw(self) -> np.ndarray:
+        """The white draw of the next sample (N(0, sigma) per axis)."""
+        return self.rng.normal(0.0, self.sigma, self.eps.shape)
+
+    def step(self, z: np.ndarray) -> np.ndarray:
+        """The next sample from its white draw z (:meth:`draw`): eq. (77)."""
+        self.eps = self.K * self.eps + np.sqrt(1.0 - self.K ** 2) * z
         return self.eps.copy()
 
 
@@ -169,44 +177,82 @@ class Sensors:
         if not noise:
             self.cam.eps[:] = 0.0
             self.st.eps[:] = 0.0
+        self._pending = None          # (tick, draws, wrist draws) of prepare
+        self._wrist_pending = None    # the wrist's of the tick sampled last, until wrist() adds it
 
     def _n(self, stream: str, sigma: float, shape) -> np.ndarray:
         if not self.noise or sigma == 0.0:
             return np.zeros(shape)
         return self.rng[stream].normal(0.0, sigma, shape)
 
-    def imu(self, tr: PlantTruth) -> ImuSample:
-        p = self.p
-        s_bg, s_ba, s_g, s_a = self._imu_sigmas
-        if self.noise:
-            self.b_g = self.b_g + self._n("gyro", s_bg, 3)
-            self.b_a = self.b_a + self._n("accel", s_ba, 3)
-        r = p.imu_position_b
-        a_imu = tr.a_b + cross(tr.omega_dot_b, r) + cross(tr.omega_b, cross(tr.omega_b, r))
-        return ImuSample(tr.t_ns, tr.omega_b + self.b_g + self._n("gyro", s_g, 3),
-                         a_imu + self.b_a + self._n("accel", s_a, 3))
+    def prepare(self, k: int, n_arm: int, k_vscmg: int) -> None:
+        """Draw tick k's noise now, for ``sample(tr, k)`` and ``wrist(tr)`` to add: the
+        same draws, each stream in its order, so the samples are bit for bit the ones
+        drawn at sampling time (`spacebot sim` draws the next tick's while the plant
+        steps). n_arm, k_vscmg: the joints and VSCMG units sampled."""
+        self._pending = (k, self._draw(k, n_arm, k_vscmg), self._draw_wrist())
 
-    def joints(self, tr: PlantTruth) -> JointSample:
-        p, n = self.p, tr.q.size
+    def _draw(self, k: int, n: int, kv: int) -> tuple:
+        """Every random draw of tick k's samples but the wrist's, each sensor's as its
+        method below draws it: (imu, joints, vscmg, slow or None)."""
+        return (self._draw_imu(), self._draw_joints(n), self._draw_vscmg(kv),
+                self._draw_slow() if self.time.is_slow_sample(k) else None)
+
+    def _draw_imu(self) -> tuple:
+        """((gyro, accel) bias steps or None, (gyro, accel) white noise)."""
+        s_bg, s_ba, s_g, s_a = self._imu_sigmas
+        bias = (self._n("gyro", s_bg, 3), self._n("accel", s_ba, 3)) if self.noise else None
+        return bias, (self._n("gyro", s_g, 3), self._n("accel", s_a, 3))
+
+    def _draw_joints(self, n: int) -> tuple:
+        """(torque noise, (q, qdot) encoder noise) of n joints."""
+        p = self.p
         if self.noise and p.sigma_tau > 0:
             h = p.sigma_tau * np.sqrt(3.0)
-            tau_noise = self.rng["tau"].uniform(-h, h, n)
+            tau = self.rng["tau"].uniform(-h, h, n)
         else:
-            tau_noise = np.zeros(n)
-        return JointSample(tr.t_ns, tr.q + self._n("enc", p.sigma_q, n),
-                           tr.qdot + self._n("enc", p.sigma_qdot, n), tr.tau + tau_noise)
+            tau = np.zeros(n)
+        return tau, (self._n("enc", p.sigma_q, n), self._n("enc", p.sigma_qdot, n))
 
-    def vscmg(self, tr: PlantTruth) -> VscmgSample:
-        p, k = self.p, tr.gamma.size
-        return VscmgSample(tr.t_ns, tr.gamma + self._n("vscmg", p.sigma_gimbal_angle, k),
-                           tr.gamma_dot + self._n("vscmg", p.sigma_gimbal_rate, k),
-                           tr.omega_w + self._n("vscmg", p.sigma_wheel_speed, k))
+    def _draw_vscmg(self, kv: int) -> tuple:
+        p = self.p
+        return (self._n("vscmg", p.sigma_gimbal_angle, kv), self._n("vscmg", p.sigma_gimbal_rate, kv),
+                self._n("vscmg", p.sigma_wheel_speed, kv))
 
-    def slow(self, tr: PlantTruth) -> SlowSample:
+    def _draw_slow(self):
+        """(camera, star tracker) white draws of eq. (77), or None without noise."""
+        return (self.cam.draw(), self.st.draw()) if self.noise else None
+
+    def _draw_wrist(self):
+        p = self.p
+        if not p.wrist_enabled:
+            return None
+        return np.r_[self._n("wrist", p.wrist_sigma_force, 3), self._n("wrist", p.wrist_sigma_torque, 3)]
+
+    # each sensor's sample from the truth and its noise (drawn now when not given)
+    def imu(self, tr: PlantTruth, noise: tuple | None = None) -> ImuSample:
+        bias, white = self._draw_imu() if noise is None else noise
+        if bias is not None:
+            self.b_g = self.b_g + bias[0]
+            self.b_a = self.b_a + bias[1]
+        r = self.p.imu_position_b
+        a_imu = tr.a_b + cross(tr.omega_dot_b, r) + cross(tr.omega_b, cross(tr.omega_b, r))
+        return ImuSample(tr.t_ns, tr.omega_b + self.b_g + white[0], a_imu + self.b_a + white[1])
+
+    def joints(self, tr: PlantTruth, noise: tuple | None = None) -> JointSample:
+        tau, enc = self._draw_joints(tr.q.size) if noise is None else noise
+        return JointSample(tr.t_ns, tr.q + enc[0], tr.qdot + enc[1], tr.tau + tau)
+
+    def vscmg(self, tr: PlantTruth, noise: tuple | None = None) -> VscmgSample:
+        vs = self._draw_vscmg(tr.gamma.size) if noise is None else noise
+        return VscmgSample(tr.t_ns, tr.gamma + vs[0], tr.gamma_dot + vs[1], tr.omega_w + vs[2])
+
+    def slow(self, tr: PlantTruth, noise: tuple | None = None) -> SlowSample:
+        white = self._draw_slow() if noise is None else noise
         R = pin.Quaternion(tr.quat_tb).toRotationMatrix()
         p_bt = -R.T @ tr.p_tb
-        cam = self.cam.sample() if self.noise else np.zeros(3)
-        st = self.st.sample() if self.noise else np.zeros(3)
+        cam = self.cam.step(white[0]) if white is not None else np.zeros(3)
+        st = self.st.step(white[1]) if white is not None else np.zeros(3)
         q_true = pin.Quaternion(tr.quat_tb)
         dq = pin.Quaternion(pin.exp3(st))            # body-frame error rotation
         q_m = (q_true * dq).normalized().coeffs().copy()
@@ -217,18 +263,36 @@ class Sensors:
 
     def sample(self, tr: PlantTruth, k: int):
         """(imu, joints, vscmg, slow-or-None) for tick k; a slow sample's field is None
-        while that sensor is in a scenario dropout."""
-        slow = self.slow(tr) if self.time.is_slow_sample(k) else None
-        return self.imu(tr), self.joints(tr), self.vscmg(tr), slow
+        while that sensor is in a scenario dropout. The noise is the one :meth:`prepare`
+        drew for tick k, or drawn now."""
+        pending = self._pending
+        if pending is not None:
+            if pending[0] != k:
+                raise RuntimeError(f"Sensors.sample: tick {k}'s sample, but the noise drawn is tick {pending[0]}'s")
+            draws = pending[1]
+            sizes = (draws[1][0].size, draws[2][0].size)
+            if sizes != (tr.q.size, tr.gamma.size):
+                raise RuntimeError(f"Sensors.sample: noise drawn for {sizes[0]} joints and {sizes[1]} VSCMG "
+                                   f"units, the truth has {tr.q.size} and {tr.gamma.size}")
+            self._pending = None
+            self._wrist_pending = pending[2]
+        else:
+            draws = self._draw(k, tr.q.size, tr.gamma.size)
+        imu, joints, vscmg, slow = draws
+        return (self.imu(tr, imu), self.joints(tr, joints), self.vscmg(tr, vscmg),
+                self.slow(tr, slow) if self.time.is_slow_sample(k) else None)
 
     def wrist(self, tr: PlantTruth) -> np.ndarray | None:
         """Wrist F/T sample (f [N], m [N m] about the EE link origin, EE frame), or None
-        when the sensor is not fitted."""
-        p = self.p
-        if not p.wrist_enabled:
+        when the sensor is not fitted (its noise: :meth:`prepare`'s for this tick, if it
+        drew it)."""
+        if not self.p.wrist_enabled:
             return None
+        noise, self._wrist_pending = self._wrist_pending, None
+        if noise is None:
+            noise = self._draw_wrist()
         w = np.zeros(6) if tr.wrist_wrench is None else np.asarray(tr.wrist_wrench, float)
-        return w + np.r_[self._n("wrist", p.wrist_sigma_force, 3), self._n("wrist", p.wrist_sigma_torque, 3)]
+        return w + noise
 
     def truth(self) -> SensorTruth:
         return SensorTruth(self.b_g.copy(), self.b_a.copy(), self.cam.eps.copy(), self.st.eps.copy())
