@@ -1,8 +1,8 @@
 """The plant's integration step in numpy, as it was before the compiled step
 (src/spacebot/plant/native/plant_step.cpp), and the thruster lag in Python, as it was
-before the compiled lag (plant/thruster_kernel.py): the oracles they must match bit for
-bit (test_plant_physics.py). Only ``step_tick`` and the thruster bank differ from
-``Plant``'s."""
+before the compiled lag (plant/thruster_kernel.py), and the pulse on-time and impulse
+functions in numpy: the oracles they must match bit for bit (test_plant_physics.py).
+Only ``step_tick`` and the thruster bank differ from ``Plant``'s."""
 from __future__ import annotations
 
 import math
@@ -178,3 +178,22 @@ class ReferencePlant(Plant):
             self.t_ns += self.p.time.plant_step_ns
         self._tick_accel = acc / (self.substeps * self.h)
         self._x[3:7] *= 1.0 / np.sqrt(self._x[3:7] @ self._x[3:7])
+
+
+def reference_on_time_for_impulse(tp, impulse):
+    """ThrusterParams.on_time_for_impulse as numpy computed it before it was compiled
+    (session 27): vectorised Newton, 8 steps."""
+    J = np.asarray(impulse, float)
+    t = J / tp.f_max
+    for _ in range(8):
+        e = np.exp(-np.maximum(t, 0.0) / tp.tau_rise)
+        g = tp.f_max * (t - tp.tau_rise * (1 - e) + (1 - e) * tp.tau_fall) - J
+        dg = tp.f_max * (1 - e + e * tp.tau_fall / tp.tau_rise)
+        t = t - g / np.maximum(dg, 1e-12)
+    return np.clip(t, 0.0, tp.pwm_period)
+
+
+def reference_pulse_impulses(tp, on):
+    """The allocator's per-thruster impulses as it computed them before (session 27):
+    ThrusterParams.pulse_impulse, a scalar at a time, 0 for an on-time <= 0."""
+    return np.array([tp.pulse_impulse(x) if x > 0 else 0.0 for x in on])

@@ -245,11 +245,14 @@ def test_compiled_steering_equals_numpy_form(cfg, null_motion):
 def test_compiled_law_equals_numpy_form(cfg, robot, gains, free_com):
     """The compiled reaction law, actuator map (eqs. 35a-35b, 11) and rate limit
     (control/law_kernel.py) equal their numpy forms to rounding at random states and
-    setpoints, read-only inputs (as a node's decoded messages are) included."""
-    from spacebot.control.law import Setpoint, kinematics, quaternion_error, reaction_law, to_actuator_space
+    setpoints, read-only inputs (as a node's decoded messages are) included; the
+    controller's single call (law.reaction_command) equals the three, bit for bit."""
+    from spacebot.control.law import (Setpoint, kinematics, quaternion_error, reaction_command, reaction_law,
+                                      to_actuator_space)
     from spacebot.control.law_kernel import rate_limited
     p = ControlParams.from_config(cfg, robot.n_arm)
     rng = np.random.default_rng(21 + free_com)
+    limited = 0
 
     def ro(a):
         a = np.array(a, float)
@@ -280,6 +283,18 @@ def test_compiled_law_equals_numpy_form(cfg, robot, gains, free_com):
             np.testing.assert_allclose(g, w, rtol=1e-13, atol=1e-13 * max(1.0, np.abs(w).max()))
         prev, x, d = rng.normal(size=7), rng.normal(size=7), 0.3
         np.testing.assert_array_equal(rate_limited(x, prev, d), prev + np.clip(x - prev, -d, d))
+        # the controller's one call: the three stages' values bit for bit, with and
+        # without a last command to limit the rate against
+        dt = 0.005
+        cmd = to_actuator_space(kin, *reaction_law(p, kin, s, sp))
+        assert all(np.array_equal(g, w) for g, w in zip(reaction_command(p, kin, s, sp, None, dt), cmd))
+        last = (ro(cmd[0] + rng.normal(size=3)), ro(cmd[1] + rng.normal(size=3)), ro(cmd[2] + rng.normal(size=7)))
+        limits = (p.base_force_rate_limit * dt, p.base_torque_rate_limit * dt, p.joint_torque_rate_limit * dt)
+        want_l = [rate_limited(x, prev, d) for x, prev, d in zip(cmd, last, limits)]
+        got_l = reaction_command(p, kin, s, sp, last, dt)
+        assert all(np.array_equal(g, w) for g, w in zip(got_l, want_l))
+        limited += any(not np.array_equal(g, x) for g, x in zip(got_l, cmd))
+    assert limited       # (the rate limit acted)
 
 
 def test_manipulability_gradient_matches_finite_differences(cfg):

@@ -90,6 +90,8 @@ kernels = {"steering_command": sk.steering_command, "velocity_predict": fk.veloc
            "centroidal_terms": ck.centroidal_terms, "lag_advance": tk.lag_advance,
            "base_wrenches": tk.base_wrenches, "bank_active": tk.bank_active, "reaction_terms": lk.reaction_terms,
            "actuator_map": lk.actuator_map, "rate_limited": lk.rate_limited,
+           "reaction_command": lk.reaction_command, "on_times_for_impulses": tk.on_times_for_impulses,
+           "pulse_impulses": tk.pulse_impulses,
            "com_velocity": mk.com_velocity, "momentum_terms": mk.momentum_terms,
            "residual_update": mk.residual_update, "quat_normalized": ju.quat_normalized,
            "quat_product": ju.quat_product, "quat_to_rotation": ju.quat_to_rotation, "quat_error": ju.quat_error,

@@ -253,6 +253,25 @@ def test_compiled_thruster_lag_equals_python_loop(cfg):
     assert merged and rests and not bank.active      # windows merged; the bank came to rest
 
 
+def test_compiled_pulse_impulses_equal_numpy_form(cfg):
+    """ThrusterParams.on_time_for_impulse and pulse_impulses (compiled, thruster_kernel.py)
+    against the numpy and scalar forms they replaced (plant_reference.py), bit for bit:
+    impulses from none to beyond a full period, on-times in the dead zone, past the period
+    and <= 0; and each fired on-time's pulse delivers its impulse (Newton converged)."""
+    from plant_reference import reference_on_time_for_impulse, reference_pulse_impulses
+    p = ThrusterParams.from_config(cfg)
+    rng = np.random.default_rng(5)
+    full = p.pulse_impulse(p.pwm_period)
+    for _ in range(200):
+        J = rng.uniform(0.0, 1.3 * full, p.count) * (rng.random(p.count) < 0.7)
+        t_on = p.on_time_for_impulse(J)
+        assert np.array_equal(t_on, reference_on_time_for_impulse(p, J))
+        on = np.r_[t_on[:-3], -0.01, 0.5 * p.min_on_time, 2.0 * p.pwm_period]
+        assert np.array_equal(p.pulse_impulses(on), reference_pulse_impulses(p, on))
+        inside = (t_on >= p.min_on_time) & (t_on < p.pwm_period)
+        assert np.allclose(p.pulse_impulses(t_on)[inside], J[inside], rtol=1e-12, atol=1e-15)
+
+
 def _random_commands(plant, ticks, seed=3):
     """A command per tick: arm, gimbal and wheel commands past their limits, thruster
     pulses at every PWM period start (every 10 ticks)."""

@@ -33,8 +33,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
-from ..model.robot import skew
+from ..model.robot import norm, skew
 from ..model.vscmg import VscmgParams
+from ..plant.thruster_kernel import warm_up as thruster_warm_up
 from ..plant.thrusters import ThrusterParams
 from .bvls_kernel import bvls, warm_up as bvls_warm_up
 from .steering_kernel import steering_command, warm_up as steering_warm_up
@@ -114,6 +115,7 @@ class ThrusterAllocator:
         self._lb, self._ub = np.zeros(tp.count), np.full(tp.count, float(tp.f_max))
         self._Aw_c = np.ascontiguousarray(self.Aw, dtype=float)
         bvls_warm_up()          # compile or load the solver now, not at the first PWM period
+        thruster_warm_up()      # (and the pulse-impulse kernels of ThrusterParams)
         self._lp = _ScaleLp(self.A, tp.f_max)
 
     def _solve(self, f_b: np.ndarray) -> tuple[np.ndarray, float]:
@@ -122,11 +124,12 @@ class ThrusterAllocator:
             # bounded least squares' optimum (residual 0) and what BVLS returns for it,
             # without its ~0.8 ms (half the PWM periods of collision handling)
             return np.zeros(self.tp.count), 1.0
-        target = np.r_[f_b, np.zeros(3)]
+        target = np.zeros(6)
+        target[0:3] = f_b
         # scipy's lsq_linear(Aw, target w, bounds=(0, f_max), method="bvls").x, compiled
         u = bvls(self._Aw_c, target * self.weights, self._lb, self._ub, 1e-10)
-        err = np.linalg.norm(self.A @ u - target)
-        if err <= 1e-6 * max(1.0, np.linalg.norm(f_b)):
+        err = norm(self.A @ u - target)          # (np.linalg.norm's value, without its argument handling)
+        if err <= 1e-6 * max(1.0, norm(f_b)):
             return u, 1.0
         # infeasible: largest alpha in [0, 1] with A u = alpha target, 0 <= u <= f_max
         return self._lp.solve(target)
@@ -142,7 +145,7 @@ class ThrusterAllocator:
         t_on = self.tp.on_time_for_impulse(impulse)
         fire = t_on >= self.tp.min_on_time
         on = np.where(fire, t_on, 0.0)
-        delivered = np.where(fire, np.array([self.tp.pulse_impulse(x) if x > 0 else 0.0 for x in on]), 0.0)
+        delivered = np.where(fire, self.tp.pulse_impulses(on), 0.0)
         self.carry = np.minimum(impulse - delivered, fmax * T)
         mean = self.A @ (delivered / T)          # what the pulses deliver, lag included
         return ThrusterAllocation(on, mean[0:3], mean[3:6], alpha < 1.0 - 1e-9, alpha)

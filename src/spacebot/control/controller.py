@@ -18,8 +18,8 @@ import numpy as np
 
 from ..model.robot import RobotModel
 from .law import (ControlParams, NominalController, RobotState, Setpoint, kinematics,
-                  quaternion_error, reaction_law, reaction_setpoint, to_actuator_space)
-from .law_kernel import rate_limited, warm_up
+                  quaternion_error, reaction_command, reaction_setpoint)
+from .law_kernel import warm_up
 from .mode import HOLD, REACTION, ModeState
 
 
@@ -48,16 +48,6 @@ class Controller:
         self.bad_ticks = 0
         self._latch_id = None
         warm_up()           # compile or load the law's kernels now, not at the first tick
-
-    def _rate_limit(self, f_b, m_b, tau):
-        if self.last is None:
-            return f_b, m_b, tau
-        lf, lm, lt = self.last
-        dt, p = self.dt, self.p
-        # prev + clip(x - prev, -rate dt, rate dt), compiled (law_kernel.py)
-        return (rate_limited(f_b, lf, p.base_force_rate_limit * dt),
-                rate_limited(m_b, lm, p.base_torque_rate_limit * dt),
-                rate_limited(tau, lt, p.joint_torque_rate_limit * dt))
 
     def _held(self, reason: str) -> ControlOutput | None:
         """Count a bad tick; the last command while within ``bad_input_hold_ticks``."""
@@ -118,14 +108,12 @@ class Controller:
                 return held
             # zero base force, hold the attitude (last valid quat_d), joints damped in place
             sp = Setpoint(None, self.quat_d, s.q.copy(), np.zeros(self.robot.n_arm))
-            f_t, m_c, tau_star = reaction_law(self.p, kin, s, sp)
-            f_b, m_b, tau = self._rate_limit(*to_actuator_space(kin, f_t, m_c, tau_star))
+            f_b, m_b, tau = reaction_command(self.p, kin, s, sp, self.last, self.dt)
             self.last = (f_b, m_b, tau)
             return ControlOutput(f_b, m_b, tau, self.quat_d, sp,
                                  "non-finite setpoint: zero base force, attitude held")
-        f_t, m_c, tau_star = reaction_law(self.p, kin, s, sp)
-        f_b, m_b, tau = to_actuator_space(kin, f_t, m_c, tau_star)
-        f_b, m_b, tau = self._rate_limit(f_b, m_b, tau)
+        # eqs. (35a)-(35b), (11) and the rate limit (config/control.yaml), compiled
+        f_b, m_b, tau = reaction_command(self.p, kin, s, sp, self.last, self.dt)
         self.last = (f_b, m_b, tau)
         self.bad_ticks = 0
         return ControlOutput(f_b, m_b, tau, self.quat_d, sp)

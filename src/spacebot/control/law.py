@@ -26,6 +26,7 @@ from ..config import Config
 from ..model.jit_util import quat_error
 from ..model.robot import Centroidal, RobotModel, skew
 from .law_kernel import actuator_map, reaction_terms
+from .law_kernel import reaction_command as reaction_command_kernel
 
 
 @dataclass(frozen=True)
@@ -157,6 +158,26 @@ def to_actuator_space(kin: Kinematics, f_t, m_c, tau_star):
     # type for the kernel whatever numpy returns)
     return actuator_map(kin.c.R_tb, kin.c.p_bc, np.asfortranarray(kin.Jv_bar_arm), a(f_t, float), a(m_c, float),
                         a(tau_star, float))
+
+
+def reaction_command(p: ControlParams, kin: Kinematics, s: RobotState, sp: Setpoint, last, dt: float):
+    """:func:`reaction_law`, then :func:`to_actuator_space`, then the rate limit against
+    ``last`` (the last (f_b, m_b, tau), or None) over dt [s] (prev + clip(x - prev, -r dt,
+    r dt), config/control.yaml's rates): (f_b [N], m_b [N m], tau [N m]), in one compiled
+    call (law_kernel.reaction_command: the same kernels on the same values)."""
+    c = kin.c
+    kq, dq = (p.nominal_k_q, p.nominal_d_q) if sp.joint_gains == "nominal" else (p.k_q, p.d_q)
+    has_target = sp.p_tc_d is not None
+    has_last = last is not None
+    lf, lm, lt = last if has_last else (c.p_tc, c.p_tc, c.p_tc)      # (not read without a last command)
+    # (copies: a decoded message's arrays are read-only, another type for numba)
+    a = np.array
+    return reaction_command_kernel(
+        has_target, c.p_tc, a(sp.p_tc_d, float) if has_target else c.p_tc, c.Gamma, kin.nu, p.k_c, p.d_c,
+        a(s.quat_tb, float), a(sp.quat_d, float), p.k_att, p.d_att, a(s.omega_b, float), kq, dq, a(s.q, float),
+        a(sp.q_d, float), a(s.qdot, float), a(sp.qdot_d, float), c.R_tb, c.p_bc, c.Jv_bar, kin.arm_cols,
+        has_last, lf, lm, lt, p.base_force_rate_limit * dt, p.base_torque_rate_limit * dt,
+        p.joint_torque_rate_limit * dt)
 
 
 def reaction_setpoint(p: ControlParams, kin: Kinematics, p_tc_td: np.ndarray, q_td: np.ndarray,

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..model.jit_util import skew
+from ..model.jit_util import quat_error, skew
 
 
 @njit(cache=True)
@@ -54,10 +54,31 @@ def rate_limited(x, prev, d):
     return out
 
 
+@njit(cache=True)
+def reaction_command(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, quat_tb, quat_d, k_att, d_att, omega_b,
+                     kq, dq, q, q_d, qdot, qdot_d, R_tb, p_bc, Jv_bar, arm_cols, has_last, last_f, last_m,
+                     last_tau, d_f, d_m, d_tau):
+    """The controller's command in one call: the quaternion error of eq. (35b) (quat_d^*
+    quat_tb, jit_util.quat_error), :func:`reaction_terms`, :func:`actuator_map` (with
+    Jv_bar's arm columns, in the Fortran order law.to_actuator_space passes) and, when
+    has_last, :func:`rate_limited` of (f_b, m_b, tau) against the last command with
+    steps d_f [N], d_m [N m], d_tau [N m] -- the same kernels on the same values."""
+    e = quat_error(quat_d, quat_tb)
+    eps = e[0:3].copy()
+    f_t, m_c, tau_star = reaction_terms(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, eps, e[3], k_att, d_att,
+                                        omega_b, kq, dq, q, q_d, qdot, qdot_d)
+    f_b, m_b, tau = actuator_map(R_tb, p_bc, np.asfortranarray(Jv_bar[:, arm_cols]), f_t, m_c, tau_star)
+    if has_last:
+        return rate_limited(f_b, last_f, d_f), rate_limited(m_b, last_m, d_m), rate_limited(tau, last_tau, d_tau)
+    return f_b, m_b, tau
+
+
 def warm_up() -> None:
-    """Compile (or load from the on-disk cache) the three kernels on zeros."""
-    z3, z2 = np.zeros(3), np.zeros(2)
+    """Compile (or load from the on-disk cache) the kernels on zeros."""
+    z3, z2, q0 = np.zeros(3), np.zeros(2), np.array([0.0, 0.0, 0.0, 1.0])
     reaction_terms(True, z3, z3, np.zeros((3, 8)), np.zeros(8), 1.0, 1.0, z3, 1.0, 1.0, 1.0, z3,
                    z2, z2, z2, z2, z2, z2)
     actuator_map(np.eye(3), z3, np.asfortranarray(np.zeros((3, 2))), z3, z3, z2)
     rate_limited(z3, z3, 1.0)
+    reaction_command(True, z3, z3, np.zeros((3, 8)), np.zeros(8), 1.0, 1.0, q0, q0, 1.0, 1.0, z3, z2, z2, z2, z2,
+                     z2, z2, np.eye(3), z3, np.zeros((3, 2)), np.arange(2), True, z3, z3, z2, 1.0, 1.0, 1.0)

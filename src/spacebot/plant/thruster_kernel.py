@@ -87,6 +87,51 @@ def base_wrenches(mean, taken, dir_T, mom_T, base_joint, fext):
         fext[j, base_joint, 3:6] = mom_T @ f
 
 
+@njit(cache=True)
+def _maximum(a, b):
+    """np.maximum's value for floats (a when a >= b or a is NaN)."""
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True)
+def _minimum(a, b):
+    """np.minimum's value for floats (a when a <= b or a is NaN)."""
+    return a if (a <= b or a != a) else b
+
+
+@njit(cache=True)
+def on_times_for_impulses(J, f_max, tau_rise, tau_fall, pwm_period, out):
+    """ThrusterParams.on_time_for_impulse into out: per thruster, 8 Newton steps on the
+    pulse-impulse function from t = J / f_max, then clipped to [0, pwm_period] -- the
+    numpy form's operations in its order, element by element (the C library's exp)."""
+    for i in range(J.shape[0]):
+        j = J[i]
+        t = j / f_max
+        for _ in range(8):
+            e = math.exp(-_maximum(t, 0.0) / tau_rise)
+            g = f_max * (t - tau_rise * (1 - e) + (1 - e) * tau_fall) - j
+            dg = f_max * (1 - e + e * tau_fall / tau_rise)
+            t = t - g / _maximum(dg, 1e-12)
+        out[i] = _minimum(_maximum(t, 0.0), pwm_period)
+
+
+@njit(cache=True)
+def pulse_impulses(on, f_max, tau_rise, tau_fall, pwm_period, min_on_time, out):
+    """ThrusterParams.pulse_impulse of each on-time [s] into out [N s] (0 for an on-time
+    <= 0): the dead zone and the period clip, then the isolated pulse's analytic impulse."""
+    for i in range(on.shape[0]):
+        x = on[i]
+        t = _minimum(_maximum(x, 0.0), pwm_period)
+        if t < min_on_time:
+            t = 0.0
+        if not x > 0.0 or t == 0.0:
+            out[i] = 0.0
+            continue
+        e = math.exp(-t / tau_rise)
+        f_end = f_max * (1.0 - e)
+        out[i] = f_max * t - f_max * tau_rise * (1.0 - e) + f_end * tau_fall
+
+
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) both kernels on a two-thruster bank, with
     the argument types the plant passes."""
@@ -96,3 +141,5 @@ def warm_up() -> None:
     taken = lag_advance(force, win, first, end, 0, 1_000_000, 1e-3, 2, 1.0, 1e-3, 1e-3, 1e-14, mean)
     d = np.zeros((2, 3)).T          # (3, N) transposed views, as the plant's (F order only)
     base_wrenches(mean, taken, d, d, 0, np.zeros((2, 1, 6)))
+    on_times_for_impulses(np.zeros(2), 1.0, 1e-3, 1e-3, 0.1, np.zeros(2))
+    pulse_impulses(np.zeros(2), 1.0, 1e-3, 1e-3, 0.1, 0.0, np.zeros(2))

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
-from .thruster_kernel import bank_active, lag_advance, warm_up
+from .thruster_kernel import bank_active, lag_advance, on_times_for_impulses, pulse_impulses, warm_up
 
 
 @dataclass(frozen=True)
@@ -90,17 +90,21 @@ class ThrusterParams:
 
 
     def on_time_for_impulse(self, impulse: np.ndarray) -> np.ndarray:
-        """Inverse of :meth:`pulse_impulse` (vectorised Newton on a monotonic function):
-        the on-time whose pulse, with the valve's rise and fall lag, delivers ``impulse``
-        [N s]. Impulses beyond one full period are clipped to the period."""
-        J = np.asarray(impulse, float)
-        t = J / self.f_max
-        for _ in range(8):
-            e = np.exp(-np.maximum(t, 0.0) / self.tau_rise)
-            g = self.f_max * (t - self.tau_rise * (1 - e) + (1 - e) * self.tau_fall) - J
-            dg = self.f_max * (1 - e + e * self.tau_fall / self.tau_rise)
-            t = t - g / np.maximum(dg, 1e-12)
-        return np.clip(t, 0.0, self.pwm_period)
+        """Inverse of :meth:`pulse_impulse` (Newton on a monotonic function, 8 steps per
+        thruster, compiled: thruster_kernel.py): the on-time whose pulse, with the valve's
+        rise and fall lag, delivers ``impulse`` [N s]. Impulses beyond one full period are
+        clipped to the period."""
+        J = np.array(impulse, dtype=float).ravel()      # (a copy: a read-only array is another type for numba)
+        out = np.empty_like(J)
+        on_times_for_impulses(J, self.f_max, self.tau_rise, self.tau_fall, self.pwm_period, out)
+        return out.reshape(np.shape(impulse))
+
+    def pulse_impulses(self, on_time: np.ndarray) -> np.ndarray:
+        """:meth:`pulse_impulse` of each on-time [N s], 0 for an on-time <= 0 (compiled)."""
+        on = np.array(on_time, dtype=float).ravel()
+        out = np.empty_like(on)
+        pulse_impulses(on, self.f_max, self.tau_rise, self.tau_fall, self.pwm_period, self.min_on_time, out)
+        return out.reshape(np.shape(on_time))
 
 
 class ThrusterBank:
