@@ -88,6 +88,7 @@ for k in range(3):
 kernels = {"steering_command": sk.steering_command, "velocity_predict": fk.velocity_predict,
            "attitude_covariance_predict": fk.attitude_covariance_predict,
            "centroidal_terms": ck.centroidal_terms, "lag_advance": tk.lag_advance,
+           "centroidal_from_crba": ck.centroidal_from_crba, "symmetric_from_upper": ck.symmetric_from_upper,
            "base_wrenches": tk.base_wrenches, "bank_active": tk.bank_active, "reaction_terms": lk.reaction_terms,
            "actuator_map": lk.actuator_map, "rate_limited": lk.rate_limited,
            "reaction_command": lk.reaction_command, "on_times_for_impulses": tk.on_times_for_impulses,

@@ -147,3 +147,28 @@ def test_norm_is_numpys_bit_for_bit():
             v = rng.normal(size=n) * 10.0 ** rng.uniform(-8, 8)
             assert norm(v) == np.linalg.norm(v)
     assert np.isnan(norm(np.array([1.0, np.nan, 0.0]))) and norm(np.array([np.inf, 1.0, 0.0])) == np.inf
+
+
+def test_centroidal_in_one_call_equals_its_steps(robot):
+    """RobotModel.centroidal(q) (crba's upper triangle, the symmetric M, R_tb and the
+    terms in one compiled call) equals the steps one at a time bit for bit: M is crba's
+    upper triangle mirrored (numpy's indexing), R_tb pinocchio's normalized rotation, and
+    the terms centroidal_terms' on them; read-only q as a node's messages give it."""
+    import pinocchio as pin
+    from spacebot.model.centroidal_kernel import centroidal_terms
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        q, _ = _random_state(robot, rng)
+        q.setflags(write=False)
+        c = robot.centroidal(q)
+        M = np.array(pin.crba(robot.model, robot.data, q))
+        lower = np.tril_indices(robot.nv, -1)
+        M[lower] = M.T[lower]
+        assert np.array_equal(c.M, M) and np.array_equal(robot.mass_matrix(q), M)
+        R = pin.Quaternion(q[3:7]).normalized().toRotationMatrix()
+        assert np.array_equal(c.R_tb, R)
+        want = centroidal_terms(np.ascontiguousarray(M), np.ascontiguousarray(R), np.array(q[0:3]))
+        got = (c.m, c.p_tc, c.p_bc, c.Gamma, c.Jv_bar, c.Jw_bar, c.Mm_tilde, c.I_c, c.M_star)
+        assert all(np.array_equal(g, w) for g, w in zip(got, want))
+        d = robot.centroidal(q, M)          # (M given: the terms on it)
+        assert all(np.array_equal(getattr(d, f), getattr(c, f)) for f in ("M", "R_tb", "Gamma", "M_star", "p_tc"))

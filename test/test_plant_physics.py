@@ -450,3 +450,28 @@ def test_command_of_the_wrong_length_is_refused(cfg):
             plant.step_tick(bad)
     assert plant.thrusters.windows == [[] for _ in on]          # (no pulse commanded either)
     assert np.array_equal(plant._x, x0) and plant.t_ns == 0
+
+
+def test_prepared_thread_steps_or_sleeps_again(cfg):
+    """NativeStep.prepare wakes the compiled step's thread ahead of a run (it polls for
+    the job up to 1 ms, then sleeps again): a run started after its poll timed out, or
+    right after it, gives step_tick's state bit for bit; a step destroyed while its thread
+    polls joins it at once (no hang)."""
+    import time
+    sc = _scenario(initial={"base_angular_velocity": [0.01, -0.02, 0.015]})
+    a, b = make_plant(cfg, sc), make_plant(cfg, sc)
+    for i, cmd in enumerate(_random_commands(a, 12, seed=9)):
+        a.step_tick(cmd)
+        if i % 3 == 0:
+            b._native.prepare()
+            time.sleep(0.005)             # (the poll times out: the thread sleeps again)
+        b.begin_tick(cmd)                 # (prepare again, then the run)
+        b.end_tick()
+        assert np.array_equal(a._x, b._x) and a.t_ns == b.t_ns
+    c = make_plant(cfg, sc)
+    c._native.prepare()
+    t0 = time.perf_counter()
+    del c
+    import gc
+    gc.collect()
+    assert time.perf_counter() - t0 < 0.5

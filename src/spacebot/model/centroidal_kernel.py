@@ -57,9 +57,34 @@ def centroidal_terms(M, R, p_tb):
     return m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star
 
 
+@njit(cache=True)
+def symmetric_from_upper(M_up):
+    """M (C order) from crba's upper triangle, its strict lower triangle copied from it."""
+    n = M_up.shape[0]
+    M = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = M_up[i, j] if i <= j else M_up[j, i]
+    return M
+
+
+@njit(cache=True)
+def centroidal_from_crba(M_up, q):
+    """(M, R_tb, m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star) at the
+    configuration q (its base position and attitude quaternion, normalised here) from
+    crba's upper triangle M_up: :func:`symmetric_from_upper`, the quaternion's rotation
+    (jit_util: pinocchio's normalized().toRotationMatrix()) and :func:`centroidal_terms`
+    in one call."""
+    M = symmetric_from_upper(M_up)
+    R = jit_util.quat_to_rotation(jit_util.quat_normalized(q[3:7].copy()))
+    m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star = centroidal_terms(M, R, q[0:3].copy())
+    return M, R, m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star
+
+
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) the kernel on a point-mass-like M, and
     the quaternion helpers that RobotModel and the stages call (jit_util)."""
     M = np.eye(8)
     centroidal_terms(M, np.eye(3), np.zeros(3))
+    centroidal_from_crba(M, np.r_[np.zeros(6), 1.0, np.zeros(1)])
     jit_util.warm_up()

@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config, ConfigError
-from .centroidal_kernel import centroidal_terms, warm_up
+from .centroidal_kernel import centroidal_from_crba, centroidal_terms, symmetric_from_upper, warm_up
 from .jit_util import quat_normalized, quat_to_rotation
 from .vscmg import VscmgParams
 
@@ -144,7 +144,6 @@ class RobotModel:
         self.wheel_joint_ids = [model.getJointId(f"wheel_{i + 1}") for i in range(k)]
         self.model = model
         self.data = model.createData()
-        self._lower = np.tril_indices(model.nv, -1)
         warm_up()           # compile or load the centroidal kernel now, not at the first tick
         self.geom = pin.buildGeomFromUrdf(model, str(robot.urdf), pin.COLLISION)
         self.n_arm = len(self.arm_joint_ids)
@@ -235,9 +234,8 @@ class RobotModel:
     # Centroidal quantities -------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) of eq. (2), symmetric (pinocchio crba)."""
-        M = np.array(pin.crba(self.model, self.data, q))     # upper triangle filled; own copy
-        M[self._lower] = M.T[self._lower]
-        return M
+        # (crba fills the upper triangle; the copy, compiled, is C-ordered and writable)
+        return symmetric_from_upper(pin.crba(self.model, self.data, q))
 
     def com_terms(self, q: np.ndarray, M: np.ndarray):
         """(m, p_bc, R_tb, Jv_bar) from M(q): the part of :meth:`centroidal` that eq. (9)
@@ -252,13 +250,17 @@ class RobotModel:
         """Quantities of eqs. (9)-(15) and (33) at q (M from crba unless given), the
         algebra compiled (centroidal_kernel.py)."""
         if M is None:
-            M = self.mass_matrix(q)
-        # contiguous and writable (a read-only array would make numba compile the kernel
-        # again for that type)
-        M = np.require(M, float, "CW")
-        R = rotation_tb(q[3:7])
-        m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star = centroidal_terms(
-            M, R, np.array(q[0:3], dtype=float))
+            # crba, then the symmetric M, R_tb and the terms in one compiled call (q
+            # copied: a read-only array would make numba compile the kernel again)
+            M, R, m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star = centroidal_from_crba(
+                pin.crba(self.model, self.data, q), np.array(q, dtype=float))
+        else:
+            # contiguous and writable (a read-only array would make numba compile the
+            # kernel again for that type)
+            M = np.require(M, float, "CW")
+            R = rotation_tb(q[3:7])
+            m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star = centroidal_terms(
+                M, R, np.array(q[0:3], dtype=float))
         return Centroidal(m=m, p_tc=p_tc, p_bc=p_bc, R_tb=R, M=M, Gamma=Gamma,
                           Jv_bar=Jv_bar, Jw_bar=Jw_bar, Mm_tilde=Mm_tilde, I_c=I_c,
                           M_star=M_star)

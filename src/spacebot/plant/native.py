@@ -38,7 +38,8 @@ def _lib():
             raise RuntimeError(f"the plant's compiled step is not built ({path} missing): run `make setup` "
                                "(scripts/build_native.sh)")
         lib = ctypes.CDLL(str(path))
-        missing = [f for f in ("sb_advance", "sb_advance_start", "sb_advance_wait") if not hasattr(lib, f)]
+        missing = [f for f in ("sb_advance", "sb_advance_start", "sb_advance_wait", "sb_advance_prepare")
+                   if not hasattr(lib, f)]
         if missing:
             raise RuntimeError(f"the plant's compiled step ({path}) is older than its source (no "
                                f"{', '.join(missing)}): run `make setup` (scripts/build_native.sh)")
@@ -53,6 +54,7 @@ def _lib():
             f.argtypes = [vp, vp, vp, vp, vp, d, vp, ctypes.c_int, d, vp, vp, vp]
             f.restype = ctypes.c_int
         lib.sb_advance_wait.argtypes, lib.sb_advance_wait.restype = [vp], ctypes.c_int
+        lib.sb_advance_prepare.argtypes, lib.sb_advance_prepare.restype = [vp], ctypes.c_int
         _LIB = lib
     return _LIB
 
@@ -132,6 +134,13 @@ class NativeStep:
             raise RuntimeError("compiled plant step: " + ("a run already under way" if rc == 2 else
                                                            self._lib.sb_last_error().decode()))
         self._running = keep      # (the arrays the thread uses: alive until wait)
+
+    def prepare(self) -> None:
+        """Wakes the compiled step's thread ahead of a :meth:`start` to come: it then polls
+        for the job (up to 1 ms) instead of sleeping, and the job starts without the
+        ~30 us a sleeping core takes to wake (README, How time works)."""
+        if self._running is None and self._lib.sb_advance_prepare(self._handle):
+            raise RuntimeError(f"compiled plant step: {self._lib.sb_last_error().decode()}")
 
     @property
     def running(self) -> bool:

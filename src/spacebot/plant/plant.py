@@ -223,6 +223,8 @@ class Plant:
 
     def _tick(self, cmd: ActuatorCommand, background: bool) -> None:
         self.end_tick()
+        if background:
+            self._native.prepare()      # (its thread wakes while this tick's inputs are made)
         r = self.robot
         # (lengths checked before anything moves: numpy would broadcast a 1-element array)
         for name, size in (("joint_torque", r.n_arm),) + ((("gimbal_rate", self.k), ("wheel_accel", self.k))

@@ -55,6 +55,8 @@ struct Worker {
   std::mutex m;
   std::condition_variable cv;
   bool queued = false, quit = false;
+  bool wake = false;               // sb_advance_prepare: a job comes soon, poll for it
+  std::atomic<bool> posted{false}; // a job queued (what the woken worker polls)
   std::atomic<bool> busy{false};   // a job queued or running (sb_advance_wait polls it first)
   Job job;
   int rc = 0;
@@ -148,6 +150,51 @@ void drop_inherited_worker(Plant* p) {
   if (p->worker && p->worker->owner != getpid()) p->worker.release();
 }
 
+// The Plant's worker thread, started at the first call (0; 1 when it cannot be).
+static int start_worker(Plant* p) {
+  drop_inherited_worker(p);
+  try {
+    if (!p->worker) {
+      p->worker.reset(new Worker());
+      Worker* w = p->worker.get();
+      w->thread = std::thread([p, w] {
+        std::unique_lock<std::mutex> lk(w->m);
+        for (;;) {
+          w->cv.wait(lk, [w] { return w->queued || w->quit || w->wake; });
+          if (w->quit) return;
+          if (!w->queued) {   // woken ahead of a job (sb_advance_prepare): poll for it, then sleep
+            w->wake = false;
+            lk.unlock();
+            const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1);
+            while (!w->posted.load(std::memory_order_acquire) && std::chrono::steady_clock::now() < until) {
+#if defined(__x86_64__) || defined(__i386__)
+              __builtin_ia32_pause();
+#endif
+            }
+            lk.lock();
+            if (!w->queued) continue;
+          }
+          w->queued = w->wake = false;
+          w->posted.store(false, std::memory_order_relaxed);
+          const Job j = w->job;
+          lk.unlock();
+          const int rc = sb_advance(p, j.x, j.tau, j.gimbal_rate_cmd, j.wheel_torque, j.gain,
+                                    j.torque_limit, j.n, j.h, j.fext, j.acc, j.work);
+          lk.lock();
+          w->rc = rc;
+          w->busy = false;
+          w->cv.notify_all();
+        }
+      });
+    }
+  } catch (const std::exception& e) {
+    p->worker.reset();
+    g_error = e.what();
+    return 1;
+  }
+  return 0;
+}
+
 void sb_destroy(void* handle) {
   Plant* p = static_cast<Plant*>(handle);
   drop_inherited_worker(p);
@@ -227,39 +274,30 @@ int sb_advance_start(void* handle, double* x, double* tau, const double* gimbal_
                      const double* wheel_torque, double gain, const double* torque_limit,
                      int n, double h, const double* fext, double* acc, double* work) {
   Plant* p = static_cast<Plant*>(handle);
-  drop_inherited_worker(p);
-  try {
-    if (!p->worker) {
-      p->worker.reset(new Worker());
-      Worker* w = p->worker.get();
-      w->thread = std::thread([p, w] {
-        std::unique_lock<std::mutex> lk(w->m);
-        for (;;) {
-          w->cv.wait(lk, [w] { return w->queued || w->quit; });
-          if (w->quit) return;
-          w->queued = false;
-          const Job j = w->job;
-          lk.unlock();
-          const int rc = sb_advance(p, j.x, j.tau, j.gimbal_rate_cmd, j.wheel_torque, j.gain,
-                                    j.torque_limit, j.n, j.h, j.fext, j.acc, j.work);
-          lk.lock();
-          w->rc = rc;
-          w->busy = false;
-          w->cv.notify_all();
-        }
-      });
-    }
-  } catch (const std::exception& e) {
-    p->worker.reset();
-    g_error = e.what();
-    return 1;
-  }
+  if (start_worker(p)) return 1;
   Worker* w = p->worker.get();
   {
     std::lock_guard<std::mutex> lk(w->m);
     if (w->busy) return 2;
     w->job = Job{x, tau, gimbal_rate_cmd, wheel_torque, gain, torque_limit, n, h, fext, acc, work};
     w->queued = w->busy = true;
+    w->posted.store(true, std::memory_order_release);
+  }
+  w->cv.notify_all();
+  return 0;
+}
+
+// Wakes the worker ahead of the job sb_advance_start will give it: it then polls for the
+// job for up to 1 ms instead of sleeping, so the job starts without the ~30 us a sleeping
+// virtual CPU takes to wake. Returns 0 (1 when the worker cannot be started).
+int sb_advance_prepare(void* handle) {
+  Plant* p = static_cast<Plant*>(handle);
+  if (start_worker(p)) return 1;
+  Worker* w = p->worker.get();
+  {
+    std::lock_guard<std::mutex> lk(w->m);
+    if (w->busy) return 0;
+    w->wake = true;
   }
   w->cv.notify_all();
   return 0;
