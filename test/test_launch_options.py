@@ -129,3 +129,22 @@ def test_node_command_runs_several_nodes_or_says_why_not(capsys):
                    "controller, allocator)"]
     from spacebot.nodes.registry import NODES, node_class
     assert {n: node_class(n).__module__ for n in NODES} == NODES
+
+
+def test_bench_prints_its_json_alone_on_stdout(monkeypatch, capfd):
+    """What a benchmark's run writes to file descriptor 1 (Fast DDS logs its errors there,
+    from the launcher's process or a child that inherited it) goes to stderr: stdout holds
+    the JSON object alone, for `spacebot bench | jq` and scripts."""
+    import json
+    import os
+    import spacebot.bench as B
+    from spacebot.cli import main
+
+    def fake_run_bench(component, config_dir=None, repeat=1):
+        os.write(1, b"2026-12-20 RTPS_TRANSPORT_SHM Error: Failed init_port\n")
+        return {"component": component, "repeat": repeat}
+    monkeypatch.setattr(B, "run_bench", fake_run_bench)
+    assert main(["bench", "plant", "--repeat", "2"]) == 0
+    out, err = capfd.readouterr()
+    assert json.loads(out) == {"component": "plant", "repeat": 2}
+    assert "RTPS_TRANSPORT_SHM" in err

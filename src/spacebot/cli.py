@@ -62,7 +62,19 @@ def cmd_analyze(args) -> int:
 
 def cmd_bench(args) -> int:
     from .bench import run_bench
-    print(json.dumps(run_bench(args.component, config_dir=args.config, repeat=args.repeat), indent=2))
+    # the JSON alone on stdout: whatever else the run writes there (Fast DDS logs its
+    # errors to stdout, e.g. a shared-memory port it cannot lock, in this process or in a
+    # child that inherited the descriptor) goes to stderr
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        result = run_bench(args.component, config_dir=args.config, repeat=args.repeat)
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+    print(json.dumps(result, indent=2))
     return 0
 
 
