@@ -193,7 +193,18 @@ def reference_on_time_for_impulse(tp, impulse):
     return np.clip(t, 0.0, tp.pwm_period)
 
 
+def reference_pulse_impulse(tp, on_time):
+    """ThrusterParams.pulse_impulse as it was before it was compiled (session 27): the
+    analytic impulse of one isolated pulse, in Python floats."""
+    t = float(tp.effective_on_time(np.array([on_time]))[0])
+    if t == 0.0:
+        return 0.0
+    e = math.exp(-t / tp.tau_rise)
+    f_end = tp.f_max * (1.0 - e)
+    return tp.f_max * t - tp.f_max * tp.tau_rise * (1.0 - e) + f_end * tp.tau_fall
+
+
 def reference_pulse_impulses(tp, on):
     """The allocator's per-thruster impulses as it computed them before (session 27):
-    ThrusterParams.pulse_impulse, a scalar at a time, 0 for an on-time <= 0."""
-    return np.array([tp.pulse_impulse(x) if x > 0 else 0.0 for x in on])
+    :func:`reference_pulse_impulse`, a scalar at a time, 0 for an on-time <= 0."""
+    return np.array([reference_pulse_impulse(tp, x) if x > 0 else 0.0 for x in on])

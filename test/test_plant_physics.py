@@ -258,7 +258,7 @@ def test_compiled_pulse_impulses_equal_numpy_form(cfg):
     against the numpy and scalar forms they replaced (plant_reference.py), bit for bit:
     impulses from none to beyond a full period, on-times in the dead zone, past the period
     and <= 0; and each fired on-time's pulse delivers its impulse (Newton converged)."""
-    from plant_reference import reference_on_time_for_impulse, reference_pulse_impulses
+    from plant_reference import reference_on_time_for_impulse, reference_pulse_impulse, reference_pulse_impulses
     p = ThrusterParams.from_config(cfg)
     rng = np.random.default_rng(5)
     full = p.pulse_impulse(p.pwm_period)
@@ -268,6 +268,7 @@ def test_compiled_pulse_impulses_equal_numpy_form(cfg):
         assert np.array_equal(t_on, reference_on_time_for_impulse(p, J))
         on = np.r_[t_on[:-3], -0.01, 0.5 * p.min_on_time, 2.0 * p.pwm_period]
         assert np.array_equal(p.pulse_impulses(on), reference_pulse_impulses(p, on))
+        assert [p.pulse_impulse(x) for x in on] == [reference_pulse_impulse(p, x) for x in on]
         inside = (t_on >= p.min_on_time) & (t_on < p.pwm_period)
         assert np.allclose(p.pulse_impulses(t_on)[inside], J[inside], rtol=1e-12, atol=1e-15)
 

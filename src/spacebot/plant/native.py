@@ -7,9 +7,10 @@ step the VSCMG gimbal-rate servo, one RK4 step with ABA, and the tick's delta-ve
 sums (plant.py's module docstring gives the equations), a tick's steps in one call when
 no contact can act. Bit-identical to the numpy code it replaced (test/plant_reference.py,
 checked in test/test_plant_physics.py); with it `bench plant` runs 22.6x real time with
-idle thrusters against 13.6x (session 23: README, Benchmarks). ``start``/``wait`` run
-the steps on a thread of the library's own, outside the GIL, while the caller goes on
-(``Plant.begin_tick``; `spacebot sim` steps the plant so while the detection branch runs).
+idle thrusters against 13.6x (session 23: README, Benchmarks). ``BoundStep.start`` and
+``NativeStep.wait`` run the steps on a thread of the library's own, outside the GIL,
+while the caller goes on (``Plant.begin_tick``; `spacebot sim` steps the plant so while
+the detection branch runs).
 """
 from __future__ import annotations
 
@@ -100,7 +101,7 @@ class NativeStep:
         self.njoints = njoints
         self.nv = nv
         self.nx = nq + nv
-        self._running = None      # the arrays of the steps start() began, until wait()
+        self._running = None      # the arrays of the steps _start() began, until wait()
 
     def advance(self, x: np.ndarray, tau: np.ndarray, gimbal_rate_cmd, wheel_torque, gain: float,
                 torque_limit, n: int, h: float, fext: np.ndarray | None, acc: np.ndarray,
@@ -114,29 +115,30 @@ class NativeStep:
         step's delta-velocity terms. work: None, or a (1,) float64 array += the internal
         torques' work.
         """
+        self._run(self._arguments(x, tau, gimbal_rate_cmd, wheel_torque, gain, torque_limit, n, h, fext, acc,
+                                  work)[0])
+
+    def _run(self, args: tuple) -> None:
+        """sb_advance on ``args`` (its arguments after the handle), here, after the steps
+        under way."""
         self.wait()
-        args, _ = self._arguments(x, tau, gimbal_rate_cmd, wheel_torque, gain, torque_limit, n, h, fext, acc, work)
         if self._lib.sb_advance(self._handle, *args):
             raise RuntimeError(f"compiled plant step: {self._lib.sb_last_error().decode()}")
 
-    def start(self, x: np.ndarray, tau: np.ndarray, gimbal_rate_cmd, wheel_torque, gain: float,
-              torque_limit, n: int, h: float, fext: np.ndarray | None, acc: np.ndarray,
-              work: np.ndarray | None = None) -> None:
-        """:meth:`advance` on the compiled step's own thread: returns at once, the steps
-        running while the caller goes on (outside the GIL); :meth:`wait` ends them. Until
-        then ``x``, ``tau``, ``acc`` and ``work`` are the thread's: not to be read or
-        written (``running`` says whether steps are under way)."""
+    def _start(self, args: tuple, keep: tuple) -> None:
+        """sb_advance_start on ``args``: returns at once, the steps running on the
+        compiled step's own thread (outside the GIL) while the caller goes on; :meth:`wait`
+        ends them. Until then the arrays in ``keep`` are the thread's: kept alive here,
+        and not to be read or written (``running`` says whether steps are under way)."""
         self.wait()
-        args, keep = self._arguments(x, tau, gimbal_rate_cmd, wheel_torque, gain, torque_limit, n, h, fext,
-                                     acc, work)
         rc = self._lib.sb_advance_start(self._handle, *args)
         if rc:
             raise RuntimeError("compiled plant step: " + ("a run already under way" if rc == 2 else
                                                            self._lib.sb_last_error().decode()))
-        self._running = keep      # (the arrays the thread uses: alive until wait)
+        self._running = keep
 
     def prepare(self) -> None:
-        """Wakes the compiled step's thread ahead of a :meth:`start` to come: it then polls
+        """Wakes the compiled step's thread ahead of a :meth:`BoundStep.start` to come: it then polls
         for the job (up to 1 ms) instead of sleeping, and the job starts without the
         ~30 us a sleeping core takes to wake (README, How time works)."""
         if self._running is None and self._lib.sb_advance_prepare(self._handle):
@@ -147,7 +149,7 @@ class NativeStep:
         return self._running is not None
 
     def wait(self) -> None:
-        """Ends the steps :meth:`start` began (at once if none)."""
+        """Ends the steps :meth:`BoundStep.start` began (at once if none)."""
         if self._running is None:
             return
         rc = self._lib.sb_advance_wait(self._handle)
@@ -185,9 +187,10 @@ class NativeStep:
 
     def bind(self, x: np.ndarray, tau: np.ndarray, gimbal_rate_cmd, wheel_torque, torque_limit,
              fext: np.ndarray | None, acc: np.ndarray, work: np.ndarray | None) -> "BoundStep":
-        """:meth:`advance` and :meth:`start` on arrays fixed once (the caller's own
-        buffers, filled in place before each run): their checks and pointers are taken
-        here, not at every call (~11 us a call). ``fext``: (n_max, njoints, 6), of which a
+        """A :class:`BoundStep`: :meth:`advance`, and the same steps on the library's own
+        thread, on arrays fixed once (the caller's own buffers, filled in place before
+        each run): their checks and pointers are taken here, not at every call (~11 us a
+        call). ``fext``: (n_max, njoints, 6), of which a
         run of n steps reads the first n blocks."""
         arrays = (x, tau, gimbal_rate_cmd, wheel_torque, torque_limit, fext, acc, work)
         if any(a is not None and not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous)
@@ -208,41 +211,33 @@ class NativeStep:
 
 class BoundStep:
     """A :class:`NativeStep` bound to fixed buffers (:meth:`NativeStep.bind`):
-    ``advance(n, gain, h, with_fext, with_work)`` and ``start(...)`` are the step's
-    :meth:`~NativeStep.advance` and :meth:`~NativeStep.start` on them. A copy (pickle,
-    deepcopy) binds the copied step to the copied buffers, never to the original's."""
+    ``advance(n, gain, h, with_fext, with_work)`` is the step's :meth:`~NativeStep.advance`
+    on them, ``start(...)`` the same on the library's own thread (:meth:`NativeStep.wait`
+    ends it). A copy (pickle, deepcopy) binds the copied step to the copied buffers, never
+    to the original's."""
 
     def __init__(self, step: NativeStep, arrays: tuple, args: tuple, n_max: int):
         self._step, self._arrays, self._n_max = step, arrays, n_max
         x, tau, rate, tw, _, lim, _, _, fext, acc, work = args
-        self._ptr = (step._handle, x, tau, rate, tw, lim, fext, acc, work)
+        self._ptr = (x, tau, rate, tw, lim, fext, acc, work)
 
     def __reduce__(self):
         return (_rebind, (self._step, self._arrays))
 
     def _args(self, n: int, gain: float, h: float, with_fext: bool, with_work: bool) -> tuple:
-        handle, x, tau, rate, tw, lim, fext, acc, work = self._ptr
+        x, tau, rate, tw, lim, fext, acc, work = self._ptr
         if with_fext and not (fext is not None and n <= self._n_max):
             raise ValueError(f"BoundStep: a run of {n} steps with fext, its buffer holds {self._n_max}")
         if with_work and work is None:
             raise ValueError("BoundStep: bound without a work buffer")
-        return (handle, x, tau, rate, tw, gain, lim, n, h, fext if with_fext else None, acc,
+        return (x, tau, rate, tw, gain, lim, n, h, fext if with_fext else None, acc,
                 work if with_work else None)
 
     def advance(self, n: int, gain: float, h: float, with_fext: bool, with_work: bool) -> None:
-        step = self._step
-        step.wait()
-        if step._lib.sb_advance(*self._args(n, gain, h, with_fext, with_work)):
-            raise RuntimeError(f"compiled plant step: {step._lib.sb_last_error().decode()}")
+        self._step._run(self._args(n, gain, h, with_fext, with_work))
 
     def start(self, n: int, gain: float, h: float, with_fext: bool, with_work: bool) -> None:
-        step = self._step
-        step.wait()
-        rc = step._lib.sb_advance_start(*self._args(n, gain, h, with_fext, with_work))
-        if rc:
-            raise RuntimeError("compiled plant step: " + ("a run already under way" if rc == 2 else
-                                                           step._lib.sb_last_error().decode()))
-        step._running = self._arrays      # (the arrays the thread uses: alive until wait)
+        self._step._start(self._args(n, gain, h, with_fext, with_work), self._arrays)
 
 
 def _rebind(step: NativeStep, arrays: tuple) -> BoundStep:

@@ -13,7 +13,6 @@ the impulse delivered is exact whatever the step. The lag runs compiled
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,14 +79,9 @@ class ThrusterParams:
         return np.where(t < self.min_on_time, 0.0, t)
 
     def pulse_impulse(self, on_time: float) -> float:
-        """Analytic impulse of one isolated pulse of on_time [N s] (rise, then full decay)."""
-        t = float(self.effective_on_time(np.array([on_time]))[0])
-        if t == 0.0:
-            return 0.0
-        e = math.exp(-t / self.tau_rise)
-        f_end = self.f_max * (1.0 - e)
-        return self.f_max * t - self.f_max * self.tau_rise * (1.0 - e) + f_end * self.tau_fall
-
+        """Analytic impulse of one isolated pulse of on_time [N s] (rise, then full decay;
+        after the dead zone and the period clip): :meth:`pulse_impulses` of one."""
+        return float(self.pulse_impulses(np.array([on_time]))[0])
 
     def on_time_for_impulse(self, impulse: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`pulse_impulse` (Newton on a monotonic function, 8 steps per
@@ -100,7 +94,10 @@ class ThrusterParams:
         return out.reshape(np.shape(impulse))
 
     def pulse_impulses(self, on_time: np.ndarray) -> np.ndarray:
-        """:meth:`pulse_impulse` of each on-time [N s], 0 for an on-time <= 0 (compiled)."""
+        """The analytic impulse of an isolated pulse [N s] for each on-time [s]: the dead
+        zone and the period clip, then f_max t - f_max tau_rise (1 - e) + f_max (1 - e)
+        tau_fall with e = exp(-t / tau_rise); 0 for an on-time <= 0 (compiled:
+        thruster_kernel.py)."""
         on = np.array(on_time, dtype=float).ravel()
         out = np.empty_like(on)
         pulse_impulses(on, self.f_max, self.tau_rise, self.tau_fall, self.pwm_period, self.min_on_time, out)
