@@ -34,3 +34,23 @@ def start_node(name: str, params: dict, log_path: Path) -> subprocess.Popen:
     log = open(log_path, "w")
     return subprocess.Popen(node_cmd(name, params), stdout=log, stderr=subprocess.STDOUT,
                             env=dds_env())
+
+
+def zombie_shm() -> set[str]:
+    """The Fast DDS shared memory in /dev/shm whose owner is gone: participant segments
+    (``fastrtps_<16 hex>``) and ports (``fastrtps_port<N>``) whose lock file (``_el``, a
+    port's ``_sl`` too) can be locked, which a live owner's would not be. Written apart
+    from ``spacebot.runner.shm`` (which runs Fast DDS's own cleaner) as the tests' oracle."""
+    import fcntl
+    import re
+    out = set()
+    for f in Path("/dev/shm").glob("fastrtps_*"):
+        if not re.fullmatch(r"fastrtps_([0-9a-f]{16}|port\d+)_(el|sl)", f.name):
+            continue
+        try:
+            with open(f, "ab") as fd:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            continue                     # locked: in use (or gone meanwhile)
+        out.add(f.name[:-3])
+    return out

@@ -19,7 +19,8 @@ from spacebot.bag.reader import read_messages, topic_counts  # noqa: E402
 from spacebot.nodes import convert  # noqa: E402
 from spacebot.nodes.common import qos_for  # noqa: E402
 
-from dds_util import start_node  # noqa: E402
+from dds_util import start_node, zombie_shm  # noqa: E402
+from spacebot.runner.shm import clean_zombies  # noqa: E402
 
 pytestmark = pytest.mark.dds
 PERIOD = 0.5          # recorder chunk_period [s]
@@ -46,12 +47,19 @@ def test_recorder_sigkill_loses_at_most_one_chunk_period(tmp_path):
             pub.publish(m)
             sent.append((time.time(), k))
             time.sleep(0.005)
+        zombies_before = zombie_shm()
         t_kill = time.time()
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
     finally:
         node.destroy_node()
         rclpy.shutdown()
+    # the killed recorder left its DDS segment in /dev/shm; Fast DDS's cleaner removes it
+    left = zombie_shm() - zombies_before
+    assert left, "no segment left by the killed recorder"
+    cleaned = clean_zombies()
+    assert cleaned["segments"] + cleaned["ports"] >= len(left), cleaned
+    assert not left & zombie_shm()
     assert not (bag / "metadata.yaml").exists()               # killed: never closed
     r = subprocess.run([str(Path(sys.executable).parent / "spacebot"), "recover", str(bag)],
                        capture_output=True, text=True, timeout=120)

@@ -19,6 +19,7 @@ from spacebot.nodes.registry import GRAPH
 from spacebot.runner import launch as L
 
 from conftest import REPO
+from dds_util import zombie_shm
 
 pytestmark = pytest.mark.dds
 SPACEBOT = str(Path(sys.executable).parent / "spacebot")
@@ -569,6 +570,7 @@ def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path, composed):
         victim = [p for p, cmd in kids.items() if f" node {' '.join(dead)} " in cmd]
         assert len(victim) == 1, kids
         os.kill(victim[0], signal.SIGKILL)
+    zombies_before = zombie_shm()
     proc, err, kids = _launch_and_act(tmp_path, kill_observer, options=["--compose"] if composed else [])
     assert proc.returncode == 1
     lines = [ln for ln in err.splitlines() if "error" in ln]
@@ -582,6 +584,12 @@ def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path, composed):
     # every other node's messages are in the bag (the dead ones left no count to compare)
     own = s["messages"]
     assert own["missing_stats"] == [n for n in GRAPH if n in dead] and own["lost"] == {}, own
+    # the killed process left shared memory in /dev/shm (its port's lock; its segment too
+    # when no peer was reading it): the launcher had Fast DDS's cleaner remove it, and
+    # no new zombie is left
+    assert "error" not in s["shm_cleaned"] and sum(s["shm_cleaned"].values()) >= 1, s["shm_cleaned"]
+    assert "removed the shared memory of killed processes" in err
+    assert not zombie_shm() - zombies_before
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])

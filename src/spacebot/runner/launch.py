@@ -425,6 +425,14 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
         rc = 1
     if record and "recorder" in bad_exit and not (Path(record) / "metadata.yaml").exists():
         _recover_bag(Path(record))
+    # a process killed or crashed (or restarted) left its DDS segment in /dev/shm
+    shm = None
+    if any(c < 0 for c in bad_exit.values()) or stats["restarted"]:
+        from .shm import clean_zombies
+        shm = clean_zombies()
+        print("spacebot launch: " + (f"warning: {shm['error']}" if "error" in shm else
+                                     f"removed the shared memory of killed processes ({shm['segments']} "
+                                     f"DDS segments, {shm['ports']} ports)"), file=sys.stderr)
     wall = time.perf_counter() - wall0
     run_wall = stats.get("t_end", 0.0) - stats.get("t_start", 0.0)
     node_stats = _node_stats(run_dir / "stats")      # (every node's, written at its exit)
@@ -438,6 +446,9 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
                # node's /spacebot/ready reached the launcher; nodes restarted (known issue)
                "startup_s": stats.get("startup_s"), "ready_after_s": stats["ready_after_s"],
                "restarted": stats["restarted"],
+               # after a process was killed or crashed: the zombie Fast DDS shared memory
+               # removed (runner.shm.clean_zombies: {segments, ports} or {error}), else None
+               "shm_cleaned": shm,
                "realtime": bool(realtime), "pace": float(pace),
                # each node's CPU policy, read back from the OS when it was spawned
                "sched": sched, "scheduling": stats.get("scheduling", {}),
