@@ -17,9 +17,10 @@ not locked by a live process is a zombie and is removed); :func:`clean_zombies` 
 with this interpreter. Its one limit: a participant of another program that is being
 created in the same microseconds (its lock file made but not yet locked) would lose its
 segment, so the launcher runs it only after one of its own processes was killed or
-crashed, when none of its own is starting. Port segments whose lock file is already
-gone (a clean exit leaves the segment for the next participant on that port) are not
-zombies to the tool and stay: one per domain and participant index.
+crashed, when none of its own is starting. Port files without a lock file (456 here,
+24 MB, over the many domains of the test runs) are not zombies to the tool and stay:
+the next participant to listen on that port reuses the file (a node that exits cleanly
+removes the port files it created and the lock files of those it reused; measured).
 """
 from __future__ import annotations
 
