@@ -297,6 +297,68 @@ def test_compiled_law_equals_numpy_form(cfg, robot, gains, free_com):
     assert limited       # (the rate limit acted)
 
 
+def _nominal_numpy(nc, t, kin, s):
+    """law.NominalController.setpoint's numpy form (before session 28 compiled its
+    arithmetic, law_kernel.nominal_rates): (q_ref, qdot_ref), nc.q_ref advanced."""
+    m, d = nc.robot.model, nc.data
+    pin.computeJointJacobians(m, d, kin.q_full)
+    X = d.oMi[nc.ee_joint] * nc.ee_in_joint
+    J = pin.getJointJacobian(m, d, nc.ee_joint, pin.LOCAL_WORLD_ALIGNED)
+    r = X.translation - d.oMi[nc.ee_joint].translation
+    J = np.vstack([J[0:3] - skew(r) @ J[3:6], J[3:6]])
+    cols = nc.robot.idx_v_arm
+    J_plus = np.vstack([J[0:3, cols] - kin.c.R_tb @ kin.Jv_bar_arm, J[3:6, cols]])
+    p_ce, R_te = X.translation - kin.c.p_tc, X.rotation.copy()
+    p_d, v_d = nc.profile(t)
+    e_R = pin.log3(nc.profile.R0 @ R_te.T)
+    xdot = np.r_[v_d + nc.p.ik_gain * (p_d - p_ce), nc.p.ik_gain * e_R]
+    qdot_ref = J_plus.T @ np.linalg.solve(J_plus @ J_plus.T + nc.p.ik_damping * np.eye(6), xdot)
+    q_ref = nc.q_ref + nc.dt * qdot_ref
+    nc.q_ref = s.q + np.clip(q_ref - s.q, -0.05, 0.05)
+    return nc.q_ref.copy(), qdot_ref
+
+
+def test_compiled_nominal_setpoint_equals_numpy_form(cfg, robot):
+    """The nominal controller's resolved rates, compiled (law_kernel.nominal_rates),
+    equal their numpy form bit for bit along 40 ticks of random states (read-only
+    inputs, as a node's decoded messages are; the joints jumping by up to 0.1 rad, so
+    the 0.05 rad band about them acts), and a NaN in the reference comes out as NaN, as
+    numpy's clip keeps it (the controller then holds: non-finite setpoint)."""
+    from spacebot.control.law import NominalController, kinematics
+    p = ControlParams.from_config(cfg, robot.n_arm)
+    task = load_scenario(REPO / "config/scenarios/contact_free_motion.yaml").nominal_task
+    rng = np.random.default_rng(28)
+
+    def ro(a):
+        a = np.array(a, float)
+        a.setflags(write=False)
+        return a
+
+    def state(q):
+        quat = rng.normal(size=4)
+        return RobotState(ro(rng.normal(size=3)), ro(quat / np.linalg.norm(quat)), ro(rng.normal(scale=0.1, size=3)),
+                          ro(rng.normal(scale=0.05, size=3)), ro(q), ro(rng.normal(scale=0.1, size=7)),
+                          ro(rng.normal(scale=0.3, size=4)), ro(rng.normal(scale=0.1, size=4)), ro(np.full(4, 500.0)))
+    got_nc, want_nc = NominalController(p, robot, task, 0.005), NominalController(p, robot, task, 0.005)
+    q, banded = rng.normal(scale=0.5, size=7), 0
+    for k in range(40):
+        s = state(q)
+        kin = kinematics(robot, s)
+        got = got_nc.setpoint(task.start + 0.05 * k, kin, s, s.quat_tb)
+        if k == 0:
+            want_nc.profile, want_nc.q_ref = got_nc.profile, s.q.copy()      # (set at the first tick)
+        want = _nominal_numpy(want_nc, task.start + 0.05 * k, kin, s)
+        assert np.array_equal(got.q_d, want[0]) and np.array_equal(got.qdot_d, want[1]), k
+        banded += int(np.any(np.abs(got.q_d - s.q) == 0.05))
+        q = q + rng.uniform(-0.1, 0.1, size=7)
+    assert banded                                   # (the band acted)
+    # a NaN reference (the state is checked before the controller gets here) stays NaN
+    got_nc.q_ref = got_nc.q_ref.copy()
+    got_nc.q_ref[3] = np.nan
+    got = got_nc.setpoint(task.start + 2.0, kin, s, s.quat_tb)
+    assert np.isnan(got.q_d[3]) and np.isfinite(np.delete(got.q_d, 3)).all()
+
+
 def test_manipulability_gradient_matches_finite_differences(cfg):
     """The null-motion gradient of det(C0 C0^T) (Jacobi's formula) equals central
     differences of the manipulability at random gimbal angles and wheel speeds."""

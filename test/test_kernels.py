@@ -35,7 +35,7 @@ from spacebot.plant import thruster_kernel as tk
 from spacebot.control import law_kernel as lk
 from spacebot.control.controller import Controller
 from spacebot.control.law import ControlParams, RobotState
-from spacebot.control.mode import HOLD, REACTION, ModeState, ReactionLatch
+from spacebot.control.mode import HOLD, NOMINAL, REACTION, ModeState, ReactionLatch
 from spacebot.observer import momentum_kernel as mk
 from spacebot.observer.residuals import MomentumObserver, ObserverInput, ObserverParams
 from spacebot.observer import episode_kernel as ek
@@ -56,6 +56,9 @@ af = AttitudeFilter(AttitudeFilterParams.from_sensors(sp, tp))
 plant = make_plant(cfg, parse_scenario({"duration": 1.0, "controller": "none", "noise": False}, "probe"))
 sc = parse_scenario({"duration": 1.0, "controller": "hold", "noise": False}, "probe")
 ctl = Controller(ControlParams.from_config(cfg, robot.n_arm), robot, sc, 0.005)
+sc_nominal = parse_scenario({"duration": 1.0, "controller": "nominal", "noise": False, "nominal_task": {
+    "type": "ee_trapezoid", "axis": [0, 1, 0], "distance": 0.3, "max_speed": 0.05, "start": 0.0}}, "probe")
+ctl_nominal = Controller(ControlParams.from_config(cfg, robot.n_arm), robot, sc_nominal, 0.005)
 latch = ReactionLatch(0.0, ro([0.1, 0.0, 0.0]), ro([0.1] * robot.n_arm), ro([1.0, 0.0, 0.0]), ro([0.1] * robot.n_arm))
 obs = MomentumObserver(ObserverParams.from_config(cfg, robot.n_arm), robot)
 iso = Isolator(robot, IsolatorParams.from_config(cfg, robot.n_arm))
@@ -71,6 +74,7 @@ for k in range(3):
     s = RobotState(ro([0.1, 0.0, 0.0]), ro([0.0, 0.0, 0.0, 1.0]), ro([0.01, 0.0, 0.0]), ro([0.0, 0.01, 0.0]),
                    ro([0.1] * robot.n_arm), ro([0.0] * robot.n_arm), ro([0.0] * 4), ro([0.0] * 4), ro([500.0] * 4))
     ctl.step(k * 0.005, s, ModeState(HOLD if k == 0 else REACTION, 0.0, "probe", latch))
+    ctl_nominal.step(k * 0.005, s, ModeState(NOMINAL, 0.0, "probe", None))
     st.command(ro([0.1, 0.2, 0.3]), ro([0.01, 0.0, 0.02]), ro([0.1, -0.2, 0.3, 0.0]), ro([500.0] * 4))
     ta.allocate(ro([1.0 + k, 0.5, -30.0 * k]))          # feasible, then beyond capacity
     t = (k + 1) * 5_000_000
@@ -91,7 +95,8 @@ kernels = {"steering_command": sk.steering_command, "velocity_predict": fk.veloc
            "centroidal_from_crba": ck.centroidal_from_crba, "symmetric_from_upper": ck.symmetric_from_upper,
            "base_wrenches": tk.base_wrenches, "bank_active": tk.bank_active, "reaction_terms": lk.reaction_terms,
            "actuator_map": lk.actuator_map, "rate_limited": lk.rate_limited,
-           "reaction_command": lk.reaction_command, "on_times_for_impulses": tk.on_times_for_impulses,
+           "reaction_command": lk.reaction_command, "nominal_rates": lk.nominal_rates,
+           "on_times_for_impulses": tk.on_times_for_impulses,
            "pulse_impulses": tk.pulse_impulses,
            "com_velocity": mk.com_velocity, "momentum_terms": mk.momentum_terms,
            "residual_update": mk.residual_update, "quat_normalized": ju.quat_normalized,
@@ -105,7 +110,7 @@ print(json.dumps({"new": {n: len(f.signatures) for n, f in kernels.items()},
 def test_kernels_compile_one_type_with_node_inputs():
     """In a fresh interpreter: the cores built (their warm-ups run), then fed read-only
     arrays as a node's decoded messages are (steering, filters, centroidal terms, plant
-    with a thruster pulse, controller in hold and reaction, observer, isolator); every
+    with a thruster pulse, controller in hold, reaction and nominal, observer, isolator); every
     kernel still has the one compiled type of its warm-up (the isolator's episode
     kernels: no type beyond their warm-up's)."""
     out = subprocess.run([sys.executable, "-c", _PROBE % str(REPO / "config")], capture_output=True,

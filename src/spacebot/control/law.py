@@ -25,7 +25,7 @@ import pinocchio as pin
 from ..config import Config
 from ..model.jit_util import quat_error
 from ..model.robot import Centroidal, RobotModel, skew
-from .law_kernel import actuator_map, reaction_terms
+from .law_kernel import actuator_map, nominal_rates, reaction_terms
 from .law_kernel import reaction_command as reaction_command_kernel
 
 
@@ -232,6 +232,10 @@ class EeTrapezoid:
         return self.p0 + s * axis, sd * axis
 
 
+# the nominal joint reference's band about the measured joints [rad]
+Q_REF_BAND = 0.05
+
+
 class NominalController:
     """Nominal coordinated controller (see module docstring)."""
 
@@ -248,31 +252,26 @@ class NominalController:
         self.profile: EeTrapezoid | None = None
         self.q_ref: np.ndarray | None = None
 
-    def ee_pose_rel_com(self, kin: Kinematics):
-        """(p_ce in T [m], R_te, J_plus (6, n_arm)) at the current configuration."""
+    def setpoint(self, t: float, kin: Kinematics, s: RobotState, quat_d: np.ndarray) -> Setpoint:
+        """The joints' reference: the task's EE point and velocity relative to the CoM
+        (EeTrapezoid) resolved into joint rates by damped least squares on J_plus (eq.
+        62), integrated, and kept within Q_REF_BAND of the measured joints (no wind-up if
+        the arm is blocked). The pinocchio calls here, the arithmetic compiled
+        (law_kernel.nominal_rates; its numpy form, the test oracle, is in
+        test/test_control.py)."""
         m, d = self.robot.model, self.data
         pin.computeJointJacobians(m, d, kin.q_full)
-        X = d.oMi[self.ee_joint] * self.ee_in_joint
+        oMj = d.oMi[self.ee_joint]
+        X = oMj * self.ee_in_joint
         J = pin.getJointJacobian(m, d, self.ee_joint, pin.LOCAL_WORLD_ALIGNED)
-        r = X.translation - d.oMi[self.ee_joint].translation
-        J = np.vstack([J[0:3] - skew(r) @ J[3:6], J[3:6]])      # velocity of the EE point
-        cols = self.robot.idx_v_arm
-        R = kin.c.R_tb
-        J_plus = np.vstack([J[0:3, cols] - R @ kin.Jv_bar_arm, J[3:6, cols]])
-        return X.translation - kin.c.p_tc, X.rotation.copy(), J_plus
-
-    def setpoint(self, t: float, kin: Kinematics, s: RobotState, quat_d: np.ndarray) -> Setpoint:
-        p_ce, R_te, J_plus = self.ee_pose_rel_com(kin)
+        R_te = X.rotation.copy()
         if self.profile is None:
-            self.profile = EeTrapezoid(self.task, p_ce, R_te)
+            self.profile = EeTrapezoid(self.task, X.translation - kin.c.p_tc, R_te)
             self.q_ref = s.q.copy()
         p_d, v_d = self.profile(t)
-        e_p = p_d - p_ce
         e_R = pin.log3(self.profile.R0 @ R_te.T)
-        xdot = np.r_[v_d + self.p.ik_gain * e_p, self.p.ik_gain * e_R]
-        lam = self.p.ik_damping
-        qdot_ref = J_plus.T @ np.linalg.solve(J_plus @ J_plus.T + lam * np.eye(6), xdot)
-        self.q_ref = self.q_ref + self.dt * qdot_ref
-        # keep the reference near the measured joints (no wind-up if the arm is blocked)
-        self.q_ref = s.q + np.clip(self.q_ref - s.q, -0.05, 0.05)
+        self.q_ref, qdot_ref = nominal_rates(
+            J, X.translation, oMj.translation, kin.c.p_tc, kin.c.R_tb, kin.c.Jv_bar, kin.arm_cols,
+            self.robot.idx_v_arm, p_d, v_d, e_R, self.p.ik_gain, self.p.ik_damping, self.q_ref,
+            np.array(s.q, float), self.dt, Q_REF_BAND)        # (a copy: a decoded message's is read-only)
         return Setpoint(None, np.asarray(quat_d, float), self.q_ref.copy(), qdot_ref, "nominal")

@@ -73,6 +73,46 @@ def reaction_command(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, quat_tb, qua
     return f_b, m_b, tau
 
 
+@njit(cache=True)
+def nominal_rates(J, p_te, p_tj, p_tc, R_tb, Jv_bar, arm_cols, v_cols, p_ce_d, v_ce_d, e_R, ik_gain, ik_damping,
+                  q_ref, q, dt, q_band):
+    """The nominal controller's resolved rates (law.NominalController.setpoint) after its
+    pinocchio calls, in one call: the numpy form's operations in their order.
+
+    J: the end effector's joint Jacobian (6 x nv, LOCAL_WORLD_ALIGNED, of joint j at
+    p_tj); p_te: the end-effector point, p_tc the CoM [m] in T; the circumcentroidal
+    Jacobian J_plus = [J_v,e[arm] - R_tb Jv_bar_arm; J_w,e[arm]] (eq. 62); p_ce_d,
+    v_ce_d the task's point and velocity relative to the CoM, e_R = log3(R0 R_te^T);
+    damped least squares
+        qdot_ref = J_plus^T (J_plus J_plus^T + ik_damping E)^-1 xdot,
+        xdot = [v_ce_d + ik_gain (p_ce_d - p_ce); ik_gain e_R],
+    and the integrated reference kept within q_band [rad] of the measured joints.
+    Returns (q_ref, qdot_ref)."""
+    r = p_te - p_tj
+    Jw = np.ascontiguousarray(J[3:6, :])
+    Je = np.vstack((J[0:3, :] - skew(r) @ Jw, J[3:6, :]))        # velocity of the EE point
+    Jv_arm = np.ascontiguousarray(Jv_bar[:, arm_cols])
+    J_plus = np.vstack((np.ascontiguousarray(Je[0:3][:, v_cols]) - R_tb @ Jv_arm,
+                        np.ascontiguousarray(Je[3:6][:, v_cols])))
+    e_p = p_ce_d - (p_te - p_tc)
+    xdot = np.empty(6)
+    xdot[0:3] = v_ce_d + ik_gain * e_p
+    xdot[3:6] = ik_gain * e_R
+    A = J_plus @ np.asfortranarray(J_plus.T) + ik_damping * np.eye(6)
+    qdot_ref = np.asfortranarray(J_plus.T) @ np.linalg.solve(A, xdot)
+    q_new = q_ref + dt * qdot_ref
+    # q + clip(q_new - q, -q_band, q_band), a NaN kept as numpy's clip keeps it
+    out = np.empty_like(q)
+    for i in range(q.shape[0]):
+        e = q_new[i] - q[i]
+        if e < -q_band:
+            e = -q_band
+        elif e > q_band:
+            e = q_band
+        out[i] = q[i] + e
+    return out, qdot_ref
+
+
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) the kernels on zeros."""
     z3, z2, q0 = np.zeros(3), np.zeros(2), np.array([0.0, 0.0, 0.0, 1.0])
@@ -82,3 +122,5 @@ def warm_up() -> None:
     rate_limited(z3, z3, 1.0)
     reaction_command(True, z3, z3, np.zeros((3, 8)), np.zeros(8), 1.0, 1.0, q0, q0, 1.0, 1.0, z3, z2, z2, z2, z2,
                      z2, z2, np.eye(3), z3, np.zeros((3, 2)), np.arange(2), True, z3, z3, z2, 1.0, 1.0, 1.0)
+    nominal_rates(np.zeros((6, 8)), z3, z3, z3, np.eye(3), np.zeros((3, 2)), np.arange(2),
+                  np.arange(6, 8), z3, z3, z3, 1.0, 0.1, z2, z2, 0.005, 0.05)
