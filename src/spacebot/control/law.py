@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from ..config import Config
 from ..model.jit_util import quat_error
-from ..model.robot import Centroidal, RobotModel, skew
+from ..model.robot import Centroidal, RobotModel
 from .law_kernel import actuator_map, nominal_rates, reaction_terms
 from .law_kernel import reaction_command as reaction_command_kernel
 
