@@ -425,7 +425,8 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
         rc = 1
     if record and "recorder" in bad_exit and not (Path(record) / "metadata.yaml").exists():
         _recover_bag(Path(record))
-    # a process killed or crashed (or restarted) left its DDS segment in /dev/shm
+    # a process killed or crashed (or restarted) left its DDS shared memory in /dev/shm
+    # (its ports, and its segment if no peer was reading it): runner/shm.py
     shm = None
     if any(c < 0 for c in bad_exit.values()) or stats["restarted"]:
         from .shm import clean_zombies
