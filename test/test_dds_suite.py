@@ -584,10 +584,10 @@ def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path, composed):
     # every other node's messages are in the bag (the dead ones left no count to compare)
     own = s["messages"]
     assert own["missing_stats"] == [n for n in GRAPH if n in dead] and own["lost"] == {}, own
-    # the killed process left shared memory in /dev/shm (its port's lock; its segment too
-    # when no peer was reading it): the launcher had Fast DDS's cleaner remove it, and
-    # no new zombie is left
-    assert "error" not in s["shm_cleaned"] and sum(s["shm_cleaned"].values()) >= 1, s["shm_cleaned"]
+    # the killed process left shared memory in /dev/shm (its ports; its segment too when
+    # no peer was reading it, and its peers may remove some of it first): the launcher
+    # had Fast DDS's cleaner run, and no new zombie is left
+    assert s["shm_cleaned"] is not None and "error" not in s["shm_cleaned"], s["shm_cleaned"]
     assert "removed the shared memory of killed processes" in err
     assert not zombie_shm() - zombies_before
 
