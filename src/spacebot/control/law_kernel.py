@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..model.jit_util import quat_error, skew
+from ..model.jit_util import maximum, minimum, quat_error, skew
 
 
 @njit(cache=True)
@@ -104,12 +104,7 @@ def nominal_rates(J, p_te, p_tj, p_tc, R_tb, Jv_bar, arm_cols, v_cols, p_ce_d, v
     # q + clip(q_new - q, -q_band, q_band), a NaN kept as numpy's clip keeps it
     out = np.empty_like(q)
     for i in range(q.shape[0]):
-        e = q_new[i] - q[i]
-        if e < -q_band:
-            e = -q_band
-        elif e > q_band:
-            e = q_band
-        out[i] = q[i] + e
+        out[i] = q[i] + minimum(maximum(q_new[i] - q[i], -q_band), q_band)
     return out, qdot_ref
 
 

@@ -1,4 +1,5 @@
-"""Small compiled helpers shared by the numba kernels (model/, estimation/, actuation/)."""
+"""Small compiled helpers shared by the numba kernels (model/, estimation/, actuation/,
+control/, plant/)."""
 from __future__ import annotations
 
 import numpy as np
@@ -12,6 +13,18 @@ def skew(w):
     S[0, 1], S[0, 2], S[1, 2] = -w[2], w[1], -w[0]
     S[1, 0], S[2, 0], S[2, 1] = w[2], -w[1], w[0]
     return S
+
+
+@njit(cache=True)
+def maximum(a, b):
+    """np.maximum's value for floats (a when a >= b or a is NaN)."""
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True)
+def minimum(a, b):
+    """np.minimum's value for floats (a when a <= b or a is NaN)."""
+    return a if (a <= b or a != a) else b
 
 
 # Eigen's quaternion arithmetic, operation for operation, so the values are pinocchio's

@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..model.jit_util import maximum, minimum
+
 
 @njit(cache=True)
 def bank_active(force, first, end, eps):
@@ -88,18 +90,6 @@ def base_wrenches(mean, taken, dir_T, mom_T, base_joint, fext):
 
 
 @njit(cache=True)
-def _maximum(a, b):
-    """np.maximum's value for floats (a when a >= b or a is NaN)."""
-    return a if (a >= b or a != a) else b
-
-
-@njit(cache=True)
-def _minimum(a, b):
-    """np.minimum's value for floats (a when a <= b or a is NaN)."""
-    return a if (a <= b or a != a) else b
-
-
-@njit(cache=True)
 def on_times_for_impulses(J, f_max, tau_rise, tau_fall, pwm_period, out):
     """ThrusterParams.on_time_for_impulse into out: per thruster, 8 Newton steps on the
     pulse-impulse function from t = J / f_max, then clipped to [0, pwm_period] -- the
@@ -108,11 +98,11 @@ def on_times_for_impulses(J, f_max, tau_rise, tau_fall, pwm_period, out):
         j = J[i]
         t = j / f_max
         for _ in range(8):
-            e = math.exp(-_maximum(t, 0.0) / tau_rise)
+            e = math.exp(-maximum(t, 0.0) / tau_rise)
             g = f_max * (t - tau_rise * (1 - e) + (1 - e) * tau_fall) - j
             dg = f_max * (1 - e + e * tau_fall / tau_rise)
-            t = t - g / _maximum(dg, 1e-12)
-        out[i] = _minimum(_maximum(t, 0.0), pwm_period)
+            t = t - g / maximum(dg, 1e-12)
+        out[i] = minimum(maximum(t, 0.0), pwm_period)
 
 
 @njit(cache=True)
@@ -121,7 +111,7 @@ def pulse_impulses(on, f_max, tau_rise, tau_fall, pwm_period, min_on_time, out):
     <= 0): the dead zone and the period clip, then the isolated pulse's analytic impulse."""
     for i in range(on.shape[0]):
         x = on[i]
-        t = _minimum(_maximum(x, 0.0), pwm_period)
+        t = minimum(maximum(x, 0.0), pwm_period)
         if t < min_on_time:
             t = 0.0
         if not x > 0.0 or t == 0.0:
