@@ -149,6 +149,53 @@ def test_analyze_writes_figures(free_floating_bag, tmp_path):
     np.testing.assert_allclose(m["com_displacement_m"], metrics["com_displacement_m"], atol=1e-15)
 
 
+def test_figure_events_and_zoom_window():
+    """The figures' event times and zoom window, on series whose answers are known: an
+    onset at every off->on step (and at t[0] if on from the start), a dropped tick's
+    flag held from the tick before, and the zoom from ZOOM_BEFORE_S before the earliest
+    contact of all the runs given to ZOOM_AFTER_S after it (none without contact)."""
+    from spacebot.bag import figures
+    t = np.arange(6) * 0.5
+    np.testing.assert_array_equal(figures.onsets(t, [1, 0, 1, 1, 0, 1]), [0.0, 1.0, 2.5])
+    np.testing.assert_array_equal(figures._held([None, True, None, False, None, True], False),
+                                  [False, True, True, False, False, True])
+    a = {"t": t, "contact": np.array([0, 0, 0, 1, 1, 0], bool)}
+    b = {"t": t, "contact": np.array([0, 0, 1, 1, 1, 1], bool)}
+    none = {"t": t, "contact": np.zeros(6, bool)}
+    assert figures.zoom_window(a) == pytest.approx((1.5 - figures.ZOOM_BEFORE_S, 1.5 + figures.ZOOM_AFTER_S))
+    assert figures.zoom_window(a, b, none) == pytest.approx((1.0 - figures.ZOOM_BEFORE_S, 1.0 + figures.ZOOM_AFTER_S))
+    assert figures.zoom_window(none) is None
+
+
+def _png_size(path) -> tuple[int, int]:
+    """(width, height) [px] from a PNG's IHDR chunk."""
+    import struct
+    head = Path(path).read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR"
+    return struct.unpack(">II", head[16:24])
+
+
+def test_collision_figures_zoom_on_the_contact(tmp_path):
+    """On the golden collision-handling bag (reaction: a contact of ~70 ms in 12 s) Figs.
+    4, 6 and 7 get the zoom column (11 in wide at 110 dpi), the run's events are the ones
+    its metrics give (alarm and REACTION at 2.995 s, the first contact at 2.980 s), and
+    the isolator's first estimates on a wrong link are the ones marked; a contact-free
+    bag's figures keep one column."""
+    from spacebot.bag import figures
+    bag = REPO / "test/data/golden_collision_handling"
+    d = figures._series(bag)
+    np.testing.assert_allclose(figures.onsets(d["t"], d["alarm"]), [2.995], atol=1e-9)
+    np.testing.assert_allclose(figures.onsets(d["t"], d["reaction"]), [2.995], atol=1e-9)
+    assert figures.zoom_window(d) == pytest.approx((2.98 - figures.ZOOM_BEFORE_S, 2.98 + figures.ZOOM_AFTER_S))
+    wrong = (d["link_est"] != "") & (d["link_true"] != "") & (d["link_est"] != d["link_true"])
+    assert 0 < wrong.sum() <= 5 and d["t"][wrong].max() < 3.02     # only the first estimates
+    files = {p.name: p for p in figures.write_figures(bag, tmp_path / "c", compare_bag=bag)}
+    for name in ("fig4_contact_force.png", "fig6_reaction_comparison.png", "fig7_residuals.png"):
+        assert _png_size(files[name])[0] == 11 * 110, name
+    free = {p.name: p for p in figures.write_figures(REPO / "test/data/golden_contact_free", tmp_path / "f")}
+    assert _png_size(free["fig4_contact_force.png"])[0] < 11 * 110 * 0.7
+
+
 def test_launcher_recovers_the_bag_of_a_dead_recorder(tmp_path):
     """When the recorder dies (a crash at stop once left a bag without metadata), the
     launcher rebuilds the bag in place from its closed chunks: every message written
