@@ -182,6 +182,12 @@ def cmd_replay(args) -> int:
     return 0
 
 
+def cmd_echo(args) -> int:
+    from .nodes.echo import echo
+    echo(args.topic, args.count, args.timeout, args.fields, args.json)
+    return 0
+
+
 def cmd_recover(args) -> int:
     from .bag.recover import recover
     print(json.dumps(recover(args.bag, args.out), indent=2))
@@ -293,6 +299,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sync", default=None, metavar="TOPIC", help="lock-step: wait for TOPIC stamped at each "
                    "instant before the next, re-sending until it comes (lossless replay into the nodes)")
     p.set_defaults(func=cmd_replay)
+    p = sub.add_parser("echo", help="print a topic's messages (the suite's `ros2 topic echo`)")
+    p.add_argument("topic")
+    p.add_argument("--count", type=int, default=None, metavar="N", help="exit after N messages")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="stop after S s of wall time; an error if fewer than N (or no) messages came")
+    p.add_argument("--fields", nargs="+", default=None, metavar="F",
+                   help="fields to print, dotted names or prefixes (e.g. m_ext_c alarm_active header.stamp)")
+    p.add_argument("--json", action="store_true", help="one JSON object per message")
+    p.set_defaults(func=cmd_echo)
     p = sub.add_parser("recover", help="rebuild a bag whose recorder was killed (SIGKILL)")
     p.add_argument("bag")
     p.add_argument("--out", default=None, metavar="DIR", help="default: BAG_recovered")
