@@ -147,6 +147,24 @@ def test_analyze_writes_figures(free_floating_bag, tmp_path):
         assert p.stat().st_size > 10_000 and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     m = json.loads((tmp_path / "metrics.json").read_text())
     np.testing.assert_allclose(m["com_displacement_m"], metrics["com_displacement_m"], atol=1e-15)
+    assert json.loads(r.stdout) == m                    # stdout: the metrics JSON alone
+    text = (tmp_path / "summary.txt").read_text()
+    assert text in r.stderr and text.startswith("detected: False; isolated link: None (true: None)")
+    assert f"CoM moved {np.linalg.norm(metrics['com_displacement_m']):.3g} m;" in text
+
+
+def test_summary_states_the_metrics():
+    """analyze's text summary says what the metrics say, with the comparison run's
+    episodes when given (the golden collision bag against itself: the same numbers twice)."""
+    from spacebot.bag.analyze import metrics_from_bag, summary
+    m = metrics_from_bag(REPO / "test/data/golden_collision_handling")
+    lines = summary(m, m)
+    assert lines[0] == (f"detected: True after {m['detection_delay_s'] * 1e3:.0f} ms; isolated link: "
+                        f"{m['isolated_link']} (true: {m['true_link']}); mode REACTION at {m['mode_switch_time_s']:.3f} s")
+    ep = (f"{m['contact_episodes']} episode(s), peak {m['peak_contact_force_N']:.1f} N, "
+          f"impulse {m['contact_impulse_Ns']:.3f} N s")
+    assert lines[1] == "contact with reaction: " + ep and lines[2] == "contact without reaction: " + ep
+    assert lines[-1].endswith(f"false alarms {m['false_alarms']}") and len(summary(m)) == len(lines) - 1
 
 
 def test_figure_events_and_zoom_window():

@@ -46,16 +46,23 @@ def _overrides(args) -> list:
 
 
 def cmd_analyze(args) -> int:
-    from .bag.analyze import metrics_from_bag
+    from .bag.analyze import metrics_from_bag, summary
     from .config import Config
-    m = metrics_from_bag(args.bag, Config(args.config))
+    cfg = Config(args.config)
+    m = metrics_from_bag(args.bag, cfg)
+    without = metrics_from_bag(args.compare, cfg) if args.compare else None
     _write_metrics(m, args.metrics)
+    text = "\n".join(summary(m, without)) + "\n"
     if args.out:
         from .bag.figures import write_figures
         Path(args.out).mkdir(parents=True, exist_ok=True)
         (Path(args.out) / "metrics.json").write_text(json.dumps(m, indent=2) + "\n")
+        if without is not None:
+            (Path(args.out) / "metrics_compare.json").write_text(json.dumps(without, indent=2) + "\n")
+        (Path(args.out) / "summary.txt").write_text(text)
         files = write_figures(args.bag, args.out, args.compare)
         print(f"figures: {', '.join(str(f) for f in files)}", file=sys.stderr)
+    print(text, end="", file=sys.stderr)          # (stdout: the metrics JSON alone, for scripts)
     print(json.dumps(m, indent=2))
     return 0
 
@@ -243,10 +250,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP + " (the nodes get a "
                    "copy of the config with it, in the run directory)")
     p.set_defaults(func=cmd_launch)
-    p = sub.add_parser("analyze", help="metrics (and figures) from a recorded bag")
+    p = sub.add_parser("analyze", help="metrics (and figures) from a recorded bag; a short summary on stderr")
     p.add_argument("bag")
-    p.add_argument("--out", default=None, metavar="DIR", help="metrics.json and PNG figures")
-    p.add_argument("--compare", default=None, metavar="BAG", help="a second bag (e.g. without reaction) for Fig. 6")
+    p.add_argument("--out", default=None, metavar="DIR", help="metrics.json, summary.txt and PNG figures")
+    p.add_argument("--compare", default=None, metavar="BAG", help="a second bag (e.g. without reaction) for Fig. 6 "
+                   "and the summary's comparison (its metrics: metrics_compare.json)")
     p.add_argument("--metrics", default=None, metavar="FILE")
     p.set_defaults(func=cmd_analyze)
     p = sub.add_parser("bench", help="benchmarks; prints one JSON object")

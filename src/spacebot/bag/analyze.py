@@ -79,3 +79,34 @@ def metrics_from_bag(bag: str | Path, cfg: Config | None = None, wall_time: floa
     duration = tr.t[-1] - tr.t[0] if tr.t else 0.0
     name = Path(meta.get("spacebot.scenario", "unknown")).stem
     return compute_metrics(tr, name, int(meta.get("spacebot.seed", 0)), duration, wall_time)
+
+
+def summary(m: dict, without: dict | None = None) -> list[str]:
+    """The short text summary of a run's metrics (``spacebot analyze``, interfaces.md
+    section 1; ``make demo`` prints it): detection, isolation, the contact episodes (and
+    ``without``'s, the metrics of the same scenario without reaction, from ``--compare``),
+    the settled window's errors, the CoM and attitude response and the false alarms."""
+    def contact(x):
+        return (f"{x['contact_episodes']} episode(s), peak {x['peak_contact_force_N']:.1f} N, "
+                f"impulse {x['contact_impulse_Ns']:.3f} N s")
+
+    def settled(x):
+        if x["isolation_error_max_m"] is None:
+            return "n/a (no contact past detection + 0.25 s)" if x["detected"] else "n/a (not detected)"
+        return (f"point error {x['isolation_error_max_m'] * 1e3:.1f} mm max, force error "
+                f"{x['force_error_rms_N']:.2f} N RMS over {x['settled_window_s']:.2f} s")
+
+    delay = m["detection_delay_s"]
+    lines = [f"detected: {m['detected']}" + (f" after {delay * 1e3:.0f} ms" if delay is not None else "")
+             + f"; isolated link: {m['isolated_link']} (true: {m['true_link']}); "
+             + (f"mode REACTION at {m['mode_switch_time_s']:.3f} s" if m["mode_switch_time_s"] is not None
+                else "no mode switch"),
+             f"contact{' with reaction' if without is not None else ''}: {contact(m)}"]
+    if without is not None:
+        lines.append(f"contact without reaction: {contact(without)}")
+    lines.append("settled window (detection + 0.25 s to contact end): " + (
+        f"with reaction {settled(m)}; without reaction {settled(without)}" if without is not None else settled(m)))
+    d = np.asarray(m["com_displacement_m"], float)
+    lines.append(f"CoM moved {np.linalg.norm(d):.3g} m; max attitude error {m['max_attitude_error_rad']:.2e} rad; "
+                 f"false alarms {m['false_alarms']}")
+    return lines
