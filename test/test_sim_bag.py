@@ -127,12 +127,15 @@ def test_cli_errors_are_one_line(tmp_path):
 
 def test_closed_stdout_is_not_an_error():
     """A reader that stops early (``spacebot analyze BAG | head``): exit 141 (SIGPIPE's
-    status) and nothing on stderr, not a BrokenPipeError traceback."""
+    status) and on stderr only the summary analyze prints there, not a BrokenPipeError
+    traceback."""
     p = subprocess.Popen([SPACEBOT, "analyze", str(REPO / "test/data/golden_contact_free")],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     p.stdout.close()
     err = p.stderr.read().decode()
-    assert p.wait(timeout=120) == 141 and err == "", err
+    assert p.wait(timeout=120) == 141, err
+    lines = err.splitlines()
+    assert len(lines) == 4 and lines[0].startswith("detected: False") and lines[-1].startswith("CoM moved"), err
 
 
 def test_analyze_writes_figures(free_floating_bag, tmp_path):
