@@ -308,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "instant before the next, re-sending until it comes (lossless replay into the nodes)")
     p.set_defaults(func=cmd_replay)
     p = sub.add_parser("echo", help="print a topic's messages (the suite's `ros2 topic echo`)")
-    p.add_argument("topic")
+    p.add_argument("topic", help="a topic of the suite, e.g. /observer/residual (README, Topics)")
     p.add_argument("--count", type=int, default=None, metavar="N", help="exit after N messages")
     p.add_argument("--timeout", type=float, default=None, metavar="S",
                    help="stop after S s of wall time; an error if fewer than N (or no) messages came")

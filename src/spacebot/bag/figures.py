@@ -84,13 +84,13 @@ def _events(ax, d):
             ax.axvline(tx, label=name if i == 0 else None, zorder=1, **style)
 
 
-def _columns(plt, rows, zoom, figsize, **kw):
+def _columns(plt, rows, zoom, figsize):
     """A figure of ``rows`` rows, one column (no contact) or two: the run, and the zoom
     (narrower, its time axis shared down the column). Returns (fig, axes[row][col])."""
     cols = 2 if zoom is not None else 1
     fig, axs = plt.subplots(rows, cols, figsize=figsize if cols == 2 else (figsize[0] * 0.62, figsize[1]),
                             sharex="col", squeeze=False,
-                            gridspec_kw={"width_ratios": [1.6, 1]} if cols == 2 else None, **kw)
+                            gridspec_kw={"width_ratios": [1.6, 1]} if cols == 2 else None)
     if cols == 2:
         for ax in axs[:, 1]:
             ax.set_xlim(*zoom)
