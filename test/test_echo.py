@@ -113,3 +113,51 @@ def test_readme_subscriber_example_prints_the_alarm(tmp_path):
     assert mon.returncode == 0, err[-2000:]        # (stopped cleanly, no traceback)
     assert "ALARM ['m_ext_c.x']" in out.splitlines(), (out[:500], err[-2000:])
     assert f"2.995 {np.asarray(det.m_ext_c).tolist()}" in out.splitlines(), out[:500]
+
+
+def test_graph_survey_names_what_is_missing():
+    """graph's survey on a made-up graph: the plant's topics without their publisher, an
+    expected subscriber missing from DDS named MISSING when its node is not seen and
+    local? when it is (composed with the publisher)."""
+    from spacebot.nodes.graph import survey, text
+    s = survey({"/sensors/imu": (["sensors"], ["attitude_filter"]),
+                "/sensors/joint_states": (["sensors"], ["observer", "isolator", "mode_switcher"])},
+               ["sensors", "attitude_filter", "observer", "isolator", "mode_switcher", "controller"])
+    assert s["missing_nodes"] == ["plant", "velocity_filter", "allocator"]
+    imu, js = s["topics"]["/sensors/imu"], s["topics"]["/sensors/joint_states"]
+    assert not imu["missing_publisher"] and imu["missing_subscribers"] == ["velocity_filter"]
+    assert js["missing_subscribers"] == ["controller"] and s["topics"]["/plant/accel"]["missing_publisher"]
+    lines = text(s).splitlines()
+    assert any(x.startswith("/sensors/imu ") and x.endswith("sub: attitude_filter, velocity_filter (MISSING)")
+               for x in lines)
+    assert any(x.startswith("/sensors/joint_states ") and x.endswith("controller (local?)") for x in lines)
+
+
+def test_graph_sees_nodes_started_by_hand(tmp_path):
+    """Over DDS, two nodes started by hand (observer, isolator): graph sees both, the
+    observer publishing /observer/residual with the isolator among its subscribers, the
+    plant's topics without publisher; --check exits 1 naming the nodes not seen."""
+    from dds_util import start_node
+    env = dds_env()
+    procs = [start_node(nm, {}, tmp_path / f"{nm}.log") for nm in ("observer", "isolator")]
+    try:
+        for _ in range(30):          # (until both are up with their endpoints: a start takes seconds)
+            r = subprocess.run([SPACEBOT, "graph", "--wait", "1", "--json"], capture_output=True, text=True,
+                               timeout=60, env=env)
+            assert r.returncode == 0, r.stderr
+            s = json.loads(r.stdout)
+            if {"observer", "isolator"} <= set(s["nodes"]) and s["topics"]["/isolator/contact"]["publishers"] \
+                    and "isolator" in s["topics"]["/observer/residual"]["subscribers"]:
+                break
+        res = s["topics"]["/observer/residual"]
+        assert res["publishers"] == ["observer"] and "isolator" in res["subscribers"], res
+        assert s["topics"]["/isolator/contact"]["publishers"] == ["isolator"]
+        assert s["topics"]["/plant/joint_states"]["missing_publisher"]
+        r = subprocess.run([SPACEBOT, "graph", "--wait", "1", "--check"], capture_output=True, text=True,
+                           timeout=60, env=env)
+        assert r.returncode == 1 and r.stderr.startswith("spacebot graph: nodes of the suite not seen: plant,")
+    finally:
+        for p in procs:
+            p.send_signal(signal.SIGINT)
+        for p in procs:
+            p.wait(timeout=20)

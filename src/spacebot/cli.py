@@ -195,6 +195,11 @@ def cmd_echo(args) -> int:
     return 0
 
 
+def cmd_graph(args) -> int:
+    from .nodes.graph import main as graph_main
+    return graph_main(args.wait, args.json, args.check)
+
+
 def cmd_recover(args) -> int:
     from .bag.recover import recover
     print(json.dumps(recover(args.bag, args.out), indent=2))
@@ -316,6 +321,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fields to print, dotted names or prefixes (e.g. m_ext_c alarm_active header.stamp)")
     p.add_argument("--json", action="store_true", help="one JSON object per message")
     p.set_defaults(func=cmd_echo)
+    p = sub.add_parser("graph", help="the nodes on the ROS 2 graph and who publishes and subscribes each "
+                       "topic of the suite, against the suite's wiring")
+    p.add_argument("--wait", type=float, default=2.0, metavar="S", help="DDS discovery time first (default 2 s)")
+    p.add_argument("--json", action="store_true", help="one JSON object")
+    p.add_argument("--check", action="store_true", help="exit 1 if a node of the suite (but the recorder) is not seen")
+    p.set_defaults(func=cmd_graph)
     p = sub.add_parser("recover", help="rebuild a bag whose recorder was killed (SIGKILL)")
     p.add_argument("bag")
     p.add_argument("--out", default=None, metavar="DIR", help="default: BAG_recovered")
