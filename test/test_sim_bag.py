@@ -188,6 +188,46 @@ def test_figure_events_and_zoom_window():
     assert figures.zoom_window(none) is None
 
 
+def test_summary_reports_the_nodes_health(tmp_path):
+    """The summary's health lines from a launch bag's /diagnostics (each node's last
+    message): a realtime run's deadline misses, dropped and late ticks and faults; in
+    lock-step the late ticks are not reported (nothing has a deadline there); a sim bag
+    (no /diagnostics) has none."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from spacebot.bag.analyze import health_from_bag, health_lines
+    from spacebot.bag.writer import BagWriter
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    Arr, St, KV = (ts.types[f"diagnostic_msgs/msg/{n}"] for n in ("DiagnosticArray", "DiagnosticStatus", "KeyValue"))
+    Header, Time = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
+
+    def diag(sec, name, **values):
+        st = St(level=0, name=name, message="ok", hardware_id="spacebot",
+                values=[KV(key=k.replace("__", "."), value=str(v)) for k, v in values.items()])
+        return bytes(ts.serialize_cdr(Arr(header=Header(stamp=Time(sec=sec, nanosec=0), frame_id=""), status=[st]),
+                                      "diagnostic_msgs/msg/DiagnosticArray"))
+    w = BagWriter(tmp_path / "bag")
+    w.write_raw("/diagnostics", 1, diag(1, "plant", tick=200, deadline_misses=3, safe_ticks=0))
+    w.write_raw("/diagnostics", 2, diag(12, "plant", tick=2400, deadline_misses=150, safe_ticks=2))
+    w.write_raw("/diagnostics", 3, diag(12, "mode_switcher", ticks_done=2395, late_ticks=16, dropped_ticks=6,
+                                        rejected__dropped_tick=6))
+    w.write_raw("/diagnostics", 4, diag(12, "controller", late_ticks=0, dropped_ticks=0, rejected__late_input=27))
+    w.close()
+    health = health_from_bag(tmp_path / "bag")
+    assert health["plant"] == {"tick": "2400", "deadline_misses": "150", "safe_ticks": "2"}     # (the last one)
+    assert health_lines(health) == [
+        "deadline misses: 150 of 2400 ticks, 2 of them on the safe command (the loop was open on those ticks: "
+        "the metrics are not the controller's alone)",
+        "dropped ticks: mode_switcher 6", "late ticks: mode_switcher 16",
+        "faults (rejected inputs, late inputs; /diagnostics rejected.*): controller late_input 27"]
+    lockstep = {"plant": {"tick": "2400", "deadline_misses": "0"}, "velocity_filter": {"late_ticks": "820"}}
+    assert health_lines(lockstep) == ["node health (2 nodes' /diagnostics): no deadline misses, dropped or late "
+                                      "ticks, or faults"]
+    golden = REPO / "test/data/golden_collision_handling"
+    assert list(read_messages(golden, ["/diagnostics"])) == []      # (an absent topic: nothing, not every topic)
+    assert health_from_bag(golden) is None and health_lines(None) == []
+
+
 def _png_size(path) -> tuple[int, int]:
     """(width, height) [px] from a PNG's IHDR chunk."""
     import struct

@@ -46,13 +46,13 @@ def _overrides(args) -> list:
 
 
 def cmd_analyze(args) -> int:
-    from .bag.analyze import metrics_from_bag, summary
+    from .bag.analyze import health_from_bag, metrics_from_bag, summary
     from .config import Config
     cfg = Config(args.config)
     m = metrics_from_bag(args.bag, cfg)
     without = metrics_from_bag(args.compare, cfg) if args.compare else None
     _write_metrics(m, args.metrics)
-    text = "\n".join(summary(m, without)) + "\n"
+    text = "\n".join(summary(m, without, health_from_bag(args.bag))) + "\n"
     if args.out:
         from .bag.figures import write_figures
         Path(args.out).mkdir(parents=True, exist_ok=True)

@@ -81,11 +81,61 @@ def metrics_from_bag(bag: str | Path, cfg: Config | None = None, wall_time: floa
     return compute_metrics(tr, name, int(meta.get("spacebot.seed", 0)), duration, wall_time)
 
 
-def summary(m: dict, without: dict | None = None) -> list[str]:
+def health_from_bag(bag: str | Path) -> dict[str, dict[str, str]] | None:
+    """Each node's last /diagnostics values (node name -> {key: value}, as published:
+    the plant's ``tick``, ``deadline_misses``, ``safe_ticks``; the others' ``late_ticks``,
+    ``dropped_ticks``, ``rejected.REASON``); None when the bag has no /diagnostics (a
+    ``spacebot sim`` bag: no nodes)."""
+    last: dict[str, dict[str, str]] = {}
+    for _, _, msg in read_messages(bag, ["/diagnostics"]):
+        for st in msg.status:
+            last[st.name] = {kv.key: kv.value for kv in st.values}
+    return last or None
+
+
+def health_lines(health: dict[str, dict[str, str]] | None) -> list[str]:
+    """What the summary says about the nodes' health from :func:`health_from_bag`: the
+    plant's deadline misses (with ``--realtime`` the loop was open on those ticks: the
+    actuators held the last command, or the safe one), and per node the dropped ticks,
+    the late ones (``--realtime`` runs only: in lock-step nothing has a deadline) and the
+    faults it counted (``rejected.REASON``: bad and late inputs; the dropped ticks apart);
+    one line when all are zero; none without /diagnostics."""
+    if health is None:
+        return []
+
+    def num(v) -> int:
+        try:
+            return int(float(v))
+        except (TypeError, ValueError):
+            return 0
+
+    lines = []
+    plant = health.get("plant", {})
+    misses, safe = num(plant.get("deadline_misses")), num(plant.get("safe_ticks"))
+    if misses:
+        lines.append(f"deadline misses: {misses} of {num(plant.get('tick'))} ticks, {safe} of them on the safe "
+                     "command (the loop was open on those ticks: the metrics are not the controller's alone)")
+    realtime = "safe_ticks" in plant        # (late ticks mean a missed deadline only with --realtime)
+    for what, key in (("dropped ticks", "dropped_ticks"),) + ((("late ticks", "late_ticks"),) if realtime else ()):
+        per = {n: num(v.get(key)) for n, v in sorted(health.items()) if num(v.get(key))}
+        if per:
+            lines.append(f"{what}: " + ", ".join(f"{n} {c}" for n, c in per.items()))
+    faults = {f"{n} {k.removeprefix('rejected.')}": num(c) for n, v in sorted(health.items())
+              for k, c in v.items() if k.startswith("rejected.") and k != "rejected.dropped_tick" and num(c)}
+    if faults:
+        lines.append("faults (rejected inputs, late inputs; /diagnostics rejected.*): "
+                     + ", ".join(f"{k} {c}" for k, c in faults.items()))
+    return lines or [f"node health ({len(health)} nodes' /diagnostics): no deadline misses, dropped or late ticks, "
+                     "or faults"]
+
+
+def summary(m: dict, without: dict | None = None, health: dict | None = None) -> list[str]:
     """The short text summary of a run's metrics (``spacebot analyze``, interfaces.md
     section 1; ``make demo`` prints it): detection, isolation, the contact episodes (and
     ``without``'s, the metrics of the same scenario without reaction, from ``--compare``),
-    the settled window's errors, the CoM and attitude response and the false alarms."""
+    the settled window's errors, the CoM and attitude response and the false alarms;
+    then, from a launch bag's /diagnostics (``health``, :func:`health_from_bag`), the
+    nodes' health (:func:`health_lines`)."""
     def contact(x):
         return (f"{x['contact_episodes']} episode(s), peak {x['peak_contact_force_N']:.1f} N, "
                 f"impulse {x['contact_impulse_Ns']:.3f} N s")
@@ -109,4 +159,4 @@ def summary(m: dict, without: dict | None = None) -> list[str]:
     d = np.asarray(m["com_displacement_m"], float)
     lines.append(f"CoM moved {np.linalg.norm(d):.3g} m; max attitude error {m['max_attitude_error_rad']:.2e} rad; "
                  f"false alarms {m['false_alarms']}")
-    return lines
+    return lines + health_lines(health)

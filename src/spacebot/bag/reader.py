@@ -26,6 +26,8 @@ def read_messages(bag: str | Path, topics=None):
     bag = bag_path(bag)
     with AnyReader([bag], default_typestore=typestore()) as reader:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
+        if not conns:         # (none of the topics in the bag: rosbags reads every topic for no connection)
+            return
         for conn, t_ns, raw in reader.messages(connections=conns):
             yield conn.topic, t_ns, reader.deserialize(raw, conn.msgtype)
 
