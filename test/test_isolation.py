@@ -491,3 +491,24 @@ def test_point_sigma_is_the_inverse_curvature_of_the_episode_likelihood(cfg, rob
     assert 1e-4 < est.point_sigma < 0.05
     est4, n4 = run(161)
     assert n4 > n and est4.point_sigma == pytest.approx(est.point_sigma * np.sqrt(n / n4), rel=1e-6)
+
+
+def test_sweep_reports_when_the_isolated_link_settles():
+    """The isolation sweep's link-settling figures on three random contacts: the last
+    change of the isolated link comes after detection and before the contact's end; when
+    it came before the escape latch, the link at the latch is the final one; the latched
+    force's angle to the true one is an angle; the summary's statistics are the rows'."""
+    from spacebot.runner.sweeps import isolation_sweep
+    res = isolation_sweep(3, seed=0, jobs=1)
+    rows = [r for r in res["rows"] if r["detected"]]
+    assert rows and res["escape_settle_time_s"] == pytest.approx(0.02)
+    for r in rows:
+        assert 0.0 <= r["link_settled_after_s"] <= 1.0 + 1e-9            # (1 s contacts)
+        if r["link_settled_after_s"] <= r["escape_settle_time_s"] + 1e-9:
+            assert r["link_at_latch"] == r["isolated_link"]
+    t = [r["link_settled_after_s"] for r in rows]
+    assert res["link_settled_after_s"]["median"] == pytest.approx(float(np.median(t)))
+    assert res["link_settled_after_s"]["max"] == pytest.approx(max(t))
+    assert res["right_link_at_latch_fraction"] == pytest.approx(np.mean([r["link_at_latch"] == r["link"] for r in rows]))
+    ang = [r["force_angle_at_latch_deg"] for r in rows]
+    assert all(0.0 <= a <= 180.0 for a in ang) and res["force_angle_at_latch_deg"]["max"] == pytest.approx(max(ang))

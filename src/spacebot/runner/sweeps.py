@@ -250,6 +250,7 @@ def _isolation_run(args):
     # the residual filter's pole per row of the per-sample likelihood (eq. 21 gains)
     a = np.exp(-np.r_[[obs.gain_f] * iso.nf_lagged, [obs.gain_m] * 3, [obs.gain_tau] * n] * sim.time.tick)
     robot = sim.pipeline.robot
+    latch_ns = int(round(sim.pipeline.modes.core.escape_settle_time * 1e9))    # (the mode switcher's escape latch)
     gap, settle = {}, {}
 
     def watch(tr, out):
@@ -260,6 +261,18 @@ def _isolation_run(args):
             gap["v"] = iso.episode_cost(contact["link"], contact["point"]) - iso.episode_cost(est.link, est.point_link)
         if "det" not in settle and out.residual.alarm_active and tr.contacts:
             settle["det"] = tr.t_ns
+        # the isolated link after detection: when it last changed before the contact's end,
+        # and which it was at the escape latch (detection + escape_settle_time: the
+        # estimate a reaction is built from)
+        if "det" in settle and est is not None and est.valid and tr.t_ns <= t_end_ns:
+            if settle.get("link") != est.link:
+                settle["link"], settle["link_t"] = est.link, tr.t_ns
+            if "latch_link" not in settle and tr.t_ns >= settle["det"] + latch_ns:
+                settle["latch_link"] = est.link
+                if tr.contacts:           # the escape direction's error: f_hat against the true force
+                    f_hat, f = np.asarray(est.force_world, float), np.asarray(tr.contacts[0].force_world, float)
+                    c = f_hat @ f / max(np.linalg.norm(f_hat) * np.linalg.norm(f), 1e-300)
+                    settle["latch_angle"] = float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
         # the start of the settled window (interfaces.md section 5): error and bound there
         if ("det" in settle and "crb" not in settle and tr.contacts and est is not None and est.valid
                 and tr.t_ns >= settle["det"] + int(0.25e9)):
@@ -277,6 +290,9 @@ def _isolation_run(args):
             "likelihood_gap": gap.get("v"),
             "error_at_settle_m": settle.get("err"), "crb_at_settle_m": settle.get("crb"),
             "point_sigma_at_settle_m": settle.get("sigma"),
+            "link_settled_after_s": (settle["link_t"] - settle["det"]) * 1e-9 if "link_t" in settle else None,
+            "link_at_latch": settle.get("latch_link"), "force_angle_at_latch_deg": settle.get("latch_angle"),
+            "escape_settle_time_s": latch_ns * 1e-9,
             "isolated_link": m["isolated_link"], "detected": m["detected"],
             "detection_delay_s": m["detection_delay_s"], "isolation_error_max_m": m["isolation_error_max_m"],
             "isolation_error_rms_m": m["isolation_error_rms_m"], "force_error_rel_rms": m["force_error_rel_rms"]}
@@ -313,7 +329,25 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
             # ContactEstimate.point_sigma against the error at the settled window's start
             # (right link): a calibrated uncertainty gives a normalized error of RMS 1
             **_sigma_calibration(rows),
+            **_link_settling(rows),
             "per_link": per_link}
+
+
+def _link_settling(rows: list[dict]) -> dict:
+    """How long after detection the isolated link kept changing (its last change before
+    the contact's end: median, 90th percentile, max [s]), how often the estimate at the
+    escape latch (detection + escape_settle_time: what a reaction's escape directions
+    are built from, eqs. 59-61) was on the true link, and the angle between its force and
+    the true one there (median, 90th percentile, max [deg])."""
+    t = np.array([r["link_settled_after_s"] for r in rows if r.get("link_settled_after_s") is not None])
+    latch = [r["link_at_latch"] == r["link"] for r in rows if r.get("link_at_latch") is not None]
+    ang = np.array([r["force_angle_at_latch_deg"] for r in rows if r.get("force_angle_at_latch_deg") is not None])
+    return {"link_settled_after_s": {"median": float(np.median(t)), "p90": float(np.quantile(t, 0.9)),
+                                     "max": float(t.max())} if t.size else None,
+            "right_link_at_latch_fraction": float(np.mean(latch)) if latch else None,
+            "force_angle_at_latch_deg": {"median": float(np.median(ang)), "p90": float(np.quantile(ang, 0.9)),
+                                         "max": float(ang.max())} if ang.size else None,
+            "escape_settle_time_s": rows[0].get("escape_settle_time_s") if rows else None}
 
 
 def _sigma_calibration(rows: list[dict]) -> dict:
