@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .analyze import _v, ticks_from_bag
-from .metrics import attitude_error_angle
+from .metrics import _runs, attitude_error_angle
 
 ZOOM_BEFORE_S = 0.05      # [s] the zoomed panels start this long before the first contact's onset
 ZOOM_AFTER_S = 0.35       # [s] and end this long after it
@@ -61,8 +61,7 @@ def _held(values, first) -> np.ndarray:
 
 def onsets(t: np.ndarray, flag: np.ndarray) -> np.ndarray:
     """[s] The times at which ``flag`` turns on (at ``t[0]`` if it is on from the start)."""
-    f = np.asarray(flag, bool)
-    return t[f & ~np.r_[False, f[:-1]]]
+    return t[[start for start, _ in _runs(np.asarray(flag, bool))]]
 
 
 def zoom_window(*series) -> tuple[float, float] | None:
@@ -99,17 +98,10 @@ def _columns(plt, rows, zoom, figsize):
 
 
 def _shade(ax, d):
-    c = d["contact"]
     t = d["t"]
-    start = None
-    for i, on in enumerate(np.r_[c, False]):
-        if on and start is None:
-            start = i
-        elif not on and start is not None:
-            ax.axvspan(t[max(start - 1, 0)], t[min(i, len(t) - 1)], color="0.85", zorder=0,
-                       label="contact" if not getattr(ax, "_shaded", False) else None)
-            ax._shaded = True
-            start = None
+    for k, (start, end) in enumerate(_runs(d["contact"])):
+        ax.axvspan(t[max(start - 1, 0)], t[min(end, len(t) - 1)], color="0.85", zorder=0,
+                   label="contact" if k == 0 else None)
 
 
 def _zoom_ylim(axs, zoom, t, arrays):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import collections
+import contextlib
 import gc
 import json
 import os
@@ -34,6 +35,23 @@ def qos_for(topic: str) -> QoSProfile:
     """The QoS of a topic of spacebot/topics.py."""
     cls = BY_NAME[topic].qos
     return {"sensor": qos_profile_sensor_data, "latched": LATCHED, "reliable": RELIABLE}[cls]
+
+
+@contextlib.contextmanager
+def standalone_node(name: str):
+    """An rclpy node for a command-line tool (``replay``, ``echo``, ``graph``), destroyed
+    and the context shut down on the way out. Ctrl-C is KeyboardInterrupt (the CLI's exit
+    130), also in a script's background job, where SIGINT comes ignored; no rclpy signal
+    handlers (as in the nodes)."""
+    from rclpy.signals import SignalHandlerOptions
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(name)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def msg_class(type_name: str):

@@ -103,23 +103,16 @@ def echo(topic: str, count: int | None = None, timeout: float | None = None,
         raise ValueError(f"--count: expected a positive number, got {count}")
     if timeout is not None and not timeout > 0:
         raise ValueError(f"--timeout: expected > 0 s, got {timeout}")
-    import signal
-
     import rclpy
     from rclpy.qos import QoSProfile
-    from rclpy.signals import SignalHandlerOptions
 
     from ..bag.typestore import typestore
-    from .common import msg_class, qos_for
+    from .common import msg_class, qos_for, standalone_node
     t = BY_NAME[topic]
     ts = typestore()
     q = qos_for(topic)
     qos = QoSProfile(depth=ECHO_QUEUE_DEPTH, reliability=q.reliability, durability=q.durability,
                      history=q.history)
-    # Ctrl-C is KeyboardInterrupt (exit 130), also in a script's background job; no rclpy handlers
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("spacebot_echo")
     printed = {"n": 0}
 
     def on_raw(raw: bytes):
@@ -133,7 +126,7 @@ def echo(topic: str, count: int | None = None, timeout: float | None = None,
         print(format_line(msg, fields, as_json), file=out, flush=True)    # (unknown --fields: ValueError)
         printed["n"] += 1
 
-    try:
+    with standalone_node("spacebot_echo") as node:
         node.create_subscription(msg_class(t.type), topic, on_raw, qos, raw=True)
         t0 = time.monotonic()
         while count is None or printed["n"] < count:
@@ -144,7 +137,4 @@ def echo(topic: str, count: int | None = None, timeout: float | None = None,
                 got = f"{printed['n']} of {count} messages" if count else "no message"
                 raise TimeoutError(f"{topic}: {got} in {timeout:g} s ({pubs} publisher{'s' if pubs != 1 else ''})")
             rclpy.spin_once(node, timeout_sec=0.05)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     return printed["n"]

@@ -18,8 +18,9 @@ import json
 import sys
 import time
 
-SUITE_NODES = ("plant", "sensors", "attitude_filter", "velocity_filter", "observer", "isolator",
-               "mode_switcher", "controller", "allocator")      # (the recorder is optional)
+from .registry import NODES
+
+SUITE_NODES = tuple(n for n in NODES if n != "recorder")     # (the recorder is optional)
 
 
 def survey(endpoints: dict, nodes: list[str]) -> dict:
@@ -64,16 +65,11 @@ def graph(wait_s: float = 2.0) -> dict:
     """Discover for ``wait_s`` seconds, then :func:`survey` the graph."""
     if not wait_s >= 0:
         raise ValueError(f"--wait: expected >= 0 s, got {wait_s}")
-    import signal
-
     import rclpy
-    from rclpy.signals import SignalHandlerOptions
 
     from ..topics import TOPICS
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("spacebot_graph")
-    try:
+    from .common import standalone_node
+    with standalone_node("spacebot_graph") as node:
         t_end = time.monotonic() + wait_s
         while time.monotonic() < t_end:
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -82,9 +78,6 @@ def graph(wait_s: float = 2.0) -> dict:
         endpoints = {t.name: ([i.node_name for i in node.get_publishers_info_by_topic(t.name)],
                               [i.node_name for i in node.get_subscriptions_info_by_topic(t.name)
                                if i.node_name != me]) for t in TOPICS}
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     return survey(endpoints, nodes)
 
 

@@ -47,7 +47,7 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
 
     from ..bag.typestore import typestore
     from ..topics import BY_NAME
-    from .common import msg_class, qos_for
+    from .common import msg_class, qos_for, standalone_node
     from .convert import time_msg
     from .recorder_node import stamp_ns
 
@@ -57,16 +57,8 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
         raise ValueError(f"--rate: expected >= 0, got {rate}")
     if settle_s < 0:
         raise ValueError(f"--settle: expected >= 0 s, got {settle_s}")
-    import signal
-
-    from rclpy.signals import SignalHandlerOptions
-    # Ctrl-C is KeyboardInterrupt (exit 130), also in a script's background job, where
-    # SIGINT comes ignored (as the launcher); no rclpy handlers
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("spacebot_replay")
     counts: dict[str, int] = {}
-    try:
+    with standalone_node("spacebot_replay") as node:     # (Ctrl-C: KeyboardInterrupt, exit 130)
         with AnyReader([bag], default_typestore=typestore()) as reader:
             conns = [c for c in reader.connections if topics is None or c.topic in topics]
             if topics:
@@ -155,9 +147,6 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
             t_end = time.monotonic() + 1.0
             while time.monotonic() < t_end:
                 rclpy.spin_once(node, timeout_sec=0.05)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     return counts
 
 
