@@ -11,6 +11,13 @@
       d_q: [10.5, 10.5, 10.5, 10.5, 0.7, 0.7, 0.04]    # joint damping [N m s/rad]
       bounce_com: 0.60          # Delta_p_tc of eq. (59) [m]
       bounce_joints: 0.26       # Delta_q of eq. (60) [rad]
+      # Until the escape estimate is latched (mode_switcher.escape_settle_time), the joints
+      # go back along the motion they had at the switch: q_d = q_td - retreat_time qdot [s]
+      # (0: hold the detection pose). Beyond the paper. `spacebot sweep reaction`, seeds
+      # 0-2, 100 ms latch: 0 / 0.1 / 0.2 s give a median impulse of 0.275 / 0.220 / 0.176
+      # N s, a mean of 0.344 / 0.291 / 0.296, and 2 / 3 / 4 of 120 escapes into the
+      # obstacle (a contact that ends sooner leaves the isolator fewer samples).
+      retreat_time: 0.1
       # Nominal coordinated controller (ee_trapezoid task, section V.D / ref. [29]).
       ik_gain: 5.0              # end-effector position/orientation error feedback [1/s]
       ik_damping: 1.0e-3        # damped least squares on the circumcentroidal Jacobian [-]
@@ -37,7 +44,15 @@
       # command zero base force and hold the attitude.
       bad_input_hold_ticks: 1
     mode_switcher:
-      escape_settle_time: 0.02      # latch the escape force estimate this long after detection [s] (0: first sample)
+      # Latch the escape force estimate (eqs. 59-61) this long after detection [s] (0: the
+      # first sample, as the paper). Until then the reaction holds the detection pose
+      # (less control.retreat_time).
+      # 0.1 from `spacebot sweep reaction` (seeds 0 and 1, 40 obstacle contacts each;
+      # session 30): at 20 ms 12 of 80 escapes were more than 90 deg off the contact
+      # force, into the obstacle (impulse up to 28.5 N s, more than without reaction; 7
+      # still pressed against it 3 s later); at 100 ms 1 of 80 and none pressed, the
+      # impulse's mean 2.42 -> 0.35 N s, its largest 28.5 -> 4.0, its median 0.14 -> 0.27.
+      escape_settle_time: 0.1
     allocation:
       thruster_torque_weight: 1.0   # weight of the zero-torque-about-B rows in the thruster LSQ [1/m]
       sr_lambda0: 0.01              # singularity-robust inverse: lambda = l0 exp(-mu det(G G^T))

@@ -460,6 +460,38 @@ def test_mode_snapshot_is_a_full_independent_copy():
     assert snap.changed and not s0.changed                # the snapshot keeps its own step's flag
 
 
+def test_reaction_retreats_along_the_switch_motion_until_the_latch(cfg, robot):
+    """Until the escape estimate is latched the joint setpoint is q_td - retreat_time
+    qdot, qdot the joints' velocity at the controller's first REACTION tick (later ticks'
+    velocities do not move it); the CoM is held at its detection value. With the latch,
+    eqs. (59)-(60) from the detection pose, the retreat gone; retreat_time 0 holds the
+    detection pose."""
+    from spacebot.control.mode import ReactionLatch
+    sc = load_scenario(REPO / "config/scenarios/collision_handling.yaml")
+    p = ControlParams.from_config(cfg, 7)
+    assert p.retreat_time > 0
+    z3 = np.zeros(3)
+    q_td = np.r_[0, .6, 0, -1.2, 0, .6, 0]
+    qdot = np.r_[0.1, -0.2, 0.05, 0.3, 0.0, -0.1, 0.02]
+    s = RobotState(z3, np.r_[0, 0, 0, 1.0], z3, z3, q_td + 0.001, qdot, np.zeros(4), np.zeros(4), np.full(4, 500.0))
+    p_td = np.r_[0.1, 0.2, 0.3]
+    waiting = ModeState(REACTION, 1.0, "collision alarm", ReactionLatch(0.995, p_td, q_td))
+    ctl = Controller(p, robot, sc, 0.005)
+    out = ctl.step(1.0, s, waiting)
+    np.testing.assert_allclose(out.setpoint.q_d, q_td - p.retreat_time * qdot, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(out.setpoint.p_tc_d, p_td)
+    out = ctl.step(1.005, dataclasses.replace(s, qdot=-3 * qdot), waiting)      # the switch's qdot kept
+    np.testing.assert_allclose(out.setpoint.q_d, q_td - p.retreat_time * qdot, rtol=0, atol=1e-15)
+    f = np.r_[0.0, -5.0, 0.0]
+    latched = ModeState(REACTION, 1.0, "collision alarm", ReactionLatch(0.995, p_td, q_td, f, np.zeros(7)))
+    out = ctl.step(1.1, s, latched)
+    np.testing.assert_allclose(out.setpoint.p_tc_d, p_td + p.bounce_com * f / 5.0, rtol=0, atol=1e-15)   # (59)
+    dq = out.setpoint.q_d - q_td                                            # (60): bounce_joints long
+    assert np.linalg.norm(dq) == pytest.approx(p.bounce_joints, rel=1e-12)
+    hold = Controller(dataclasses.replace(p, retreat_time=0.0), robot, sc, 0.005)
+    np.testing.assert_array_equal(hold.step(1.0, s, waiting).setpoint.q_d, q_td)
+
+
 @pytest.fixture(scope="module")
 def handling(cfg):
     out = {}

@@ -501,7 +501,9 @@ def test_sweep_reports_when_the_isolated_link_settles():
     from spacebot.runner.sweeps import isolation_sweep
     res = isolation_sweep(3, seed=0, jobs=1)
     rows = [r for r in res["rows"] if r["detected"]]
-    assert rows and res["escape_settle_time_s"] == pytest.approx(0.02)
+    from spacebot.config import Config
+    latch = Config().section("mode_switcher").float("escape_settle_time")
+    assert rows and res["escape_settle_time_s"] == pytest.approx(latch)
     for r in rows:
         assert 0.0 <= r["link_settled_after_s"] <= 1.0 + 1e-9            # (1 s contacts)
         if r["link_settled_after_s"] <= r["escape_settle_time_s"] + 1e-9:

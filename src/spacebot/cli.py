@@ -126,6 +126,10 @@ def cmd_sweep(args) -> int:
     from .config import Config
     from .runner import sweeps
     prog = sys.stderr.isatty()
+    if args.contacts is None:
+        args.contacts = 40 if args.kind == "reaction" else 50
+    if args.contacts < 1:
+        raise ValueError(f"--contacts: expected a positive number, got {args.contacts}")
     if args.set:      # every run of the sweep on the config with the overrides
         args.config = Config(args.config).with_overrides(_overrides(args))
     if args.kind == "false-alarms":
@@ -153,9 +157,15 @@ def cmd_sweep(args) -> int:
             print(f"delay model of the nominal joint PD ({mdl['path']}; control/margin.py): worst spectral "
                   "radius " + ", ".join(f"{r:.4f} at {d}" for d, r in mdl["worst_spectral_radius"].items())
                   + f"; stable up to {up_to if up_to is not None else 'none'}")
+    elif args.kind == "reaction":
+        from .runner import reaction_sweep as rs
+        try:
+            latches = [float(x) for x in args.latches.split(",")]
+        except ValueError:
+            raise ValueError(f"--latches: expected a comma list of seconds, got {args.latches!r}") from None
+        res = rs.reaction_sweep(args.contacts, args.seed, latches, args.config, args.jobs, prog)
+        print(rs.policy_table(res["policies"]))
     else:
-        if args.contacts < 1:
-            raise ValueError(f"--contacts: expected a positive number, got {args.contacts}")
         res = sweeps.isolation_sweep(args.contacts, args.seed, args.config, args.jobs, prog, noise=not args.no_noise)
         print(sweeps.table(res["rows"], ["i", "link", "force_N", "isolated_link", "detection_delay_s",
                                          "isolation_error_max_m", "isolation_error_rms_m", "force_error_rel_rms",
@@ -293,16 +303,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--skip", type=float, default=0.5, metavar="S", help="start-up transient left out [s]")
     p.add_argument("--link", default="link5", help="link for the smallest detectable force (default link5)")
     p.set_defaults(func=cmd_calibrate)
-    p = sub.add_parser("sweep", help="long checks: false-alarms | isolation | delay")
-    p.add_argument("kind", choices=["false-alarms", "isolation", "delay"])
+    p = sub.add_parser("sweep", help="long checks: false-alarms | isolation | delay | reaction")
+    p.add_argument("kind", choices=["false-alarms", "isolation", "delay", "reaction"])
     p.add_argument("--scenarios", nargs="*", default=None, help="false-alarms: contact-free scenarios "
                    "(default contact_free_motion and contact_free_hold); delay: also collision_handling")
     p.add_argument("--delays", default="0,1,2,3", help="delay: time.actuation_delay_ticks values, a comma list "
                    "(default 0,1,2,3: the nominal loop's margin is 2)")
     p.add_argument("--seeds", default="10", help="false-alarms: N, A-B or a comma list (default 10)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="false-alarms: seconds per run")
-    p.add_argument("--contacts", type=int, default=50, help="isolation: number of random contacts")
-    p.add_argument("--seed", type=int, default=0, help="isolation: seed of the contact draw")
+    p.add_argument("--contacts", type=int, default=None,
+                   help="isolation, reaction: number of random contacts (default 50, 40)")
+    p.add_argument("--seed", type=int, default=0, help="isolation, reaction: seed of the contact draw")
+    p.add_argument("--latches", default="0,0.02,0.05,0.1,0.15", help="reaction: mode_switcher.escape_settle_time "
+                   "values [s], a comma list (each contact runs once per value, and once without reaction)")
     p.add_argument("--no-noise", action="store_true", help="isolation: sensor noise off (diagnosis)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
     p.add_argument("--out", default=None, metavar="FILE", help="full JSON results")

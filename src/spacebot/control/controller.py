@@ -3,12 +3,14 @@
 Modes: HOLD regulates the CoM, attitude and joints of the start (reaction law, zero
 bounce: the section VI.C.1 set-up); NOMINAL runs the nominal coordinated controller
 (CoM free, thrusters idle); REACTION runs the reaction law with the setpoints of eqs.
-(59)-(61). Outputs are rate limited (documented limits in config/control.yaml), so a
-mode switch never makes the commanded torque jump. A non-finite estimate or setpoint
-holds the last command for ``bad_input_hold_ticks`` ticks, then commands zero base
-force, the attitude held at the last valid desired attitude, and the joints damped in
-place (non-finite setpoint); with a non-finite *state* estimate no feedback can be
-computed, so after the hold the base force, base torque and joint torques are zero.
+(59)-(61), retreating along the joint motion of the switch until the escape estimate is
+latched (law.reaction_setpoint). Outputs are rate limited (documented limits in
+config/control.yaml), so a mode switch never makes the commanded torque jump. A
+non-finite estimate or setpoint holds the last command for ``bad_input_hold_ticks``
+ticks, then commands zero base force, the attitude held at the last valid desired
+attitude, and the joints damped in place (non-finite setpoint); with a non-finite
+*state* estimate no feedback can be computed, so after the hold the base force, base
+torque and joint torques are zero.
 """
 from __future__ import annotations
 
@@ -47,6 +49,7 @@ class Controller:
         self.last = None                # last (f_b, m_b, tau)
         self.bad_ticks = 0
         self._latch_id = None
+        self._qdot_switch: np.ndarray | None = None     # joint velocities at the switch to REACTION [rad/s]
         warm_up()           # compile or load the law's kernels now, not at the first tick
 
     def _held(self, reason: str) -> ControlOutput | None:
@@ -89,11 +92,14 @@ class Controller:
             # keyed by value (a node rebuilds the latch from messages every tick)
             key = (latch.t_detect, latch.f_hat_t is not None) if latch else None
             if self.reaction_sp is None or key != self._latch_id:
+                if self._latch_id is None or key is None or key[0] != self._latch_id[0]:
+                    # a new reaction: the joint velocities it retreats along (law.reaction_setpoint)
+                    self._qdot_switch = np.asarray(s.qdot, float).copy()
                 p_td = latch.p_tc if latch is not None and latch.p_tc is not None else kin.c.p_tc
                 q_td = latch.q if latch is not None and latch.q is not None else s.q
                 self.reaction_sp = reaction_setpoint(
                     self.p, kin, p_td, q_td, self.quat_d, latch.f_hat_t if latch else None,
-                    latch.tau_hat_star if latch else None)
+                    latch.tau_hat_star if latch else None, self._qdot_switch)
                 self._latch_id = key
             sp = self.reaction_sp
         else:

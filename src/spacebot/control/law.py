@@ -41,6 +41,7 @@ class ControlParams:
     d_q: np.ndarray
     bounce_com: float
     bounce_joints: float
+    retreat_time: float
     ik_gain: float
     ik_damping: float
     nominal_k_q: np.ndarray
@@ -58,6 +59,7 @@ class ControlParams:
                    k_q=s.vector("k_q", n_arm, positive=True), d_q=s.vector("d_q", n_arm, positive=True),
                    bounce_com=s.float("bounce_com", nonneg=True),
                    bounce_joints=s.float("bounce_joints", nonneg=True),
+                   retreat_time=s.float("retreat_time", nonneg=True),
                    ik_gain=s.float("ik_gain", positive=True),
                    ik_damping=s.float("ik_damping", positive=True),
                    nominal_k_q=s.vector("nominal_k_q", n_arm, positive=True),
@@ -182,13 +184,25 @@ def reaction_command(p: ControlParams, kin: Kinematics, s: RobotState, sp: Setpo
 
 def reaction_setpoint(p: ControlParams, kin: Kinematics, p_tc_td: np.ndarray, q_td: np.ndarray,
                       quat_d: np.ndarray, f_hat_t: np.ndarray | None,
-                      tau_hat_star: np.ndarray | None) -> Setpoint:
+                      tau_hat_star: np.ndarray | None, qdot_switch: np.ndarray | None = None) -> Setpoint:
     """Eqs. (59)-(61) at the detection time: move the CoM by bounce_com along the
     estimated force and the joints by bounce_joints along tau_hat_ext = tau*_hat +
-    Jv_bar^T R_tb^T f_hat_t (eq. 61). With zero bounce (or no estimate) the robot stops
-    where it is. p_tc_td, q_td: CoM [m] and joints [rad] at the detection time."""
+    Jv_bar^T R_tb^T f_hat_t (eq. 61). With zero bounce the robot stops where it is.
+    p_tc_td, q_td: CoM [m] and joints [rad] at the detection time.
+
+    Without an estimate yet (the mode switcher latches it ``escape_settle_time`` after
+    detection) the CoM is held and the joints go back along the motion they had at the
+    switch, ``qdot_switch`` [rad/s] (beyond the paper, which has the estimate at once):
+    q_d = q_td - retreat_time qdot_switch. A contact the arm's own motion made ends
+    while the estimate settles: with the system's momentum zero (the nominal controller
+    leaves the CoM free) the base's velocity is linear in qdot too, so reversing the
+    joint velocities reverses every point's, the contact point's approach included. A
+    robot hit at rest stays where it is.
+    retreat_time = 0 (or no qdot_switch) holds the detection pose."""
     p_tc_d = np.asarray(p_tc_td, float).copy()
     q_d = np.asarray(q_td, float).copy()
+    if f_hat_t is None and qdot_switch is not None and p.retreat_time > 0:
+        q_d = q_d - p.retreat_time * np.asarray(qdot_switch, float)
     if f_hat_t is not None and np.linalg.norm(f_hat_t) > 1e-9 and p.bounce_com > 0:
         p_tc_d = p_tc_d + p.bounce_com * f_hat_t / np.linalg.norm(f_hat_t)           # (59)
     if tau_hat_star is not None and f_hat_t is not None and p.bounce_joints > 0:

@@ -3,9 +3,11 @@
 On the first alarm it records the detection time, the CoM position and joint positions
 at that time, and the escape directions (the isolator's force estimate in T and the
 joint residual tau*_hat) from the first valid isolator estimate at least
-``escape_settle_time`` after detection (the estimate of the very first alarm samples,
-with a residual just over threshold, can point anywhere: a few samples later it has
-settled; 0 takes the first one, as the paper). It goes back
+``escape_settle_time`` after detection (0 takes the first one, as the paper). The
+estimate of the first alarm samples, with a residual just over threshold, can be on a
+wrong link with its force far off: ``spacebot sweep reaction`` measures what that
+costs, an escape into the obstacle (the committed 100 ms and its figures:
+config/control.yaml). It goes back
 to NOMINAL or to HOLD only on request (``request('resume' | 'hold')``) and only while
 no alarm is active; a refused request returns its reason.
 """

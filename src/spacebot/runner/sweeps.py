@@ -36,6 +36,9 @@ delay
     controllers tolerate. Beside the runs, the delay model of the nominal joint PD
     (control/margin.py) on the arm inertia along contact_free_motion's first 10 s: its
     worst spectral radius at each delay and the delay it predicts the loop tolerates.
+
+reaction
+    Random obstacle contacts met by the reaction, per escape latch: runner/reaction_sweep.py.
 """
 from __future__ import annotations
 

@@ -1,0 +1,199 @@
+"""``spacebot sweep reaction``: the reaction (eqs. 59-61) on random obstacle contacts,
+per escape latch.
+
+The isolation sweep measures the estimate; this one measures what a reaction built from
+it does to the contact. The mode switcher builds the escape directions from the
+isolator's estimate ``mode_switcher.escape_settle_time`` after detection (control/mode.py):
+early, the estimate can still be on a wrong link with its force far off, and a direction
+more than 90 deg off the contact force drives the robot *into* the obstacle; late, the
+robot stands pressed against the obstacle (the reaction holds the detection pose until
+the latch) for longer. The sweep runs each contact once per latch asked for, and once
+without reaction (the nominal controller carries on), on the same noise draws.
+
+A contact (:func:`random_obstacle_contacts`, seeded): the nominal coordinated controller
+moves the end effector 0.25 m along a random direction (uniform on the sphere) at a
+random top speed of 3-6 cm/s from 0.5 s (``ee_trapezoid``, as collision_handling's
+task); a contact-free reference run of the same scenario and seed gives the arm's pose at
+a random time t_hit in [1.5, 3.5] s; a link among link2..link6 and a point on its lateral
+collision surface are drawn until the point moves at 1 cm/s or more with its outward
+normal within 60 deg of its velocity (the surface faces the motion: base_link and link1
+barely move under the nominal controller, whose CoM is free); a 5 cm sphere (stiffness
+2000 N/m, damping 20 N s/m: collision_handling's obstacle) is placed touching that
+point at t_hit, on the outward side. The run ends 3 s after t_hit. Noise and actuator
+non-idealities are on. The truth is read for evaluation only.
+
+Per run: the contact metrics of interfaces.md section 5 (peak force, impulse, episodes:
+more than one is a re-contact), the detection, the isolated link, whether the robot is
+still in contact at the end, and the angle between the latched escape force f_hat_t and
+the true contact force (the mean over the first 0.3 s of contact: the obstacle's normal
+there). Per policy: the statistics over the contacts.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..scenario import parse_scenario
+from .pool import run_parallel
+from .sim import contact_link_names
+from .sweeps import _config
+
+REACTION_LINKS = ("link2", "link3", "link4", "link5", "link6")
+OBSTACLE = {"type": "obstacle", "shape": "sphere", "radius": 0.05, "stiffness": 2000.0, "damping": 20.0}
+TASK_DISTANCE_M = 0.25
+SPEED_RANGE_MPS = (0.03, 0.06)
+HIT_TIME_RANGE_S = (1.5, 3.5)
+AFTER_HIT_S = 3.0
+MIN_POINT_SPEED_MPS = 0.01
+MIN_FACING_COS = 0.5                 # outward normal within 60 deg of the point's velocity
+FORCE_WINDOW_S = 0.3                 # the true force direction: its mean over this much of the contact
+DEFAULT_LATCHES_S = (0.0, 0.02, 0.05, 0.1, 0.15)
+
+
+def _scenario_doc(i: int, axis, speed: float, controller: str, duration: float, contacts=()) -> dict:
+    return {"name": f"reaction_sweep_{i}", "duration": float(duration), "seed": 2000 + i, "noise": True,
+            "actuator_nonidealities": True, "controller": controller,
+            "nominal_task": {"type": "ee_trapezoid", "axis": [float(x) for x in axis],
+                             "distance": TASK_DISTANCE_M, "max_speed": float(speed), "start": 0.5},
+            "contacts": [dict(c) for c in contacts]}
+
+
+def _draw(args) -> dict:
+    """One contact of :func:`random_obstacle_contacts` (its docstring): a reference run,
+    then the point. ValueError if no link point faces the motion at t_hit."""
+    from ..observer.calibration import surface_samples
+    from ..observer.isolation import link_geometries
+    from .sim import Simulation
+    config_dir, i, seed = args
+    cfg = _config(config_dir)
+    rng = np.random.default_rng([seed, i])
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    speed = rng.uniform(*SPEED_RANGE_MPS)
+    t_hit = rng.uniform(*HIT_TIME_RANGE_S)
+    sim = Simulation(cfg, parse_scenario(_scenario_doc(i, axis, speed, "nominal", t_hit + 0.05),
+                                         f"reaction_sweep[{i}]", link_names=contact_link_names(cfg)))
+    robot = sim.robot
+    k_hit = int(round(t_hit / sim.time.tick))
+    t_hit = k_hit * sim.time.tick
+    poses = {}
+
+    def watch(tr, out):            # (the truth: this picks where to put the obstacle)
+        k = int(round(tr.t_ns / sim.time.tick_ns))
+        if k in (k_hit - 1, k_hit):
+            poses[k] = robot.link_placements(robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))
+    sim.on_tick = watch
+    sim.run()
+    geoms = link_geometries(robot)
+    X0, X1 = poses[k_hit - 1], poses[k_hit]
+    for _ in range(500):
+        link = REACTION_LINKS[rng.integers(len(REACTION_LINKS))]
+        (p_l, n_in), = surface_samples(geoms[link], 1, rng, caps=False)
+        p1 = X1[link].act(p_l)
+        v = (p1 - X0[link].act(p_l)) / sim.time.tick
+        n_out = -(X1[link].rotation @ n_in)
+        if np.linalg.norm(v) >= MIN_POINT_SPEED_MPS and n_out @ v >= MIN_FACING_COS * np.linalg.norm(v):
+            center = p1 + OBSTACLE["radius"] * n_out
+            return {"i": i, "axis": axis.tolist(), "speed_mps": float(speed), "t_hit_s": float(t_hit),
+                    "link": link, "point": p_l.tolist(), "point_speed_mps": float(np.linalg.norm(v)),
+                    "obstacle": {**OBSTACLE, "center": center.tolist()}}
+    raise ValueError(f"reaction sweep contact {i} (seed {seed}): no link point faces the motion at {t_hit:.3f} s")
+
+
+def random_obstacle_contacts(n: int, seed: int, config_dir=None, jobs=None, progress=False) -> list[dict]:
+    """n obstacle contacts (module docstring), each from a contact-free reference run."""
+    return run_parallel(_draw, [(config_dir, i, seed) for i in range(n)], jobs, progress, "reaction: draw")
+
+
+def _run(args) -> dict:
+    from .sim import Simulation
+    config_dir, draw, latch_s = args
+    cfg = _config(config_dir)
+    if latch_s is not None:
+        cfg = cfg.with_value("mode_switcher.escape_settle_time", float(latch_s))
+    i = draw["i"]
+    doc = _scenario_doc(i, draw["axis"], draw["speed_mps"], "nominal" if latch_s is None else "nominal_with_reaction",
+                        draw["t_hit_s"] + AFTER_HIT_S, [draw["obstacle"]])
+    sim = Simulation(cfg, parse_scenario(doc, f"reaction_sweep[{i}]", link_names=contact_link_names(cfg)))
+    window_ns = int(round(FORCE_WINDOW_S * 1e9))
+    rec = {"t0": None, "link": None, "f_sum": np.zeros(3), "f_hat": None, "in_contact": False}
+
+    def watch(tr, out):            # (evaluation only: the loop never sees the truth)
+        rec["in_contact"] = bool(tr.contacts)
+        if tr.contacts:
+            if rec["t0"] is None:
+                rec["t0"], rec["link"] = tr.t_ns, tr.contacts[0].link
+            if tr.t_ns < rec["t0"] + window_ns:
+                rec["f_sum"] += sum(c.force_world for c in tr.contacts)
+        la = out.mode.latch if out.mode is not None else None
+        if rec["f_hat"] is None and la is not None and la.f_hat_t is not None:
+            rec["f_hat"] = np.asarray(la.f_hat_t, float).copy()
+    sim.on_tick = watch
+    m = sim.run().metrics
+    ang = None
+    f, g = rec["f_sum"], rec["f_hat"]
+    if g is not None and np.linalg.norm(f) > 0 and np.linalg.norm(g) > 0:
+        ang = float(np.degrees(np.arccos(np.clip(f @ g / (np.linalg.norm(f) * np.linalg.norm(g)), -1.0, 1.0))))
+    return {"i": i, "escape_settle_time_s": latch_s, "link": draw["link"], "touched_link": rec["link"],
+            "contact_start_s": None if rec["t0"] is None else rec["t0"] * 1e-9,
+            "detected": m["detected"], "detection_delay_s": m["detection_delay_s"],
+            "isolated_link": m["isolated_link"], "false_alarms": m["false_alarms"],
+            "escape_angle_deg": ang, "peak_contact_force_N": m["peak_contact_force_N"],
+            "contact_impulse_Ns": m["contact_impulse_Ns"], "contact_episodes": m["contact_episodes"],
+            "in_contact_at_end": rec["in_contact"]}
+
+
+def _stats(x) -> dict | None:
+    x = np.asarray([v for v in x if v is not None], float)
+    if not x.size:
+        return None
+    return {"median": float(np.median(x)), "p90": float(np.quantile(x, 0.9)), "max": float(x.max()),
+            "mean": float(x.mean())}
+
+
+def policy_summary(rows: list[dict]) -> dict:
+    """One policy's rows: detection, impulse and peak statistics, re-contacts, contacts
+    still held at the end, escape directions more than 45 / 90 deg off."""
+    ang = [r["escape_angle_deg"] for r in rows if r["escape_angle_deg"] is not None]
+    return {"runs": len(rows), "detected": int(sum(r["detected"] for r in rows)),
+            "contact_impulse_Ns": _stats(r["contact_impulse_Ns"] for r in rows),
+            "peak_contact_force_N": _stats(r["peak_contact_force_N"] for r in rows),
+            "recontacts": int(sum(r["contact_episodes"] > 1 for r in rows)),
+            "in_contact_at_end": int(sum(r["in_contact_at_end"] for r in rows)),
+            "escape_angle_deg": _stats(ang),
+            "escape_over_45_deg": int(sum(a > 45.0 for a in ang)),
+            "escape_over_90_deg": int(sum(a > 90.0 for a in ang)),
+            "right_link": int(sum(r["isolated_link"] == r["touched_link"] for r in rows)),
+            "false_alarms": int(sum(r["false_alarms"] for r in rows))}
+
+
+def reaction_sweep(n: int = 40, seed: int = 0, latches=DEFAULT_LATCHES_S, config_dir=None, jobs=None,
+                   progress=False, no_reaction: bool = True) -> dict:
+    """Every contact of :func:`random_obstacle_contacts` under each escape latch [s] of
+    ``latches`` (and, with ``no_reaction``, under the nominal controller alone)."""
+    latches = [float(x) for x in latches]
+    if not latches or any(not np.isfinite(x) or x < 0 for x in latches):
+        raise ValueError(f"reaction sweep: the escape latches must be finite and >= 0 s, got {latches}")
+    draws = random_obstacle_contacts(n, seed, config_dir, jobs, progress)
+    policies = ([None] if no_reaction else []) + latches
+    rows = run_parallel(_run, [(config_dir, d, p) for d in draws for p in policies], jobs, progress, "reaction")
+    return {"contacts": n, "seed": seed, "draws": draws, "rows": rows,
+            "policies": [{"escape_settle_time_s": p, **policy_summary([r for r in rows if r["escape_settle_time_s"] == p])}
+                         for p in policies]}
+
+
+def policy_table(policies: list[dict]) -> str:
+    """The per-policy summary as a plain-text table (the terminal, the closing note)."""
+    from .sweeps import table
+
+    def q(d, k, scale=1.0):
+        return None if d is None else d[k] * scale
+    rows = [{"escape latch": "no reaction" if p["escape_settle_time_s"] is None
+             else f"{1e3 * p['escape_settle_time_s']:.0f} ms",
+             "runs": p["runs"], "detected": p["detected"], "right link": p["right_link"],
+             "impulse med": q(p["contact_impulse_Ns"], "median"), "p90": q(p["contact_impulse_Ns"], "p90"),
+             "max": q(p["contact_impulse_Ns"], "max"), "mean [N s]": q(p["contact_impulse_Ns"], "mean"),
+             "peak med": q(p["peak_contact_force_N"], "median"), "p90 [N]": q(p["peak_contact_force_N"], "p90"),
+             "re-contacts": p["recontacts"], "held at end": p["in_contact_at_end"],
+             "escape med": q(p["escape_angle_deg"], "median"), "p90 [deg]": q(p["escape_angle_deg"], "p90"),
+             ">45": p["escape_over_45_deg"], ">90": p["escape_over_90_deg"]} for p in policies]
+    return table(rows, list(rows[0]))
