@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: 42ac0c7ffae5d6a1cc038a15e5a80f464043238d+changes
+    spacebot.commit: b3f74c4857aba905afb1d629be6b39dbbac3a7b5
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -54,8 +54,15 @@ rosbag2_bagfile_information:
       stiffness [N m/rad]\n      d_q: [10.5, 10.5, 10.5, 10.5, 0.7, 0.7, 0.04]   \
       \ # joint damping [N m s/rad]\n      bounce_com: 0.60          # Delta_p_tc
       of eq. (59) [m]\n      bounce_joints: 0.26       # Delta_q of eq. (60) [rad]\n\
-      \      # Nominal coordinated controller (ee_trapezoid task, section V.D / ref.
-      [29]).\n      ik_gain: 5.0              # end-effector position/orientation
+      \      # Until the escape estimate is latched (mode_switcher.escape_settle_time),
+      the joints\n      # go back along the motion they had at the switch: q_d = q_td
+      - retreat_time qdot [s]\n      # (0: hold the detection pose). Beyond the paper.
+      `spacebot sweep reaction`, seeds\n      # 0-2, 100 ms latch: 0 / 0.1 / 0.2 s
+      give a median impulse of 0.275 / 0.220 / 0.176\n      # N s, a mean of 0.344
+      / 0.291 / 0.296, and 2 / 3 / 4 of 120 escapes into the\n      # obstacle (a
+      contact that ends sooner leaves the isolator fewer samples).\n      retreat_time:
+      0.1\n      # Nominal coordinated controller (ee_trapezoid task, section V.D
+      / ref. [29]).\n      ik_gain: 5.0              # end-effector position/orientation
       error feedback [1/s]\n      ik_damping: 1.0e-3        # damped least squares
       on the circumcentroidal Jacobian [-]\n      nominal_k_q: [300.0, 300.0, 200.0,
       200.0, 10.0, 10.0, 2.0]   # joint tracking stiffness [N m/rad]\n      # Joint
@@ -78,10 +85,17 @@ rosbag2_bagfile_information:
       200.0\n      base_force_rate_limit: 400.0\n      base_torque_rate_limit: 400.0\n\
       \      # Non-finite estimate or setpoint: hold the last command this many ticks,
       then\n      # command zero base force and hold the attitude.\n      bad_input_hold_ticks:
-      1\n    mode_switcher:\n      escape_settle_time: 0.02      # latch the escape
-      force estimate this long after detection [s] (0: first sample)\n    allocation:\n\
-      \      thruster_torque_weight: 1.0   # weight of the zero-torque-about-B rows
-      in the thruster LSQ [1/m]\n      sr_lambda0: 0.01              # singularity-robust
+      1\n    mode_switcher:\n      # Latch the escape force estimate (eqs. 59-61)
+      this long after detection [s] (0: the\n      # first sample, as the paper).
+      Until then the reaction holds the detection pose\n      # (less control.retreat_time).\n\
+      \      # 0.1 from `spacebot sweep reaction` (seeds 0 and 1, 40 obstacle contacts
+      each;\n      # session 30): at 20 ms 12 of 80 escapes were more than 90 deg
+      off the contact\n      # force, into the obstacle (impulse up to 28.5 N s, more
+      than without reaction; 7\n      # still pressed against it 3 s later); at 100
+      ms 1 of 80 and none pressed, the\n      # impulse's mean 2.42 -> 0.35 N s, its
+      largest 28.5 -> 4.0, its median 0.14 -> 0.27.\n      escape_settle_time: 0.1\n\
+      \    allocation:\n      thruster_torque_weight: 1.0   # weight of the zero-torque-about-B
+      rows in the thruster LSQ [1/m]\n      sr_lambda0: 0.01              # singularity-robust
       inverse: lambda = l0 exp(-mu det(G G^T))\n      sr_mu: 10.0\n      wheel_speed_gain:
       0.5         # null motion pulling wheel speeds to nominal [1/s]\n      gimbal_null_gain:
       0.05        # null motion climbing the CMG manipulability [rad/s]\n"
@@ -231,19 +245,24 @@ rosbag2_bagfile_information:
       computer [ticks]: the command computed from the\n      # samples of t_k is applied
       from t_{k+D} (0: at once, the paper's loop). The loop\n      # tolerates 1 (and
       then lock-step launch pipelines two ticks), not 2 (README \"How\n      # time
-      works\").\n      actuation_delay_ticks: 0\n    plant:\n      # --realtime only:
-      on a deadline miss the actuators hold the last command that came\n      # in
-      time (no new thruster pulse) for at most this long after its tick, then go safe\n\
-      \      # (zero joint torques and wheel accelerations, gimbals held, thrusters
-      off) [s]\n      realtime_command_timeout: 0.05\n      initial:             \
-      \     # defaults; a scenario's `initial` overrides\n        joint_positions:
-      [0.0, 0.6, 0.0, -1.2, 0.0, 0.6, 0.0]   # [rad]\n        attitude: [0.0, 0.0,
-      0.0, 1.0]                        # x y z w, R_tb\n        joint_velocities:
-      [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] # [rad/s]\n        base_angular_velocity:
-      [0.0, 0.0, 0.0]                # omega_b [rad/s]\n        base_linear_velocity:
-      [0.0, 0.0, 0.0]                 # v_b [m/s]\n        base_position: [0.0, 0.0,
-      0.0]                        # p_tb in T [m]\n        gimbal_angles: [0.0, 0.0,
-      0.0, 0.0]                   # [rad]\n"
+      works\").\n      actuation_delay_ticks: 0\n      # ticks from the mode switcher's
+      output (/control/escape: mode, reaction latch) to\n      # the controller that
+      uses it [ticks]: 1 runs fault detection (observer, isolator,\n      # mode switcher)
+      beside the control chain, and the reaction starts one tick (5 ms)\n      # after
+      the mode switch; 0: the controller waits for this tick's mode (the paper's\n\
+      \      # loop, one serial chain) (README \"How time works\")\n      escape_delay_ticks:
+      1\n    plant:\n      # --realtime only: on a deadline miss the actuators hold
+      the last command that came\n      # in time (no new thruster pulse) for at most
+      this long after its tick, then go safe\n      # (zero joint torques and wheel
+      accelerations, gimbals held, thrusters off) [s]\n      realtime_command_timeout:
+      0.05\n      initial:                  # defaults; a scenario's `initial` overrides\n\
+      \        joint_positions: [0.0, 0.6, 0.0, -1.2, 0.0, 0.6, 0.0]   # [rad]\n \
+      \       attitude: [0.0, 0.0, 0.0, 1.0]                        # x y z w, R_tb\n\
+      \        joint_velocities: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] # [rad/s]\n \
+      \       base_angular_velocity: [0.0, 0.0, 0.0]                # omega_b [rad/s]\n\
+      \        base_linear_velocity: [0.0, 0.0, 0.0]                 # v_b [m/s]\n\
+      \        base_position: [0.0, 0.0, 0.0]                        # p_tb in T [m]\n\
+      \        gimbal_angles: [0.0, 0.0, 0.0, 0.0]                   # [rad]\n"
     spacebot.duration_s: '4.0'
     spacebot.runner: sim
     spacebot.scenario: config/scenarios/free_floating.yaml
