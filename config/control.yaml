@@ -13,10 +13,11 @@
       bounce_joints: 0.26       # Delta_q of eq. (60) [rad]
       # Until the escape estimate is latched (mode_switcher.escape_settle_time), the joints
       # go back along the motion they had at the switch: q_d = q_td - retreat_time qdot [s]
-      # (0: hold the detection pose). Beyond the paper. `spacebot sweep reaction`, seeds
-      # 0-2, 100 ms latch: 0 / 0.1 / 0.2 s give a median impulse of 0.275 / 0.220 / 0.176
-      # N s, a mean of 0.344 / 0.291 / 0.296, and 2 / 3 / 4 of 120 escapes into the
-      # obstacle (a contact that ends sooner leaves the isolator fewer samples).
+      # (0: hold the detection pose; never longer than bounce_joints). Beyond the paper.
+      # `spacebot sweep reaction`, seeds 0-2, 100 ms latch: 0 / 0.1 / 0.2 s give a median
+      # impulse of 0.275 / 0.220 / 0.176 N s, a mean of 0.344 / 0.291 / 0.296, and 2 / 3 /
+      # 4 of 120 escapes into the obstacle (a contact that ends sooner leaves the isolator
+      # fewer samples).
       retreat_time: 0.1
       # Nominal coordinated controller (ee_trapezoid task, section V.D / ref. [29]).
       ik_gain: 5.0              # end-effector position/orientation error feedback [1/s]

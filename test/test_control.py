@@ -490,6 +490,11 @@ def test_reaction_retreats_along_the_switch_motion_until_the_latch(cfg, robot):
     assert np.linalg.norm(dq) == pytest.approx(p.bounce_joints, rel=1e-12)
     hold = Controller(dataclasses.replace(p, retreat_time=0.0), robot, sc, 0.005)
     np.testing.assert_array_equal(hold.step(1.0, s, waiting).setpoint.q_d, q_td)
+    # a glitch of 100 rad/s at the switch: the retreat is capped at the escape's length
+    far = Controller(p, robot, sc, 0.005).step(1.0, dataclasses.replace(s, qdot=100 * qdot), waiting)
+    dq = q_td - far.setpoint.q_d
+    assert np.linalg.norm(dq) == pytest.approx(p.bounce_joints, rel=1e-12)
+    np.testing.assert_allclose(dq / np.linalg.norm(dq), qdot / np.linalg.norm(qdot), rtol=0, atol=1e-12)
 
 
 @pytest.fixture(scope="module")

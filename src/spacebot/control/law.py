@@ -194,15 +194,21 @@ def reaction_setpoint(p: ControlParams, kin: Kinematics, p_tc_td: np.ndarray, q_
     detection) the CoM is held and the joints go back along the motion they had at the
     switch, ``qdot_switch`` [rad/s] (beyond the paper, which has the estimate at once):
     q_d = q_td - retreat_time qdot_switch. A contact the arm's own motion made ends
-    while the estimate settles: with the system's momentum zero (the nominal controller
-    leaves the CoM free) the base's velocity is linear in qdot too, so reversing the
-    joint velocities reverses every point's, the contact point's approach included. A
-    robot hit at rest stays where it is.
+    while the estimate settles: the base's motion follows the arm's (the nominal
+    controller leaves the CoM free, so the linear momentum stays zero, and the VSCMGs
+    hold the attitude), so reversing the joint velocities reverses, to first order,
+    every point's, the contact point's approach included. A robot hit at rest stays
+    where it is. The retreat is never longer than the escape
+    (norm at most bounce_joints [rad]: an encoder glitch in qdot cannot fling the arm).
     retreat_time = 0 (or no qdot_switch) holds the detection pose."""
     p_tc_d = np.asarray(p_tc_td, float).copy()
     q_d = np.asarray(q_td, float).copy()
     if f_hat_t is None and qdot_switch is not None and p.retreat_time > 0:
-        q_d = q_d - p.retreat_time * np.asarray(qdot_switch, float)
+        dq = p.retreat_time * np.asarray(qdot_switch, float)
+        n = float(np.linalg.norm(dq))
+        if n > p.bounce_joints:
+            dq = dq * (p.bounce_joints / n)
+        q_d = q_d - dq
     if f_hat_t is not None and np.linalg.norm(f_hat_t) > 1e-9 and p.bounce_com > 0:
         p_tc_d = p_tc_d + p.bounce_com * f_hat_t / np.linalg.norm(f_hat_t)           # (59)
     if tau_hat_star is not None and f_hat_t is not None and p.bounce_joints > 0:
