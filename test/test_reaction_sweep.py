@@ -14,8 +14,9 @@ from spacebot.runner import reaction_sweep as rs
 def test_obstacle_is_drawn_touching_a_surface_point_that_faces_the_motion():
     """The sphere touches the drawn point (its centre one radius out along the outward
     normal, which lies in the lateral surface's plane for a cylinder link), and in the
-    runs the first contact is on that link, at most a few ticks from t_hit (the reference
-    run and a run with reaction share the noise until the alarm)."""
+    runs the first contact is on that link, within a few ticks of t_hit (the reference
+    run and a run with reaction share the noise until the alarm; the sweep does not rule
+    out another point reaching the sphere first, this draw has none)."""
     cfg = Config()
     d = rs._draw((None, 0, 3))
     geo = link_geometries(load_robot(cfg))[d["link"]]
@@ -28,9 +29,8 @@ def test_obstacle_is_drawn_touching_a_surface_point_that_faces_the_motion():
     without = rs._run((None, d, None))
     for r in (with_reaction, without):
         assert r["touched_link"] == d["link"]
-        # the point reaches the sphere's surface at t_hit (it touches it there), earlier
-        # by at most the link's own radius-scale travel: a few ticks at 1-6 cm/s
-        assert d["t_hit_s"] - 0.1 <= r["contact_start_s"] <= d["t_hit_s"] + 0.006
+        # the point touches the sphere at t_hit: the contact shows from the next tick
+        assert d["t_hit_s"] - 0.02 <= r["contact_start_s"] <= d["t_hit_s"] + 0.006
         assert r["detected"]
     # without reaction the nominal task keeps pushing; the reaction escapes along a
     # force estimate within 90 deg of the true one and ends the contact early

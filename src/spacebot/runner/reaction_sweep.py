@@ -6,9 +6,11 @@ it does to the contact. The mode switcher builds the escape directions from the
 isolator's estimate ``mode_switcher.escape_settle_time`` after detection (control/mode.py):
 early, the estimate can still be on a wrong link with its force far off, and a direction
 more than 90 deg off the contact force drives the robot *into* the obstacle; late, the
-robot stands pressed against the obstacle (the reaction holds the detection pose until
-the latch) for longer. The sweep runs each contact once per latch asked for, and once
-without reaction (the nominal controller carries on), on the same noise draws.
+robot stays against the obstacle longer (until the latch the reaction holds the
+detection pose, less the back-off of ``control.retreat_time``, control/law.py). The
+sweep runs each contact once per latch asked for, and once without reaction (the
+nominal controller carries on), on the same noise draws; ``--set
+control.retreat_time=T`` compares retreats.
 
 A contact (:func:`random_obstacle_contacts`, seeded): the nominal coordinated controller
 moves the end effector 0.25 m along a random direction (uniform on the sphere) at a
@@ -20,7 +22,11 @@ normal within 60 deg of its velocity (the surface faces the motion: base_link an
 barely move under the nominal controller, whose CoM is free); a 5 cm sphere (stiffness
 2000 N/m, damping 20 N s/m: collision_handling's obstacle) is placed touching that
 point at t_hit, on the outward side. The run ends 3 s after t_hit. Noise and actuator
-non-idealities are on. The truth is read for evaluation only.
+non-idealities are on. The truth is read for evaluation only. The sphere is not checked
+against the rest of the path: in 12 of seeds 0-2's 120 contacts a neighbouring link
+reached it first (in one from the first tick); they are kept (every policy meets the
+same contact), and each row names the link touched and when (``touched_link``,
+``contact_start_s``).
 
 Per run: the contact metrics of interfaces.md section 5 (peak force, impulse, episodes:
 more than one is a re-contact), the detection, the isolated link, whether the robot is
