@@ -41,7 +41,7 @@ import numpy as np
 from ..scenario import parse_scenario
 from .pool import run_parallel
 from .sim import contact_link_names
-from .sweeps import _config
+from .sweeps import _config, angle_deg
 
 REACTION_LINKS = ("link2", "link3", "link4", "link5", "link6")
 OBSTACLE = {"type": "obstacle", "shape": "sphere", "radius": 0.05, "stiffness": 2000.0, "damping": 20.0}
@@ -135,10 +135,8 @@ def _run(args) -> dict:
             rec["f_hat"] = np.asarray(la.f_hat_t, float).copy()
     sim.on_tick = watch
     m = sim.run().metrics
-    ang = None
     f, g = rec["f_sum"], rec["f_hat"]
-    if g is not None and np.linalg.norm(f) > 0 and np.linalg.norm(g) > 0:
-        ang = float(np.degrees(np.arccos(np.clip(f @ g / (np.linalg.norm(f) * np.linalg.norm(g)), -1.0, 1.0))))
+    ang = angle_deg(f, g) if g is not None and np.linalg.norm(f) > 0 and np.linalg.norm(g) > 0 else None
     return {"i": i, "escape_settle_time_s": latch_s, "link": draw["link"], "touched_link": rec["link"],
             "contact_start_s": None if rec["t0"] is None else rec["t0"] * 1e-9,
             "detected": m["detected"], "detection_delay_s": m["detection_delay_s"],

@@ -55,6 +55,13 @@ from .sim import contact_link_names, load_run_scenario
 SWEEP_LINKS = ("base_link", "link1", "link2", "link3", "link4", "link5", "link6")
 
 
+def angle_deg(a, b) -> float:
+    """The angle between two 3-vectors [deg] (90 when either is zero)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    c = a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-300)
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
 def _config(config_dir) -> Config:
     """A sweep's ``config_dir``: a config directory (None: the repo's) or a Config (with
     ``--set`` overrides, passed to the worker processes as it is)."""
@@ -273,9 +280,7 @@ def _isolation_run(args):
             if "latch_link" not in settle and tr.t_ns >= settle["det"] + latch_ns:
                 settle["latch_link"] = est.link
                 if tr.contacts:           # the escape direction's error: f_hat against the true force
-                    f_hat, f = np.asarray(est.force_world, float), np.asarray(tr.contacts[0].force_world, float)
-                    c = f_hat @ f / max(np.linalg.norm(f_hat) * np.linalg.norm(f), 1e-300)
-                    settle["latch_angle"] = float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+                    settle["latch_angle"] = angle_deg(est.force_world, tr.contacts[0].force_world)
         # the start of the settled window (interfaces.md section 5): error and bound there
         if ("det" in settle and "crb" not in settle and tr.contacts and est is not None and est.valid
                 and tr.t_ns >= settle["det"] + int(0.25e9)):
