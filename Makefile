@@ -27,11 +27,13 @@ calibrate: setup  ## record 4 contact-free bags (30 s) and calibrate thresholds 
 	  --record runs/calib/$$sc-$$s --quiet; done; done
 	@$(SB) calibrate runs/calib/*/ --out runs/calib/observer_calibrated.yaml
 
-sweeps: setup     ## the long checks: 20 x 60 s false alarms, 50-contact isolation sweep, actuation-delay sweep, 40-contact reaction sweep
+sweeps: setup     ## the long checks: 20 x 60 s false alarms, 50-contact isolation sweep, actuation-delay sweep, 40-contact reaction sweeps (fixed, drifting, free obstacles)
 	@$(SB) sweep false-alarms --seeds 10 --out runs/false_alarms.json
 	@$(SB) sweep isolation --contacts 50 --out runs/isolation_sweep.json
 	@$(SB) sweep delay --out runs/delay_sweep.json
 	@$(SB) sweep reaction --contacts 40 --out runs/reaction_sweep.json
+	@$(SB) sweep reaction --contacts 40 --obstacle drifting --latches 0.1 --out runs/reaction_sweep_drifting.json
+	@$(SB) sweep reaction --contacts 40 --obstacle free --latches 0.1 --out runs/reaction_sweep_free.json
 
 golden: setup     ## regenerate test/data golden bags (commit them with the change that needs it)
 	@bash scripts/make_golden.sh

@@ -54,6 +54,13 @@
       # still pressed against it 3 s later); at 100 ms 1 of 80 and none pressed, the
       # impulse's mean 2.42 -> 0.35 N s, its largest 28.5 -> 4.0, its median 0.14 -> 0.27.
       escape_settle_time: 0.1
+      # A new alarm while the reaction runs (the last one cleared: another contact) starts
+      # a new reaction from its own detection, CoM, joints and estimate (beyond the paper,
+      # whose reaction is one-shot: its CoM setpoint pushes on into the new obstacle).
+      # `spacebot sweep reaction --obstacle drifting` (seed 0, 40 contacts; session 31):
+      # robots still pressed at the end 4 -> 2, impulse p90 15.7 -> 11.2 N s; free debris:
+      # 4 -> 2; the fixed-obstacle sweep (seed 0): every row the same.
+      react_to_new_alarm: true
     allocation:
       thruster_torque_weight: 1.0   # weight of the zero-torque-about-B rows in the thruster LSQ [1/m]
       sr_lambda0: 0.01              # singularity-robust inverse: lambda = l0 exp(-mu det(G G^T))

@@ -162,7 +162,7 @@ class ReferencePlant(Plant):
                     forces[r.base_joint] = np.r_[self._thr_dir_T @ f, self._thr_mom_T @ f]
                 if contacts_now:
                     pin.forwardKinematics(self.model, self.data, self.q, self.v)
-                    self._last_contacts = self.contacts.evaluate(t, self.q, self.v, self.data, forces,
+                    self._last_contacts = self.contacts.evaluate(t, self.q, self.v, self.data, forces, self.h,
                                                                  obstacles=check_obstacles)
                     if i_sub == 0 and self.contacts.obstacles:
                         reach = 2.0 * self.contacts.point_speed_bound(self.v) * self.h * self.substeps + 1e-3

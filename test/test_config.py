@@ -167,6 +167,13 @@ def test_missing_urdf(tmp_path):
     ({"duration": 1.0, "contacts": [{"type": "obstacle", "shape": "sphere", "center": [0, 0, 0],
                                      "radius": 0.1, "stiffness": 1e3, "damping": 1.0, "color": 1}]},
      "contacts[0].color"),
+    ({"duration": 1.0, "contacts": [{"type": "obstacle", "shape": "box", "center": [0, 0, 0], "size": [0.1] * 3,
+                                     "stiffness": 1e3, "damping": 1.0, "mass": 2.0}]}, "contacts[0].mass"),
+    ({"duration": 1.0, "contacts": [{"type": "obstacle", "shape": "sphere", "center": [0, 0, 0], "radius": 0.1,
+                                     "stiffness": 1e3, "damping": 1.0, "mass": -2.0}]}, "contacts[0].mass"),
+    ({"duration": 1.0, "contacts": [{"type": "obstacle", "shape": "sphere", "center": [0, 0, 0], "radius": 0.1,
+                                     "stiffness": 1e3, "damping": 1.0, "velocity": [0.1, float("nan"), 0]}]},
+     "contacts[0].velocity"),
     ({"duration": 1.0, "controller": "magic"}, "controller"),
 ])
 def test_scenario_errors(doc, key):

@@ -434,6 +434,33 @@ def test_mode_switcher_latch_and_requests():
     assert not m.step(2.110, False, None, None, None, np.zeros(3), np.zeros(7)).changed
 
 
+@pytest.mark.parametrize("again", [False, True])
+def test_new_alarm_in_reaction_starts_a_new_reaction_only_when_asked(again):
+    """mode_switcher.react_to_new_alarm: an alarm that rises again in REACTION (the last
+    one cleared: another contact) latches a new reaction, its own detection time, CoM
+    and joints, its escape estimate escape_settle_time later; the alarm lasting does not,
+    nor does any alarm without the option (the paper's one-shot reaction)."""
+    m = ModeSwitcher("nominal_with_reaction", escape_settle_time=0.01, react_to_new_alarm=again)
+    z = np.zeros(7)
+    m.step(1.0, True, 0.995, None, None, np.r_[1.0, 0, 0], z)
+    m.step(1.01, True, 0.995, np.r_[0, -5.0, 0], z, None, z)
+    first = m.state.latch
+    assert first.f_hat_t is not None and not m.switches(True)        # the alarm lasting: no new one
+    m.step(1.5, False, None, None, None, None, z)
+    assert m.switches(True) == again
+    s = m.step(2.0, True, 1.995, np.r_[4.0, 0, 0], z, np.r_[2.0, 0, 0] if again else None, np.ones(7))
+    assert s.mode == REACTION
+    if not again:
+        assert s.latch is first and not s.changed
+        return
+    assert s.changed and s.reason == "new collision alarm" and s.latch is not first
+    assert s.latch.t_detect == 1.995 and s.latch.p_tc[0] == 2.0 and s.latch.q[0] == 1.0
+    assert s.latch.f_hat_t is None                                     # 5 ms after detection: not yet
+    s = m.step(2.005, True, 1.995, np.r_[4.0, 0, 0], z, None, np.ones(7))
+    np.testing.assert_array_equal(s.latch.f_hat_t, [4.0, 0, 0])       # settled: the new estimate
+    assert not m.switches(True)
+
+
 def test_mode_snapshot_is_a_full_independent_copy():
     """The controller gets the switcher's state of escape_delay_ticks earlier: its
     snapshot must equal the state in every field (a field added to ModeState or

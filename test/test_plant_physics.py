@@ -170,19 +170,33 @@ def test_thruster_lag_against_fine_integration(cfg):
     assert means[7] == 0.0 and means[8] > 0.0       # nothing before the 8 ms valve delay
 
 
-def test_far_obstacle_skip_is_exact(cfg):
-    """The plant skips an obstacle's distances for the rest of a tick when no point of
-    the robot can reach it (speed bound): a base moving at 0.2 m/s into a sphere 10 cm
-    beyond its +x face gives bit for bit the same states and contact forces as
-    evaluating the distances at every plant step, with fewer evaluations."""
+def _sphere_off_base(cfg, gap, **obstacle):
+    """A scenario (no control, noise off) with a 5 cm sphere ``gap`` [m] beyond the
+    base's +x face, on its centre line; obstacle keys added (velocity, mass, damping)."""
     from spacebot.observer.isolation import link_geometries
     plant0 = make_plant(cfg, _scenario())
     geo = link_geometries(plant0.robot)["base_link"]
     X = plant0.robot.link_placements(plant0.q)["base_link"]
-    center = X.act(geo.center + np.array([geo.half[0] + 0.05 + 0.10, 0.0, 0.0]))
-    sc = _scenario(initial={"base_linear_velocity": [0.2, 0.0, 0.0]},
-                   contacts=[{"type": "obstacle", "shape": "sphere", "center": center.tolist(), "radius": 0.05,
-                              "stiffness": 2000.0, "damping": 20.0}])
+    center = X.act(geo.center + np.array([geo.half[0] + 0.05 + gap, 0.0, 0.0]))
+    ob = {"type": "obstacle", "shape": "sphere", "center": center.tolist(), "radius": 0.05,
+          "stiffness": 2000.0, "damping": 20.0}
+    ob.update(obstacle)
+    return lambda **kw: _scenario(contacts=[ob], **kw)
+
+
+@pytest.mark.parametrize("mover", ["base", "obstacle", "free_obstacle"])
+def test_far_obstacle_skip_is_exact(cfg, mover):
+    """The plant skips an obstacle's distances for the rest of a tick when no point of
+    the robot can reach it (speed bound, plus the obstacle's speed): a base moving at
+    0.2 m/s into a sphere 10 cm beyond its +x face, or the sphere moving so into the base
+    at rest (infinitely heavy, or a free 2 kg one) gives bit for bit the same states and
+    contact forces as evaluating the distances at every plant step, with fewer
+    evaluations."""
+    if mover == "base":
+        sc = _sphere_off_base(cfg, 0.10)(initial={"base_linear_velocity": [0.2, 0.0, 0.0]})
+    else:
+        sc = _sphere_off_base(cfg, 0.10, velocity=[-0.2, 0.0, 0.0],
+                              **({"mass": 2.0} if mover == "free_obstacle" else {}))()
     runs = []
     for skip in (True, False):
         plant = make_plant(cfg, sc)
@@ -203,8 +217,99 @@ def test_far_obstacle_skip_is_exact(cfg):
     (s1, f1, n1), (s2, f2, n2) = runs
     assert np.abs(f2).max() > 5.0                     # the contact happened
     assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
-    assert n2 == 160 * 5 and n1 < 0.45 * n2           # every plant step vs most skipped (322 of 800;
-    #                                                   412 with the skip within a tick only)
+    assert n2 == 160 * 5 and n1 < 0.45 * n2           # every plant step vs most skipped (322 of 800
+    #                                                   for the base; 412 with the skip within a tick only)
+
+
+def _sphere_run(cfg, scenario, ticks, rate=None):
+    """Step a plant with zero commands; the totals of robot + free sphere (mass from the
+    scenario's obstacle) at the start and the end: linear momentum [N s], angular
+    momentum about T's origin [N m s], kinetic energy minus the internal torques' work
+    [J]; the first contact tick and its force."""
+    if rate is not None:
+        cfg = cfg.with_overrides([("time.plant_rate", rate)])
+    plant = make_plant(cfg, scenario)
+    plant.track_work = True
+    c, m = plant.contacts, scenario.obstacles[0].mass or 0.0
+
+    def totals():
+        P, H_c = plant.momentum_world()
+        v_o, p_o = c.obstacle_v[0], c.obstacle_center(0, plant.t)
+        return (P + m * v_o, H_c + np.cross(plant.truth().p_tc, P) + m * np.cross(p_o, v_o),
+                plant.kinetic_energy() + 0.5 * m * v_o @ v_o - plant.work)
+    start, first = totals(), None
+    for k in range(ticks):
+        plant.step_tick(ActuatorCommand.zero(7, 4))
+        if first is None and plant.truth().contacts:
+            first = (k, plant.truth().contacts[0].force_world)
+    return plant, start, totals(), first
+
+
+def test_free_sphere_exchanges_momentum(cfg):
+    """A free-flying 2 kg sphere at 0.1 m/s hits the base at rest (penalty contact with
+    damping; nothing else acts): robot + sphere keep their linear momentum to 1e-6 of the
+    impulse exchanged and their angular momentum about T's origin to 1e-6 of its moment
+    at 1 m (the normal force on a sphere passes through its centre; the robot's share
+    is held in the base frame over each step, hence the 1e-7 both come to), while the sphere is slowed to
+    a restitution below 1 and the energy falls."""
+    sc = _sphere_off_base(cfg, 0.01, velocity=[-0.1, 0.0, 0.0], mass=2.0)()
+    plant, (P0, H0, E0), (P1, H1, E1), first = _sphere_run(cfg, sc, 80)
+    v_o = plant.contacts.obstacle_v[0]
+    impulse = 2.0 * np.linalg.norm(v_o - [-0.1, 0.0, 0.0])
+    assert first is not None and not plant.truth().contacts         # hit, and apart again
+    assert 0.0 < v_o[0] < 0.1 and impulse > 0.2                    # bounced back, some energy lost
+    assert np.linalg.norm(P1 - P0) < 1e-6 * impulse
+    assert np.linalg.norm(H1 - H0) < 1e-6 * impulse * 1.0        # (the moment of the impulse 1 m away)
+    assert E1 < E0 - 1e-3
+
+
+def test_elastic_sphere_rebound_converges_to_impulse_theory(cfg):
+    """Damping 0: the free sphere's rebound against the base at rest, at the 1 ms plant
+    step and at 0.5 ms. The contact force is held over each step from its start, so the
+    bounce gains energy at first order in the step: 5 % of the sphere's 0.01 J at 1 ms,
+    half of that at 0.5 ms. Richardson's extrapolation of the rebound speeds to zero
+    step agrees within 2.5e-5 m/s with rigid-body impact theory, m_eff from the robot's
+    inverse inertia at the contact point (J M^-1 J^T, pinocchio), v' = -(m_eff - m) /
+    (m_eff + m) v."""
+    import pinocchio as pin
+    sc = _sphere_off_base(cfg, 0.01, velocity=[-0.1, 0.0, 0.0], mass=2.0, damping=0.0)()
+    out = {}
+    for rate in (1000, 2000):
+        plant, (_, _, E0), (_, _, E1), _ = _sphere_run(cfg, sc, 80, rate=rate)
+        assert not plant.truth().contacts
+        out[rate] = (plant.contacts.obstacle_v[0][0], E1 - E0)
+    assert 0.04 * 0.01 < out[1000][1] < 0.06 * 0.01                 # [J]
+    assert 0.45 < out[2000][1] / out[1000][1] < 0.55                 # first order
+    probe = make_plant(cfg, _scenario())
+    model, data, q = probe.model, probe.data, probe.q.copy()
+    pin.computeJointJacobians(model, data, q)
+    pin.crba(model, data, q)
+    M = np.triu(data.M) + np.triu(data.M, 1).T
+    jid = probe.robot.base_joint
+    p_hit = np.array(sc.obstacles[0].center) - [0.05 + 0.01, 0.0, 0.0]      # the face's point hit
+    J = pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED)
+    J_p = J[:3] - pin.skew(p_hit - data.oMi[jid].translation) @ J[3:]
+    m_eff = 1.0 / (J_p @ np.linalg.solve(M, J_p.T))[0, 0]
+    theory = (m_eff - 2.0) / (m_eff + 2.0) * 0.1
+    assert 150.0 < m_eff < 164.0                                       # about the robot's mass
+    assert abs(2.0 * out[2000][0] - out[1000][0] - theory) < 2.5e-5
+
+
+def test_moving_obstacle_arrives_on_time(cfg):
+    """An infinitely heavy sphere moving at 0.1 m/s, 1 cm from the base at rest: its
+    first contact force is in the tick that holds t = 0.1 s, k delta + c v with the
+    depth delta = v t - gap the sphere has travelled into the base (the robot has
+    barely moved), and it keeps pushing: the robot leaves with at least the sphere's speed
+    (restitution of the spring-damper against an infinite mass)."""
+    sc = _sphere_off_base(cfg, 0.01, velocity=[-0.1, 0.0, 0.0])()
+    plant, _, _, (k, F) = _sphere_run(cfg, sc, 240)
+    assert k == 20                                  # t in [0.100, 0.105): the tick ending at 0.105
+    t_eval = 0.104                                  # the force shown: its last step's, from 104 ms
+    expect = 2000.0 * (0.1 * t_eval - 0.01) + 20.0 * 0.1
+    # (the base it has pushed for 4 ms moves at ~6e-5 m/s: 1e-3 N less damping)
+    assert F[0] == pytest.approx(-expect, abs=2e-3) and np.abs(F[1:]).max() < 1e-6
+    v_com = plant.momentum_world()[0] / plant.robot.mass
+    assert v_com[0] < -0.1 and not plant.truth().contacts
 
 
 def test_bench_dynamics_floor_bounds_the_plant_tick(cfg):

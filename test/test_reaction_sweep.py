@@ -60,3 +60,41 @@ def test_policy_summary_is_the_rows_statistics():
 def test_sweep_refuses_a_negative_latch():
     with pytest.raises(ValueError, match="escape latches"):
         rs.reaction_sweep(1, latches=[0.02, -0.01])
+
+
+@pytest.mark.parametrize("kind", ["drifting", "free"])
+def test_moving_obstacle_is_drawn_to_touch_the_point_at_t_hit(kind):
+    """A drifting or free sphere's path (module docstring): at t_hit its centre is one
+    radius out along the drawn point's outward normal (in the initial pose, where the
+    robot at rest stays), it approaches within 45 deg of the inward normal at 2-6 cm/s, a
+    free one weighs 2-20 kg; in the run without reaction the contact starts on that link
+    within 20 ms of t_hit and is detected."""
+    from spacebot.runner.sweeps import initial_placements
+    draws = rs.random_moving_contacts(3, 0, kind)
+    assert [d["i"] for d in draws] == [0, 1, 2]
+    robot, X = initial_placements(Config())
+    geoms = link_geometries(robot)
+    for d in draws:
+        ob = d["obstacle"]
+        c_hit = np.asarray(ob["center"]) + d["t_hit_s"] * np.asarray(ob["velocity"])
+        geo = geoms[d["link"]]
+        p_l = np.asarray(d["point"])
+        # the outward normal at the point (lateral surface of a cylinder, a face of a box)
+        rel = p_l - geo.center
+        n_l = (np.r_[rel[0], rel[1], 0.0] / np.hypot(rel[0], rel[1]) if geo.kind == "cylinder"
+               else np.sign(rel) * (np.abs(np.abs(rel) - geo.half) < 1e-9))
+        n_out = X[d["link"]].rotation @ n_l
+        assert np.linalg.norm(n_out) == pytest.approx(1.0)
+        np.testing.assert_allclose(c_hit, X[d["link"]].act(p_l) + rs.OBSTACLE["radius"] * n_out, atol=1e-12)
+        v = np.asarray(ob["velocity"])
+        assert rs.MOVING_SPEED_RANGE_MPS[0] <= np.linalg.norm(v) <= rs.MOVING_SPEED_RANGE_MPS[1]
+        assert -v @ n_out >= np.cos(np.radians(rs.MAX_TILT_DEG)) * np.linalg.norm(v) - 1e-12
+        assert ("mass" in ob) == (kind == "free")
+        if kind == "free":
+            assert rs.FREE_MASS_RANGE_KG[0] <= ob["mass"] <= rs.FREE_MASS_RANGE_KG[1]
+    d = draws[0]
+    r = rs._run((None, d, None))
+    assert r["touched_link"] == d["link"] and r["detected"]
+    # (the robot "at rest" moves under the sensor noise and the attitude control by a
+    # fraction of a millimetre: 20 ms at the slowest 2 cm/s is 0.4 mm)
+    assert d["t_hit_s"] - 0.02 <= r["contact_start_s"] <= d["t_hit_s"] + 0.02

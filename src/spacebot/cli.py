@@ -163,7 +163,8 @@ def cmd_sweep(args) -> int:
             latches = [float(x) for x in args.latches.split(",")]
         except ValueError:
             raise ValueError(f"--latches: expected a comma list of seconds, got {args.latches!r}") from None
-        res = rs.reaction_sweep(args.contacts, args.seed, latches, args.config, args.jobs, prog)
+        res = rs.reaction_sweep(args.contacts, args.seed, latches, args.config, args.jobs, prog,
+                                obstacle=args.obstacle)
         print(rs.policy_table(res["policies"]))
     else:
         res = sweeps.isolation_sweep(args.contacts, args.seed, args.config, args.jobs, prog, noise=not args.no_noise)
@@ -316,6 +317,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="isolation, reaction: seed of the contact draw")
     p.add_argument("--latches", default="0,0.02,0.05,0.1,0.15", help="reaction: mode_switcher.escape_settle_time "
                    "values [s], a comma list (each contact runs once per value, and once without reaction)")
+    p.add_argument("--obstacle", default="fixed", choices=["fixed", "drifting", "free"],
+                   help="reaction: fixed (the arm's motion takes a link into it; default), drifting (it comes "
+                        "at 2-6 cm/s to the robot at rest, anywhere on its body, and keeps its velocity) or "
+                        "free (the same, a free-flying 2-20 kg sphere)")
     p.add_argument("--no-noise", action="store_true", help="isolation: sensor noise off (diagnosis)")
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: CPU count)")
     p.add_argument("--out", default=None, metavar="FILE", help="full JSON results")

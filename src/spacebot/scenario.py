@@ -17,6 +17,18 @@ plant and the observer with arm and VSCMG motion::
 
     sensor_dropouts:
       - {sensor: camera, start: 6.0, duration: 4.0}   # [s]
+
+``velocity`` and ``mass`` of an obstacle: a moving one, and a free-flying sphere::
+
+    contacts:
+      - type: obstacle
+        shape: sphere
+        center: [0.9, 0.35, 0.8]      # in T at t = 0 [m]
+        velocity: [0.0, -0.05, 0.0]   # in T [m/s]; default 0 (fixed)
+        mass: 2.0                     # [kg]; absent or null: keeps its velocity
+        radius: 0.05
+        stiffness: 2000.0
+        damping: 20.0
 """
 from __future__ import annotations
 
@@ -66,14 +78,26 @@ class AppliedForce:
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A fixed body in T; frictionless spring-damper normal force on penetration."""
+    """A body in T; frictionless spring-damper normal force on penetration.
+
+    ``velocity`` (beyond the contract's fixed obstacle) moves it: without ``mass`` it
+    translates at that velocity whatever touches it (a body far heavier than the robot,
+    e.g. a client spacecraft's appendage), its centre at ``center + velocity t``; with
+    ``mass`` it is a free-flying sphere (debris, a released tool) that the contact force
+    pushes back, so the robot and it exchange momentum (plant/contacts.py)."""
 
     shape: str              # sphere | box
-    center: np.ndarray      # in T [m]
+    center: np.ndarray      # in T at t = 0 [m]
     radius: float           # sphere [m]
     size: np.ndarray        # box edge lengths [m]
     stiffness: float        # [N/m]
     damping: float          # [N s/m]
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))   # in T at t = 0 [m/s]
+    mass: float | None = None   # [kg]; None: it keeps its velocity (infinitely heavy)
+
+    @property
+    def moves(self) -> bool:
+        return self.mass is not None or bool(np.any(self.velocity != 0.0))
 
 
 @dataclass(frozen=True)
@@ -184,14 +208,21 @@ def parse_scenario(doc, source: str, n_arm: int = 7, n_vscmg: int = 4,
                                        start=c.float("start", nonneg=True),
                                        duration=c.float("duration", positive=True)))
         else:
-            c.check_keys(["type", "shape", "center", "radius", "size", "stiffness", "damping"])
+            c.check_keys(["type", "shape", "center", "radius", "size", "stiffness", "damping", "velocity",
+                          "mass"])
             shape = c.str("shape", choices=["sphere", "box"])
+            mass = c.float("mass", positive=True) if c.raw("mass", None) is not None else None   # (null: none)
+            if mass is not None and shape != "sphere":
+                # (a frictionless normal force passes through a sphere's centre, never a
+                # box's in general: a free box would need its rotation too)
+                raise c.error("mass", "a free-flying obstacle must be a sphere")
             obstacles.append(Obstacle(
                 shape=shape, center=c.vector("center", 3),
                 radius=c.float("radius", positive=True) if shape == "sphere" else 0.0,
                 size=c.vector("size", 3, positive=True) if shape == "box" else np.zeros(3),
                 stiffness=c.float("stiffness", positive=True),
-                damping=c.float("damping", nonneg=True)))
+                damping=c.float("damping", nonneg=True),
+                velocity=c.vector("velocity", 3, np.zeros(3)), mass=mass))
     exc = None
     if s.has("excitation"):
         e = s.section("excitation")

@@ -1,4 +1,4 @@
-"""Mode switcher core: NOMINAL -> REACTION on the first alarm, latched.
+"""Mode switcher core: NOMINAL -> REACTION on the first alarm, latched (and again on a new alarm).
 
 On the first alarm it records the detection time, the CoM position and joint positions
 at that time, and the escape directions (the isolator's force estimate in T and the
@@ -7,7 +7,11 @@ joint residual tau*_hat) from the first valid isolator estimate at least
 estimate of the first alarm samples, with a residual just over threshold, can be on a
 wrong link with its force far off: ``spacebot sweep reaction`` measures what that
 costs, an escape into the obstacle (the committed 100 ms and its figures:
-config/control.yaml). It goes back
+config/control.yaml). With
+``react_to_new_alarm`` (mode_switcher.react_to_new_alarm, beyond the paper) an alarm
+that rises again in REACTION, the last one having cleared (another contact: the
+obstacle moved on, or the escape ran into something), latches a new reaction from its
+own detection, as the first. It goes back
 to NOMINAL or to HOLD only on request (``request('resume' | 'hold')``) and only while
 no alarm is active; a refused request returns its reason.
 """
@@ -55,9 +59,11 @@ class ModeState:
 class ModeSwitcher:
     """Pure mode logic. ``controller`` is the scenario's controller key."""
 
-    def __init__(self, controller: str, escape_settle_time: float = 0.0):
+    def __init__(self, controller: str, escape_settle_time: float = 0.0, react_to_new_alarm: bool = False):
         self.controller = controller
         self.escape_settle_time = float(escape_settle_time)     # [s]
+        # a new alarm (the last one cleared) in REACTION starts a new reaction from it
+        self.react_to_new_alarm = bool(react_to_new_alarm)
         initial = HOLD if controller == "hold" else NOMINAL
         self.state = ModeState(initial, 0.0, "start")
         self.reacts = controller == "nominal_with_reaction"
@@ -66,7 +72,8 @@ class ModeSwitcher:
     def switches(self, alarm_active: bool) -> bool:
         """Whether a step with this alarm state switches to REACTION (and latches the CoM
         position, the one step that needs it)."""
-        return self.reacts and alarm_active and self.state.mode != REACTION
+        return self.reacts and alarm_active and (
+            self.state.mode != REACTION or (self.react_to_new_alarm and not self.alarm_active))
 
     def step(self, t: float, alarm_active: bool, detection_time: float | None,
              estimate_force_t: np.ndarray | None, tau_hat_star: np.ndarray | None,
@@ -76,12 +83,14 @@ class ModeSwitcher:
         st = self.state
         st.changed = st.requested      # a granted request is this tick's change
         st.requested = False
+        switches = self.switches(alarm_active)      # (against the last step's alarm)
         self.alarm_active = alarm_active
-        if self.switches(alarm_active):
+        if switches:
             if p_tc is None:
                 raise ValueError("ModeSwitcher.step: the switch to REACTION latches the CoM position: p_tc is None")
             td = t if detection_time is None else detection_time
-            st.mode, st.since, st.reason = REACTION, t, "collision alarm"
+            again = st.mode == REACTION
+            st.mode, st.since, st.reason = REACTION, t, "new collision alarm" if again else "collision alarm"
             st.latch = ReactionLatch(td, p_tc.copy(), q.copy())
             st.changed = True
         if st.mode == REACTION and st.latch is not None and st.latch.f_hat_t is None \

@@ -3,7 +3,17 @@
 Obstacle distances come from coal through pinocchio's GeometryModel (the URDF collision
 geometry: the base box and the link cylinders). On penetration depth ``delta > 0`` the
 robot receives the frictionless normal force ``-max(0, k delta + c delta_dot) n`` at its
-witness point, with ``n`` the unit normal from robot to obstacle.
+witness point, with ``n`` the unit normal from robot to obstacle and ``delta_dot`` the
+witness point's velocity relative to the obstacle's along it.
+
+A moving obstacle (scenario ``velocity``, beyond the contract) translates: its centre is
+``p0 + v (t - t0)`` between contacts. One without ``mass`` keeps ``v`` (infinitely
+heavy). A free-flying sphere (``mass`` m) takes the opposite force, held over the
+plant step as the robot's is (the force is evaluated at each step's start and held
+through RK4's stages): ``v += F h / m``, ``p0 = p(t) + v h + F h^2 / (2 m)`` exactly for
+that held force, so the robot's and its linear momentum add up to a constant (the
+robot's own to RK4's error), and its angular momentum too, a sphere's normal force
+passing through its centre (test_plant_physics.py).
 """
 from __future__ import annotations
 
@@ -35,6 +45,14 @@ class ContactModel:
         self.applied = scenario.applied_forces
         self.obstacles = scenario.obstacles
         self._geom = None
+        n_ob = len(self.obstacles)
+        # the obstacles' motion (plant state): centre p0 + v (t - t0) [m, m/s, s], in T
+        self.obstacle_p0 = np.array([ob.center for ob in self.obstacles], float).reshape(n_ob, 3)
+        self.obstacle_v = np.array([ob.velocity for ob in self.obstacles], float).reshape(n_ob, 3)
+        self.obstacle_t0 = np.zeros(n_ob)
+        self._moving = [k for k, ob in enumerate(self.obstacles) if ob.moves]
+        self._free = [k for k, ob in enumerate(self.obstacles) if ob.mass is not None]
+        self._obstacle_gid = []
         if self.obstacles:
             g = robot.geom.copy()
             robot_geoms = list(range(g.ngeoms))
@@ -47,6 +65,7 @@ class ContactModel:
                 shape = coal.Sphere(ob.radius) if ob.shape == "sphere" else coal.Box(*ob.size)
                 oid = g.addGeometryObject(pin.GeometryObject(
                     f"obstacle_{k}", 0, pin.SE3(np.eye(3), ob.center), shape))
+                self._obstacle_gid.append(oid)
                 for gid in robot_geoms:
                     g.addCollisionPair(pin.CollisionPair(gid, oid))
                     self._pair_info.append((gid, k))
@@ -75,6 +94,15 @@ class ContactModel:
         """Whether an applied force of the scenario acts at time t [s]."""
         return any(c.active(t) for c in self.applied)
 
+    def obstacle_center(self, k: int, t: float) -> np.ndarray:
+        """Obstacle k's centre in T at time t [s] (the last contact step's start or later) [m]."""
+        return self.obstacle_p0[k] + self.obstacle_v[k] * (t - self.obstacle_t0[k])
+
+    def obstacle_speed_bound(self) -> float:
+        """The fastest obstacle's speed [m/s]: it holds until a contact acts on one (an
+        evaluation with obstacles)."""
+        return float(np.sqrt((self.obstacle_v ** 2).sum(axis=1).max())) if self._moving else 0.0
+
     def point_speed_bound(self, v: np.ndarray) -> float:
         """Upper bound [m/s] on the speed in T of any point of the robot's collision
         geometry: |v_b| + (|omega_b| + sum |qdot_arm|) * reach."""
@@ -82,13 +110,14 @@ class ContactModel:
         return float(norm(v[0:3]) + (norm(v[3:6]) + np.abs(v[r.idx_v_arm]).sum()) * self.reach)
 
     def evaluate(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data,
-                 fext: np.ndarray, obstacles: bool = True) -> list[ContactSample]:
+                 fext: np.ndarray, h: float, obstacles: bool = True) -> list[ContactSample]:
         """Add the contact wrenches at time t to ``fext`` ((njoints, 6): [f, m] per joint,
-        in its frame).
+        in its frame), the forces the caller holds for the step of h [s] from t.
 
         ``data`` must hold forwardKinematics(q, v). Returns the active contacts.
         ``obstacles=False`` skips the obstacle distances (the caller has shown that no
-        obstacle can be reached; ``min_distance`` keeps its last value).
+        obstacle can be reached; ``min_distance`` keeps its last value). A free-flying
+        obstacle pushed takes the opposite force over that step (module docstring).
         """
         out: list[ContactSample] = []
         model = self.robot.model
@@ -104,7 +133,10 @@ class ContactModel:
                                      oMi.rotation @ f_local))
         if self._geom is not None and obstacles:
             pin.updateGeometryPlacements(model, data, self._geom, self._gdata)
+            for k in self._moving:
+                self._gdata.oMg[self._obstacle_gid[k]].translation = self.obstacle_center(k, t)
             pin.computeDistances(self._geom, self._gdata)
+            f_obstacle = np.zeros((len(self.obstacles), 3)) if self._free else None
             self.min_distance = min(r.min_distance for r in self._gdata.distanceResults)
             for r, (gid, k) in zip(self._gdata.distanceResults, self._pair_info):
                 if r.min_distance >= 0.0:
@@ -123,12 +155,21 @@ class ContactModel:
                 vj = data.v[jid]
                 v_point_w = oMi.rotation @ (vj.linear + cross(vj.angular, r_local))
                 depth = -r.min_distance
-                mag = ob.stiffness * depth + ob.damping * float(v_point_w @ n)
+                mag = ob.stiffness * depth + ob.damping * float((v_point_w - self.obstacle_v[k]) @ n)
                 if mag <= 0.0:
                     continue
                 F_w = -mag * n
+                if f_obstacle is not None:
+                    f_obstacle[k] -= F_w
                 f_local = oMi.rotation.T @ F_w
                 fext[jid, 0:3] += f_local
                 fext[jid, 3:6] += cross(r_local, f_local)
                 out.append(ContactSample(link, r_local, p_w, F_w))
+            if f_obstacle is not None:
+                for k in self._free:
+                    if f_obstacle[k].any():
+                        a = f_obstacle[k] / self.obstacles[k].mass         # [m/s^2], held over h
+                        self.obstacle_p0[k] = self.obstacle_center(k, t) + (self.obstacle_v[k] + 0.5 * a * h) * h
+                        self.obstacle_v[k] = self.obstacle_v[k] + a * h
+                        self.obstacle_t0[k] = t + h
         return out

@@ -259,9 +259,11 @@ class Plant:
         applied = contacts.applied
         step_ns = self.p.time.plant_step_ns
         check_obstacles = True
-        # the most any point can travel this tick: twice the speed bound at its start
-        travel = (2.0 * contacts.point_speed_bound(self._x[self._nq:]) * self.h * self.substeps
-                  if contacts.obstacles else 0.0)
+        # the most any robot point can close on an obstacle this tick: twice the speed
+        # bound at its start, plus the fastest obstacle's speed (it changes only while a
+        # contact acts, when the distances are evaluated at every step)
+        travel = ((2.0 * contacts.point_speed_bound(self._x[self._nq:]) + contacts.obstacle_speed_bound())
+                  * self.h * self.substeps if contacts.obstacles else 0.0)
         if self._clearance is not None and self.skip_far_obstacles:
             # no obstacle in reach at the last distance evaluation: skip this tick's too
             # while the robot cannot have closed the clearance left (the same bound)
@@ -282,7 +284,7 @@ class Plant:
                 if self.thrusters.active:
                     self._thruster_wrenches(fext)
                 pin.forwardKinematics(self.model, self.data, self.q, self.v)
-                self._last_contacts = contacts.evaluate(t, self.q, self.v, self.data, fext[0],
+                self._last_contacts = contacts.evaluate(t, self.q, self.v, self.data, fext[0], h,
                                                         obstacles=check_obstacles)
                 if check_obstacles and i_sub == 0 and contacts.obstacles:
                     # obstacles out of reach for the rest of the tick (twice the speed

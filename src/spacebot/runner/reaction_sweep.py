@@ -28,6 +28,18 @@ reached it first (in one from the first tick); they are kept (every policy meets
 same contact), and each row names the link touched and when (``touched_link``,
 ``contact_start_s``).
 
+``--obstacle drifting`` and ``--obstacle free`` (:func:`random_moving_contacts`, beyond
+the paper): the obstacle comes to a robot at rest (the nominal controller with no task:
+joints held, attitude held, CoM free) anywhere on its body. A link among base_link and
+link1..link6 and a point on its surface (an arm link's lateral one) are drawn from the
+initial pose (the robot stays there until hit); the 5 cm sphere moves at 2-6 cm/s along
+the inward normal tilted by up to 45 deg, touching the point at t_hit in [1.5, 3.5] s
+(on a convex surface nothing of that link is reached first; another link may be, as
+above). ``drifting``: it keeps its velocity (infinitely heavy: a client spacecraft's
+appendage). ``free``: a free-flying sphere of 2-20 kg (log-uniform; debris, a released
+tool) that the contact pushes back. The run without reaction is the same controller
+with no reaction: the robot, its CoM free, is shoved off.
+
 Per run: the contact metrics of interfaces.md section 5 (peak force, impulse, episodes:
 more than one is a re-contact), the detection, the isolated link, whether the robot is
 still in contact at the end, and the angle between the latched escape force f_hat_t and
@@ -41,8 +53,9 @@ import numpy as np
 from ..scenario import parse_scenario
 from .pool import run_parallel
 from .sim import contact_link_names
-from .sweeps import _config, angle_deg
+from .sweeps import SWEEP_LINKS, _config, angle_deg, initial_placements
 
+OBSTACLE_KINDS = ("fixed", "drifting", "free")
 REACTION_LINKS = ("link2", "link3", "link4", "link5", "link6")
 OBSTACLE = {"type": "obstacle", "shape": "sphere", "radius": 0.05, "stiffness": 2000.0, "damping": 20.0}
 TASK_DISTANCE_M = 0.25
@@ -53,14 +66,20 @@ MIN_POINT_SPEED_MPS = 0.01
 MIN_FACING_COS = 0.5                 # outward normal within 60 deg of the point's velocity
 FORCE_WINDOW_S = 0.3                 # the true force direction: its mean over this much of the contact
 DEFAULT_LATCHES_S = (0.0, 0.02, 0.05, 0.1, 0.15)
+MOVING_SPEED_RANGE_MPS = (0.02, 0.06)      # drifting and free obstacles
+MAX_TILT_DEG = 45.0                        # their approach: the inward normal tilted by up to this
+FREE_MASS_RANGE_KG = (2.0, 20.0)           # log-uniform
 
 
-def _scenario_doc(i: int, axis, speed: float, controller: str, duration: float, contacts=()) -> dict:
-    return {"name": f"reaction_sweep_{i}", "duration": float(duration), "seed": 2000 + i, "noise": True,
-            "actuator_nonidealities": True, "controller": controller,
-            "nominal_task": {"type": "ee_trapezoid", "axis": [float(x) for x in axis],
-                             "distance": TASK_DISTANCE_M, "max_speed": float(speed), "start": 0.5},
-            "contacts": [dict(c) for c in contacts]}
+def _scenario_doc(i: int, axis, speed: float | None, controller: str, duration: float, contacts=()) -> dict:
+    """A sweep run's scenario: the nominal task along ``axis`` at ``speed`` [m/s] (none
+    when axis is None: the robot at rest)."""
+    doc = {"name": f"reaction_sweep_{i}", "duration": float(duration), "seed": 2000 + i, "noise": True,
+           "actuator_nonidealities": True, "controller": controller, "contacts": [dict(c) for c in contacts]}
+    if axis is not None:
+        doc["nominal_task"] = {"type": "ee_trapezoid", "axis": [float(x) for x in axis],
+                               "distance": TASK_DISTANCE_M, "max_speed": float(speed), "start": 0.5}
+    return doc
 
 
 def _draw(args) -> dict:
@@ -108,6 +127,41 @@ def _draw(args) -> dict:
 def random_obstacle_contacts(n: int, seed: int, config_dir=None, jobs=None, progress=False) -> list[dict]:
     """n obstacle contacts (module docstring), each from a contact-free reference run."""
     return run_parallel(_draw, [(config_dir, i, seed) for i in range(n)], jobs, progress, "reaction: draw")
+
+
+def random_moving_contacts(n: int, seed: int, kind: str, config_dir=None) -> list[dict]:
+    """n contacts of a ``drifting`` or ``free`` obstacle with the robot at rest (module
+    docstring), drawn on the initial pose (no reference run: nothing moves the robot
+    before the contact). Obstacle centres and velocities in T."""
+    from ..observer.calibration import surface_samples
+    from ..observer.isolation import link_geometries
+    from ..timing import TimeParams
+    if kind not in ("drifting", "free"):
+        raise ValueError(f"reaction sweep: a moving obstacle is drifting or free, not {kind!r}")
+    cfg = _config(config_dir)
+    robot, X = initial_placements(cfg)
+    geoms = link_geometries(robot)
+    tick = TimeParams.from_config(cfg).tick
+    rng = np.random.default_rng([seed, 1 + OBSTACLE_KINDS.index(kind)])
+    out = []
+    for i in range(n):
+        t_hit = round(rng.uniform(*HIT_TIME_RANGE_S) / tick) * tick
+        link = SWEEP_LINKS[rng.integers(len(SWEEP_LINKS))]
+        (p_l, n_in), = surface_samples(geoms[link], 1, rng, caps=False)
+        n_out = -(X[link].rotation @ n_in)
+        t1 = np.cross(n_out, rng.normal(size=3))
+        t1 /= np.linalg.norm(t1)
+        tilt = np.radians(rng.uniform(0.0, MAX_TILT_DEG))
+        d = -np.cos(tilt) * n_out + np.sin(tilt) * t1          # approach direction (unit)
+        speed = rng.uniform(*MOVING_SPEED_RANGE_MPS)
+        ob = {**OBSTACLE, "center": (X[link].act(p_l) + OBSTACLE["radius"] * n_out - speed * t_hit * d).tolist(),
+              "velocity": (speed * d).tolist()}
+        if kind == "free":
+            ob["mass"] = float(np.exp(rng.uniform(*np.log(FREE_MASS_RANGE_KG))))
+        out.append({"i": i, "obstacle_kind": kind, "axis": None, "speed_mps": None, "t_hit_s": float(t_hit),
+                    "link": link, "point": p_l.tolist(), "approach_tilt_deg": float(np.degrees(tilt)),
+                    "obstacle_speed_mps": float(speed), "obstacle": ob})
+    return out
 
 
 def _run(args) -> dict:
@@ -171,16 +225,20 @@ def policy_summary(rows: list[dict]) -> dict:
 
 
 def reaction_sweep(n: int = 40, seed: int = 0, latches=DEFAULT_LATCHES_S, config_dir=None, jobs=None,
-                   progress=False, no_reaction: bool = True) -> dict:
-    """Every contact of :func:`random_obstacle_contacts` under each escape latch [s] of
+                   progress=False, no_reaction: bool = True, obstacle: str = "fixed") -> dict:
+    """Every contact of :func:`random_obstacle_contacts` (``obstacle`` fixed) or
+    :func:`random_moving_contacts` (drifting, free) under each escape latch [s] of
     ``latches`` (and, with ``no_reaction``, under the nominal controller alone)."""
     latches = [float(x) for x in latches]
     if not latches or any(not np.isfinite(x) or x < 0 for x in latches):
         raise ValueError(f"reaction sweep: the escape latches must be finite and >= 0 s, got {latches}")
-    draws = random_obstacle_contacts(n, seed, config_dir, jobs, progress)
+    if obstacle not in OBSTACLE_KINDS:
+        raise ValueError(f"reaction sweep: --obstacle is one of {', '.join(OBSTACLE_KINDS)}, not {obstacle!r}")
+    draws = (random_obstacle_contacts(n, seed, config_dir, jobs, progress) if obstacle == "fixed"
+             else random_moving_contacts(n, seed, obstacle, config_dir))
     policies = ([None] if no_reaction else []) + latches
     rows = run_parallel(_run, [(config_dir, d, p) for d in draws for p in policies], jobs, progress, "reaction")
-    return {"contacts": n, "seed": seed, "draws": draws, "rows": rows,
+    return {"contacts": n, "seed": seed, "obstacle": obstacle, "draws": draws, "rows": rows,
             "policies": [{"escape_settle_time_s": p, **policy_summary([r for r in rows if r["escape_settle_time_s"] == p])}
                          for p in policies]}
 

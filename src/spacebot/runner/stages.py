@@ -116,8 +116,9 @@ class IsolatorStage:
 class ModeStage:
     def __init__(self, cfg: Config, robot: RobotModel, scenario: Scenario):
         self.robot = robot
-        self.core = ModeSwitcher(scenario.controller, cfg.section("mode_switcher").float(
-            "escape_settle_time", nonneg=True))
+        sec = cfg.section("mode_switcher")
+        self.core = ModeSwitcher(scenario.controller, sec.float("escape_settle_time", nonneg=True),
+                                 sec.bool("react_to_new_alarm"))
         self.k_vs = robot.idx_q_gimbal.size
 
     def step(self, t_ns: int, alarm_active: bool, detection_ns: int | None,

@@ -171,20 +171,26 @@ def delay_sweep(scenarios: list[str], delays: list[int], config_dir=None, jobs=N
                 for sc in dict.fromkeys(r["scenario"] for r in rows)}}
 
 
+def initial_placements(cfg: Config):
+    """The robot model and its links' placements in T at the initial configuration of
+    config/sim.yaml (name -> pinocchio.SE3)."""
+    from ..plant.plant import PlantParams
+    robot = load_robot(cfg)
+    ini = PlantParams.from_config(cfg).initial
+    k = robot.idx_q_gimbal.size
+    q0 = robot.configuration(ini["base_position"], ini["attitude"], ini["joint_positions"],
+                             ini["gimbal_angles"][:k] if k else None)
+    return robot, robot.link_placements(q0)
+
+
 def random_contacts(n: int, seed: int, cfg: Config) -> list[dict]:
     """The sweep's contacts (module docstring), as scenario contact entries (link frame
     points, world-frame forces at the initial configuration of config/sim.yaml)."""
     from ..observer.calibration import surface_samples
     from ..observer.isolation import link_geometries
-    from ..plant.plant import PlantParams
-    robot = load_robot(cfg)
+    robot, X = initial_placements(cfg)
     rng = np.random.default_rng(seed)
     geoms = link_geometries(robot)
-    ini = PlantParams.from_config(cfg).initial
-    k = robot.idx_q_gimbal.size
-    q0 = robot.configuration(ini["base_position"], ini["attitude"], ini["joint_positions"],
-                             ini["gimbal_angles"][:k] if k else None)
-    X = robot.link_placements(q0)
     out = []
     for _ in range(n):
         link = SWEEP_LINKS[rng.integers(len(SWEEP_LINKS))]
