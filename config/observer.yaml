@@ -8,6 +8,12 @@
       # Detection thresholds, eq. (22): [m_ext_c x y z] [N m] then tau_ext_star per joint [N m].
       thresholds: [0.5, 0.5, 0.5, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
       clear_hold_time: 0.5      # all components below threshold this long before the alarm clears [s]
+      # Force detection (beyond the paper; null: off): the alarm also activates when the
+      # mean of f_ext_t over a whole thruster PWM period (camera periods left out) reaches
+      # this norm [N]. It catches pushes on the base whose line passes near the CoM,
+      # which eq. (22) cannot see (README, Known issues). Contact-free runs stay within
+      # 1.2 N (observer/residuals.py).
+      force_threshold: 3.0
       # A longer gap in the input stream (dropped samples, a --realtime node behind) is not
       # integrated on held inputs: the residuals decay over it and restart from its end [s]
       # (1/K: the filter has forgotten most of its past by then anyway)

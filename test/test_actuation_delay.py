@@ -194,6 +194,9 @@ def test_sweeps_run_on_a_config_with_overrides(tmp_path):
     lowered = false_alarm_sweep([str(sc)], [1], config_dir=low, jobs=1)
     assert plain["total_alarms"] == 0 and lowered["total_alarms"] > 0
     assert lowered["max_peak_ratio"] == pytest.approx(1e3 * plain["max_peak_ratio"], rel=1e-9)
+    # the force detection's margin is reported too (f_ext_t's largest PWM-period mean /
+    # observer.force_threshold): under 1 where no alarm came
+    assert 0.0 < plain["max_force_peak_ratio"] < 1.0
 
 
 def test_bench_targets_report_each_figure_against_its_bound():

@@ -564,6 +564,26 @@ def test_collision_handling_with_and_without_reaction(handling):
     assert n["peak_contact_force_N"] > 4 * r["peak_contact_force_N"]
 
 
+def test_debris_strike_with_and_without_reaction(cfg):
+    """Beyond the paper: a free 13 kg sphere drifting into the arm at rest
+    (debris_strike.yaml). Both runs meet the same contact (link4, detected in 35 ms, no
+    false alarm); the robot and the sphere exchange the impulse, so the sphere leaves
+    slower than it came. Without reaction the held arm meets it twice; with the reaction
+    once, the impulse at least 40 % smaller (measured 0.431 against 0.972 N s)."""
+    out = {}
+    for name in ("debris_strike", "debris_strike_no_reaction"):
+        sim = Simulation(cfg, load_scenario(REPO / f"config/scenarios/{name}.yaml"))
+        out[name] = (sim, sim.run().metrics)
+    (sim, r), (_, n) = out["debris_strike"], out["debris_strike_no_reaction"]
+    for m in (r, n):
+        assert m["detected"] and m["true_link"] == m["isolated_link"] == "link4" and m["false_alarms"] == 0
+        assert m["detection_delay_s"] <= 0.05
+    assert n["contact_episodes"] == 2 and r["contact_episodes"] == 1
+    assert r["contact_impulse_Ns"] <= 0.6 * n["contact_impulse_Ns"]
+    v0 = np.asarray(sim.scenario.obstacles[0].velocity)
+    assert np.linalg.norm(sim.plant.contacts.obstacle_v[0]) < 0.9 * np.linalg.norm(v0)
+
+
 def _first_tick(outputs, pred):
     return next(k for k, (_, o) in enumerate(outputs) if pred(o))
 

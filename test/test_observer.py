@@ -260,3 +260,39 @@ def test_paper_scenario_vi_c1(cfg, seed):
     assert m["isolated_link"] == "link5"
     assert m["isolation_error_max_m"] <= 0.010
     assert m["force_error_rel_rms"] <= 0.05
+
+
+def _push_through_com(cfg, force_threshold):
+    """An infinitely heavy sphere drifting at 2 cm/s into the base's +x face on the line
+    through the system CoM (noise on, the robot at rest, its CoM free): the push makes
+    no moment about the CoM and no joint torque. The run's metrics and the triggering
+    components of its first alarm."""
+    c = cfg.with_value("observer.force_threshold", force_threshold)
+    probe = Simulation(c, parse_scenario({"duration": 1.0, "controller": "nominal"}, "probe"))
+    p_c = probe.plant.truth().p_tc
+    sc = parse_scenario({"duration": 1.2, "controller": "nominal", "noise": True, "contacts": [
+        {"type": "obstacle", "shape": "sphere", "radius": 0.05, "stiffness": 2000.0, "damping": 20.0,
+         "center": [0.6 + 0.05 + 0.01, float(p_c[1]), float(p_c[2])], "velocity": [-0.02, 0.0, 0.0]}]}, "push")
+    sim = Simulation(c, sc)
+    first = []
+    sim.on_tick = lambda tr, out: first.append(out.residual.triggering) if (
+        out.residual.alarm_changed and out.residual.alarm_active and not first) else None
+    return sim.run().metrics, first
+
+
+def test_force_detection_sees_a_push_through_the_com(cfg):
+    """observer.force_threshold (beyond the paper): a 2 cm/s push on the base through the
+    CoM (peak 11 N) makes no moment about it, and reaches tau* only through the arm's
+    share of the CoM motion (-Jv_bar^T f, eq. 11). f_ext_t's PWM-period mean catches it
+    first (triggering component ``f_ext_t``) within three PWM periods of its start
+    (measured 150 ms); the isolator names base_link. With the option off (null) eq. (22)
+    sees it only through tau*, over three times later (measured 495 ms)."""
+    m, first = _push_through_com(cfg, 3.0)
+    assert m["true_link"] == "base_link" and m["peak_contact_force_N"] > 5.0
+    assert m["detected"] and first == [["f_ext_t"]] and m["false_alarms"] == 0
+    assert m["detection_delay_s"] <= 0.15 + 1e-9
+    assert m["isolated_link"] == "base_link"
+    off, first_off = _push_through_com(cfg, None)
+    assert off["peak_contact_force_N"] == pytest.approx(m["peak_contact_force_N"], rel=1e-9)   # (same run until then)
+    assert not off["detected"] or (off["detection_delay_s"] > 3 * m["detection_delay_s"]
+                                   and all(c.startswith("tau_ext_star") for c in first_off[0]))

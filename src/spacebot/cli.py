@@ -135,9 +135,12 @@ def cmd_sweep(args) -> int:
     if args.kind == "false-alarms":
         res = sweeps.false_alarm_sweep(args.scenarios or sweeps.default_scenarios(args.config), _seeds(args.seeds),
                                        args.duration, args.config, args.jobs, prog)
-        print(sweeps.table(res["runs"], ["scenario", "seed", "duration_s", "alarms", "peak_ratio", "peak_component"]))
+        print(sweeps.table(res["runs"], ["scenario", "seed", "duration_s", "alarms", "peak_ratio", "peak_component",
+                                         "force_peak_ratio"]))
         print(f"total alarm activations: {res['total_alarms']} in {res['simulated_s']:.0f} s of contact-free "
-              f"motion; largest |r|/threshold: {res['max_peak_ratio']:.3f}")
+              f"motion; largest |r|/threshold: {res['max_peak_ratio']:.3f}"
+              + (f"; largest f_ext_t period mean / force_threshold: {res['max_force_peak_ratio']:.3f}"
+                 if res["max_force_peak_ratio"] is not None else ""))
     elif args.kind == "delay":
         try:
             delays = [int(x) for x in args.delays.split(",")]

@@ -30,6 +30,17 @@ lag show in the residual, as in the paper's Fig. 8).
 Detection, eq. (22): the alarm activates at the first sample where any component of
 [m_ext_c, tau_ext_star] reaches its threshold, names the triggering components, and
 clears only after every component stays below threshold for ``clear_hold_time``.
+
+Force detection (beyond the paper; ``observer.force_threshold``, null: off): a push on
+the base makes no joint torque, and m_ext_c sees only its moment about the CoM, so a
+line of action near the CoM passes eq. (22) unseen whatever the force (README, Known
+issues: a drifting obstacle's 14 N). The linear residual f_ext_t sees it, but it jumps
+at every camera correction of v_b (to 12 N and more); its mean over each whole thruster
+PWM period with the camera periods left out (period_means.py, as the isolator's rows)
+stays within 1.2 N in contact-free runs. The alarm then also activates at the end of a
+period whose mean force reaches ``force_threshold`` in norm (triggering component
+``f_ext_t``), and that verdict holds until the next clean period; it counts as a
+component for the clearing.
 """
 from __future__ import annotations
 
@@ -41,7 +52,9 @@ import pinocchio as pin
 from ..config import Config
 from ..estimation.common import Rejections, check_vector
 from ..model.robot import RobotModel
+from ..timing import TimeParams
 from .momentum_kernel import com_velocity, momentum_terms, residual_update, term_slices, warm_up
+from .period_means import PeriodMeans
 
 
 @dataclass(frozen=True)
@@ -53,16 +66,31 @@ class ObserverParams:
     clear_hold_time: float      # [s]
     use_wrist_wrench: bool = False   # subtract a measured wrist wrench (planned EE contact, section VII)
     max_gap: float = float("inf")    # longest input gap integrated on held inputs [s]
+    # force detection (module docstring): threshold on the norm of f_ext_t's PWM-period
+    # mean [N] (None: off), the time scheme and the control ticks per PWM period
+    force_threshold: float | None = None
+    time: TimeParams | None = None
+    pwm_ticks: int = 10
+
+    def __post_init__(self):
+        if self.force_threshold is not None and self.time is None:
+            raise ValueError("ObserverParams: force detection (force_threshold) needs the time scheme (time)")
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "ObserverParams":
+        from ..plant.thrusters import ThrusterParams
         s = cfg.section("observer")
+        time = TimeParams.from_config(cfg)
+        force_threshold = (s.float("force_threshold", positive=True)
+                           if s.raw("force_threshold") is not None else None)
         return cls(gain_f=s.float("gain_f", positive=True), gain_m=s.float("gain_m", positive=True),
                    gain_tau=s.float("gain_tau", positive=True),
                    thresholds=s.vector("thresholds", 3 + n_arm, positive=True),
                    clear_hold_time=s.float("clear_hold_time", nonneg=True),
                    use_wrist_wrench=s.bool("use_wrist_wrench", False),
-                   max_gap=s.float("max_gap", positive=True))
+                   max_gap=s.float("max_gap", positive=True),
+                   force_threshold=force_threshold, time=time,
+                   pwm_ticks=int(round(ThrusterParams.from_config(cfg).pwm_period * time.control_rate)))
 
 
 @dataclass
@@ -136,6 +164,11 @@ class MomentumObserver:
         self.detection_ns: int | None = None
         self.below_since_ns: int | None = None
         self.triggering: list[str] = []
+        # force detection: f_ext_t's PWM-period means, and the last clean period's verdict
+        self._f_periods = (PeriodMeans([self.p.gain_f] * 3, self.p.time, self.p.pwm_ticks)
+                           if self.p.force_threshold is not None else None)
+        self.f_period_mean: np.ndarray | None = None     # the last clean period's mean [N], T
+        self.f_exceeded = False
 
     def momenta(self, u: ObserverInput) -> dict:
         """Momenta and integrand terms at one sample (see the module docstring), by name:
@@ -236,19 +269,24 @@ class MomentumObserver:
                 residual_update(m, m0, dt, a_m, a_t, a_f, extra is not None, ex[0], ex[1], ex[2], r_m, r_tau, r_f)
                 self.r_m, self.r_tau, self.r_f = r_m, r_tau, r_f
         self.prev = (u.t_ns, m)
+        if self._f_periods is not None:
+            mean = self._f_periods.add(u.t_ns, self.r_f)
+            if mean is not None:
+                self.f_period_mean = mean
+                self.f_exceeded = bool(np.linalg.norm(mean) >= self.p.force_threshold)
         return self._detect(u.t_ns)
 
     def _detect(self, t_ns: int) -> ResidualSample:
         r = np.concatenate((self.r_m, self.r_tau))
         exceeded = np.abs(r) >= self.p.thresholds
         changed = False
-        if exceeded.any():
+        if exceeded.any() or self.f_exceeded:
             self.below_since_ns = None
             if not self.alarm:
                 self.alarm, changed = True, True
                 self.detection_ns = t_ns
                 names = [f"m_ext_c.{a}" for a in "xyz"] + [f"tau_ext_star.{i + 1}" for i in range(self.n)]
-                self.triggering = [n for n, e in zip(names, exceeded) if e]
+                self.triggering = [n for n, e in zip(names, exceeded) if e] + (["f_ext_t"] if self.f_exceeded else [])
         elif self.alarm:
             if self.below_since_ns is None:
                 self.below_since_ns = t_ns

@@ -11,9 +11,11 @@ A moving obstacle (scenario ``velocity``, beyond the contract) translates: its c
 heavy). A free-flying sphere (``mass`` m) takes the opposite force, held over the
 plant step as the robot's is (the force is evaluated at each step's start and held
 through RK4's stages): ``v += F h / m``, ``p0 = p(t) + v h + F h^2 / (2 m)`` exactly for
-that held force, so the robot's and its linear momentum add up to a constant (the
-robot's own to RK4's error), and its angular momentum too, a sphere's normal force
-passing through its centre (test_plant_physics.py).
+that held force, so the robot's and its linear momentum add up to a constant, and
+their angular momentum too, a sphere's normal force passing through its centre: to
+~1e-7 of the impulse exchanged at the 1 ms step, an error of first order in the step
+(it halves with it; the robot's share is held in its link's frame, which turns a
+little over the step), test_plant_physics.py.
 """
 from __future__ import annotations
 

@@ -74,18 +74,22 @@ def _false_alarm_run(args):
     cfg = _config(config_dir)
     sc = load_run_scenario(cfg, path)
     sim = Simulation(cfg, sc, seed=seed, duration=duration)
-    thr = sim.pipeline.observer.core.p.thresholds
+    core = sim.pipeline.observer.core
+    thr, f_thr = core.p.thresholds, core.p.force_threshold
     peak = np.zeros(thr.size)
+    f_peak = [0.0]              # f_ext_t's largest PWM-period mean / force_threshold
     skip_ns = int(0.5e9)        # observer start-up (residuals start from zero, no transient expected)
 
     def watch(tr, out):
         if tr.t_ns >= skip_ns:
             np.maximum(peak, np.abs(np.r_[out.residual.m_ext_c, out.residual.tau_ext_star]) / thr, out=peak)
+            if f_thr is not None and core.f_period_mean is not None:
+                f_peak[0] = max(f_peak[0], float(np.linalg.norm(core.f_period_mean)) / f_thr)
     sim.on_tick = watch
     m = sim.run().metrics
     return {"scenario": sc.name, "seed": seed, "duration_s": sim.duration, "alarms": m["false_alarms"],
             "peak_ratio": float(peak.max()), "peak_component": int(np.argmax(peak)),
-            "wall_s": m["wall_time_s"]}
+            "force_peak_ratio": f_peak[0] if f_thr is not None else None, "wall_s": m["wall_time_s"]}
 
 
 def false_alarm_sweep(scenarios: list[str], seeds: list[int], duration: float | None = None,
@@ -98,7 +102,9 @@ def false_alarm_sweep(scenarios: list[str], seeds: list[int], duration: float | 
         r["peak_component"] = names[r["peak_component"]]
     return {"runs": rows, "total_alarms": int(sum(r["alarms"] for r in rows)),
             "simulated_s": float(sum(r["duration_s"] for r in rows)),
-            "max_peak_ratio": float(max(r["peak_ratio"] for r in rows))}
+            "max_peak_ratio": float(max(r["peak_ratio"] for r in rows)),
+            "max_force_peak_ratio": max((r["force_peak_ratio"] for r in rows if r["force_peak_ratio"] is not None),
+                                        default=None)}
 
 
 def _delay_run(args):
