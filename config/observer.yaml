@@ -11,8 +11,8 @@
       # Force detection (beyond the paper; null: off): the alarm also activates when the
       # mean of f_ext_t over a whole thruster PWM period (camera periods left out) reaches
       # this norm [N]. It catches pushes on the base whose line passes near the CoM,
-      # which eq. (22) cannot see (README, Known issues). Contact-free runs stay within
-      # 1.2 N (observer/residuals.py).
+      # which eq. (22) can miss (README, Known issues). Contact-free runs stay within
+      # 1.27 N (`spacebot sweep false-alarms`, 20 x 60 s; observer/residuals.py).
       force_threshold: 3.0
       # A longer gap in the input stream (dropped samples, a --realtime node behind) is not
       # integrated on held inputs: the residuals decay over it and restart from its end [s]

@@ -32,12 +32,13 @@ Detection, eq. (22): the alarm activates at the first sample where any component
 clears only after every component stays below threshold for ``clear_hold_time``.
 
 Force detection (beyond the paper; ``observer.force_threshold``, null: off): a push on
-the base makes no joint torque, and m_ext_c sees only its moment about the CoM, so a
-line of action near the CoM passes eq. (22) unseen whatever the force (README, Known
-issues: a drifting obstacle's 14 N). The linear residual f_ext_t sees it, but it jumps
-at every camera correction of v_b (to 12 N and more); its mean over each whole thruster
-PWM period with the camera periods left out (period_means.py, as the isolator's rows)
-stays within 1.2 N in contact-free runs. The alarm then also activates at the end of a
+the base reaches m_ext_c only through its moment about the CoM and tau* only through
+the arm's share of the CoM motion (-Jv_bar^T f, eq. 11), so a line of action near the
+CoM can pass eq. (22) unseen (README, Known issues: a drifting obstacle's 14 N, 4 cm
+from the CoM). The linear residual f_ext_t sees it, but it jumps at every camera
+correction of v_b (to 12 N and more); its mean over each whole thruster PWM period
+with the camera periods left out (period_means.py, as the isolator's rows) stayed
+within 1.27 N over `spacebot sweep false-alarms`' 20 x 60 s. The alarm then also activates at the end of a
 period whose mean force reaches ``force_threshold`` in norm (triggering component
 ``f_ext_t``), and that verdict holds until the next clean period; it counts as a
 component for the clearing.
