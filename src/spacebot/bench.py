@@ -39,7 +39,7 @@ def bench_plant(cfg: Config, seconds: float = 2.0, repeats: int = 3) -> dict:
         cmd = ActuatorCommand.zero(robot.n_arm, plant.k)
         on = np.zeros(plant.thrusters.p.count)
         on[[0, 1]] = 0.025
-        n_pwm = int(round(params.thrusters.pwm_period * params.time.control_rate))
+        n_pwm = params.time.pwm_ticks(params.thrusters.pwm_period)
         for k in range(ticks):
             cmd.joint_torque = 0.3 * np.sin(0.01 * k + np.arange(robot.n_arm))
             cmd.gimbal_rate = 0.02 * np.sin(0.01 * k + np.arange(plant.k))

@@ -120,9 +120,12 @@ class TimeParams:
         """True on ticks that are a multiple of control_rate / rate."""
         return k % (self.control_rate // rate) == 0
 
+    def pwm_ticks(self, pwm_period: float) -> int:
+        """Control ticks per thruster PWM period of ``pwm_period`` [s]."""
+        return int(round(pwm_period * self.control_rate))
+
     def is_pwm_start(self, k: int, pwm_period: float) -> bool:
-        n = int(round(pwm_period * self.control_rate))
-        return k % max(n, 1) == 0
+        return k % max(self.pwm_ticks(pwm_period), 1) == 0
 
 
 def stamp_to_ns(sec: int, nanosec: int) -> int:

@@ -64,7 +64,7 @@ class Allocator:
         self.steering = VscmgSteering(self.vp, self.ap)
         self.tau_limit = cfg.section("actuators").section("joints").vector("torque_limit", n_arm,
                                                                            positive=True)
-        self.n_pwm = int(round(self.tp.pwm_period * time.control_rate))
+        self.n_pwm = time.pwm_ticks(self.tp.pwm_period)
         self.last_f = np.zeros(3)
 
     def step(self, k: int, f_b, m_b, tau, omega_b, gamma, omega_w) -> AllocatorOutput:

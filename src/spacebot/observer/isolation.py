@@ -98,7 +98,7 @@ class IsolatorParams:
         obs = cfg.section("observer")
         time = TimeParams.from_config(cfg)
         thr = ThrusterParams.from_config(cfg)
-        pwm_ticks = int(round(thr.pwm_period * time.control_rate))
+        pwm_ticks = time.pwm_ticks(thr.pwm_period)
         force_rows = s.str("f_ext_t_rows", choices=("filtered", "period_mean"))
         episode_period = s.float("episode_period", positive=True)
         if force_rows == "period_mean" and episode_period > thr.pwm_period + 1e-12:

@@ -38,10 +38,10 @@ CoM can pass eq. (22) unseen (README, Known issues: a drifting obstacle's 14 N, 
 from the CoM). The linear residual f_ext_t sees it, but it jumps at every camera
 correction of v_b (to 12 N and more); its mean over each whole thruster PWM period
 with the camera periods left out (period_means.py, as the isolator's rows) stayed
-within 1.27 N over `spacebot sweep false-alarms`' 20 x 60 s. The alarm then also activates at the end of a
-period whose mean force reaches ``force_threshold`` in norm (triggering component
-``f_ext_t``), and that verdict holds until the next clean period; it counts as a
-component for the clearing.
+within 1.27 N over `spacebot sweep false-alarms`' 20 x 60 s. The alarm then also
+activates at the end of a period whose mean force reaches ``force_threshold`` in norm
+(triggering component ``f_ext_t``), and that verdict holds until the next clean
+period; it counts as a component for the clearing.
 """
 from __future__ import annotations
 
@@ -91,7 +91,7 @@ class ObserverParams:
                    use_wrist_wrench=s.bool("use_wrist_wrench", False),
                    max_gap=s.float("max_gap", positive=True),
                    force_threshold=force_threshold, time=time,
-                   pwm_ticks=int(round(ThrusterParams.from_config(cfg).pwm_period * time.control_rate)))
+                   pwm_ticks=time.pwm_ticks(ThrusterParams.from_config(cfg).pwm_period))
 
 
 @dataclass
