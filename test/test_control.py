@@ -241,18 +241,23 @@ def test_compiled_steering_equals_numpy_form(cfg, null_motion):
         st.command(m_b, w, gamma[:3], ww)
 
 
-@pytest.mark.parametrize("gains, free_com", [("reaction", False), ("nominal", True)])
-def test_compiled_law_equals_numpy_form(cfg, robot, gains, free_com):
+@pytest.mark.parametrize("gains, free_com, speed_limit", [("reaction", False, False), ("nominal", True, False),
+                                                          ("reaction", False, True)])
+def test_compiled_law_equals_numpy_form(cfg, robot, gains, free_com, speed_limit):
     """The compiled reaction law, actuator map (eqs. 35a-35b, 11) and rate limit
     (control/law_kernel.py) equal their numpy forms to rounding at random states and
-    setpoints, read-only inputs (as a node's decoded messages are) included; the
-    controller's single call (law.reaction_command) equals the three, bit for bit."""
+    setpoints, read-only inputs (as a node's decoded messages are) included, with and
+    without a CoM speed limit (control.com_speed_limit); the controller's single call
+    (law.reaction_command) equals the three, bit for bit."""
     from spacebot.control.law import (Setpoint, kinematics, quaternion_error, reaction_command, reaction_law,
                                       to_actuator_space)
     from spacebot.control.law_kernel import rate_limited
     p = ControlParams.from_config(cfg, robot.n_arm)
+    if speed_limit:
+        # (0.1 m/s: v_ref = k_c e / d_c is over it for e > 0.25 m, here about half the time)
+        p = dataclasses.replace(p, com_speed_limit=0.1)
     rng = np.random.default_rng(21 + free_com)
-    limited = 0
+    limited = clipped = 0
 
     def ro(a):
         a = np.array(a, float)
@@ -271,6 +276,11 @@ def test_compiled_law_equals_numpy_form(cfg, robot, gains, free_com):
         kin = kinematics(robot, s)
         c = kin.c
         f_t = np.zeros(3) if free_com else -p.k_c * (c.p_tc - sp.p_tc_d) - p.d_c * (c.Gamma[0:3, :] @ kin.nu)
+        if speed_limit and not free_com:
+            v_ref = p.k_c * (sp.p_tc_d - c.p_tc) / p.d_c
+            if np.linalg.norm(v_ref) > p.com_speed_limit:
+                f_t = p.d_c * (v_ref * (p.com_speed_limit / np.linalg.norm(v_ref)) - c.Gamma[0:3, :] @ kin.nu)
+                clipped += 1
         eps, eta = quaternion_error(s.quat_tb, sp.quat_d)
         kq, dq = (p.nominal_k_q, p.nominal_d_q) if gains == "nominal" else (p.k_q, p.d_q)
         want = (f_t, -2.0 * p.k_att * eta * eps - p.d_att * s.omega_b, -kq * (s.q - sp.q_d) - dq * (s.qdot - sp.qdot_d))
@@ -295,6 +305,7 @@ def test_compiled_law_equals_numpy_form(cfg, robot, gains, free_com):
         assert all(np.array_equal(g, w) for g, w in zip(got_l, want_l))
         limited += any(not np.array_equal(g, x) for g, x in zip(got_l, cmd))
     assert limited       # (the rate limit acted)
+    assert bool(clipped) == (speed_limit and not free_com)     # (the speed limit acted)
 
 
 def _nominal_numpy(nc, t, kin, s):
@@ -562,6 +573,34 @@ def test_collision_handling_with_and_without_reaction(handling):
     assert np.abs(np.diff(tau, axis=0)).max() <= p.joint_torque_rate_limit * 0.005 + 1e-9
     # without reaction the robot keeps pushing: the force builds up
     assert n["peak_contact_force_N"] > 4 * r["peak_contact_force_N"]
+
+
+def test_com_speed_limit_bounds_the_robots_momentum(cfg, handling):
+    """control.com_speed_limit (beyond the paper) on collision_handling: with (35a) as
+    written the escape to eq. (59)'s point carries the CoM at over 0.12 m/s (the
+    critically damped step of 0.6 m peaks at 0.6 omega_n / e = 0.17 m/s unsaturated);
+    at 0.1 m/s the CoM never moves faster than that (5 %: the loop runs on the velocity
+    filter's estimate; 2.4 % measured), the
+    contact is the same bit for bit (the thrusters saturate at first either way), and
+    the CoM still ends up 0.6 m along the estimate, at rest, without overshoot."""
+    def com_speed(sim):
+        p = np.array([tr.p_tc for tr, _ in sim.outputs])
+        return np.linalg.norm(np.diff(p, axis=0), axis=1) / sim.time.tick
+    step, r_step = handling["collision_handling"]
+    sim = Simulation(cfg.with_value("control.com_speed_limit", 0.1),
+                     load_scenario(REPO / "config/scenarios/collision_handling.yaml"), duration=16.0)
+    sim.keep_outputs = True
+    r = sim.run().metrics
+    assert com_speed(step).max() > 0.12
+    v = com_speed(sim)
+    assert v.max() <= 0.105 and v[-40:].max() < 0.005
+    for k in ("peak_contact_force_N", "contact_impulse_Ns", "contact_episodes", "isolated_link"):
+        assert r[k] == r_step[k], k
+    f_hat = sim.pipeline.modes.core.state.latch.f_hat_t
+    u = f_hat / np.linalg.norm(f_hat)
+    p0 = sim.outputs[0][0].p_tc
+    along = np.array([(tr.p_tc - p0) @ u for tr, _ in sim.outputs])
+    assert along[-1] == pytest.approx(0.60, abs=0.02) and along.max() <= along[-1] + 0.005
 
 
 def test_debris_strike_with_and_without_reaction(cfg):

@@ -554,6 +554,36 @@ def _finished_bag(tmp_path):
     assert counts["/observer/residual"] >= 100
 
 
+def _stamps(bag, topic) -> np.ndarray:
+    """The header stamps [s] of ``topic``'s messages in ``bag``, in log order."""
+    return np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+                     for _, _, m in read_messages(bag, [topic])])
+
+
+def _lost_only_at_the_kill(bag, counts, window_s=0.1):
+    """What a SIGKILL may cost the other nodes' recording: a best-effort sample on its
+    way when the process died (Fast DDS's shared-memory transport drops it; a reliable
+    one is sent again). Seen once in ~30 runs (session 31: ``/sensors/imu`` 1). Asserted:
+    reliable and latched topics lose nothing; a best-effort topic loses at most 2, all
+    published within ``window_s`` of simulated time of the kill (the dead observer's
+    last residual), not anywhere else in the run; the missing stamps are found from the
+    publisher's count and the topic's period."""
+    from spacebot.topics import TOPICS
+    lost = counts["lost"]
+    best_effort = {t.name for t in TOPICS if t.qos == "sensor"}
+    assert set(lost) <= best_effort and all(0 < n <= 2 for n in lost.values()), counts
+    if not lost:
+        return
+    t_kill = _stamps(bag, "/observer/residual")[-1]
+    for topic, n in lost.items():
+        got = _stamps(bag, topic)
+        period = float(np.median(np.diff(got)))
+        expected = got[0] + period * np.arange(counts["published"][topic])
+        missing = [t for t in expected if np.min(np.abs(got - t)) > 0.25 * period]
+        assert len(missing) == n and all(abs(t - t_kill) <= window_s for t in missing), \
+            (topic, n, missing, t_kill)
+
+
 @pytest.mark.parametrize("composed", [False, True], ids=["one-per-node", "composed"])
 def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path, composed):
     """A node killed mid-run (SIGKILL of the observer once simulated time passes 0.5 s):
@@ -581,9 +611,11 @@ def test_dead_node_stops_the_run_and_keeps_the_bag(tmp_path, composed):
     assert s["exit"] == 1 and {n: s["nodes"].pop(n) for n in dead} == {n: -9 for n in dead}
     assert set(s["nodes"].values()) == {0}, s["nodes"]          # the rest stopped cleanly
     _finished_bag(tmp_path)
-    # every other node's messages are in the bag (the dead ones left no count to compare)
+    # every other node's messages are in the bag (the dead ones left no count to compare),
+    # but for a best-effort sample on its way when the process was killed (below)
     own = s["messages"]
-    assert own["missing_stats"] == [n for n in GRAPH if n in dead] and own["lost"] == {}, own
+    assert own["missing_stats"] == [n for n in GRAPH if n in dead], own
+    _lost_only_at_the_kill(tmp_path / "bag", own)
     # the killed process left shared memory in /dev/shm (its ports; its segment too when
     # no peer was reading it, and its peers may remove some of it first): the launcher
     # had Fast DDS's cleaner run, and no new zombie is left

@@ -15,8 +15,8 @@ def test_obstacle_is_drawn_touching_a_surface_point_that_faces_the_motion():
     """The sphere touches the drawn point (its centre one radius out along the outward
     normal, which lies in the lateral surface's plane for a cylinder link), and in the
     runs the first contact is on that link, within a few ticks of t_hit (the reference
-    run and a run with reaction share the noise until the alarm; the sweep does not rule
-    out another point reaching the sphere first, this draw has none)."""
+    run and a run with reaction share the noise until the alarm; a draw whose sphere
+    another link reaches first is redrawn: next test)."""
     cfg = Config()
     d = rs._draw((None, 0, 3))
     geo = link_geometries(load_robot(cfg))[d["link"]]
@@ -98,3 +98,35 @@ def test_moving_obstacle_is_drawn_to_touch_the_point_at_t_hit(kind):
     # (the robot "at rest" moves under the sensor noise and the attitude control by a
     # fraction of a millimetre: 20 ms at the slowest 2 cm/s is 0.4 mm)
     assert d["t_hit_s"] - 0.02 <= r["contact_start_s"] <= d["t_hit_s"] + 0.02
+
+
+def test_a_path_that_reaches_another_link_first_is_redrawn():
+    """``reached_first`` on paths of known outcome, at the initial pose (coal distances):
+    a sphere that comes along link1's outward normal at mid-height, from 0.1 m out,
+    touches link1 first and nothing else within 1 mm; the same sphere coming to the
+    same point from inside the base (the path the moving-obstacle draws could take to
+    link1 before session 32) is reached first. And the fixed sweep's contact 24 of seed
+    0, which link4 reached from the first tick while it was drawn on link3 (session 30),
+    is now redrawn, and its run touches the drawn link at t_hit."""
+    from spacebot.runner.sweeps import initial_configuration
+    cfg = Config()
+    robot, q0 = initial_configuration(cfg)
+    X = robot.link_placements(q0)
+    geo = link_geometries(robot)["link1"]
+    p_l, n_l = geo.center + np.array([geo.radius, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    p, n_out = X["link1"].act(p_l), X["link1"].rotation @ n_l
+    c_hit, k_hit, tick = p + rs.OBSTACLE["radius"] * n_out, 100, 0.005
+    from_out = {**rs.OBSTACLE, "center": (c_hit + 0.1 * n_out).tolist(),
+                "velocity": (-0.1 * n_out / (k_hit * tick)).tolist()}
+    assert not rs.reached_first(cfg, robot, from_out, "link1", k_hit, lambda k: q0)
+    # (named for 2 ticks later, the sphere is 1 mm into link1 a tick before: a contact
+    # before t_hit)
+    assert rs.reached_first(cfg, robot, from_out, "link1", k_hit + 2, lambda k: q0)
+    base = X["base_link"].translation
+    from_base = {**rs.OBSTACLE, "center": base.tolist(), "velocity": ((c_hit - base) / (k_hit * tick)).tolist()}
+    assert rs.reached_first(cfg, robot, from_base, "link1", k_hit, lambda k: q0)
+    d = rs._draw((None, 24, 0))
+    assert d["rejected"] >= 1
+    r = rs._run((None, d, None))
+    assert r["touched_link"] == d["link"]
+    assert d["t_hit_s"] - 0.02 <= r["contact_start_s"] <= d["t_hit_s"] + 0.006

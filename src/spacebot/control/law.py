@@ -50,6 +50,7 @@ class ControlParams:
     base_force_rate_limit: float
     base_torque_rate_limit: float
     bad_input_hold_ticks: int
+    com_speed_limit: float | None = None    # [m/s] on (35a)'s CoM approach; None: the paper's law
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "ControlParams":
@@ -67,7 +68,9 @@ class ControlParams:
                    joint_torque_rate_limit=s.float("joint_torque_rate_limit", positive=True),
                    base_force_rate_limit=s.float("base_force_rate_limit", positive=True),
                    base_torque_rate_limit=s.float("base_torque_rate_limit", positive=True),
-                   bad_input_hold_ticks=s.int("bad_input_hold_ticks", positive=True))
+                   bad_input_hold_ticks=s.int("bad_input_hold_ticks", positive=True),
+                   com_speed_limit=(s.float("com_speed_limit", positive=True)
+                                    if s.raw("com_speed_limit") is not None else None))
 
 
 @dataclass
@@ -137,7 +140,13 @@ def quaternion_error(quat_tb: np.ndarray, quat_d: np.ndarray) -> tuple[np.ndarra
 
 def reaction_law(p: ControlParams, kin: Kinematics, s: RobotState, sp: Setpoint):
     """Eqs. (35a)-(35b): returns (f_t [N] in T, m_c [N m] in C, tau* [N m]), compiled
-    (law_kernel.py; -(eta E - [eps]^) K_eps 2 eps = -2 K_eps eta eps is J_phi^T of eq. 37)."""
+    (law_kernel.py; -(eta E - [eps]^) K_eps 2 eps = -2 K_eps eta eps is J_phi^T of eq. 37).
+    With ``com_speed_limit`` (beyond the paper) f_t is (35a) written as a velocity loop,
+    f_t = d_c (v_ref - v_c) with v_ref = k_c (p_tc_d - p_tc) / d_c, v_ref clipped to
+    com_speed_limit in norm (law_kernel.reaction_terms): the same force while the
+    setpoint is near, and a CoM that closes on a far one at that speed at most. The
+    paper's 0.6 m escape (eq. 59) at its gains otherwise peaks at 0.6 m * omega_n / e
+    ~ 0.17 m/s, ~28 N s of momentum the robot carries into anything in its way."""
     c = kin.c
     eps, eta = quaternion_error(s.quat_tb, sp.quat_d)
     if sp.joint_gains == "nominal":
@@ -148,8 +157,13 @@ def reaction_law(p: ControlParams, kin: Kinematics, s: RobotState, sp: Setpoint)
     # (copies: a decoded message's arrays are read-only, another type for numba)
     a = np.array
     return reaction_terms(has_target, c.p_tc, a(sp.p_tc_d, float) if has_target else c.p_tc, c.Gamma, kin.nu,
-                          p.k_c, p.d_c, eps, eta, p.k_att, p.d_att, a(s.omega_b, float), kq, dq,
+                          p.k_c, p.d_c, _speed_limit(p), eps, eta, p.k_att, p.d_att, a(s.omega_b, float), kq, dq,
                           a(s.q, float), a(sp.q_d, float), a(s.qdot, float), a(sp.qdot_d, float))
+
+
+def _speed_limit(p: ControlParams) -> float:
+    """The kernels' form of ``com_speed_limit``: 0.0 for none."""
+    return 0.0 if p.com_speed_limit is None else float(p.com_speed_limit)
 
 
 def to_actuator_space(kin: Kinematics, f_t, m_c, tau_star):
@@ -176,8 +190,8 @@ def reaction_command(p: ControlParams, kin: Kinematics, s: RobotState, sp: Setpo
     a = np.array
     return reaction_command_kernel(
         has_target, c.p_tc, a(sp.p_tc_d, float) if has_target else c.p_tc, c.Gamma, kin.nu, p.k_c, p.d_c,
-        a(s.quat_tb, float), a(sp.quat_d, float), p.k_att, p.d_att, a(s.omega_b, float), kq, dq, a(s.q, float),
-        a(sp.q_d, float), a(s.qdot, float), a(sp.qdot_d, float), c.R_tb, c.p_bc, c.Jv_bar, kin.arm_cols,
+        _speed_limit(p), a(s.quat_tb, float), a(sp.quat_d, float), p.k_att, p.d_att, a(s.omega_b, float), kq, dq,
+        a(s.q, float), a(sp.q_d, float), a(s.qdot, float), a(sp.qdot_d, float), c.R_tb, c.p_bc, c.Jv_bar, kin.arm_cols,
         has_last, lf, lm, lt, p.base_force_rate_limit * dt, p.base_torque_rate_limit * dt,
         p.joint_torque_rate_limit * dt)
 

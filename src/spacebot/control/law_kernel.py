@@ -8,6 +8,8 @@ numpy form's bit for bit (the sim bags did not change); test/test_control.py com
 them.
 
     f_t = -k_c (p_tc - p_tc_d) - d_c v_c,  v_c = Gamma[0:3] nu      (35a, 9)
+        (with a CoM speed limit v_max > 0 and k_c |p_tc_d - p_tc| > d_c v_max:
+         f_t = d_c (v_max e_hat - v_c), e_hat along p_tc_d - p_tc)
     m_c = -2 k_att eta eps - d_att omega_b                          (35b)
     tau* = -k_q (q - q_d) - d_q (qdot - qdot_d)                     (35b)
     f_b = R_tb^T f_t,  m_b = [p_bc]^ f_b + m_c,  tau = Jv_bar_arm^T f_b + tau*   (11)
@@ -22,13 +24,21 @@ from ..model.jit_util import maximum, minimum, quat_error, skew
 
 
 @njit(cache=True)
-def reaction_terms(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, eps, eta, k_att, d_att, omega_b,
+def reaction_terms(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, v_max, eps, eta, k_att, d_att, omega_b,
                    kq, dq, q, q_d, qdot, qdot_d):
     """(f_t [N] in T, m_c [N m] in C, tau* [N m]) of eqs. (35a)-(35b); f_t = 0 when not
-    has_target (the CoM left free; p_tc_d is then not read)."""
+    has_target (the CoM left free; p_tc_d is then not read). v_max [m/s] > 0: (35a) as
+    the velocity loop d_c (v_ref - v_c), v_ref = k_c (p_tc_d - p_tc) / d_c, with v_ref
+    clipped to v_max in norm (law.reaction_law); unclipped, (35a) as written, bit for
+    bit. v_max = 0: no limit."""
     if has_target:
         v_c = np.ascontiguousarray(Gamma[0:3, :]) @ nu
         f_t = -k_c * (p_tc - p_tc_d) - d_c * v_c
+        if v_max > 0.0:
+            e = p_tc_d - p_tc
+            n_e = np.sqrt(e @ e)
+            if k_c * n_e > d_c * v_max:
+                f_t = d_c * ((v_max / n_e) * e - v_c)
     else:
         f_t = np.zeros(3)
     m_c = -2.0 * k_att * eta * eps - d_att * omega_b
@@ -55,7 +65,7 @@ def rate_limited(x, prev, d):
 
 
 @njit(cache=True)
-def reaction_command(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, quat_tb, quat_d, k_att, d_att, omega_b,
+def reaction_command(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, v_max, quat_tb, quat_d, k_att, d_att, omega_b,
                      kq, dq, q, q_d, qdot, qdot_d, R_tb, p_bc, Jv_bar, arm_cols, has_last, last_f, last_m,
                      last_tau, d_f, d_m, d_tau):
     """The controller's command in one call: the quaternion error of eq. (35b) (quat_d^*
@@ -65,7 +75,7 @@ def reaction_command(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, quat_tb, qua
     steps d_f [N], d_m [N m], d_tau [N m] -- the same kernels on the same values."""
     e = quat_error(quat_d, quat_tb)
     eps = e[0:3].copy()
-    f_t, m_c, tau_star = reaction_terms(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, eps, e[3], k_att, d_att,
+    f_t, m_c, tau_star = reaction_terms(has_target, p_tc, p_tc_d, Gamma, nu, k_c, d_c, v_max, eps, e[3], k_att, d_att,
                                         omega_b, kq, dq, q, q_d, qdot, qdot_d)
     f_b, m_b, tau = actuator_map(R_tb, p_bc, np.asfortranarray(Jv_bar[:, arm_cols]), f_t, m_c, tau_star)
     if has_last:
@@ -111,11 +121,11 @@ def nominal_rates(J, p_te, p_tj, p_tc, R_tb, Jv_bar, arm_cols, v_cols, p_ce_d, v
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) the kernels on zeros."""
     z3, z2, q0 = np.zeros(3), np.zeros(2), np.array([0.0, 0.0, 0.0, 1.0])
-    reaction_terms(True, z3, z3, np.zeros((3, 8)), np.zeros(8), 1.0, 1.0, z3, 1.0, 1.0, 1.0, z3,
+    reaction_terms(True, z3, z3, np.zeros((3, 8)), np.zeros(8), 1.0, 1.0, 0.0, z3, 1.0, 1.0, 1.0, z3,
                    z2, z2, z2, z2, z2, z2)
     actuator_map(np.eye(3), z3, np.asfortranarray(np.zeros((3, 2))), z3, z3, z2)
     rate_limited(z3, z3, 1.0)
-    reaction_command(True, z3, z3, np.zeros((3, 8)), np.zeros(8), 1.0, 1.0, q0, q0, 1.0, 1.0, z3, z2, z2, z2, z2,
+    reaction_command(True, z3, z3, np.zeros((3, 8)), np.zeros(8), 1.0, 1.0, 0.0, q0, q0, 1.0, 1.0, z3, z2, z2, z2, z2,
                      z2, z2, np.eye(3), z3, np.zeros((3, 2)), np.arange(2), True, z3, z3, z2, 1.0, 1.0, 1.0)
     nominal_rates(np.zeros((6, 8)), z3, z3, z3, np.eye(3), np.zeros((3, 2)), np.arange(2),
                   np.arange(6, 8), z3, z3, z3, 1.0, 0.1, z2, z2, 0.005, 0.05)

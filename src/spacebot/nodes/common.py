@@ -75,8 +75,15 @@ def nested_parameters(node: Node) -> dict:
             value = value.tolist()
         elif isinstance(value, (list, tuple)):
             value = list(value)
+        elif value in NULL_STRINGS:
+            # (ROS 2 parameters have no null: rcl's YAML parser passes a params file's
+            # null on as this string; the file's own reading, yaml.safe_load, gives None)
+            value = None
         d[parts[-1]] = value
     return out
+
+
+NULL_STRINGS = ("null", "~")        # a YAML null, as a ROS 2 parameter
 
 
 class TickCpu:

@@ -111,6 +111,30 @@ class ContactModel:
         r = self.robot
         return float(norm(v[0:3]) + (norm(v[3:6]) + np.abs(v[r.idx_v_arm]).sum()) * self.reach)
 
+    def _distances(self, t: float, data: pin.Data) -> None:
+        """Every robot geometry's distance to every obstacle at time t [s] into
+        ``self._gdata.distanceResults`` (pairs in ``_pair_info`` order) and
+        ``min_distance``; ``data`` must hold forwardKinematics(q)."""
+        pin.updateGeometryPlacements(self.robot.model, data, self._geom, self._gdata)
+        for k in self._moving:
+            self._gdata.oMg[self._obstacle_gid[k]].translation = self.obstacle_center(k, t)
+        pin.computeDistances(self._geom, self._gdata)
+        self.min_distance = min(r.min_distance for r in self._gdata.distanceResults)
+
+    def link_clearances(self, t: float, data: pin.Data) -> dict[str, float]:
+        """Each link's least distance to the obstacles at time t [s] [m] (negative: it
+        penetrates one), the obstacles where their motion so far puts them; ``data``
+        must hold forwardKinematics(q). No force and no change of state: the sweeps
+        check a drawn obstacle's path with it (runner/reaction_sweep.py)."""
+        if self._geom is None:
+            return {}
+        self._distances(t, data)
+        out: dict[str, float] = {}
+        for r, (gid, _) in zip(self._gdata.distanceResults, self._pair_info):
+            link = self._geom_link[gid]
+            out[link] = min(out.get(link, np.inf), float(r.min_distance))
+        return out
+
     def evaluate(self, t: float, q: np.ndarray, v: np.ndarray, data: pin.Data,
                  fext: np.ndarray, h: float, obstacles: bool = True) -> list[ContactSample]:
         """Add the contact wrenches at time t to ``fext`` ((njoints, 6): [f, m] per joint,
@@ -122,7 +146,6 @@ class ContactModel:
         obstacle pushed takes the opposite force over that step (module docstring).
         """
         out: list[ContactSample] = []
-        model = self.robot.model
         for c in self.applied:
             if not c.active(t):
                 continue
@@ -134,12 +157,8 @@ class ContactModel:
             out.append(ContactSample(c.link, c.point.copy(), oMi.act(c.point),
                                      oMi.rotation @ f_local))
         if self._geom is not None and obstacles:
-            pin.updateGeometryPlacements(model, data, self._geom, self._gdata)
-            for k in self._moving:
-                self._gdata.oMg[self._obstacle_gid[k]].translation = self.obstacle_center(k, t)
-            pin.computeDistances(self._geom, self._gdata)
+            self._distances(t, data)
             f_obstacle = np.zeros((len(self.obstacles), 3)) if self._free else None
-            self.min_distance = min(r.min_distance for r in self._gdata.distanceResults)
             for r, (gid, k) in zip(self._gdata.distanceResults, self._pair_info):
                 if r.min_distance >= 0.0:
                     continue

@@ -491,9 +491,13 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
         summary["messages"] = _message_counts(node_stats, names)
         lost = summary["messages"]["lost"]
         if lost:
+            # (a SIGKILL can cost other writers a best-effort sample on its way through
+            # Fast DDS's shared memory: test_dds_suite.py, the dead-node test)
+            why = ("best-effort streams under --realtime" if realtime else
+                   "samples on their way when a process was killed" if any(c < 0 for c in bad_exit.values())
+                   else "")
             print("spacebot launch: " + ("" if realtime else "warning: ") + "published but not in the bag: "
-                  + ", ".join(f"{t} {n}" for t, n in lost.items())
-                  + (" (best-effort streams under --realtime)" if realtime else ""), file=sys.stderr)
+                  + ", ".join(f"{t} {n}" for t, n in lost.items()) + (f" ({why})" if why else ""), file=sys.stderr)
     (run_dir / "launch.json").write_text(json.dumps(summary, indent=2))
     if realtime and summary["deadlines"]:
         late = ", ".join(f"{n} {int(d.get('late_ticks', d.get('deadline_misses', 0)))}"

@@ -22,11 +22,12 @@ normal within 60 deg of its velocity (the surface faces the motion: base_link an
 barely move under the nominal controller, whose CoM is free); a 5 cm sphere (stiffness
 2000 N/m, damping 20 N s/m: collision_handling's obstacle) is placed touching that
 point at t_hit, on the outward side. The run ends 3 s after t_hit. Noise and actuator
-non-idealities are on. The truth is read for evaluation only. The sphere is not checked
-against the rest of the path: in 12 of seeds 0-2's 120 contacts a neighbouring link
-reached it first (in one from the first tick); they are kept (every policy meets the
-same contact), and each row names the link touched and when (``touched_link``,
-``contact_start_s``).
+non-idealities are on. The truth is read for evaluation only. The sphere is checked
+against the reference run's whole path up to t_hit (:func:`reached_first`, coal
+distances at every tick): a candidate that a link touches before t_hit, or that another
+link comes within 1 mm of by then, is drawn again (``rejected`` counts them; before
+session 32, 12 of seeds 0-2's 120 contacts were such, one touched from the first tick).
+Each row still names the link touched and when (``touched_link``, ``contact_start_s``).
 
 ``--obstacle drifting`` and ``--obstacle free`` (:func:`random_moving_contacts`, beyond
 the paper): the obstacle comes to a robot at rest (the nominal controller with no task:
@@ -34,9 +35,10 @@ joints held, attitude held, CoM free) anywhere on its body. A link among base_li
 link1..link6 and a point on its surface (an arm link's lateral one) are drawn from the
 initial pose (the robot stays there until hit); the 5 cm sphere moves at 2-6 cm/s along
 the inward normal tilted by up to 45 deg, touching the point at t_hit in [1.5, 3.5] s
-(on a convex surface nothing of that link is reached first; another link may be, as
-above). ``drifting``: it keeps its velocity (infinitely heavy: a client spacecraft's
-appendage). ``free``: a free-flying sphere of 2-20 kg (log-uniform; debris, a released
+(checked along the path as above, the robot in its initial pose: before session 32,
+17 of the 160 contacts of seeds 0-1 were reached first, 6 of them by base_link from the
+first tick, the path to a link1 point passing through the base). ``drifting``: it keeps
+its velocity (infinitely heavy: a client spacecraft's appendage). ``free``: a free-flying sphere of 2-20 kg (log-uniform; debris, a released
 tool) that the contact pushes back. The run without reaction is the same controller
 with no reaction: the robot, its CoM free, is shoved off.
 
@@ -53,7 +55,7 @@ import numpy as np
 from ..scenario import parse_scenario
 from .pool import run_parallel
 from .sim import contact_link_names
-from .sweeps import SWEEP_LINKS, _config, angle_deg, initial_placements
+from .sweeps import SWEEP_LINKS, _config, angle_deg, initial_configuration
 
 OBSTACLE_KINDS = ("fixed", "drifting", "free")
 REACTION_LINKS = ("link2", "link3", "link4", "link5", "link6")
@@ -69,6 +71,8 @@ DEFAULT_LATCHES_S = (0.0, 0.02, 0.05, 0.1, 0.15)
 MOVING_SPEED_RANGE_MPS = (0.02, 0.06)      # drifting and free obstacles
 MAX_TILT_DEG = 45.0                        # their approach: the inward normal tilted by up to this
 FREE_MASS_RANGE_KG = (2.0, 20.0)           # log-uniform
+NEIGHBOUR_CLEARANCE_M = 1e-3               # every other link's least clearance until t_hit
+MAX_ATTEMPTS = 500                         # draws per contact before giving up
 
 
 def _scenario_doc(i: int, axis, speed: float | None, controller: str, duration: float, contacts=()) -> dict:
@@ -80,6 +84,33 @@ def _scenario_doc(i: int, axis, speed: float | None, controller: str, duration: 
         doc["nominal_task"] = {"type": "ee_trapezoid", "axis": [float(x) for x in axis],
                                "distance": TASK_DISTANCE_M, "max_speed": float(speed), "start": 0.5}
     return doc
+
+
+def reached_first(cfg, robot, obstacle: dict, link: str, k_hit: int, config_at) -> bool:
+    """Whether ``obstacle`` (a scenario entry) is touched before tick k_hit, or comes
+    within NEIGHBOUR_CLEARANCE_M of a link other than ``link`` by then, along the path of
+    configurations ``config_at(k)`` (q at tick k) and the obstacle's own motion: the
+    draw it makes is then not the contact it names (module docstring). Distances from
+    coal (ContactModel.link_clearances), at every tick from 0 to k_hit."""
+    import pinocchio as pin
+    from ..plant.contacts import ContactModel
+    from ..timing import TimeParams
+    tick = TimeParams.from_config(cfg).tick
+    model = ContactModel(robot, parse_scenario(_scenario_doc(0, None, None, "nominal", 1.0, [obstacle]),
+                                               "reaction_sweep[check]", link_names=contact_link_names(cfg)))
+    data = robot.model.createData()
+    q_last = None
+    for k in range(k_hit + 1):
+        q = config_at(k)
+        if q is not q_last:
+            pin.forwardKinematics(robot.model, data, q)
+            q_last = q
+        d = model.link_clearances(k * tick, data)
+        if any(v <= NEIGHBOUR_CLEARANCE_M for name, v in d.items() if name != link):
+            return True
+        if k < k_hit and d[link] <= 0.0:
+            return True
+    return False
 
 
 def _draw(args) -> dict:
@@ -100,28 +131,33 @@ def _draw(args) -> dict:
     robot = sim.robot
     k_hit = int(round(t_hit / sim.time.tick))
     t_hit = k_hit * sim.time.tick
-    poses = {}
+    configs = {}
 
     def watch(tr, out):            # (the truth: this picks where to put the obstacle)
         k = int(round(tr.t_ns / sim.time.tick_ns))
-        if k in (k_hit - 1, k_hit):
-            poses[k] = robot.link_placements(robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))
+        if k <= k_hit:
+            configs[k] = robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma)
     sim.on_tick = watch
     sim.run()
     geoms = link_geometries(robot)
-    X0, X1 = poses[k_hit - 1], poses[k_hit]
-    for _ in range(500):
+    X0, X1 = robot.link_placements(configs[k_hit - 1]), robot.link_placements(configs[k_hit])
+    rejected = 0            # candidates that face the motion but another link reaches first
+    for _ in range(MAX_ATTEMPTS):
         link = REACTION_LINKS[rng.integers(len(REACTION_LINKS))]
         (p_l, n_in), = surface_samples(geoms[link], 1, rng, caps=False)
         p1 = X1[link].act(p_l)
         v = (p1 - X0[link].act(p_l)) / sim.time.tick
         n_out = -(X1[link].rotation @ n_in)
         if np.linalg.norm(v) >= MIN_POINT_SPEED_MPS and n_out @ v >= MIN_FACING_COS * np.linalg.norm(v):
-            center = p1 + OBSTACLE["radius"] * n_out
+            obstacle = {**OBSTACLE, "center": (p1 + OBSTACLE["radius"] * n_out).tolist()}
+            if reached_first(cfg, robot, obstacle, link, k_hit, configs.__getitem__):
+                rejected += 1
+                continue
             return {"i": i, "axis": axis.tolist(), "speed_mps": float(speed), "t_hit_s": float(t_hit),
                     "link": link, "point": p_l.tolist(), "point_speed_mps": float(np.linalg.norm(v)),
-                    "obstacle": {**OBSTACLE, "center": center.tolist()}}
-    raise ValueError(f"reaction sweep contact {i} (seed {seed}): no link point faces the motion at {t_hit:.3f} s")
+                    "rejected": rejected, "obstacle": obstacle}
+    raise ValueError(f"reaction sweep contact {i} (seed {seed}): no link point faces the motion at {t_hit:.3f} s "
+                     f"with its obstacle free of the path until then ({rejected} that faced it were not)")
 
 
 def random_obstacle_contacts(n: int, seed: int, config_dir=None, jobs=None, progress=False) -> list[dict]:
@@ -139,28 +175,37 @@ def random_moving_contacts(n: int, seed: int, kind: str, config_dir=None) -> lis
     if kind not in ("drifting", "free"):
         raise ValueError(f"reaction sweep: a moving obstacle is drifting or free, not {kind!r}")
     cfg = _config(config_dir)
-    robot, X = initial_placements(cfg)
+    robot, q0 = initial_configuration(cfg)
+    X = robot.link_placements(q0)
     geoms = link_geometries(robot)
     tick = TimeParams.from_config(cfg).tick
     rng = np.random.default_rng([seed, 1 + OBSTACLE_KINDS.index(kind)])
     out = []
     for i in range(n):
-        t_hit = round(rng.uniform(*HIT_TIME_RANGE_S) / tick) * tick
-        link = SWEEP_LINKS[rng.integers(len(SWEEP_LINKS))]
-        (p_l, n_in), = surface_samples(geoms[link], 1, rng, caps=False)
-        n_out = -(X[link].rotation @ n_in)
-        t1 = np.cross(n_out, rng.normal(size=3))
-        t1 /= np.linalg.norm(t1)
-        tilt = np.radians(rng.uniform(0.0, MAX_TILT_DEG))
-        d = -np.cos(tilt) * n_out + np.sin(tilt) * t1          # approach direction (unit)
-        speed = rng.uniform(*MOVING_SPEED_RANGE_MPS)
-        ob = {**OBSTACLE, "center": (X[link].act(p_l) + OBSTACLE["radius"] * n_out - speed * t_hit * d).tolist(),
-              "velocity": (speed * d).tolist()}
-        if kind == "free":
-            ob["mass"] = float(np.exp(rng.uniform(*np.log(FREE_MASS_RANGE_KG))))
+        for rejected in range(MAX_ATTEMPTS):
+            k_hit = int(round(rng.uniform(*HIT_TIME_RANGE_S) / tick))
+            t_hit = k_hit * tick
+            link = SWEEP_LINKS[rng.integers(len(SWEEP_LINKS))]
+            (p_l, n_in), = surface_samples(geoms[link], 1, rng, caps=False)
+            n_out = -(X[link].rotation @ n_in)
+            t1 = np.cross(n_out, rng.normal(size=3))
+            t1 /= np.linalg.norm(t1)
+            tilt = np.radians(rng.uniform(0.0, MAX_TILT_DEG))
+            d = -np.cos(tilt) * n_out + np.sin(tilt) * t1          # approach direction (unit)
+            speed = rng.uniform(*MOVING_SPEED_RANGE_MPS)
+            ob = {**OBSTACLE, "center": (X[link].act(p_l) + OBSTACLE["radius"] * n_out - speed * t_hit * d).tolist(),
+                  "velocity": (speed * d).tolist()}
+            if kind == "free":
+                ob["mass"] = float(np.exp(rng.uniform(*np.log(FREE_MASS_RANGE_KG))))
+            # (the robot at rest: its initial pose all along the path)
+            if not reached_first(cfg, robot, ob, link, k_hit, lambda k: q0):
+                break
+        else:
+            raise ValueError(f"reaction sweep contact {i} (seed {seed}): every path of {MAX_ATTEMPTS} drawn "
+                             "reached another link first")
         out.append({"i": i, "obstacle_kind": kind, "axis": None, "speed_mps": None, "t_hit_s": float(t_hit),
                     "link": link, "point": p_l.tolist(), "approach_tilt_deg": float(np.degrees(tilt)),
-                    "obstacle_speed_mps": float(speed), "obstacle": ob})
+                    "obstacle_speed_mps": float(speed), "rejected": rejected, "obstacle": ob})
     return out
 
 

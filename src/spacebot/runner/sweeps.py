@@ -177,15 +177,20 @@ def delay_sweep(scenarios: list[str], delays: list[int], config_dir=None, jobs=N
                 for sc in dict.fromkeys(r["scenario"] for r in rows)}}
 
 
-def initial_placements(cfg: Config):
-    """The robot model and its links' placements in T at the initial configuration of
-    config/sim.yaml (name -> pinocchio.SE3)."""
+def initial_configuration(cfg: Config):
+    """The robot model and its initial configuration q0 of config/sim.yaml."""
     from ..plant.plant import PlantParams
     robot = load_robot(cfg)
     ini = PlantParams.from_config(cfg).initial
     k = robot.idx_q_gimbal.size
-    q0 = robot.configuration(ini["base_position"], ini["attitude"], ini["joint_positions"],
-                             ini["gimbal_angles"][:k] if k else None)
+    return robot, robot.configuration(ini["base_position"], ini["attitude"], ini["joint_positions"],
+                                      ini["gimbal_angles"][:k] if k else None)
+
+
+def initial_placements(cfg: Config):
+    """The robot model and its links' placements in T at the initial configuration of
+    config/sim.yaml (name -> pinocchio.SE3)."""
+    robot, q0 = initial_configuration(cfg)
     return robot, robot.link_placements(q0)
 
 
