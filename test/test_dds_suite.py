@@ -562,12 +562,13 @@ def _stamps(bag, topic) -> np.ndarray:
 
 def _lost_only_at_the_kill(bag, counts, window_s=0.1):
     """What a SIGKILL may cost the other nodes' recording: a best-effort sample on its
-    way when the process died (Fast DDS's shared-memory transport drops it; a reliable
-    one is sent again). Seen once in ~30 runs (session 31: ``/sensors/imu`` 1). Asserted:
-    reliable and latched topics lose nothing; a best-effort topic loses at most 2, all
-    published within ``window_s`` of simulated time of the kill (the dead observer's
-    last residual), not anywhere else in the run; the missing stamps are found from the
-    publisher's count and the topic's period."""
+    way when the process died (likely dropped by Fast DDS's shared-memory transport; a
+    reliable one is sent again: README, Known issues). Seen once (session 31:
+    ``/sensors/imu`` 1; not in 26 reruns). Asserted: reliable and latched topics lose
+    nothing; a best-effort topic loses at most 2, all published within ``window_s`` of
+    simulated time of the kill (the dead observer's last residual), not anywhere else
+    in the run; the missing stamps are found from the publisher's count and the
+    topic's period."""
     from spacebot.topics import TOPICS
     lost = counts["lost"]
     best_effort = {t.name for t in TOPICS if t.qos == "sensor"}

@@ -35,14 +35,16 @@ def test_obstacle_is_drawn_touching_a_surface_point_that_faces_the_motion():
     # without reaction the nominal task keeps pushing; the reaction escapes along a
     # force estimate within 90 deg of the true one and ends the contact early
     assert without["escape_angle_deg"] is None and with_reaction["escape_angle_deg"] < 90.0
+    # the inward normal at the isolated point: a direction into the robot, as the force
+    assert without["normal_angle_deg"] is None and with_reaction["normal_angle_deg"] < 90.0
     assert with_reaction["contact_impulse_Ns"] < 0.5 * without["contact_impulse_Ns"]
     assert not with_reaction["in_contact_at_end"]
 
 
 def test_policy_summary_is_the_rows_statistics():
     rows = [{"detected": True, "contact_impulse_Ns": x, "peak_contact_force_N": 2 * x, "contact_episodes": e,
-             "in_contact_at_end": h, "escape_angle_deg": a, "isolated_link": "link5", "touched_link": t,
-             "false_alarms": 0}
+             "in_contact_at_end": h, "escape_angle_deg": a, "normal_angle_deg": None if a is None else a / 2,
+             "isolated_link": "link5", "touched_link": t, "false_alarms": 0}
             for x, e, h, a, t in [(0.1, 1, False, 10.0, "link5"), (0.3, 2, False, 100.0, "link4"),
                                   (5.0, 1, True, 50.0, "link5"), (0.2, 1, False, None, "link5")]]
     s = rs.policy_summary(rows)
@@ -53,6 +55,7 @@ def test_policy_summary_is_the_rows_statistics():
     assert s["recontacts"] == 1 and s["in_contact_at_end"] == 1
     assert s["escape_over_45_deg"] == 2 and s["escape_over_90_deg"] == 1
     assert s["escape_angle_deg"]["median"] == pytest.approx(50.0)
+    assert s["normal_angle_deg"]["median"] == pytest.approx(25.0) and s["normal_angle_deg"]["max"] == 50.0
     text = rs.policy_table([{"escape_settle_time_s": None, **s}, {"escape_settle_time_s": 0.02, **s}])
     assert "no reaction" in text and "20 ms" in text
 

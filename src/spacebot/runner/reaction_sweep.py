@@ -46,7 +46,10 @@ Per run: the contact metrics of interfaces.md section 5 (peak force, impulse, ep
 more than one is a re-contact), the detection, the isolated link, whether the robot is
 still in contact at the end, and the angle between the latched escape force f_hat_t and
 the true contact force (the mean over the first 0.3 s of contact: the obstacle's normal
-there). Per policy: the statistics over the contacts.
+there); beside it (``normal_angle_deg``, session 32) the angle the inward surface normal
+at the isolated point, at the latch, makes with that force (another escape direction:
+a frictionless contact pushes along the normal). Per policy: the statistics over the
+contacts.
 """
 from __future__ import annotations
 
@@ -220,7 +223,8 @@ def _run(args) -> dict:
                         draw["t_hit_s"] + AFTER_HIT_S, [draw["obstacle"]])
     sim = Simulation(cfg, parse_scenario(doc, f"reaction_sweep[{i}]", link_names=contact_link_names(cfg)))
     window_ns = int(round(FORCE_WINDOW_S * 1e9))
-    rec = {"t0": None, "link": None, "f_sum": np.zeros(3), "f_hat": None, "in_contact": False}
+    rec = {"t0": None, "link": None, "f_sum": np.zeros(3), "f_hat": None, "normal": None, "in_contact": False}
+    robot, surfaces = sim.robot, _surfaces(sim.robot)
 
     def watch(tr, out):            # (evaluation only: the loop never sees the truth)
         rec["in_contact"] = bool(tr.contacts)
@@ -232,17 +236,39 @@ def _run(args) -> dict:
         la = out.mode.latch if out.mode is not None else None
         if rec["f_hat"] is None and la is not None and la.f_hat_t is not None:
             rec["f_hat"] = np.asarray(la.f_hat_t, float).copy()
+            c = out.contact
+            if c is not None and c.valid and np.isfinite(c.point_link).all():
+                # the inward surface normal at the isolated point, then (another escape
+                # direction, for comparison: a frictionless contact pushes along it)
+                if c.link in surfaces:
+                    X = robot.link_placements(robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))[c.link]
+                    rec["normal"] = -(X.rotation @ _outward_normal(surfaces[c.link], c.point_link))
     sim.on_tick = watch
     m = sim.run().metrics
     f, g = rec["f_sum"], rec["f_hat"]
     ang = angle_deg(f, g) if g is not None and np.linalg.norm(f) > 0 and np.linalg.norm(g) > 0 else None
+    n = rec["normal"]
+    ang_n = angle_deg(f, n) if n is not None and np.linalg.norm(f) > 0 else None
     return {"i": i, "escape_settle_time_s": latch_s, "link": draw["link"], "touched_link": rec["link"],
             "contact_start_s": None if rec["t0"] is None else rec["t0"] * 1e-9,
             "detected": m["detected"], "detection_delay_s": m["detection_delay_s"],
             "isolated_link": m["isolated_link"], "false_alarms": m["false_alarms"],
-            "escape_angle_deg": ang, "peak_contact_force_N": m["peak_contact_force_N"],
+            "escape_angle_deg": ang, "normal_angle_deg": ang_n, "peak_contact_force_N": m["peak_contact_force_N"],
             "contact_impulse_Ns": m["contact_impulse_Ns"], "contact_episodes": m["contact_episodes"],
             "in_contact_at_end": rec["in_contact"]}
+
+
+def _surfaces(robot) -> dict:
+    """Each candidate link's collision surface (observer.isolation.Surfaces of one link)."""
+    from ..observer.isolation import Surfaces, link_geometries
+    return {name: Surfaces([g]) for name, g in link_geometries(robot).items()}
+
+
+def _outward_normal(surface, p_l) -> np.ndarray:
+    """The outward unit normal of a one-link ``surface`` at its point p_l (link frame)."""
+    from ..observer.episode_kernel import surface_frame
+    n, _ = surface_frame(surface.kind, surface.center, surface.half, np.asarray(p_l, float).reshape(1, 1, 3))
+    return n[0, 0]
 
 
 def _stats(x) -> dict | None:
@@ -263,6 +289,8 @@ def policy_summary(rows: list[dict]) -> dict:
             "recontacts": int(sum(r["contact_episodes"] > 1 for r in rows)),
             "in_contact_at_end": int(sum(r["in_contact_at_end"] for r in rows)),
             "escape_angle_deg": _stats(ang),
+            # the inward normal at the isolated point, latched at the same time, for comparison
+            "normal_angle_deg": _stats(r.get("normal_angle_deg") for r in rows),
             "escape_over_45_deg": int(sum(a > 45.0 for a in ang)),
             "escape_over_90_deg": int(sum(a > 90.0 for a in ang)),
             "right_link": int(sum(r["isolated_link"] == r["touched_link"] for r in rows)),
