@@ -23,7 +23,8 @@
       # paper; null: (35a) as written): f_t = d_c (v_ref - v_c), v_ref = k_c (p_tc_d -
       # p_tc) / d_c clipped to this in norm, i.e. (35a) itself while the setpoint is
       # within d_c v / k_c (0.25 m at 0.1 m/s). The paper's 0.6 m escape otherwise
-      # peaks at ~0.17 m/s (~28 N s carried into whatever is in the way).
+      # peaks at 0.147 m/s on collision_handling (24 N s carried into whatever is in
+      # the way). Off: on the reaction sweeps it gains nothing (README, Known issues).
       com_speed_limit: null
       # Nominal coordinated controller (ee_trapezoid task, section V.D / ref. [29]).
       ik_gain: 5.0              # end-effector position/orientation error feedback [1/s]

@@ -578,11 +578,11 @@ def test_collision_handling_with_and_without_reaction(handling):
 def test_com_speed_limit_bounds_the_robots_momentum(cfg, handling):
     """control.com_speed_limit (beyond the paper) on collision_handling: with (35a) as
     written the escape to eq. (59)'s point carries the CoM at over 0.12 m/s (the
-    critically damped step of 0.6 m peaks at 0.6 omega_n / e = 0.17 m/s unsaturated);
-    at 0.1 m/s the CoM never moves faster than that (5 %: the loop runs on the velocity
-    filter's estimate; 2.4 % measured), the
-    contact is the same bit for bit (the thrusters saturate at first either way), and
-    the CoM still ends up 0.6 m along the estimate, at rest, without overshoot."""
+    critically damped step of 0.6 m peaks at 0.6 omega_n / e = 0.17 m/s unsaturated,
+    0.147 m/s measured); at 0.1 m/s the CoM never moves faster than that (5 %: the loop
+    runs on the velocity filter's estimate; 2.4 % measured), the contact is the same bit
+    for bit (the thrusters saturate at first either way), and the CoM still ends up 0.6 m
+    along the estimate, at rest, without overshoot."""
     def com_speed(sim):
         p = np.array([tr.p_tc for tr, _ in sim.outputs])
         return np.linalg.norm(np.diff(p, axis=0), axis=1) / sim.time.tick

@@ -146,7 +146,8 @@ def reaction_law(p: ControlParams, kin: Kinematics, s: RobotState, sp: Setpoint)
     com_speed_limit in norm (law_kernel.reaction_terms): the same force while the
     setpoint is near, and a CoM that closes on a far one at that speed at most. The
     paper's 0.6 m escape (eq. 59) at its gains otherwise peaks at 0.6 m * omega_n / e
-    ~ 0.17 m/s, ~28 N s of momentum the robot carries into anything in its way."""
+    ~ 0.17 m/s unsaturated (0.147 m/s measured on collision_handling: 24 N s of momentum
+    the robot carries into anything in its way)."""
     c = kin.c
     eps, eta = quaternion_error(s.quat_tb, sp.quat_d)
     if sp.joint_gains == "nominal":

@@ -38,9 +38,10 @@ the inward normal tilted by up to 45 deg, touching the point at t_hit in [1.5, 3
 (checked along the path as above, the robot in its initial pose: before session 32,
 17 of the 160 contacts of seeds 0-1 were reached first, 6 of them by base_link from the
 first tick, the path to a link1 point passing through the base). ``drifting``: it keeps
-its velocity (infinitely heavy: a client spacecraft's appendage). ``free``: a free-flying sphere of 2-20 kg (log-uniform; debris, a released
-tool) that the contact pushes back. The run without reaction is the same controller
-with no reaction: the robot, its CoM free, is shoved off.
+its velocity (infinitely heavy: a client spacecraft's appendage). ``free``: a
+free-flying sphere of 2-20 kg (log-uniform; debris, a released tool) that the contact
+pushes back. The run without reaction is the same controller with no reaction: the
+robot, its CoM free, is shoved off.
 
 Per run: the contact metrics of interfaces.md section 5 (peak force, impulse, episodes:
 more than one is a re-contact), the detection, the isolated link, whether the robot is
@@ -144,7 +145,7 @@ def _draw(args) -> dict:
     sim.run()
     geoms = link_geometries(robot)
     X0, X1 = robot.link_placements(configs[k_hit - 1]), robot.link_placements(configs[k_hit])
-    rejected = 0            # candidates that face the motion but another link reaches first
+    rejected = 0            # candidates that face the motion but whose obstacle reached_first refuses
     for _ in range(MAX_ATTEMPTS):
         link = REACTION_LINKS[rng.integers(len(REACTION_LINKS))]
         (p_l, n_in), = surface_samples(geoms[link], 1, rng, caps=False)
