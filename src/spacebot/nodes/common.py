@@ -60,6 +60,9 @@ def msg_class(type_name: str):
     return getattr(__import__(f"{pkg}.msg", fromlist=[name]), name)
 
 
+NULL_STRINGS = ("null", "~")        # a YAML null, as a ROS 2 parameter
+
+
 def nested_parameters(node: Node) -> dict:
     """All parameters of ``node`` as a nested dict ("a.b.c" -> {"a": {"b": {"c": ..}}})."""
     out: dict = {}
@@ -81,9 +84,6 @@ def nested_parameters(node: Node) -> dict:
             value = None
         d[parts[-1]] = value
     return out
-
-
-NULL_STRINGS = ("null", "~")        # a YAML null, as a ROS 2 parameter
 
 
 class TickCpu:

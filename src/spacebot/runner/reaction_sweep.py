@@ -243,7 +243,8 @@ def _run(args) -> dict:
                 # direction, for comparison: a frictionless contact pushes along it)
                 if c.link in surfaces:
                     X = robot.link_placements(robot.configuration(tr.p_tb, tr.quat_tb, tr.q, tr.gamma))[c.link]
-                    rec["normal"] = -(X.rotation @ _outward_normal(surfaces[c.link], c.point_link))
+                    n_out = surfaces[c.link].normals(np.reshape(c.point_link, (1, 1, 3)))[0, 0]
+                    rec["normal"] = -(X.rotation @ n_out)
     sim.on_tick = watch
     m = sim.run().metrics
     f, g = rec["f_sum"], rec["f_hat"]
@@ -263,13 +264,6 @@ def _surfaces(robot) -> dict:
     """Each candidate link's collision surface (observer.isolation.Surfaces of one link)."""
     from ..observer.isolation import Surfaces, link_geometries
     return {name: Surfaces([g]) for name, g in link_geometries(robot).items()}
-
-
-def _outward_normal(surface, p_l) -> np.ndarray:
-    """The outward unit normal of a one-link ``surface`` at its point p_l (link frame)."""
-    from ..observer.episode_kernel import surface_frame
-    n, _ = surface_frame(surface.kind, surface.center, surface.half, np.asarray(p_l, float).reshape(1, 1, 3))
-    return n[0, 0]
 
 
 def _stats(x) -> dict | None:
