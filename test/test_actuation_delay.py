@@ -97,7 +97,7 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
     runs = []                                 # (realtime, pace, duration, overrides)
     factors = iter([0.5, 0.1, 1.0, 0.95, 0.9, 0.8, 0.4, 0.8, 1.2, 0.5, 0.97, 1.1, 0.8, 0.99,  # round 1:
                     0.3, 0.2, 0.9, 0.99, 1.1, 0.7, 0.6, 0.7, 1.3, 0.6, 0.98, 1.0, 0.7, 0.995])  # lockstep,
-    # realtime, pace 0.1, realtime D=1, D=1, D=2, E=0, then lockstep under --sched batch,
+    # realtime, pace 0.1, realtime D=1, D=1, D=2, E=0, then lockstep under --sched none,
     # lockstep, realtime and realtime D=1 under --sched fifo, then lockstep, realtime and
     # realtime D=1 under --compose; round 2
 
@@ -108,19 +108,19 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
     monkeypatch.setattr(bench, "_launch_figures", fake)
     out = bench.bench_launch(cfg, repeat=2)
     assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "realtime_delay_1", "lockstep_delay_1",
-                         "lockstep_delay_2", "lockstep_escape_0", "lockstep_batch", "lockstep_fifo",
+                         "lockstep_delay_2", "lockstep_escape_0", "lockstep_none", "lockstep_fifo",
                          "realtime_fifo", "realtime_delay_1_fifo", "lockstep_composed", "realtime_composed",
                          "realtime_delay_1_composed"]
     once = [(False, 1.0, None), (True, 1.0, None), (True, 0.1, 2.0), (True, 1.0, None)] + [(False, 1.0, None)] * 5 \
         + [(True, 1.0, None)] * 2 + [(False, 1.0, None)] + [(True, 1.0, None)] * 2
     assert [r[:3] for r in runs] == once * 2
-    assert [r[5] for r in runs] == (["nice"] * 7 + ["batch"] + ["fifo"] * 3 + ["nice"] * 3) * 2
+    assert [r[5] for r in runs] == (["auto"] * 7 + ["none"] + ["fifo"] * 3 + ["auto"] * 3) * 2
     assert [r[6] for r in runs] == ([None] * 11 + ["default"] * 3) * 2
     assert runs[13][3] == (("time.actuation_delay_ticks", 1),) and runs[11][3] == runs[12][3] == ()
     assert out["lockstep_composed"]["real_time_factor"] == 1.0
     assert out["realtime_delay_1_composed"]["on_time_fraction"] == 0.99
     assert runs[10][3] == (("time.actuation_delay_ticks", 1),) and runs[7][3] == runs[8][3] == runs[9][3] == ()
-    assert out["lockstep_batch"]["real_time_factor"] == 0.7
+    assert out["lockstep_none"]["real_time_factor"] == 0.7
     assert out["lockstep_fifo"]["real_time_factor"] == 1.2 and out["realtime_delay_1_fifo"]["on_time_fraction"] == 0.97
     assert [r[3] for r in runs[:3]] == [()] * 3 and all(r[4] == cfg.dir for r in runs)
     # median of two: the lower run, by the case's headline figure

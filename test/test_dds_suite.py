@@ -129,13 +129,16 @@ def test_launch_equals_sim(bags):
     assert worst[0] == 0.0, worst
 
 
-def test_lockstep_leaves_the_scheduling_alone(bags):
-    """Lock-step with the default ``--sched nice``: nothing to protect (the physics waits
-    for every node), so every node keeps the launcher's CPU policy (launch.json
-    ``scheduling``, read back from the OS)."""
+def test_lockstep_runs_the_nodes_under_batch(bags):
+    """Lock-step with the default ``--sched auto``: ``batch``, every node but the plant
+    under SCHED_BATCH at the launcher's niceness, the plant in the launcher's normal
+    policy (launch.json ``scheduling``, read back from the OS); the recorder too is
+    batch (it loses nothing there: test_same_topics_and_counts)."""
     s = json.loads((bags[2] / "run" / "launch.json").read_text())
-    assert s["sched"] == "nice" and len(s["scheduling"]) == 10
-    assert set(s["scheduling"].values()) == {f"nice {os.getpriority(os.PRIO_PROCESS, 0)}"}, s["scheduling"]
+    assert s["sched"] == "batch" and len(s["scheduling"]) == 10
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    assert s["scheduling"] == {n: (f"nice {base}" if n == "plant" else f"SCHED_BATCH, nice {base}")
+                               for n in s["scheduling"]}, s["scheduling"]
 
 
 def _assert_equals_sim_first_half_second(bag, sim):
@@ -148,19 +151,19 @@ def _assert_equals_sim_first_half_second(bag, sim):
     assert all(np.array_equal(A[k], B[k], equal_nan=True) for k in A), [k for k in A if A[k] != B[k]][:3]
 
 
-def test_sched_batch_lockstep_equals_sim(bags, tmp_path):
-    """``--sched batch``: every node but the plant under SCHED_BATCH (the plant in the
-    normal policy), as the OS reports it, and the run is still the lock-step run: over
-    its 0.5 s every message of every topic equals the ``sim`` bag's, bit for bit."""
-    r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "0.5", "--sched", "batch",
+def test_sched_none_lockstep_equals_sim(bags, tmp_path):
+    """``--sched none`` (lock-step's scheduling before ``auto`` chose batch): every node
+    keeps the launcher's CPU policy, as the OS reports it, and the run is still the
+    lock-step run: over its 0.5 s every message of every topic equals the ``sim`` bag's,
+    bit for bit."""
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", SCENARIO, "--duration", "0.5", "--sched", "none",
                         "--record", str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     s = json.loads((tmp_path / "run" / "launch.json").read_text())
     base = os.getpriority(os.PRIO_PROCESS, 0)
-    assert s["sched"] == "batch" and len(s["scheduling"]) == 10
-    assert s["scheduling"] == {n: f"nice {base}" if n == "plant" else f"SCHED_BATCH, nice {base}"
-                               for n in s["scheduling"]}
+    assert s["sched"] == "none" and len(s["scheduling"]) == 10
+    assert set(s["scheduling"].values()) == {f"nice {base}"}, s["scheduling"]
     _assert_equals_sim_first_half_second(tmp_path / "bag", bags[1])
 
 
@@ -376,7 +379,7 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
     # when they fell: per simulated second (the last holds the final tick), all counted
     per_s = s["deadline_misses_per_second"]
     assert len(per_s) == 3 and sum(per_s) == misses, (per_s, misses)
-    # --sched nice (the default), as the OS reports it
+    # --sched auto (the default): nice under --realtime, as the OS reports it
     assert s["sched"] == "nice" and set(s["scheduling"]) == set(d)
     assert s["scheduling"] == _realtime_nice_scheme(s["scheduling"])
 

@@ -13,7 +13,7 @@ SCENARIO = str(REPO / "config/scenarios/observer_validation.yaml")
 
 
 @pytest.mark.parametrize("kwargs, text", [
-    ({"sched": "rr"}, "--sched must be one of fifo, batch, nice, none, got 'rr'"),
+    ({"sched": "rr"}, "--sched must be one of auto, fifo, batch, nice, none, got 'rr'"),
     ({"realtime": True, "pace": float("nan")}, "--pace must be a positive number"),
     ({"pace": 0.5}, "--pace only applies with --realtime"),
 ])
@@ -45,12 +45,19 @@ def test_realtime_scheduling_per_node():
         policy = os.SCHED_OTHER if n == "plant" else os.SCHED_BATCH
         assert L._scheduling(n, False, "batch") == (0, policy, 0)
         assert L._scheduling(n, True, "batch") == (nice, policy, 0)
+        # auto (the default): batch in lock-step, nice with --realtime
+        assert L._scheduling(n, False, "auto") == L._scheduling(n, False, "batch")
+        assert L._scheduling(n, True, "auto") == L._scheduling(n, True, "nice")
+    assert (L.resolve_sched("auto", False), L.resolve_sched("auto", True)) == ("batch", "nice")
+    assert all(L.resolve_sched(s, rt) == s for s in L.SCHED_CHOICES if s != "auto" for rt in (False, True))
+    with pytest.raises(ValueError, match="--sched must be one of"):
+        L.resolve_sched("rr", False)
 
 
 def test_cli_offers_every_scheduling():
     from spacebot.cli import build_parser
     ap = build_parser()
-    assert ap.parse_args(["launch", "--scenario", SCENARIO]).sched == "nice"
+    assert ap.parse_args(["launch", "--scenario", SCENARIO]).sched == "auto"
     for sched in L.SCHED_CHOICES:
         assert ap.parse_args(["launch", "--scenario", SCENARIO, "--sched", sched]).sched == sched
     with pytest.raises(SystemExit):

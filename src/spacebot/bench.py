@@ -180,39 +180,40 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
 LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides, --sched, --compose):
     # realtime_pace_0.1 is paced at a tenth of the wall clock, the fastest pace this 2-core
     # machine keeps (its first 2 s)
-    ("lockstep", False, 1.0, None, (), "nice", None),
-    ("realtime", True, 1.0, None, (), "nice", None),
-    ("realtime_pace_0.1", True, 0.1, 2.0, (), "nice", None),
+    ("lockstep", False, 1.0, None, (), "auto", None),
+    ("realtime", True, 1.0, None, (), "auto", None),
+    ("realtime_pace_0.1", True, 0.1, 2.0, (), "auto", None),
     # a two-tick budget: the command of t_k applied from t_k+1 (the loop tolerates it)
-    ("realtime_delay_1", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice", None),
-    ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice", None),
-    ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),), "nice", None),
+    ("realtime_delay_1", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "auto", None),
+    ("lockstep_delay_1", False, 1.0, None, (("time.actuation_delay_ticks", 1),), "auto", None),
+    ("lockstep_delay_2", False, 1.0, None, (("time.actuation_delay_ticks", 2),), "auto", None),
     # the paper's single chain: the controller waits for its own tick's mode (How time works)
-    ("lockstep_escape_0", False, 1.0, None, (("time.escape_delay_ticks", 0),), "nice", None),
-    # the other --sched choices (runner/launch.py): batch (no wake-up preemption, no
-    # privilege needed) and fifo (opt in: SCHED_FIFO nodes)
-    ("lockstep_batch", False, 1.0, None, (), "batch", None),
+    ("lockstep_escape_0", False, 1.0, None, (("time.escape_delay_ticks", 0),), "auto", None),
+    # the other --sched choices (runner/launch.py): none (lock-step's default before
+    # session 33: every node as started) and fifo (opt in: SCHED_FIFO nodes)
+    ("lockstep_none", False, 1.0, None, (), "none", None),
     ("lockstep_fifo", False, 1.0, None, (), "fifo", None),
     ("realtime_fifo", True, 1.0, None, (), "fifo", None),
     ("realtime_delay_1_fifo", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "fifo", None),
     # --compose (runner/launch.py DEFAULT_COMPOSE): the nodes in three processes
-    ("lockstep_composed", False, 1.0, None, (), "nice", "default"),
-    ("realtime_composed", True, 1.0, None, (), "nice", "default"),
-    ("realtime_delay_1_composed", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "nice", "default"))
+    ("lockstep_composed", False, 1.0, None, (), "auto", "default"),
+    ("realtime_composed", True, 1.0, None, (), "auto", "default"),
+    ("realtime_delay_1_composed", True, 1.0, None, (("time.actuation_delay_ticks", 1),), "auto", "default"))
 
 
 def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     """``spacebot launch`` on the 12 s collision-handling scenario: lock-step real-time
     factor (simulated time / wall time of the run, start-up excluded), then ``--realtime``:
     the fraction of plant ticks whose command arrived in time, and each node's late ticks
-    (under launch's default ``--sched nice``); then ``--realtime --pace 0.1`` on
+    (under launch's default ``--sched auto``: batch in lock-step, nice with
+    ``--realtime``); then ``--realtime --pace 0.1`` on
     its first 2 s, and ``--realtime`` with ``time.actuation_delay_ticks`` = 1 (a command
     due one tick later); then lock-step again with
     ``time.actuation_delay_ticks`` = 1 and 2 (two and three ticks in flight along the
     chain; the nominal loop's margin is two ticks), and with ``time.escape_delay_ticks`` = 0
     (the controller waits for its own tick's mode: observer, isolator and mode switcher
-    back on the chain, the paper's loop); last lock-step under ``--sched batch``
-    (``lockstep_batch``), lock-step, ``--realtime`` and ``--realtime`` at
+    back on the chain, the paper's loop); last lock-step under ``--sched none``
+    (``lockstep_none``: every node as started), lock-step, ``--realtime`` and ``--realtime`` at
     D = 1 under ``--sched fifo`` (``*_fifo``), and the same three with ``--compose``
     (``*_composed``: three processes, launch.DEFAULT_COMPOSE).
 
@@ -262,7 +263,7 @@ def _check_repeat(repeat: int) -> None:
         raise ValueError(f"--repeat must be at least 1, got {repeat}")
 
 
-def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(), sched="nice",
+def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(), sched="auto",
                     compose=None) -> dict:
     """One ``launch`` run of bench_launch (``overrides``: as ``--set``; ``sched``: as
     ``--sched``; ``compose``: as ``--compose``, None for one process per node) and its

@@ -257,8 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pace", type=float, default=1.0, metavar="F",
                    help="with --realtime: simulated seconds per wall second (default 1; e.g. 0.1 "
                         "exercises the deadlines on a machine too slow for 1)")
-    p.add_argument("--sched", choices=("fifo", "batch", "nice", "none"), default="nice",
-                   help="the nodes' CPU scheduling. nice (default; --realtime only): every node "
+    p.add_argument("--sched", choices=("auto", "fifo", "batch", "nice", "none"), default="auto",
+                   help="the nodes' CPU scheduling. auto (default): batch in lock-step, nice with "
+                        "--realtime. nice (--realtime only): every node "
                         "but plant and recorder at nice +10. batch: every node but the plant "
                         "under Linux SCHED_BATCH (not preempted by the nodes it wakes; no "
                         "privilege needed), plus nice with --realtime. fifo (opt in, on a "

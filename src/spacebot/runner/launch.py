@@ -100,8 +100,8 @@ def _die_with_parent():
 
 # CPU scheduling of the nodes (``--sched``).
 #
-# "nice" (the default; --realtime only, lock-step waits for every node, so it has nothing
-# to protect): the physics does not wait for anyone, so the plant (and the recorder,
+# "nice" (--realtime's default, "auto"; --realtime only: lock-step waits for every
+# node, so it has nothing to protect): the physics does not wait for anyone, so the plant (and the recorder,
 # which must not lose data) keep the default priority and every other node runs
 # REALTIME_NICE nicer (raising one's niceness needs no privilege). The nodes' late ticks
 # are then theirs, not a plant starved by them.
@@ -147,21 +147,40 @@ def _die_with_parent():
 # a slow one 0.41 / 0.44 / 0.46x against 0.37 / 0.41 / 0.42x); --realtime at D = 1 no
 # better than "nice" (6 / 60 / 6 % against 29 / 7 / 37 %). A longer time slice for the
 # batch nodes (20 ms instead of 1.4, sched_setattr) did not add to it (0.42 / 0.39 /
-# 0.49x). Small, but it costs nothing: opt in.
+# 0.49x). Small then, and opt in; lock-step's default since session 33 ("auto").
 #
 # "none": as started.
+#
+# "auto" (the default): "batch" in lock-step, "nice" under --realtime. Session 33, 12 s
+# collision handling, 12 interleaved lock-step pairs: batch ahead in 11 (1.158x against
+# 0.997x on the mean, medians 1.18x / 1.02x; session 32's bench 1.39x against 0.94x),
+# since the nodes' per-tick costs fell the preemption they avoid is a larger share of
+# the tick than in session 21. Under --realtime batch was no better (two pairs: 84 / 46
+# % of the ticks on time against 40 / 81 %), so "nice" stays. Running the plant under
+# SCHED_BATCH too (lock-step) was ahead in 4 of 8 pairs: no evidence, left as is.
 FIFO_PRIORITY = {"plant": 60, "sensors": 55, "attitude_filter": 55, "velocity_filter": 55,
                  "controller": 55, "allocator": 55, "observer": 55, "isolator": 55,
                  "mode_switcher": 55, "recorder": 55}
 LAUNCHER_FIFO_PRIORITY = 55     # (--sched fifo: the launcher's own, for the run)
 REALTIME_NICE = 10
-SCHED_CHOICES = ("fifo", "batch", "nice", "none")
+SCHED_CHOICES = ("auto", "fifo", "batch", "nice", "none")
 BATCH_NORMAL = ("plant",)       # (--sched batch: the nodes left in the normal policy)
+
+
+def resolve_sched(sched: str, realtime: bool) -> str:
+    """The scheduling ``--sched`` names: "auto" is "batch" in lock-step, "nice" under
+    ``--realtime``; the others are themselves."""
+    if sched not in SCHED_CHOICES:
+        raise ValueError(f"--sched must be one of {', '.join(SCHED_CHOICES)}, got {sched!r}")
+    if sched == "auto":
+        return "nice" if realtime else "batch"
+    return sched
 
 
 def _scheduling(name: str, realtime: bool, sched: str) -> tuple[int, int, int]:
     """(nice increment, os.SCHED_* policy or -1 to keep the launcher's, priority) of a
     node's process."""
+    sched = resolve_sched(sched, realtime)
     if sched == "fifo":
         return 0, os.SCHED_FIFO, FIFO_PRIORITY[name]
     protected = name in ("plant", "recorder")     # (the nice scheme, --realtime only)
@@ -258,16 +277,17 @@ def _stream(proc, name, log_path, echo):
 
 def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, realtime=False,
            config_dir=None, run_dir=None, quiet=False, progress=True, pace: float = 1.0,
-           overrides=(), sched: str = "nice", compose=()) -> int:
+           overrides=(), sched: str = "auto", compose=()) -> int:
     """``pace`` (with ``realtime``): simulated seconds per wall second; every node's
     deadline is one tick period of wall time at that pace. ``sched``: the nodes' CPU
-    scheduling, "fifo", "batch", "nice" (``realtime`` only) or "none" (FIFO_PRIORITY,
-    BATCH_NORMAL). Under "fifo" the launcher itself runs at LAUNCHER_FIFO_PRIORITY until
-    it returns (its nodes and threads inherit it); where the OS refuses that, the launch
-    says so and runs under "nice". ``compose``: groups of nodes that share a process
+    scheduling, "auto" ("batch" in lock-step, "nice" with ``realtime``: resolve_sched),
+    "fifo", "batch", "nice" (``realtime`` only) or "none" (FIFO_PRIORITY,
+    BATCH_NORMAL); launch.json's ``sched`` is the one used. Under "fifo" the launcher
+    itself runs at LAUNCHER_FIFO_PRIORITY until it returns (its nodes and threads inherit
+    it); where the OS refuses that, the launch says so and runs under "auto"'s choice
+    ("batch" in lock-step, "nice" with ``realtime``). ``compose``: groups of nodes that share a process
     (parse_compose, DEFAULT_COMPOSE); empty: every node its own process."""
-    if sched not in SCHED_CHOICES:
-        raise ValueError(f"--sched must be one of {', '.join(SCHED_CHOICES)}, got {sched!r}")
+    sched = resolve_sched(sched, realtime)
     own_policy = None        # (--sched fifo: the launcher's, restored at the end)
     if sched == "fifo":
         try:
@@ -275,9 +295,9 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LAUNCHER_FIFO_PRIORITY))
         except (AttributeError, PermissionError):      # (no SCHED_FIFO here / no CAP_SYS_NICE)
             own_policy = None
+            sched = resolve_sched("auto", realtime)
             print("spacebot launch: warning: SCHED_FIFO is not permitted here (needs CAP_SYS_NICE or an "
-                  "rtprio limit); the nodes run under --sched nice instead", file=sys.stderr)
-            sched = "nice"
+                  f"rtprio limit); the nodes run under --sched {sched} instead", file=sys.stderr)
     try:
         return _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run_dir, quiet,
                        progress, pace, overrides, sched, tuple(compose))
