@@ -78,4 +78,22 @@
       # the alarm [start, end] [s] (no contact acts then; the end keeps a slow
       # detection's onset out), taken off the episode's; null: kept
       f_ext_t_bias_window: [0.6, 0.1]
+      # The reported force (/isolator/contact force, the escape direction f_hat_t of eq.
+      # 59, tau_hat_ext of eq. 61), a pure force at the isolated point fitted to:
+      #   sample: this sample's m_ext_c and tau* rows (eq. 25 with the point known, the
+      #     paper's);
+      #   sample_and_period_mean: those and the episode's newest f_ext_t period mean
+      #     (bias off, times the residual's rise) as three rows of noise f_ext_t_sigma
+      #     (until the episode's first period mean, and with f_ext_t_rows: filtered or
+      #     f_ext_t_sigma: null, which give none, as sample). The moment rows alone pin a force on a short lever arm poorly (the
+      #     base, link1, link2); f_ext_t measures it directly. `spacebot sweep reaction`
+      #     (session 33, 100 ms latch; fixed seeds 0-2, drifting and free 0-1; the same
+      #     contacts, links and points either way), escape direction error median / p90
+      #     against sample: fixed 8.3 / 22 deg against 13.8 / 51 (link2 9.5 against
+      #     41), impulse max 0.45 against 4.2 N s; drifting 3.2 / 12.5 against 6.6 / 50
+      #     (link1 5.7 against 49, link2 5.1 against 33), impulse p90 8.4 against 11.2 N
+      #     s, mean 3.0 against 4.2, reactions more than doubling the impulse 1 against
+      #     4; free 6.9 / 42 against 11.8 / 66 deg. observer_validation force error RMS
+      #     0.260 against 0.289 N.
+      force_estimate: sample_and_period_mean
       rank_tol: 1.0e-6          # relative singular value below which eq. (25) is rank deficient

@@ -319,6 +319,70 @@ def test_cramer_rao_bound_with_period_means(cfg, robot):
     assert bs[-1] == pytest.approx(float(np.sqrt(np.trace(np.linalg.inv(n * Gu.T @ Gu)))), rel=1e-5)
 
 
+@pytest.mark.parametrize("link, n_sigma", [("link1", 0.15), ("link3", 1.0)])
+def test_force_estimate_with_the_period_mean(cfg, robot, link, n_sigma):
+    """force_estimate sample_and_period_mean: the reported force is the weighted least
+    squares of this sample's m_ext_c and tau* rows and the newest f_ext_t period mean
+    (rows diag(1 / force_sigma)), checked against scipy's lstsq on the stacked system.
+    A steady push whose moment and joint rows carry an error of n_sigma sigma, f_ext_t
+    exact: the isolation is the same either way (right link), with the period mean the
+    force is closer to the truth than the paper's sample-only estimate, and before the
+    first period mean the two are the same. (On link1, a short lever arm, this
+    persistent error pattern at 0.3 sigma already moves the isolation off the link.)"""
+    from scipy.linalg import lstsq
+    p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), thrust_sigma=0.0,
+                            force_bias_window=None)
+    assert p.force_rows == "period_mean"
+    fused, plain = (Isolator(robot, dataclasses.replace(p, force_estimate=fe))
+                    for fe in ("sample_and_period_mean", "sample"))
+    q, _, _, f = _link3_push(robot, fused)
+    geo = link_geometries(robot)[link]
+    i = fused.links.index(link)
+    p_l = fused.surfaces.project(np.tile(geo.center + np.array([geo.radius, 0.0, 0.01]),
+                                         (len(fused.links), 1, 1)))[i, 0]
+    f = -fused.surfaces.normals(np.tile(p_l, (len(fused.links), 1, 1)))[i, 0] * 8.0 + np.array([1.0, -0.5, 0.8])
+    A = fused.force_map(q, link, p_l)
+    err = n_sigma * p.residual_sigma * np.where(np.arange(A.shape[0]) % 2, 1.0, -1.0)
+    r = A @ f + err
+    before = None
+    for k in range(60):          # 0.3 s: the first period mean comes at the second PWM start
+        t_ns = k * 5_000_000
+        cf, cp = (iso.isolate(q, r[:3], r[3:], t_ns=t_ns, f_ext_t=f) for iso in (fused, plain))
+        if fused._f_mean is None:
+            np.testing.assert_array_equal(cf.force_world, cp.force_world)
+            before = k
+    assert before is not None and before < 59
+    assert cf.link == cp.link == link
+    np.testing.assert_array_equal(cf.point_link, cp.point_link)
+    np.testing.assert_allclose(fused._f_mean, f, atol=1e-9)      # steady: the mean is the force
+    # the stacked weighted system at the isolated point (the rise of a steady residual: 1)
+    A_p = fused.force_map(q, link, cf.point_link)
+    W = np.diag(1.0 / p.residual_sigma)
+    M = np.vstack([W @ A_p, np.diag(1.0 / p.force_sigma)])
+    b = np.r_[W @ r, f / p.force_sigma]
+    np.testing.assert_allclose(cf.force_world, lstsq(M, b)[0], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(cp.force_world, lstsq(W @ A_p, W @ r)[0], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(cf.f_hat_t, cf.force_world)
+    assert np.linalg.norm(cf.force_world - f) < np.linalg.norm(cp.force_world - f)
+
+
+def test_force_estimate_without_period_means_is_the_samples(cfg, robot):
+    """With f_ext_t_rows: filtered (or no f_ext_t rows) the episode has no period mean,
+    so sample_and_period_mean reports what sample does, bit for bit; a name that is
+    neither is refused."""
+    p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), force_rows="filtered")
+    fused, plain = (Isolator(robot, dataclasses.replace(p, force_estimate=fe))
+                    for fe in ("sample_and_period_mean", "sample"))
+    q, link, p_l, f = _link3_push(robot, fused)
+    r = fused.force_map(q, link, p_l) @ f + 0.01
+    for k in range(30):
+        cf, cp = (iso.isolate(q, r[:3], r[3:], t_ns=k * 5_000_000, f_ext_t=f + 0.3) for iso in (fused, plain))
+        np.testing.assert_array_equal(cf.force_world, cp.force_world)
+    assert cf.link == link
+    with pytest.raises(ValueError, match="force_estimate must be one of"):
+        Isolator(robot, dataclasses.replace(p, force_estimate="mean"))
+
+
 def test_period_means_recover_the_mean_force(cfg, rng):
     """_PeriodMeans inverts the observer's exact filter (eq. 21), each component by its
     own gain: fed r_k = a r_{k-1} + (1 - a) x_k, it returns at each PWM start the mean of

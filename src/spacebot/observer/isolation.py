@@ -15,7 +15,9 @@ the force pushes into the surface (when the line misses, the surface point neare
 the line, flagged); and delta of eq. (30), ``|J_tilde*^T(p) [f; 0] - [m_hat; tau_hat*]|``.
 The candidate of least delta wins; its force is then re-estimated with the point known
 and a pure force (3 unknowns), and ``f_hat_ext_t`` (eq. 59) and ``tau_hat_ext``
-(eq. 61) follow.
+(eq. 61) follow. (Beyond the paper, ``force_estimate: sample_and_period_mean``, the
+default: that re-estimate also fits the episode's newest f_ext_t period mean, below,
+which pins a force on a short lever arm that m_ext_c and tau* see poorly.)
 
 Isolation over the episode (beyond the paper; the default, config/observer.yaml
 ``isolator``). The paper assumes one contact point, fixed on its link, while the alarm
@@ -65,6 +67,9 @@ from .episode_kernel import (candidate_lines, episode_cost, episode_derivatives,
                              whitening)
 
 
+FORCE_ESTIMATES = ("sample", "sample_and_period_mean")
+
+
 @dataclass(frozen=True)
 class IsolatorParams:
     residual_sigma: np.ndarray     # (3 + n,) [N m]
@@ -90,6 +95,12 @@ class IsolatorParams:
     # with no contact acting, are its bias, taken off the episode's (period_mean); None: kept
     force_bias_window: tuple[float, float] | None = None
     time: TimeParams | None = None  # the suite's time scheme (period_mean: tick, camera ticks)
+    # The reported force (force_world, f_hat_t of eq. 59, tau_hat_ext of eq. 61):
+    # "sample" (the paper's eq. 25 with the point known: this sample's m_ext_c and tau*
+    # rows only) or "sample_and_period_mean" (those rows and, once the episode has one,
+    # its newest f_ext_t PWM-period mean, as the episode's f rows; with force_rows
+    # "filtered" or no force_sigma the episode has none: as "sample")
+    force_estimate: str = "sample"
 
     @classmethod
     def from_config(cls, cfg: Config, n_arm: int) -> "IsolatorParams":
@@ -124,7 +135,8 @@ class IsolatorParams:
                                 else s.vector("f_ext_t_sigma", 3, positive=True)),
                    force_gain=obs.float("gain_f", positive=True),
                    force_rows=force_rows,
-                   pwm_ticks=pwm_ticks, time=time, force_bias_window=bias_window)
+                   pwm_ticks=pwm_ticks, time=time, force_bias_window=bias_window,
+                   force_estimate=s.str("force_estimate", choices=FORCE_ESTIMATES))
 
     @classmethod
     def unweighted(cls, n_arm: int) -> "IsolatorParams":
@@ -291,6 +303,11 @@ class Isolator:
         if self.period_means and self.p.time is None:
             raise ValueError("isolator: f_ext_t_rows period_mean needs the time scheme (IsolatorParams.time)")
         self.nf_lagged = 0 if self.period_means else self.nf      # f rows low-passed with the others
+        if self.p.force_estimate not in FORCE_ESTIMATES:
+            raise ValueError(f"isolator: force_estimate must be one of {', '.join(FORCE_ESTIMATES)}, "
+                             f"got {self.p.force_estimate!r}")
+        # (without period means in the episode there is none to take: as "sample")
+        self.fuse_period_mean = self.p.force_estimate == "sample_and_period_mean" and self.period_means
         g = self.p.residual_gain
         self._rise_gain = float(np.min(g) if g is not None else self.p.force_gain)   # slowest residual filter [1/s]
         self.ep_gain = None if g is None else (np.r_[[self.p.force_gain] * 3, g] if self.nf_lagged else g)
@@ -323,6 +340,7 @@ class Isolator:
         self._rise_0 = None     # the residual's rise at the episode's first sample (period_mean)
         self.f_bias = np.zeros(3)   # f_ext_t's bias taken off this episode's period means [N] (T)
         self._f_rows = None     # period_mean: the f rows (Af, Am, b) of the newest kept sample
+        self._f_mean = None     # period_mean: the newest period mean of f_ext_t, bias off (T) [N]
         self._t_first = None    # time of the episode's first sample [s]
         self.f_periods = 0      # period means in the episode so far (period_mean)
 
@@ -374,16 +392,24 @@ class Isolator:
         self._maps = (t_ns, Lf, Lm, AfR, AmR)
         return Lf, Lm
 
-    def _force_at(self, A_o: np.ndarray, r_w: np.ndarray, r: np.ndarray):
+    def _force_at(self, A_o: np.ndarray, r_w: np.ndarray, r: np.ndarray, f_prior=None):
         """Weighted pure-force LSQ at offset r_w (world-aligned, from the joint origin):
         A_f(p) = A_o,f + A_o,m [r_w]^  (a force at p = that force plus r_w x f at o).
-        Returns (f, weighted residual)."""
+        ``f_prior``: (f_obs, sigma), three more rows (f - f_obs) / sigma (T, [N]): a
+        direct observation of the force (force_estimate: sample_and_period_mean).
+        Returns (f, weighted residual of the m_ext_c and tau* rows)."""
         W = self.W
         A_f = W @ (A_o[:, 0:3] + A_o[:, 3:6] @ skew(r_w))
         b_w = W @ r
         # normal equations of the 3-unknown LSQ ((3 + n) x 3, well conditioned in the
         # weighted units; 5x cheaper than lstsq's SVD)
-        f = np.linalg.solve(A_f.T @ A_f, A_f.T @ b_w)
+        N, rhs = A_f.T @ A_f, A_f.T @ b_w
+        if f_prior is not None:
+            f_obs, sigma = f_prior
+            w2 = 1.0 / np.asarray(sigma, float) ** 2
+            N = N + np.diag(w2)
+            rhs = rhs + w2 * f_obs
+        f = np.linalg.solve(N, rhs)
         return f, A_f @ f - b_w
 
     def force_map(self, q_full: np.ndarray, link: str, p_link: np.ndarray, rows=None) -> np.ndarray:
@@ -454,6 +480,7 @@ class Isolator:
             self._f_rows = None
         Mf, Mm = A_ep[:, :, 0:3] @ Rs, A_ep[:, :, 3:6] @ Rs          # link axes
         if f_mean is not None:
+            self._f_mean = f_mean
             w_f = (1.0 / self.p.force_sigma)[None, :, None]
             self._f_rows = (w_f * Mf[:, 0:nf], w_f * Mm[:, 0:nf], f_mean / self.p.force_sigma)
             self.f_periods += 1
@@ -474,9 +501,14 @@ class Isolator:
             # exactly against a residual at 63 % of it pulled a noise-free base-link point
             # 7.5 mm off.
             Ff, Fm, bf = self._f_rows
-            bf = bf * (1.0 - (1.0 - self._rise_0) * np.exp(-self._rise_gain * (t - self._t_first)))
+            bf = bf * self._rise(t)
         self._ep.add(t, self.p.episode_period, np.concatenate((Ff, W @ Lf), axis=1),
                      np.concatenate((Fm, W @ Lm), axis=1), np.concatenate((bf, W @ r)))
+
+    def _rise(self, t: float) -> float:
+        """The residual's rise at t [s] since the episode's onset, for a step of the force:
+        1 - (1 - s_0) e^-K(t - t_0) (_add_with_period_mean)."""
+        return 1.0 - (1.0 - self._rise_0) * np.exp(-self._rise_gain * (t - self._t_first))
 
     # -- episode likelihood ---------------------------------------------------------
     def _episode_eval(self, P: np.ndarray, derivatives: bool = False):
@@ -608,7 +640,12 @@ class Isolator:
         i = self.links.index(best.link)
         X = self.data.oMi[jids[i]]
         p_l = best.point_link
-        f_best, res_w = self._force_at(A_os[i], X.rotation @ p_l, r)    # pure force at the point
+        prior = None
+        if self.fuse_period_mean and self._f_mean is not None and t_ns is not None:
+            # the newest period mean, at the residual's level (times its rise: the
+            # episode's f rows), as three rows beside this sample's
+            prior = (self._f_mean * self._rise(t_ns * 1e-9), self.p.force_sigma)
+        f_best, res_w = self._force_at(A_os[i], X.rotation @ p_l, r, prior)    # pure force at the point
         _, _, R_tb, Jv_bar = ct
         Jv_arm = Jv_bar[:, self.arm - 6]
         tau_hat = tau_ext_star + Jv_arm.T @ R_tb.T @ f_best       # eq. (61)

@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: b3f74c4857aba905afb1d629be6b39dbbac3a7b5
+    spacebot.commit: 80baf9e034909b3591374cc3961b6826897d715c+changes
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -56,46 +56,61 @@ rosbag2_bagfile_information:
       of eq. (59) [m]\n      bounce_joints: 0.26       # Delta_q of eq. (60) [rad]\n\
       \      # Until the escape estimate is latched (mode_switcher.escape_settle_time),
       the joints\n      # go back along the motion they had at the switch: q_d = q_td
-      - retreat_time qdot [s]\n      # (0: hold the detection pose). Beyond the paper.
-      `spacebot sweep reaction`, seeds\n      # 0-2, 100 ms latch: 0 / 0.1 / 0.2 s
-      give a median impulse of 0.275 / 0.220 / 0.176\n      # N s, a mean of 0.344
-      / 0.291 / 0.296, and 2 / 3 / 4 of 120 escapes into the\n      # obstacle (a
-      contact that ends sooner leaves the isolator fewer samples).\n      retreat_time:
-      0.1\n      # Nominal coordinated controller (ee_trapezoid task, section V.D
-      / ref. [29]).\n      ik_gain: 5.0              # end-effector position/orientation
-      error feedback [1/s]\n      ik_damping: 1.0e-3        # damped least squares
-      on the circumcentroidal Jacobian [-]\n      nominal_k_q: [300.0, 300.0, 200.0,
-      200.0, 10.0, 10.0, 2.0]   # joint tracking stiffness [N m/rad]\n      # Joint
-      tracking damping chosen for a delay margin of two ticks: the smallest\n    \
-      \  # worst-case spectral radius of the sampled joint PD loop over 0, 1 and 2
-      ticks of\n      # time.actuation_delay_ticks, on the free-floating arm inertia
-      along the\n      # contact_free_motion path (control/margin.py; the model is
-      checked against the\n      # simulation in test/test_control.py): <= 0.981 per
-      tick up to two ticks, unstable\n      # at three. Robustness in the model: at
-      one tick stable for arm inertia 0.6-1.2x\n      # and any one gain +-10%; at
-      two ticks only nominally (unstable at 0.9x inertia).\n      # Joint-by-joint
-      damping ratios mislead here (joints 3-6 couple): at the\n      # initial configuration
-      they are 1.07, 0.67, 0.34, 0.39, 0.38, 0.40, 1.94. Earlier\n      # values:
-      30, 30, 20, 20, 1, 1, 0.2 (25 Hz oscillation at one tick of delay), then\n \
-      \     # 15, 30, 10, 10, 1, 1, 0.2 (one tick, unstable there at 0.8x inertia;
-      oscillation\n      # at two).\n      nominal_d_q: [17.0, 28.0, 5.7, 7.6, 0.44,
-      0.3, 0.3]          # joint tracking damping [N m s/rad]\n      # Bumpless switching:
-      the commanded joint torque and base wrench change by at most\n      # this rate
-      [N m/s, N/s]; a mode switch therefore never jumps.\n      joint_torque_rate_limit:
-      200.0\n      base_force_rate_limit: 400.0\n      base_torque_rate_limit: 400.0\n\
-      \      # Non-finite estimate or setpoint: hold the last command this many ticks,
-      then\n      # command zero base force and hold the attitude.\n      bad_input_hold_ticks:
-      1\n    mode_switcher:\n      # Latch the escape force estimate (eqs. 59-61)
-      this long after detection [s] (0: the\n      # first sample, as the paper).
-      Until then the reaction holds the detection pose\n      # (less control.retreat_time).\n\
-      \      # 0.1 from `spacebot sweep reaction` (seeds 0 and 1, 40 obstacle contacts
-      each;\n      # session 30): at 20 ms 12 of 80 escapes were more than 90 deg
-      off the contact\n      # force, into the obstacle (impulse up to 28.5 N s, more
-      than without reaction; 7\n      # still pressed against it 3 s later); at 100
-      ms 1 of 80 and none pressed, the\n      # impulse's mean 2.42 -> 0.35 N s, its
-      largest 28.5 -> 4.0, its median 0.14 -> 0.27.\n      escape_settle_time: 0.1\n\
-      \    allocation:\n      thruster_torque_weight: 1.0   # weight of the zero-torque-about-B
-      rows in the thruster LSQ [1/m]\n      sr_lambda0: 0.01              # singularity-robust
+      - retreat_time qdot [s]\n      # (0: hold the detection pose; never longer than
+      bounce_joints). Beyond the paper.\n      # `spacebot sweep reaction`, seeds
+      0-2, 100 ms latch: 0 / 0.1 / 0.2 s give a median\n      # impulse of 0.275 /
+      0.220 / 0.176 N s, a mean of 0.344 / 0.291 / 0.296, and 2 / 3 /\n      # 4 of
+      120 escapes into the obstacle (a contact that ends sooner leaves the isolator\n\
+      \      # fewer samples).\n      retreat_time: 0.1\n      # Speed limit of the
+      CoM's approach to its setpoint in (35a) [m/s] (beyond the\n      # paper; null:
+      (35a) as written): f_t = d_c (v_ref - v_c), v_ref = k_c (p_tc_d -\n      # p_tc)
+      / d_c clipped to this in norm, i.e. (35a) itself while the setpoint is\n   \
+      \   # within d_c v / k_c (0.25 m at 0.1 m/s). The paper's 0.6 m escape otherwise\n\
+      \      # peaks at 0.147 m/s on collision_handling (24 N s carried into whatever
+      is in\n      # the way). Off: on the reaction sweeps it gains nothing (README,
+      Known issues).\n      com_speed_limit: null\n      # Nominal coordinated controller
+      (ee_trapezoid task, section V.D / ref. [29]).\n      ik_gain: 5.0          \
+      \    # end-effector position/orientation error feedback [1/s]\n      ik_damping:
+      1.0e-3        # damped least squares on the circumcentroidal Jacobian [-]\n\
+      \      nominal_k_q: [300.0, 300.0, 200.0, 200.0, 10.0, 10.0, 2.0]   # joint
+      tracking stiffness [N m/rad]\n      # Joint tracking damping chosen for a delay
+      margin of two ticks: the smallest\n      # worst-case spectral radius of the
+      sampled joint PD loop over 0, 1 and 2 ticks of\n      # time.actuation_delay_ticks,
+      on the free-floating arm inertia along the\n      # contact_free_motion path
+      (control/margin.py; the model is checked against the\n      # simulation in
+      test/test_control.py): <= 0.981 per tick up to two ticks, unstable\n      #
+      at three. Robustness in the model: at one tick stable for arm inertia 0.6-1.2x\n\
+      \      # and any one gain +-10%; at two ticks only nominally (unstable at 0.9x
+      inertia).\n      # Joint-by-joint damping ratios mislead here (joints 3-6 couple):
+      at the\n      # initial configuration they are 1.07, 0.67, 0.34, 0.39, 0.38,
+      0.40, 1.94. Earlier\n      # values: 30, 30, 20, 20, 1, 1, 0.2 (25 Hz oscillation
+      at one tick of delay), then\n      # 15, 30, 10, 10, 1, 1, 0.2 (one tick, unstable
+      there at 0.8x inertia; oscillation\n      # at two).\n      nominal_d_q: [17.0,
+      28.0, 5.7, 7.6, 0.44, 0.3, 0.3]          # joint tracking damping [N m s/rad]\n\
+      \      # Bumpless switching: the commanded joint torque and base wrench change
+      by at most\n      # this rate [N m/s, N/s]; a mode switch therefore never jumps.\n\
+      \      joint_torque_rate_limit: 200.0\n      base_force_rate_limit: 400.0\n\
+      \      base_torque_rate_limit: 400.0\n      # Non-finite estimate or setpoint:
+      hold the last command this many ticks, then\n      # command zero base force
+      and hold the attitude.\n      bad_input_hold_ticks: 1\n    mode_switcher:\n\
+      \      # Latch the escape force estimate (eqs. 59-61) this long after detection
+      [s] (0: the\n      # first sample, as the paper). Until then the reaction holds
+      the detection pose\n      # (less control.retreat_time).\n      # 0.1 from `spacebot
+      sweep reaction` (seeds 0 and 1, 40 obstacle contacts each;\n      # session
+      30): at 20 ms 12 of 80 escapes were more than 90 deg off the contact\n     \
+      \ # force, into the obstacle (impulse up to 28.5 N s, more than without reaction;
+      7\n      # still pressed against it 3 s later); at 100 ms 1 of 80 and none pressed,
+      the\n      # impulse's mean 2.42 -> 0.35 N s, its largest 28.5 -> 4.0, its median
+      0.14 -> 0.27.\n      escape_settle_time: 0.1\n      # A new alarm while the
+      reaction runs (the last one cleared: another contact) starts\n      # a new
+      reaction from its own detection, CoM, joints and estimate (beyond the paper,\n\
+      \      # whose reaction is one-shot: its CoM setpoint pushes on into the new
+      obstacle).\n      # `spacebot sweep reaction --obstacle drifting` (seed 0, 40
+      contacts; session 31):\n      # robots still pressed at the end 4 -> 2, impulse
+      p90 15.7 -> 11.2 N s; free debris:\n      # 4 -> 2; the fixed-obstacle sweep
+      (seed 0): every row the same.\n      react_to_new_alarm: true\n    allocation:\n\
+      \      thruster_torque_weight: 1.0   # weight of the zero-torque-about-B rows
+      in the thruster LSQ [1/m]\n      sr_lambda0: 0.01              # singularity-robust
       inverse: lambda = l0 exp(-mu det(G G^T))\n      sr_mu: 10.0\n      wheel_speed_gain:
       0.5         # null motion pulling wheel speeds to nominal [1/s]\n      gimbal_null_gain:
       0.05        # null motion climbing the CMG manipulability [rad/s]\n"
@@ -106,12 +121,18 @@ rosbag2_bagfile_information:
       of eq. (20c) [1/s]\n      # Detection thresholds, eq. (22): [m_ext_c x y z]
       [N m] then tau_ext_star per joint [N m].\n      thresholds: [0.5, 0.5, 0.5,
       0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]\n      clear_hold_time: 0.5      # all components
-      below threshold this long before the alarm clears [s]\n      # A longer gap
-      in the input stream (dropped samples, a --realtime node behind) is not\n   \
-      \   # integrated on held inputs: the residuals decay over it and restart from
-      its end [s]\n      # (1/K: the filter has forgotten most of its past by then
-      anyway)\n      max_gap: 0.05\n      use_wrist_wrench: false   # subtract the
-      measured wrist F/T wrench (planned EE contact, section VII; needs sensors.wrist_ft)\n\
+      below threshold this long before the alarm clears [s]\n      # Force detection
+      (beyond the paper; null: off): the alarm also activates when the\n      # mean
+      of f_ext_t over a whole thruster PWM period (camera periods left out) reaches\n\
+      \      # this norm [N]. It catches pushes on the base whose line passes near
+      the CoM,\n      # which eq. (22) can miss (README, Known issues). Contact-free
+      runs stay within\n      # 1.27 N (`spacebot sweep false-alarms`, 20 x 60 s;
+      observer/residuals.py).\n      force_threshold: 3.0\n      # A longer gap in
+      the input stream (dropped samples, a --realtime node behind) is not\n      #
+      integrated on held inputs: the residuals decay over it and restart from its
+      end [s]\n      # (1/K: the filter has forgotten most of its past by then anyway)\n\
+      \      max_gap: 0.05\n      use_wrist_wrench: false   # subtract the measured
+      wrist F/T wrench (planned EE contact, section VII; needs sensors.wrist_ft)\n\
       \    isolator:\n      # Expected noise std of each residual component [m_ext_c
       (3), tau_ext_star (n)]\n      # [N m]; isolation weights every component by
       its inverse (gyro-based m_ext_c is\n      # quieter than the torque-sensor-based
@@ -170,8 +191,27 @@ rosbag2_bagfile_information:
       period_mean\n      # period_mean: f_ext_t's bias, the mean of its period means
       over this window before\n      # the alarm [start, end] [s] (no contact acts
       then; the end keeps a slow\n      # detection's onset out), taken off the episode's;
-      null: kept\n      f_ext_t_bias_window: [0.6, 0.1]\n      rank_tol: 1.0e-6  \
-      \        # relative singular value below which eq. (25) is rank deficient\n"
+      null: kept\n      f_ext_t_bias_window: [0.6, 0.1]\n      # The reported force
+      (/isolator/contact force, the escape direction f_hat_t of eq.\n      # 59, tau_hat_ext
+      of eq. 61), a pure force at the isolated point fitted to:\n      #   sample:
+      this sample's m_ext_c and tau* rows (eq. 25 with the point known, the\n    \
+      \  #     paper's);\n      #   sample_and_period_mean: those and the episode's
+      newest f_ext_t period mean\n      #     (bias off, times the residual's rise)
+      as three rows of noise f_ext_t_sigma\n      #     (until the episode's first
+      period mean, and with f_ext_t_rows: filtered or\n      #     f_ext_t_sigma:
+      null, which give none, as sample). The moment rows alone pin a force on a short
+      lever arm poorly (the\n      #     base, link1, link2); f_ext_t measures it
+      directly. `spacebot sweep reaction`\n      #     (session 33, 100 ms latch;
+      fixed seeds 0-2, drifting and free 0-1; the same\n      #     contacts, links
+      and points either way), escape direction error median / p90\n      #     against
+      sample: fixed 8.3 / 22 deg against 13.8 / 51 (link2 9.5 against\n      #   \
+      \  41), impulse max 0.45 against 4.2 N s; drifting 3.2 / 12.5 against 6.6 /
+      50\n      #     (link1 5.7 against 49, link2 5.1 against 33), impulse p90 8.4
+      against 11.2 N\n      #     s, mean 3.0 against 4.2, reactions more than doubling
+      the impulse 1 against\n      #     4; free 6.9 / 42 against 11.8 / 66 deg. observer_validation
+      force error RMS\n      #     0.260 against 0.289 N.\n      force_estimate: sample_and_period_mean\n\
+      \      rank_tol: 1.0e-6          # relative singular value below which eq. (25)
+      is rank deficient\n"
     spacebot.config.robot.yaml: "# Robot model used by every node (ROS 2 params file;
       the cores read the same file).\n/**:\n  ros__parameters:\n    robot:\n     \
       \ urdf: robot.urdf              # relative to this file's directory\n      base_link:
