@@ -85,8 +85,10 @@
       #   sample_and_period_mean: those and the episode's newest f_ext_t period mean
       #     (bias off, times the residual's rise) as three rows of noise f_ext_t_sigma
       #     (until the episode's first period mean, and with f_ext_t_rows: filtered or
-      #     f_ext_t_sigma: null, which give none, as sample). The moment rows alone pin a force on a short lever arm poorly (the
-      #     base, link1, link2); f_ext_t measures it directly. `spacebot sweep reaction`
+      #     f_ext_t_sigma: null, which give none, as sample; the newest mean is of a
+      #     period that ended up to 50 ms ago, more when camera periods are skipped).
+      #     The moment rows alone pin a force on a short lever arm poorly (the base,
+      #     link1, link2); f_ext_t measures it directly. `spacebot sweep reaction`
       #     (session 33, 100 ms latch; fixed seeds 0-2, drifting and free 0-1; the same
       #     contacts, links and points either way), escape direction error median / p90
       #     against sample: fixed 8.3 / 22 deg against 13.8 / 51 (link2 9.5 against

@@ -13,7 +13,9 @@ class ContactEstimate:
     """The isolated contact (eqs. 25-31); ``valid`` False while no alarm is active.
 
     point_link [m] in the link frame, point_world [m] and force_world [N] in T;
-    residual_norm: this sample's whitened eq. (30) delta at the point; candidates:
+    residual_norm: this sample's whitened eq. (30) delta at the point and the reported
+    force (with force_estimate sample_and_period_mean, that force also fits f_ext_t's
+    period mean, so the delta is at least the sample-only one); candidates:
     (link, delta) per candidate link; f_hat_t (eq. 59 input, T [N]); tau_hat_ext
     (eq. 61) [N m]; note: e.g. a rank-deficient map; point_sigma [m]: the point's 1-sigma
     RMS uncertainty along the link surface from the episode likelihood

@@ -101,8 +101,8 @@ def _die_with_parent():
 # CPU scheduling of the nodes (``--sched``).
 #
 # "nice" (--realtime's default, "auto"; --realtime only: lock-step waits for every
-# node, so it has nothing to protect): the physics does not wait for anyone, so the plant (and the recorder,
-# which must not lose data) keep the default priority and every other node runs
+# node, so it has nothing to protect): the physics does not wait for anyone, so the
+# plant (and the recorder, which must not lose data) keep the default priority and every other node runs
 # REALTIME_NICE nicer (raising one's niceness needs no privilege). The nodes' late ticks
 # are then theirs, not a plant starved by them.
 #
@@ -153,9 +153,10 @@ def _die_with_parent():
 #
 # "auto" (the default): "batch" in lock-step, "nice" under --realtime. Session 33, 12 s
 # collision handling, 12 interleaved lock-step pairs: batch ahead in 11 (1.158x against
-# 0.997x on the mean, medians 1.18x / 1.02x; session 32's bench 1.39x against 0.94x),
-# since the nodes' per-tick costs fell the preemption they avoid is a larger share of
-# the tick than in session 21. Under --realtime batch was no better (two pairs: 84 / 46
+# 0.997x on the mean, medians 1.18x / 1.02x; session 32's bench 1.39x against 0.94x;
+# session 33's bench 1.30x against 0.93x), more than session 21's +6 %: likely because
+# the nodes' per-tick costs have fallen since, so the preemptions batch avoids are a
+# larger share of a tick (not measured). Under --realtime batch was no better (two pairs: 84 / 46
 # % of the ticks on time against 40 / 81 %), so "nice" stays. Running the plant under
 # SCHED_BATCH too (lock-step) was ahead in 4 of 8 pairs: no evidence, left as is.
 FIFO_PRIORITY = {"plant": 60, "sensors": 55, "attitude_filter": 55, "velocity_filter": 55,
@@ -285,8 +286,9 @@ def launch(scenario: str, seed=None, record=None, metrics=None, duration=None, r
     BATCH_NORMAL); launch.json's ``sched`` is the one used. Under "fifo" the launcher
     itself runs at LAUNCHER_FIFO_PRIORITY until it returns (its nodes and threads inherit
     it); where the OS refuses that, the launch says so and runs under "auto"'s choice
-    ("batch" in lock-step, "nice" with ``realtime``). ``compose``: groups of nodes that share a process
-    (parse_compose, DEFAULT_COMPOSE); empty: every node its own process."""
+    ("batch" in lock-step, "nice" with ``realtime``). ``compose``: groups of nodes that
+    share a process (parse_compose, DEFAULT_COMPOSE); empty: every node its own
+    process."""
     sched = resolve_sched(sched, realtime)
     own_policy = None        # (--sched fifo: the launcher's, restored at the end)
     if sched == "fifo":

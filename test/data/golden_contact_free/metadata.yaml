@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: 80baf9e034909b3591374cc3961b6826897d715c+changes
+    spacebot.commit: 5d78cc1cc9890e95368587eb89bba66df801a64d+changes
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -199,17 +199,19 @@ rosbag2_bagfile_information:
       newest f_ext_t period mean\n      #     (bias off, times the residual's rise)
       as three rows of noise f_ext_t_sigma\n      #     (until the episode's first
       period mean, and with f_ext_t_rows: filtered or\n      #     f_ext_t_sigma:
-      null, which give none, as sample). The moment rows alone pin a force on a short
-      lever arm poorly (the\n      #     base, link1, link2); f_ext_t measures it
-      directly. `spacebot sweep reaction`\n      #     (session 33, 100 ms latch;
-      fixed seeds 0-2, drifting and free 0-1; the same\n      #     contacts, links
-      and points either way), escape direction error median / p90\n      #     against
-      sample: fixed 8.3 / 22 deg against 13.8 / 51 (link2 9.5 against\n      #   \
-      \  41), impulse max 0.45 against 4.2 N s; drifting 3.2 / 12.5 against 6.6 /
-      50\n      #     (link1 5.7 against 49, link2 5.1 against 33), impulse p90 8.4
-      against 11.2 N\n      #     s, mean 3.0 against 4.2, reactions more than doubling
-      the impulse 1 against\n      #     4; free 6.9 / 42 against 11.8 / 66 deg. observer_validation
-      force error RMS\n      #     0.260 against 0.289 N.\n      force_estimate: sample_and_period_mean\n\
+      null, which give none, as sample; the newest mean is of a\n      #     period
+      that ended up to 50 ms ago, more when camera periods are skipped).\n      #\
+      \     The moment rows alone pin a force on a short lever arm poorly (the base,\n\
+      \      #     link1, link2); f_ext_t measures it directly. `spacebot sweep reaction`\n\
+      \      #     (session 33, 100 ms latch; fixed seeds 0-2, drifting and free 0-1;
+      the same\n      #     contacts, links and points either way), escape direction
+      error median / p90\n      #     against sample: fixed 8.3 / 22 deg against 13.8
+      / 51 (link2 9.5 against\n      #     41), impulse max 0.45 against 4.2 N s;
+      drifting 3.2 / 12.5 against 6.6 / 50\n      #     (link1 5.7 against 49, link2
+      5.1 against 33), impulse p90 8.4 against 11.2 N\n      #     s, mean 3.0 against
+      4.2, reactions more than doubling the impulse 1 against\n      #     4; free
+      6.9 / 42 against 11.8 / 66 deg. observer_validation force error RMS\n      #\
+      \     0.260 against 0.289 N.\n      force_estimate: sample_and_period_mean\n\
       \      rank_tol: 1.0e-6          # relative singular value below which eq. (25)
       is rank deficient\n"
     spacebot.config.robot.yaml: "# Robot model used by every node (ROS 2 params file;
