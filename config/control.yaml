@@ -61,6 +61,17 @@
       # still pressed against it 3 s later); at 100 ms 1 of 80 and none pressed, the
       # impulse's mean 2.42 -> 0.35 N s, its largest 28.5 -> 4.0, its median 0.14 -> 0.27.
       escape_settle_time: 0.1
+      # Beyond the paper: an estimate that holds no f_ext_t PWM-period mean yet
+      # (ContactEstimate.force_period_means 0: link and force from m_ext_c and tau* alone,
+      # which take a push on link1, a short lever arm, for one on link3-4 with another
+      # force) is passed over for at most this much longer than escape_settle_time [s]
+      # (0: latch it as it is). `spacebot sweep reaction` (session 34; fixed seeds 0-2,
+      # drifting and free seeds 0-1; 12 / 14 / 13 of 120 / 80 / 76 latches waited, each
+      # under 50 ms): drifting escapes over 45 deg off 5 -> 0, angle p90 12.5 -> 5.8 deg,
+      # impulse max 27.6 -> 12.7 N s, mean 3.04 -> 2.74, re-contacts 2 -> 0; free p90
+      # 41.6 -> 31.7 deg; the fixed obstacles' impulses unchanged. 0.1 gave the same
+      # rows: one PWM period (actuators.thrusters.pwm_period) is enough.
+      escape_period_mean_wait: 0.05
       # A new alarm while the reaction runs (the last one cleared: another contact) starts
       # a new reaction from its own detection, CoM, joints and estimate (beyond the paper,
       # whose reaction is one-shot: its CoM setpoint pushes on into the new obstacle).

@@ -472,6 +472,35 @@ def test_new_alarm_in_reaction_starts_a_new_reaction_only_when_asked(again):
     assert not m.switches(True)
 
 
+def test_escape_latch_waits_for_a_period_mean_only_when_asked():
+    """mode_switcher.escape_period_mean_wait: at escape_settle_time an estimate with no
+    f_ext_t period mean (ContactEstimate.force_period_means 0) is passed over until the
+    first estimate that has one, or until the wait runs out (then the estimate of that
+    tick is latched, whatever it holds); one that has a period mean, or an unknown count
+    (None), is latched at escape_settle_time as without the option (wait 0)."""
+    z = np.zeros(7)
+
+    def run(wait, counts):
+        """The latch time and force for estimates every 5 ms from detection (0.995 s)
+        with these period-mean counts; the force is the tick's index."""
+        m = ModeSwitcher("nominal_with_reaction", escape_settle_time=0.1, escape_period_mean_wait=wait)
+        m.step(0.995, True, 0.995, None, None, np.r_[1.0, 0, 0], z)
+        for k, n in enumerate(counts, start=1):
+            t = 0.995 + 0.005 * k
+            s = m.step(t, True, 0.995, np.r_[float(k), 0, 0], z, None, z, n)
+            if s.latch.f_hat_t is not None:
+                return round(t - 0.995, 6), s.latch.f_hat_t[0]
+        return None
+
+    settle = 20                                    # ticks of 5 ms to escape_settle_time
+    assert run(0.0, [0] * 40) == (0.1, settle)                         # the option off
+    assert run(0.05, [1] * 40) == (0.1, settle)                        # a period mean already
+    assert run(0.05, [None] * 40) == (0.1, settle)                     # not known: no wait
+    assert run(0.05, [0] * 23 + [1] * 17) == (0.12, 24)                # the first with one
+    assert run(0.05, [0] * 40) == (0.15, 30)                           # the wait runs out
+    assert run(0.05, [0] * 10 + [1] * 30) == (0.1, settle)             # one before the settle time
+
+
 def test_mode_snapshot_is_a_full_independent_copy():
     """The controller gets the switcher's state of escape_delay_ticks earlier: its
     snapshot must equal the state in every field (a field added to ModeState or

@@ -350,6 +350,8 @@ def test_force_estimate_with_the_period_mean(cfg, robot, link, n_sigma):
         cf, cp = (iso.isolate(q, r[:3], r[3:], t_ns=t_ns, f_ext_t=f) for iso in (fused, plain))
         if fused._f_mean is None:
             np.testing.assert_array_equal(cf.force_world, cp.force_world)
+            np.testing.assert_array_equal(cf.force_covariance, cp.force_covariance)
+            assert cf.force_period_means == 0
             before = k
     assert before is not None and before < 59
     assert cf.link == cp.link == link
@@ -364,6 +366,13 @@ def test_force_estimate_with_the_period_mean(cfg, robot, link, n_sigma):
     np.testing.assert_allclose(cp.force_world, lstsq(W @ A_p, W @ r)[0], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(cf.f_hat_t, cf.force_world)
     assert np.linalg.norm(cf.force_world - f) < np.linalg.norm(cp.force_world - f)
+    # the reported covariance: the stacked whitened system's (M^T M)^-1, scipy's pinv; the
+    # period mean's rows only tighten it, and the count says it is in
+    from scipy.linalg import pinv
+    np.testing.assert_allclose(cf.force_covariance, pinv(M) @ pinv(M).T, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cp.force_covariance, pinv(W @ A_p) @ pinv(W @ A_p).T, rtol=1e-9, atol=1e-12)
+    assert (np.linalg.eigvalsh(cp.force_covariance - cf.force_covariance) > 0).all()
+    assert cf.force_period_means == cp.force_period_means == fused.f_periods >= 1
 
 
 def test_force_estimate_without_period_means_is_the_samples(cfg, robot):
@@ -578,3 +587,11 @@ def test_sweep_reports_when_the_isolated_link_settles():
     assert res["right_link_at_latch_fraction"] == pytest.approx(np.mean([r["link_at_latch"] == r["link"] for r in rows]))
     ang = [r["force_angle_at_latch_deg"] for r in rows]
     assert all(0.0 <= a <= 180.0 for a in ang) and res["force_angle_at_latch_deg"]["max"] == pytest.approx(max(ang))
+    # the force covariance's check at settle: a squared Mahalanobis distance per right-link
+    # contact, summarised against chi-square(3) (`spacebot sweep isolation`, seeds 0-3:
+    # median 2.48-2.85 against 2.37, 88-94 % within the 95 % bound)
+    m2 = [r["force_mahalanobis2_at_settle"] for r in rows if r["force_mahalanobis2_at_settle"] is not None]
+    assert m2 and all(v >= 0.0 for v in m2)
+    fc = res["force_covariance_calibration"]
+    assert fc["contacts"] == len(m2) and fc["median_mahalanobis2"] == pytest.approx(float(np.median(m2)))
+    assert fc["chi2_3_median"] == pytest.approx(2.366, abs=1e-3)

@@ -39,6 +39,25 @@ def test_obstacle_is_drawn_touching_a_surface_point_that_faces_the_motion():
     assert without["normal_angle_deg"] is None and with_reaction["normal_angle_deg"] < 90.0
     assert with_reaction["contact_impulse_Ns"] < 0.5 * without["contact_impulse_Ns"]
     assert not with_reaction["in_contact_at_end"]
+    # the latch: escape_settle_time after detection at the earliest (its tick counted
+    # from the contact's first), against the true force of that tick, with the
+    # isolator's own direction uncertainty there
+    det = with_reaction["contact_start_s"] + with_reaction["detection_delay_s"]
+    assert with_reaction["latch_s"] >= det + 0.1 - 0.0051
+    assert with_reaction["escape_angle_at_latch_deg"] < 90.0 and with_reaction["escape_angle_sigma_deg"] > 0.0
+
+
+def test_force_angle_sigma_is_the_largest_spread_across_the_force():
+    """The escape direction's 1-sigma [rad] from a force and its covariance: the largest
+    standard deviation across the force over its norm (along it does not count); inf
+    for a zero force, NaN for an unknown covariance."""
+    cov = np.diag([9.0, 4.0, 0.25])
+    assert rs.force_angle_sigma(np.r_[10.0, 0, 0], cov) == pytest.approx(0.2)
+    assert rs.force_angle_sigma(np.r_[0, 0, 5.0], cov) == pytest.approx(0.6)
+    R = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))[0]      # frame-free
+    assert rs.force_angle_sigma(R @ np.r_[10.0, 0, 0], R @ cov @ R.T) == pytest.approx(0.2)
+    assert rs.force_angle_sigma(np.zeros(3), cov) == float("inf")
+    assert np.isnan(rs.force_angle_sigma(np.r_[1.0, 0, 0], np.full((3, 3), np.nan)))
 
 
 def test_policy_summary_is_the_rows_statistics():

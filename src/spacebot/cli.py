@@ -188,11 +188,18 @@ def cmd_sweep(args) -> int:
             print(f"the isolator's point_sigma at settle: median {1e3 * res['median_point_sigma_at_settle_m']:.2f} mm; "
                   f"error / point_sigma over {cal['contacts']} contacts: median {cal['median']:.2f}, RMS {cal['rms']:.2f}, "
                   f"90th percentile {cal['p90']:.2f} (a calibrated sigma: RMS 1)")
+        fc = res["force_covariance_calibration"]
+        if fc:
+            print(f"the isolator's force_covariance at settle over {fc['contacts']} contacts: squared Mahalanobis "
+                  f"distance of the force error median {fc['median_mahalanobis2']:.2f} ({fc['chi2_3_median']:.2f} "
+                  f"calibrated), {100 * fc['within_chi2_3_95_fraction']:.0f} % within chi-square(3)'s 95 % bound")
         ls, ang = res["link_settled_after_s"], res["force_angle_at_latch_deg"]
         if ls is not None and ang is not None:      # (none: no contact detected, or none lasting past the latch)
             print(f"isolated link after detection: last change after {1e3 * ls['median']:.0f} ms median, "
                   f"{1e3 * ls['p90']:.0f} ms p90, {1e3 * ls['max']:.0f} ms max; at the escape latch "
-                  f"(detection + {1e3 * res['escape_settle_time_s']:.0f} ms) the right link in "
+                  f"(detection + {1e3 * res['escape_settle_time_s']:.0f} ms, or later while "
+                  f"mode_switcher.escape_period_mean_wait passes over an estimate with no f_ext_t period mean) "
+                  f"the right link in "
                   f"{100 * res['right_link_at_latch_fraction']:.0f} % of the contacts, its force "
                   f"{ang['median']:.1f} deg from the true one median, {ang['p90']:.1f} deg p90, {ang['max']:.1f} max")
         print("per link (median max error / median bound at settle):  " + ",  ".join(

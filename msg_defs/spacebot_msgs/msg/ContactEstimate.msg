@@ -9,3 +9,5 @@ float64 residual_norm            # delta of eq. (30) for the chosen candidate
 string[] candidate_links
 float64[] candidate_residuals
 float64 point_sigma              # 1-sigma RMS uncertainty of the point along the link surface [m], from the episode likelihood (NaN: no episode point, per-sample isolation; inf: the data do not fix the point)
+float64[9] force_covariance       # covariance of force_world, row-major, T [N^2] (the least squares of eqs. 25/59 at the isolated point, the point taken as known; NaN: none)
+uint32 force_period_means         # f_ext_t PWM-period means in the isolation's evidence so far (0: the link and force rest on m_ext_c and tau* alone)

@@ -3,7 +3,10 @@
 On the first alarm it records the detection time, the CoM position and joint positions
 at that time, and the escape directions (the isolator's force estimate in T and the
 joint residual tau*_hat) from the first valid isolator estimate at least
-``escape_settle_time`` after detection (0 takes the first one, as the paper). The
+``escape_settle_time`` after detection (0 takes the first one, as the paper); with
+``escape_period_mean_wait`` (beyond the paper) an estimate that holds no f_ext_t
+PWM-period mean yet (ContactEstimate.force_period_means) is passed over for at most
+that much longer. The
 estimate of the first alarm samples, with a residual just over threshold, can be on a
 wrong link with its force far off: ``spacebot sweep reaction`` measures what that
 costs, an escape into the obstacle (the committed 100 ms and its figures:
@@ -59,9 +62,13 @@ class ModeState:
 class ModeSwitcher:
     """Pure mode logic. ``controller`` is the scenario's controller key."""
 
-    def __init__(self, controller: str, escape_settle_time: float = 0.0, react_to_new_alarm: bool = False):
+    def __init__(self, controller: str, escape_settle_time: float = 0.0, react_to_new_alarm: bool = False,
+                 escape_period_mean_wait: float = 0.0):
         self.controller = controller
         self.escape_settle_time = float(escape_settle_time)     # [s]
+        # [s] past escape_settle_time: how long an estimate with no f_ext_t period mean
+        # is passed over (0: latched as it is)
+        self.escape_period_mean_wait = float(escape_period_mean_wait)
         # a new alarm (the last one cleared) in REACTION starts a new reaction from it
         self.react_to_new_alarm = bool(react_to_new_alarm)
         initial = HOLD if controller == "hold" else NOMINAL
@@ -77,9 +84,11 @@ class ModeSwitcher:
 
     def step(self, t: float, alarm_active: bool, detection_time: float | None,
              estimate_force_t: np.ndarray | None, tau_hat_star: np.ndarray | None,
-             p_tc: np.ndarray | None, q: np.ndarray) -> ModeState:
+             p_tc: np.ndarray | None, q: np.ndarray, period_means: int | None = None) -> ModeState:
         """One step at t [s]. ``p_tc`` (CoM in T [m]) is read only when the step switches
-        (:meth:`switches`); None is accepted on every other step."""
+        (:meth:`switches`); None is accepted on every other step. ``period_means``: the
+        estimate's f_ext_t PWM-period means (ContactEstimate.force_period_means; None:
+        not known, taken as enough)."""
         st = self.state
         st.changed = st.requested      # a granted request is this tick's change
         st.requested = False
@@ -94,12 +103,27 @@ class ModeSwitcher:
             st.latch = ReactionLatch(td, p_tc.copy(), q.copy())
             st.changed = True
         if st.mode == REACTION and st.latch is not None and st.latch.f_hat_t is None \
-                and t >= st.latch.t_detect + self.escape_settle_time - 1e-9 \
+                and self.latch_due(t, st.latch.t_detect, period_means) \
                 and estimate_force_t is not None and np.isfinite(estimate_force_t).all():
             st.latch.f_hat_t = np.asarray(estimate_force_t, float).copy()
             st.latch.tau_hat_star = None if tau_hat_star is None else np.asarray(tau_hat_star).copy()
             st.changed = True
         return st
+
+    def latch_due(self, t: float, t_detect: float, period_means: int | None = None) -> bool:
+        """Whether an estimate at t [s] holding ``period_means`` f_ext_t period means is
+        the one to latch, for an alarm detected at t_detect [s]: escape_settle_time has
+        passed, and (escape_period_mean_wait) it holds a period mean or the wait has run
+        out. Without a period mean the
+        link and the force rest on m_ext_c and tau* alone, which take a push near the base
+        (link1, a short lever arm) for one on a longer arm with another force (``spacebot
+        sweep reaction``, drifting obstacles: a link1 contact isolated on link4, 57 deg off,
+        latched 20 ms before its first period mean put it on link1, 2 deg off)."""
+        if t < t_detect + self.escape_settle_time - 1e-9:
+            return False
+        waits = (self.escape_period_mean_wait > 0.0 and period_means is not None and period_means <= 0
+                 and t < t_detect + self.escape_settle_time + self.escape_period_mean_wait - 1e-9)
+        return not waits
 
     def request(self, what: str, t: float) -> tuple[bool, str]:
         target = {"resume": NOMINAL, "hold": HOLD}.get(what)

@@ -332,8 +332,11 @@ def contact_msg(t_ns: int, e: ContactEstimate) -> ContactEstimateMsg:
         m.candidate_links = [c[0] for c in e.candidates]
         m.candidate_residuals = [float(c[1]) for c in e.candidates]
         m.point_sigma = float(e.point_sigma)
+        m.force_covariance = np.asarray(e.force_covariance, float).reshape(9)
+        m.force_period_means = int(e.force_period_means)
     else:
         m.point_sigma = float("nan")
+        m.force_covariance = np.full(9, np.nan)
     return m
 
 
@@ -344,7 +347,9 @@ def contact_from_msg(m: ContactEstimateMsg) -> ContactEstimate:
     return ContactEstimate(True, m.link, finite(vec(m.point_link), "ContactEstimate.point_link"),
                            finite(vec(m.point_world), "ContactEstimate.point_world"), f, m.residual_norm,
                            list(zip(m.candidate_links, m.candidate_residuals)), f.copy(), None,
-                           point_sigma=float(m.point_sigma))
+                           point_sigma=float(m.point_sigma),
+                           force_covariance=np.asarray(m.force_covariance, float).reshape(3, 3),
+                           force_period_means=int(m.force_period_means))
 
 
 def mode_msg(t_ns: int, s: ModeState) -> ControlMode:

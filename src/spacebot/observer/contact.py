@@ -21,7 +21,13 @@ class ContactEstimate:
     RMS uncertainty along the link surface from the episode likelihood
     (:meth:`Isolator.point_sigma`), NaN without an episode (per-sample isolation, or no
     link with a point where the fitted force pushes in yet), inf where the data cannot
-    fix the point."""
+    fix the point; force_covariance (3 x 3, T [N^2]): force_world's covariance from the
+    least squares that gives it (the whitened rows' inverse normal matrix, the point
+    taken as known: Isolator._force_at), NaN where there is none; force_period_means:
+    the f_ext_t PWM-period means in the episode's evidence so far (f_ext_t_rows:
+    period_mean; 0 before the first and without them: the link and the force then rest
+    on m_ext_c and tau* alone, which confuse a short lever arm near the base with a
+    longer one, and the mode switcher can wait for one, escape_period_mean_wait)."""
 
     valid: bool
     link: str = ""
@@ -34,3 +40,5 @@ class ContactEstimate:
     tau_hat_ext: np.ndarray | None = None    # eq. (61) [N m]
     note: str = ""
     point_sigma: float = float("nan")        # [m]
+    force_covariance: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))   # [N^2], T
+    force_period_means: int = 0

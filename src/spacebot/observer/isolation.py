@@ -397,7 +397,9 @@ class Isolator:
         A_f(p) = A_o,f + A_o,m [r_w]^  (a force at p = that force plus r_w x f at o).
         ``f_prior``: (f_obs, sigma), three more rows (f - f_obs) / sigma (T, [N]): a
         direct observation of the force (force_estimate: sample_and_period_mean).
-        Returns (f, weighted residual of the m_ext_c and tau* rows)."""
+        Returns (f, weighted residual of the m_ext_c and tau* rows, f's covariance
+        [N^2]: the inverse of the whitened normal matrix, the rows' noise as whitened,
+        the point taken as known)."""
         W = self.W
         A_f = W @ (A_o[:, 0:3] + A_o[:, 3:6] @ skew(r_w))
         b_w = W @ r
@@ -410,7 +412,7 @@ class Isolator:
             N = N + np.diag(w2)
             rhs = rhs + w2 * f_obs
         f = np.linalg.solve(N, rhs)
-        return f, A_f @ f - b_w
+        return f, A_f @ f - b_w, np.linalg.inv(N)
 
     def force_map(self, q_full: np.ndarray, link: str, p_link: np.ndarray, rows=None) -> np.ndarray:
         """Force columns (3 + n, 3) of J_tilde_p*^T (eq. 24) at a point of ``link`` given in
@@ -645,10 +647,11 @@ class Isolator:
             # the newest period mean, at the residual's level (times its rise: the
             # episode's f rows), as three rows beside this sample's
             prior = (self._f_mean * self._rise(t_ns * 1e-9), self.p.force_sigma)
-        f_best, res_w = self._force_at(A_os[i], X.rotation @ p_l, r, prior)    # pure force at the point
+        f_best, res_w, f_cov = self._force_at(A_os[i], X.rotation @ p_l, r, prior)    # pure force at the point
         _, _, R_tb, Jv_bar = ct
         Jv_arm = Jv_bar[:, self.arm - 6]
         tau_hat = tau_ext_star + Jv_arm.T @ R_tb.T @ f_best       # eq. (61)
         return ContactEstimate(True, best.link, p_l, X.act(p_l), f_best, float(np.linalg.norm(res_w)),
                                [(k.link, k.delta) for k in cands], f_best.copy(), tau_hat,
-                               "" if best.rank_ok else "rank-deficient map at the chosen link", sigma)
+                               "" if best.rank_ok else "rank-deficient map at the chosen link", sigma, f_cov,
+                               self.f_periods)

@@ -237,7 +237,11 @@ def _run(args) -> dict:
         la = out.mode.latch if out.mode is not None else None
         if rec["f_hat"] is None and la is not None and la.f_hat_t is not None:
             rec["f_hat"] = np.asarray(la.f_hat_t, float).copy()
+            rec["t_latch"] = tr.t_ns * 1e-9
+            rec["f_latch"] = sum(c.force_world for c in tr.contacts) if tr.contacts else None
             c = out.contact
+            if c is not None and c.valid:
+                rec["angle_sigma"] = float(np.degrees(force_angle_sigma(c.force_world, c.force_covariance)))
             if c is not None and c.valid and np.isfinite(c.point_link).all():
                 # the inward surface normal at the isolated point, then (another escape
                 # direction, for comparison: a frictionless contact pushes along it)
@@ -255,9 +259,29 @@ def _run(args) -> dict:
             "contact_start_s": None if rec["t0"] is None else rec["t0"] * 1e-9,
             "detected": m["detected"], "detection_delay_s": m["detection_delay_s"],
             "isolated_link": m["isolated_link"], "false_alarms": m["false_alarms"],
-            "escape_angle_deg": ang, "normal_angle_deg": ang_n, "peak_contact_force_N": m["peak_contact_force_N"],
+            "escape_angle_deg": ang, "normal_angle_deg": ang_n,
+            "escape_angle_sigma_deg": rec.get("angle_sigma"), "latch_s": rec.get("t_latch"),
+            "escape_angle_at_latch_deg": (angle_deg(rec["f_latch"], g) if rec.get("f_latch") is not None
+                                          and g is not None and np.linalg.norm(rec["f_latch"]) > 0 else None), "peak_contact_force_N": m["peak_contact_force_N"],
             "contact_impulse_Ns": m["contact_impulse_Ns"], "contact_episodes": m["contact_episodes"],
             "in_contact_at_end": rec["in_contact"]}
+
+
+def force_angle_sigma(f: np.ndarray, cov: np.ndarray) -> float:
+    """The 1-sigma uncertainty [rad] of the direction of a force estimate f (any frame
+    [N]) with covariance cov (3 x 3 [N^2], same frame): the largest standard deviation
+    of f across its own direction, over |f| (first order). inf for a zero force, NaN
+    for an unknown covariance."""
+    f, cov = np.asarray(f, float), np.asarray(cov, float)
+    n = float(np.linalg.norm(f))
+    if not np.isfinite(cov).all() or not np.isfinite(f).all():
+        return float("nan")
+    if n <= 0.0:
+        return float("inf")
+    u = f / n
+    P = np.eye(3) - np.outer(u, u)
+    lam = float(np.linalg.eigvalsh(P @ (0.5 * (cov + cov.T)) @ P)[-1])
+    return float(np.sqrt(max(lam, 0.0)) / n)
 
 
 def _surfaces(robot) -> dict:

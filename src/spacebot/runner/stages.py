@@ -118,7 +118,7 @@ class ModeStage:
         self.robot = robot
         sec = cfg.section("mode_switcher")
         self.core = ModeSwitcher(scenario.controller, sec.float("escape_settle_time", nonneg=True),
-                                 sec.bool("react_to_new_alarm"))
+                                 sec.bool("react_to_new_alarm"), sec.float("escape_period_mean_wait", nonneg=True))
         self.k_vs = robot.idx_q_gimbal.size
 
     def step(self, t_ns: int, alarm_active: bool, detection_ns: int | None,
@@ -129,7 +129,8 @@ class ModeStage:
                                                            gamma if self.k_vs else None))
         return self.core.step(t_ns * 1e-9, alarm_active,
                               None if detection_ns is None else detection_ns * 1e-9,
-                              est.f_hat_t if est.valid else None, tau_ext_star, p_tc, q)
+                              est.f_hat_t if est.valid else None, tau_ext_star, p_tc, q,
+                              est.force_period_means if est.valid else None)
 
 
 class ControllerStage:

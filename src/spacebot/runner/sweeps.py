@@ -277,7 +277,8 @@ def _isolation_run(args):
     # the residual filter's pole per row of the per-sample likelihood (eq. 21 gains)
     a = np.exp(-np.r_[[obs.gain_f] * iso.nf_lagged, [obs.gain_m] * 3, [obs.gain_tau] * n] * sim.time.tick)
     robot = sim.pipeline.robot
-    latch_ns = int(round(sim.pipeline.modes.core.escape_settle_time * 1e9))    # (the mode switcher's escape latch)
+    modes = sim.pipeline.modes.core               # (the mode switcher's escape latch rule)
+    latch_ns = int(round(modes.escape_settle_time * 1e9))
     gap, settle = {}, {}
 
     def watch(tr, out):
@@ -289,12 +290,14 @@ def _isolation_run(args):
         if "det" not in settle and out.residual.alarm_active and tr.contacts:
             settle["det"] = tr.t_ns
         # the isolated link after detection: when it last changed before the contact's end,
-        # and which it was at the escape latch (detection + escape_settle_time: the
-        # estimate a reaction is built from)
+        # and which it was at the escape latch (detection + escape_settle_time, later while
+        # escape_period_mean_wait passes over an estimate with no f_ext_t period mean: the
+        # estimate a reaction is built from, ModeSwitcher.latch_due)
         if "det" in settle and est is not None and est.valid and tr.t_ns <= t_end_ns:
             if settle.get("link") != est.link:
                 settle["link"], settle["link_t"] = est.link, tr.t_ns
-            if "latch_link" not in settle and tr.t_ns >= settle["det"] + latch_ns:
+            if "latch_link" not in settle and modes.latch_due(tr.t_ns * 1e-9, settle["det"] * 1e-9,
+                                                               est.force_period_means):
                 settle["latch_link"] = est.link
                 if tr.contacts:           # the escape direction's error: f_hat against the true force
                     settle["latch_angle"] = angle_deg(est.force_world, tr.contacts[0].force_world)
@@ -306,6 +309,10 @@ def _isolation_run(args):
             settle["err"] = (float(np.linalg.norm(X.act(est.point_link) - X.act(np.asarray(contact["point"]))))
                              if est.link == contact["link"] else None)
             settle["sigma"] = float(est.point_sigma)        # the isolator's own uncertainty there
+            cov = np.asarray(est.force_covariance, float)   # and its force's: the squared Mahalanobis distance
+            if est.link == contact["link"] and np.isfinite(cov).all():
+                d = est.force_world - tr.contacts[0].force_world
+                settle["f_m2"] = float(d @ np.linalg.solve(cov, d))
             settle["crb"] = isolation_crb(iso, q, contact["link"], contact["point"], tr.contacts[0].force_world,
                                           -(-(tr.t_ns - t_start_ns) // sim.time.tick_ns), a,   # innovations since the start (a partial first one counted whole: the bound errs low)
                                           iso.f_periods)        # (period_mean: the PWM-period means the isolator had)
@@ -315,6 +322,7 @@ def _isolation_run(args):
             "likelihood_gap": gap.get("v"),
             "error_at_settle_m": settle.get("err"), "crb_at_settle_m": settle.get("crb"),
             "point_sigma_at_settle_m": settle.get("sigma"),
+            "force_mahalanobis2_at_settle": settle.get("f_m2"),
             "link_settled_after_s": (settle["link_t"] - settle["det"]) * 1e-9 if "link_t" in settle else None,
             "link_at_latch": settle.get("latch_link"), "force_angle_at_latch_deg": settle.get("latch_angle"),
             "escape_settle_time_s": latch_ns * 1e-9,
@@ -354,6 +362,7 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
             # ContactEstimate.point_sigma against the error at the settled window's start
             # (right link): a calibrated uncertainty gives a normalized error of RMS 1
             **_sigma_calibration(rows),
+            **_force_calibration(rows),
             **_link_settling(rows),
             "per_link": per_link}
 
@@ -361,7 +370,7 @@ def isolation_sweep(n: int = 50, seed: int = 0, config_dir=None, jobs=None, prog
 def _link_settling(rows: list[dict]) -> dict:
     """How long after detection the isolated link kept changing (its last change before
     the contact's end: median, 90th percentile, max [s]), how often the estimate at the
-    escape latch (detection + escape_settle_time: what a reaction's escape directions
+    escape latch (detection + escape_settle_time, ModeSwitcher.latch_due: what a reaction's escape directions
     are built from, eqs. 59-61) was on the true link, and the angle between its force and
     the true one there (median, 90th percentile, max [deg])."""
     t = np.array([r["link_settled_after_s"] for r in rows if r.get("link_settled_after_s") is not None])
@@ -387,6 +396,23 @@ def _sigma_calibration(rows: list[dict]) -> dict:
     return {"median_point_sigma_at_settle_m": float(np.median(sig)),
             "normalized_error_at_settle": {"contacts": int(u.size), "median": float(np.median(u)),
                                            "rms": float(np.sqrt(np.mean(u ** 2))), "p90": float(np.quantile(u, 0.9))}}
+
+
+def _force_calibration(rows: list[dict]) -> dict:
+    """ContactEstimate.force_covariance against the force error at settle (right link):
+    the squared Mahalanobis distance is chi-square with 3 degrees of freedom for a
+    calibrated covariance (median 2.37, 95 % under 7.81). The covariance takes the point
+    as known and the residual noise as whitened, so a larger spread says by how much
+    the force is less certain than it claims."""
+    from scipy.stats import chi2
+    m2 = np.array([r["force_mahalanobis2_at_settle"] for r in rows
+                   if r.get("force_mahalanobis2_at_settle") is not None])
+    if not m2.size:
+        return {"force_covariance_calibration": None}
+    return {"force_covariance_calibration": {
+        "contacts": int(m2.size), "median_mahalanobis2": float(np.median(m2)),
+        "chi2_3_median": float(chi2.median(3)),
+        "within_chi2_3_95_fraction": float(np.mean(m2 <= chi2.ppf(0.95, 3)))}}
 
 
 def table(rows: list[dict], cols: list[str]) -> str:

@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: 5d78cc1cc9890e95368587eb89bba66df801a64d+changes
+    spacebot.commit: 3d149fdee42e6f7e2ebc1ef091342f23947724ff+changes
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -101,7 +101,18 @@ rosbag2_bagfile_information:
       \ # force, into the obstacle (impulse up to 28.5 N s, more than without reaction;
       7\n      # still pressed against it 3 s later); at 100 ms 1 of 80 and none pressed,
       the\n      # impulse's mean 2.42 -> 0.35 N s, its largest 28.5 -> 4.0, its median
-      0.14 -> 0.27.\n      escape_settle_time: 0.1\n      # A new alarm while the
+      0.14 -> 0.27.\n      escape_settle_time: 0.1\n      # Beyond the paper: an estimate
+      that holds no f_ext_t PWM-period mean yet\n      # (ContactEstimate.force_period_means
+      0: link and force from m_ext_c and tau* alone,\n      # which take a push on
+      link1, a short lever arm, for one on link3-4 with another\n      # force) is
+      passed over for at most this much longer than escape_settle_time [s]\n     \
+      \ # (0: latch it as it is). `spacebot sweep reaction` (session 34; fixed seeds
+      0-2,\n      # drifting and free seeds 0-1; 12 / 14 / 13 of 120 / 80 / 76 latches
+      waited, each\n      # under 50 ms): drifting escapes over 45 deg off 5 -> 0,
+      angle p90 12.5 -> 5.8 deg,\n      # impulse max 27.6 -> 12.7 N s, mean 3.04
+      -> 2.74, re-contacts 2 -> 0; free p90\n      # 41.6 -> 31.7 deg; the fixed obstacles'
+      impulses unchanged. 0.1 gave the same\n      # rows: one PWM period (actuators.thrusters.pwm_period)
+      is enough.\n      escape_period_mean_wait: 0.05\n      # A new alarm while the
       reaction runs (the last one cleared: another contact) starts\n      # a new
       reaction from its own detection, CoM, joints and estimate (beyond the paper,\n\
       \      # whose reaction is one-shot: its CoM setpoint pushes on into the new
@@ -840,7 +851,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: spacebot_msgs/msg/ContactEstimate
       type_description_hash: 
-        RIHS01_a9e265ae4f3a99dd70d08be93564590fc6930c30522d268f2ff7f5c1549cbead
+        RIHS01_35e4c031541d521154ae8c90b39e44db3d471c5abff24521648737725231369c
   - message_count: 41
     topic_metadata:
       name: /control/mode
