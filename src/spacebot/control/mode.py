@@ -114,11 +114,11 @@ class ModeSwitcher:
         """Whether an estimate at t [s] holding ``period_means`` f_ext_t period means is
         the one to latch, for an alarm detected at t_detect [s]: escape_settle_time has
         passed, and (escape_period_mean_wait) it holds a period mean or the wait has run
-        out. Without a period mean the
-        link and the force rest on m_ext_c and tau* alone, which take a push near the base
-        (link1, a short lever arm) for one on a longer arm with another force (``spacebot
-        sweep reaction``, drifting obstacles: a link1 contact isolated on link4, 57 deg off,
-        latched 20 ms before its first period mean put it on link1, 2 deg off)."""
+        out. Without a period mean the link and the force rest on m_ext_c and tau* alone,
+        which take a push near the base (link1, a short lever arm) for one on a longer arm
+        with another force (``spacebot sweep reaction``, drifting obstacles: a link1
+        contact isolated on link4, 57 deg off, latched 20 ms before its first period mean
+        put it on link1, 2 deg off)."""
         if t < t_detect + self.escape_settle_time - 1e-9:
             return False
         waits = (self.escape_period_mean_wait > 0.0 and period_means is not None and period_means <= 0

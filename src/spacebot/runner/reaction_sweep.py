@@ -262,7 +262,8 @@ def _run(args) -> dict:
             "escape_angle_deg": ang, "normal_angle_deg": ang_n,
             "escape_angle_sigma_deg": rec.get("angle_sigma"), "latch_s": rec.get("t_latch"),
             "escape_angle_at_latch_deg": (angle_deg(rec["f_latch"], g) if rec.get("f_latch") is not None
-                                          and g is not None and np.linalg.norm(rec["f_latch"]) > 0 else None), "peak_contact_force_N": m["peak_contact_force_N"],
+                                          and g is not None and np.linalg.norm(rec["f_latch"]) > 0 else None),
+            "peak_contact_force_N": m["peak_contact_force_N"],
             "contact_impulse_Ns": m["contact_impulse_Ns"], "contact_episodes": m["contact_episodes"],
             "in_contact_at_end": rec["in_contact"]}
 
