@@ -66,7 +66,9 @@ class ModeSwitcherNode(SpacebotNode):
         elif st.changed and st.latch is not None and st.latch.f_hat_t is not None:
             f = st.latch.f_hat_t
             self.get_logger().info(f"t={t_ns * 1e-9:.3f} s: escape latched on the estimated contact "
-                                   f"force f_hat_t = [{f[0]:.2f}, {f[1]:.2f}, {f[2]:.2f}] N (eq. 59)")
+                                   f"force f_hat_t = [{f[0]:.2f}, {f[1]:.2f}, {f[2]:.2f}] N (eq. 59), "
+                                   f"{1e3 * (t_ns * 1e-9 - st.latch.t_detect):.0f} ms after detection, "
+                                   f"{contact.force_period_means} f_ext_t period mean(s) in")
 
 
 def main(args=None):

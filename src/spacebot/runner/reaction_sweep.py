@@ -3,7 +3,9 @@ per escape latch.
 
 The isolation sweep measures the estimate; this one measures what a reaction built from
 it does to the contact. The mode switcher builds the escape directions from the
-isolator's estimate ``mode_switcher.escape_settle_time`` after detection (control/mode.py):
+isolator's estimate ``mode_switcher.escape_settle_time`` after detection, or up to
+``escape_period_mean_wait`` later while the estimate holds no f_ext_t period mean
+(control/mode.py, ModeSwitcher.latch_due):
 early, the estimate can still be on a wrong link with its force far off, and a direction
 more than 90 deg off the contact force drives the robot *into* the obstacle; late, the
 robot stays against the obstacle longer (until the latch the reaction holds the
