@@ -278,7 +278,6 @@ def _isolation_run(args):
     a = np.exp(-np.r_[[obs.gain_f] * iso.nf_lagged, [obs.gain_m] * 3, [obs.gain_tau] * n] * sim.time.tick)
     robot = sim.pipeline.robot
     modes = sim.pipeline.modes.core               # (the mode switcher's escape latch rule)
-    latch_ns = int(round(modes.escape_settle_time * 1e9))
     gap, settle = {}, {}
 
     def watch(tr, out):
@@ -325,7 +324,7 @@ def _isolation_run(args):
             "force_mahalanobis2_at_settle": settle.get("f_m2"),
             "link_settled_after_s": (settle["link_t"] - settle["det"]) * 1e-9 if "link_t" in settle else None,
             "link_at_latch": settle.get("latch_link"), "force_angle_at_latch_deg": settle.get("latch_angle"),
-            "escape_settle_time_s": latch_ns * 1e-9,
+            "escape_settle_time_s": modes.escape_settle_time,
             "isolated_link": m["isolated_link"], "detected": m["detected"],
             "detection_delay_s": m["detection_delay_s"], "isolation_error_max_m": m["isolation_error_max_m"],
             "isolation_error_rms_m": m["isolation_error_rms_m"], "force_error_rel_rms": m["force_error_rel_rms"]}
