@@ -71,8 +71,9 @@
       # impulse max 27.6 -> 12.7 N s, mean 3.04 -> 2.74, re-contacts 2 -> 0; free p90
       # 41.6 -> 31.7 deg; the fixed obstacles' impulses unchanged. 0.1 gave the same
       # rows: one PWM period (actuators.thrusters.pwm_period) is enough. An isolator that
-      # keeps no period means (isolator.f_ext_t_rows: filtered, or no f_ext_t_sigma) is
-      # not waited for.
+      # keeps no period means (isolator.f_ext_t_rows: filtered, no f_ext_t_sigma, or
+      # episode_window 0) is not waited for: its estimates say so
+      # (ContactEstimate.force_period_means_kept false).
       escape_period_mean_wait: 0.05
       # A new alarm while the reaction runs (the last one cleared: another contact) starts
       # a new reaction from its own detection, CoM, joints and estimate (beyond the paper,

@@ -502,10 +502,11 @@ def test_escape_latch_waits_for_a_period_mean_only_when_asked():
 
 
 def test_mode_stage_waits_only_for_an_isolator_that_keeps_period_means():
-    """ModeStage passes the estimate's period-mean count only when the isolator keeps
-    f_ext_t period means (f_ext_t_rows: period_mean with f_ext_t_sigma set, the
-    default): with f_ext_t_rows: filtered the count is always 0, and the latch would
-    wait the whole escape_period_mean_wait for nothing."""
+    """ModeStage passes the estimate's period-mean count only when the estimate says its
+    isolator keeps f_ext_t period means (ContactEstimate.force_period_means_kept; the
+    mode switcher reads no isolator config): from an isolator that keeps none (e.g.
+    f_ext_t_rows: filtered) the count is always 0, and the latch would wait the whole
+    escape_period_mean_wait for nothing."""
     from spacebot.config import Config
     from spacebot.model.robot import load_robot
     from spacebot.observer.contact import ContactEstimate
@@ -513,20 +514,21 @@ def test_mode_stage_waits_only_for_an_isolator_that_keeps_period_means():
     sc = load_scenario(REPO / "config/scenarios/collision_handling.yaml")
     z = np.zeros(7)
     latched = {}
-    for rows in ("period_mean", "filtered"):
-        cfg = Config().with_value("isolator.f_ext_t_rows", rows)
-        stage = ModeStage(cfg, load_robot(cfg), sc)
-        assert stage.core.escape_period_mean_wait > 0.0 and stage.period_means_kept == (rows == "period_mean")
+    cfg = Config()
+    stage = ModeStage(cfg, load_robot(cfg), sc)
+    assert stage.core.escape_period_mean_wait > 0.0
+    for kept in (True, False):
+        stage = ModeStage(cfg, stage.robot, sc)
         est = ContactEstimate(True, "link1", np.zeros(3), np.zeros(3), np.r_[1.0, 0, 0], f_hat_t=np.r_[1.0, 0, 0],
-                              force_period_means=0)
+                              force_period_means=0, force_period_means_kept=kept)
         for k in range(60):
             t_ns = 1_000_000_000 + 5_000_000 * k
             st = stage.step(t_ns, True, 1_000_000_000, est, z, np.r_[0.0, 0, 0, 1], np.zeros(3), z, np.zeros(4))
             if st.latch.f_hat_t is not None:
-                latched[rows] = k
+                latched[kept] = k
                 break
     settle, wait = (round(stage.core.escape_settle_time / 0.005), round(stage.core.escape_period_mean_wait / 0.005))
-    assert latched == {"period_mean": settle + wait, "filtered": settle}
+    assert latched == {True: settle + wait, False: settle}
 
 
 def test_mode_snapshot_is_a_full_independent_copy():

@@ -41,13 +41,15 @@ def test_contact_estimate_with_a_non_finite_force_is_refused():
         convert.contact_from_msg(m)
     m.force_world.x = 1.0
     assert convert.contact_from_msg(m).link == "link5"
-    # the force's covariance (NaN: none) and the period-mean count read back as written
+    # the force's covariance (NaN: none), the period-mean count and whether the isolator
+    # keeps period means read back as written
     from spacebot.observer.contact import ContactEstimate as Estimate
     cov = np.diag([0.25, 0.5, 1.0]) + 0.01
     e = convert.contact_from_msg(convert.contact_msg(5_000_000, Estimate(
-        True, "link3", np.zeros(3), np.zeros(3), np.r_[1.0, 2.0, 3.0], force_covariance=cov, force_period_means=2)))
+        True, "link3", np.zeros(3), np.zeros(3), np.r_[1.0, 2.0, 3.0], force_covariance=cov, force_period_means=2,
+        force_period_means_kept=True)))
     np.testing.assert_array_equal(e.force_covariance, cov)
-    assert e.force_period_means == 2 and e.link == "link3"
+    assert e.force_period_means == 2 and e.force_period_means_kept and e.link == "link3"
     assert np.isnan(convert.contact_from_msg(convert.contact_msg(0, Estimate(True, "link3", np.zeros(3), np.zeros(3),
                                                                                np.ones(3)))).force_covariance).all()
     with pytest.raises(ValueError, match="attitude: non-finite"):

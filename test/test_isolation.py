@@ -373,12 +373,15 @@ def test_force_estimate_with_the_period_mean(cfg, robot, link, n_sigma):
     np.testing.assert_allclose(cp.force_covariance, pinv(W @ A_p) @ pinv(W @ A_p).T, rtol=1e-9, atol=1e-12)
     assert (np.linalg.eigvalsh(cp.force_covariance - cf.force_covariance) > 0).all()
     assert cf.force_period_means == cp.force_period_means == fused.f_periods >= 1
+    assert cf.force_period_means_kept and cp.force_period_means_kept and cf.period_means_for_latch >= 1
 
 
 def test_force_estimate_without_period_means_is_the_samples(cfg, robot):
     """With f_ext_t_rows: filtered (or no f_ext_t rows) the episode has no period mean,
-    so sample_and_period_mean reports what sample does, bit for bit; a name that is
-    neither is refused."""
+    so sample_and_period_mean reports what sample does, bit for bit, and the estimate
+    says it keeps no period means (force_period_means_kept: the mode switcher's latch
+    does not wait for one), as with period_mean rows but per-sample isolation
+    (episode_window 0); a name that is neither is refused."""
     p = dataclasses.replace(IsolatorParams.from_config(cfg, robot.n_arm), force_rows="filtered")
     fused, plain = (Isolator(robot, dataclasses.replace(p, force_estimate=fe))
                     for fe in ("sample_and_period_mean", "sample"))
@@ -387,7 +390,11 @@ def test_force_estimate_without_period_means_is_the_samples(cfg, robot):
     for k in range(30):
         cf, cp = (iso.isolate(q, r[:3], r[3:], t_ns=k * 5_000_000, f_ext_t=f + 0.3) for iso in (fused, plain))
         np.testing.assert_array_equal(cf.force_world, cp.force_world)
+        assert cf.force_period_means == 0 and not cf.force_period_means_kept and cf.period_means_for_latch is None
     assert cf.link == link
+    per_sample = Isolator(robot, dataclasses.replace(p, force_rows="period_mean", episode_window=0.0))
+    assert not per_sample.keeps_period_means
+    assert not per_sample.isolate(q, r[:3], r[3:], t_ns=0, f_ext_t=f).force_period_means_kept
     with pytest.raises(ValueError, match="force_estimate must be one of"):
         Isolator(robot, dataclasses.replace(p, force_estimate="mean"))
 

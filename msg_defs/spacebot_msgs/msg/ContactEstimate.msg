@@ -11,3 +11,4 @@ float64[] candidate_residuals
 float64 point_sigma              # 1-sigma RMS uncertainty of the point along the link surface [m], from the episode likelihood (NaN: no episode point, per-sample isolation; inf: the data do not fix the point)
 float64[9] force_covariance       # covariance of force_world, row-major, T [N^2] (the least squares of eqs. 25/59 at the isolated point, the point taken as known; NaN: none)
 uint32 force_period_means         # f_ext_t PWM-period means in the isolation's evidence so far (0: the link and force rest on m_ext_c and tau* alone)
+bool force_period_means_kept     # the isolator keeps f_ext_t PWM-period means (f_ext_t_rows: period_mean, f_ext_t_sigma set, episode_window > 0); false: force_period_means stays 0 for the whole episode, and the mode switcher does not wait for one

@@ -6,7 +6,8 @@ joint residual tau*_hat) from the first valid isolator estimate at least
 ``escape_settle_time`` after detection (0 takes the first one, as the paper); with
 ``escape_period_mean_wait`` (beyond the paper) an estimate that holds no f_ext_t
 PWM-period mean yet (ContactEstimate.force_period_means) is passed over for at most
-that much longer. The
+that much longer, unless its isolator keeps none (force_period_means_kept false:
+ContactEstimate.period_means_for_latch). The
 estimate of the first alarm samples, with a residual just over threshold, can be on a
 wrong link with its force far off: ``spacebot sweep reaction`` measures what that
 costs, an escape into the obstacle (the committed 100 ms and its figures:

@@ -334,6 +334,7 @@ def contact_msg(t_ns: int, e: ContactEstimate) -> ContactEstimateMsg:
         m.point_sigma = float(e.point_sigma)
         m.force_covariance = np.asarray(e.force_covariance, float).reshape(9)
         m.force_period_means = int(e.force_period_means)
+        m.force_period_means_kept = bool(e.force_period_means_kept)
     else:
         m.point_sigma = float("nan")
         m.force_covariance = np.full(9, np.nan)
@@ -349,7 +350,8 @@ def contact_from_msg(m: ContactEstimateMsg) -> ContactEstimate:
                            list(zip(m.candidate_links, m.candidate_residuals)), f.copy(), None,
                            point_sigma=float(m.point_sigma),
                            force_covariance=np.asarray(m.force_covariance, float).reshape(3, 3),
-                           force_period_means=int(m.force_period_means))
+                           force_period_means=int(m.force_period_means),
+                           force_period_means_kept=bool(m.force_period_means_kept))
 
 
 def mode_msg(t_ns: int, s: ModeState) -> ControlMode:

@@ -27,7 +27,11 @@ class ContactEstimate:
     the f_ext_t PWM-period means in the episode's evidence so far (f_ext_t_rows:
     period_mean; 0 before the first and without them: the link and the force then rest
     on m_ext_c and tau* alone, which confuse a short lever arm near the base with a
-    longer one, and the mode switcher can wait for one, escape_period_mean_wait)."""
+    longer one, and the mode switcher can wait for one, escape_period_mean_wait);
+    force_period_means_kept: whether the isolator keeps such period means at all
+    (:attr:`Isolator.keeps_period_means`; False: force_period_means is 0 for the
+    whole episode, and the mode switcher, which reads it here rather than from a config
+    of its own, does not wait for one)."""
 
     valid: bool
     link: str = ""
@@ -42,3 +46,11 @@ class ContactEstimate:
     point_sigma: float = float("nan")        # [m]
     force_covariance: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))   # [N^2], T
     force_period_means: int = 0
+    force_period_means_kept: bool = False
+
+    @property
+    def period_means_for_latch(self) -> int | None:
+        """force_period_means as the escape latch takes it (ModeSwitcher.latch_due):
+        None, so no wait for a period mean, when the estimate is not valid or its
+        isolator keeps none (then the count is 0 for ever)."""
+        return self.force_period_means if self.valid and self.force_period_means_kept else None

@@ -303,6 +303,9 @@ class Isolator:
         if self.period_means and self.p.time is None:
             raise ValueError("isolator: f_ext_t_rows period_mean needs the time scheme (IsolatorParams.time)")
         self.nf_lagged = 0 if self.period_means else self.nf      # f rows low-passed with the others
+        # whether an episode ever holds such a period mean (they are the episode
+        # likelihood's: per-sample isolation has none); ContactEstimate.force_period_means_kept
+        self.keeps_period_means = self.period_means and self.p.episode_window > 0.0
         if self.p.force_estimate not in FORCE_ESTIMATES:
             raise ValueError(f"isolator: force_estimate must be one of {', '.join(FORCE_ESTIMATES)}, "
                              f"got {self.p.force_estimate!r}")
@@ -654,4 +657,4 @@ class Isolator:
         return ContactEstimate(True, best.link, p_l, X.act(p_l), f_best, float(np.linalg.norm(res_w)),
                                [(k.link, k.delta) for k in cands], f_best.copy(), tau_hat,
                                "" if best.rank_ok else "rank-deficient map at the chosen link", sigma, f_cov,
-                               self.f_periods)
+                               self.f_periods, self.keeps_period_means)

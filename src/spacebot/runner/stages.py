@@ -120,11 +120,6 @@ class ModeStage:
         self.core = ModeSwitcher(scenario.controller, sec.float("escape_settle_time", nonneg=True),
                                  sec.bool("react_to_new_alarm"), sec.float("escape_period_mean_wait", nonneg=True))
         self.k_vs = robot.idx_q_gimbal.size
-        # an isolator that keeps no f_ext_t period means (f_ext_t_rows: filtered, no
-        # f_ext_t_sigma, per-sample isolation) reports none ever: then no wait for one
-        iso = cfg.section("isolator")
-        self.period_means_kept = (iso.raw("f_ext_t_sigma") is not None and iso.raw("f_ext_t_rows") == "period_mean"
-                                  and iso.float("episode_window", nonneg=True) > 0.0)
 
     def step(self, t_ns: int, alarm_active: bool, detection_ns: int | None,
              est: ContactEstimate, tau_ext_star, quat_tb, p_bt, q, gamma) -> ModeState:
@@ -135,7 +130,7 @@ class ModeStage:
         return self.core.step(t_ns * 1e-9, alarm_active,
                               None if detection_ns is None else detection_ns * 1e-9,
                               est.f_hat_t if est.valid else None, tau_ext_star, p_tc, q,
-                              est.force_period_means if est.valid and self.period_means_kept else None)
+                              est.period_means_for_latch)
 
 
 class ControllerStage:

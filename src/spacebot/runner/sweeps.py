@@ -296,7 +296,7 @@ def _isolation_run(args):
             if settle.get("link") != est.link:
                 settle["link"], settle["link_t"] = est.link, tr.t_ns
             if "latch_link" not in settle and modes.latch_due(tr.t_ns * 1e-9, settle["det"] * 1e-9,
-                                                               est.force_period_means):
+                                                               est.period_means_for_latch):
                 settle["latch_link"] = est.link
                 if tr.contacts:           # the escape direction's error: f_hat against the true force
                     settle["latch_angle"] = angle_deg(est.force_world, tr.contacts[0].force_world)

@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: 7333bba3881bb0fe6f9361fcca2a1dc6610a048f+changes
+    spacebot.commit: c4e24dfa9c67ee6af92dae2e7e691bc8bf7a0284+changes
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -113,16 +113,18 @@ rosbag2_bagfile_information:
       -> 2.74, re-contacts 2 -> 0; free p90\n      # 41.6 -> 31.7 deg; the fixed obstacles'
       impulses unchanged. 0.1 gave the same\n      # rows: one PWM period (actuators.thrusters.pwm_period)
       is enough. An isolator that\n      # keeps no period means (isolator.f_ext_t_rows:
-      filtered, or no f_ext_t_sigma) is\n      # not waited for.\n      escape_period_mean_wait:
-      0.05\n      # A new alarm while the reaction runs (the last one cleared: another
-      contact) starts\n      # a new reaction from its own detection, CoM, joints
-      and estimate (beyond the paper,\n      # whose reaction is one-shot: its CoM
-      setpoint pushes on into the new obstacle).\n      # `spacebot sweep reaction
-      --obstacle drifting` (seed 0, 40 contacts; session 31):\n      # robots still
-      pressed at the end 4 -> 2, impulse p90 15.7 -> 11.2 N s; free debris:\n    \
-      \  # 4 -> 2; the fixed-obstacle sweep (seed 0): every row the same.\n      react_to_new_alarm:
-      true\n    allocation:\n      thruster_torque_weight: 1.0   # weight of the zero-torque-about-B
-      rows in the thruster LSQ [1/m]\n      sr_lambda0: 0.01              # singularity-robust
+      filtered, no f_ext_t_sigma, or\n      # episode_window 0) is not waited for:
+      its estimates say so\n      # (ContactEstimate.force_period_means_kept false).\n\
+      \      escape_period_mean_wait: 0.05\n      # A new alarm while the reaction
+      runs (the last one cleared: another contact) starts\n      # a new reaction
+      from its own detection, CoM, joints and estimate (beyond the paper,\n      #
+      whose reaction is one-shot: its CoM setpoint pushes on into the new obstacle).\n\
+      \      # `spacebot sweep reaction --obstacle drifting` (seed 0, 40 contacts;
+      session 31):\n      # robots still pressed at the end 4 -> 2, impulse p90 15.7
+      -> 11.2 N s; free debris:\n      # 4 -> 2; the fixed-obstacle sweep (seed 0):
+      every row the same.\n      react_to_new_alarm: true\n    allocation:\n     \
+      \ thruster_torque_weight: 1.0   # weight of the zero-torque-about-B rows in
+      the thruster LSQ [1/m]\n      sr_lambda0: 0.01              # singularity-robust
       inverse: lambda = l0 exp(-mu det(G G^T))\n      sr_mu: 10.0\n      wheel_speed_gain:
       0.5         # null motion pulling wheel speeds to nominal [1/s]\n      gimbal_null_gain:
       0.05        # null motion climbing the CMG manipulability [rad/s]\n"
@@ -852,7 +854,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: spacebot_msgs/msg/ContactEstimate
       type_description_hash: 
-        RIHS01_35e4c031541d521154ae8c90b39e44db3d471c5abff24521648737725231369c
+        RIHS01_b0c6215f250f21e571b73c0ceda8100e49f395cba3ab823db6b4199a660d7c3d
   - message_count: 41
     topic_metadata:
       name: /control/mode
