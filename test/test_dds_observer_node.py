@@ -65,7 +65,7 @@ def test_observer_node_bad_input_and_reset(tmp_path):
     fd = Feeder("observer", (
         ("/estimation/attitude", QuaternionStamped), ("/estimation/velocity", TwistStamped),
         ("/sensors/joint_states", JointState), ("/sensors/vscmg", VscmgState),
-        ("/actuators/command", ActuatorCommandMsg)), "/observer/residual", Residual)
+        ("/actuators/applied", ActuatorCommandMsg)), "/observer/residual", Residual)
     node, pubs, res, diags, spin = fd.node, fd.pubs, fd.out, fd.diags, fd.spin
     reset = node.create_client(Trigger, "/observer/reset")
 
@@ -76,7 +76,7 @@ def test_observer_node_bad_input_and_reset(tmp_path):
         pubs["/sensors/joint_states"].publish(convert.joints_msg(
             JointSample(t, q, np.full(7, 0.01), np.full(7, 0.5)), NAMES))
         pubs["/sensors/vscmg"].publish(convert.vscmg_msg(VscmgSample(t, np.zeros(4), np.zeros(4), np.full(4, 500.0))))
-        pubs["/actuators/command"].publish(convert.actuator_command_msg(t, ActuatorCommand.zero(7, 4)))
+        pubs["/actuators/applied"].publish(convert.actuator_command_msg(t, ActuatorCommand.zero(7, 4)))
 
     try:
         fd.matched(tmp_path / "observer.log")

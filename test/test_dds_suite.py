@@ -143,10 +143,12 @@ def test_lockstep_runs_the_nodes_under_batch(bags):
 
 def _assert_equals_sim_first_half_second(bag, sim):
     """Every message of every topic of the ``sim`` bag's first 0.5 s is in ``bag``,
-    bit for bit, and nothing else is."""
+    bit for bit, and nothing else is (but /actuators/applied stamped 0.5 s: a 0.5 s run's
+    plant does not step past its end)."""
     topics = sorted(set(topic_counts(sim)))
     A = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(bag, topics)}
-    B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics) if t <= 500_000_000}
+    B = {(tp, t): _flatten(m, []) for tp, t, m in read_messages(sim, topics)
+         if t < 500_000_000 or (t == 500_000_000 and tp != "/actuators/applied")}
     assert A.keys() == B.keys() and len(A) > 100 * len(topics) // 2
     assert all(np.array_equal(A[k], B[k], equal_nan=True) for k in A), [k for k in A if A[k] != B[k]][:3]
 
@@ -233,11 +235,13 @@ def test_composed_without_recorder_keeps_local_topics_off_dds(tmp_path):
     assert stats["plant"]["local_only"]["/plant/base_odometry"] == stats["plant"]["published"]["/plant/base_odometry"] == 101
     assert stats["sensors"]["local_only"]["/sensors/imu"] == 101
     assert stats["controller"]["local_only"] == {"/control/wrench": 101}
+    assert stats["allocator"]["local_only"] == {"/actuators/command": 101}     # (the plant's alone)
     # read by the detection branch's process, or by the launcher: on DDS every time
-    for node, topic in (("sensors", "/sensors/joint_states"), ("allocator", "/actuators/command"),
+    for node, topic in (("sensors", "/sensors/joint_states"), ("plant", "/actuators/applied"),
                         ("attitude_filter", "/estimation/attitude"), ("plant", "/clock"),
                         ("mode_switcher", "/control/escape")):
-        assert topic not in stats[node]["local_only"] and stats[node]["published"][topic] >= 101, (node, topic)
+        n_pub = 100 if topic == "/actuators/applied" else 101         # (steps 0..99; ticks 0..100)
+        assert topic not in stats[node]["local_only"] and stats[node]["published"][topic] >= n_pub, (node, topic)
     # the branch's own: the residual stays in its process; the latched alarm goes out
     assert stats["observer"]["local_only"].get("/observer/residual") == 101
     assert "/observer/alarm" not in stats["observer"]["local_only"]
@@ -268,20 +272,27 @@ def test_delayed_actuation_launch_equals_sim(tmp_path):
     a = topic_counts(tmp_path / "launch")
     a.pop("/diagnostics")
     assert a == topic_counts(tmp_path / "sim") and a["/actuators/command"] == 201
+    assert a["/actuators/applied"] == 199       # (steps 1..199: none is due before t_1)
     worst = _worst_difference(tmp_path / "launch", tmp_path / "sim")
     assert worst[0] == 0.0, worst
     # the delay acted: the plant's applied torque at t_k+1 is the command of t_k-1
-    applied, commanded = {}, {}
-    for topic, _, m in read_messages(tmp_path / "launch", ["/plant/joint_states", "/actuators/command"]):
+    # (and /actuators/applied over [t_k, t_k+1] is the command of t_k-1, stamped so: in
+    # lock-step the plant applies every command as it came)
+    applied, commanded, echoed = {}, {}, {}
+    for topic, _, m in read_messages(tmp_path / "launch", ["/plant/joint_states", "/actuators/command",
+                                                               "/actuators/applied"]):
         stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
         if topic == "/plant/joint_states":
             applied[stamp] = np.array(m.effort)
-        else:
+        elif topic == "/actuators/command":
             commanded[stamp] = np.array(m.joint_torque)
+        else:
+            echoed[stamp] = np.array(m.joint_torque)
     stamps = sorted(commanded)
     assert np.abs(commanded[stamps[100]]).max() > 0 and np.all(applied[stamps[1]] == 0)
     for k in range(1, len(stamps) - 1):
         assert np.array_equal(applied[stamps[k + 1]], commanded[stamps[k - 1]]), k
+    assert sorted(echoed) == stamps[:-2] and all(np.array_equal(echoed[s], commanded[s]) for s in echoed)
 
 
 def test_cpu_per_tick_is_reported_per_node(bags):

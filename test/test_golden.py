@@ -32,7 +32,7 @@ from conftest import REPO
 DATA = REPO / "test" / "data"
 GOLDEN = ["golden_contact_free", "golden_observer_validation", "golden_collision_handling"]
 INPUTS = ["/estimation/attitude", "/estimation/velocity", "/estimation/target_position",
-          "/sensors/joint_states", "/sensors/vscmg", "/actuators/command"]
+          "/sensors/joint_states", "/sensors/vscmg", "/actuators/applied"]
 OUTPUTS = ["/observer/residual", "/isolator/contact"]
 
 
@@ -84,7 +84,9 @@ def test_golden_replay_in_process(name):
         est = iso.step(res, q, convert.vec(m["/estimation/target_position"].point), js.q, vs.gamma)
         got_res[t] = convert.residual_msg(res, obs.core.p.thresholds)
         got_con[t] = convert.contact_msg(t, est)
-        cmd = m["/actuators/command"]
+        cmd = m.get("/actuators/applied")       # (none for the last tick: the plant stops there)
+        if cmd is None:
+            continue
         obs.on_command(convert.time_ns(cmd.header.stamp), convert.actuator_command_from_msg(cmd, n, k, n_thr))
     assert set(rec) == set(got_res)
     n_alarm, n_valid = _compare(rec, got_res, got_con)
@@ -94,6 +96,40 @@ def test_golden_replay_in_process(name):
         assert n_alarm == 0
     else:
         assert n_alarm > 0 and n_valid > 0
+
+
+def test_replay_takes_an_older_bags_command_for_the_applied_one():
+    """The observer's thrust input is /actuators/applied (what the plant's actuators
+    applied). In a lock-step recording it equals /actuators/command stamp for stamp (every
+    tick but the last, whose command the plant no longer steps on), so for a bag recorded
+    before it existed replay publishes /actuators/command as /actuators/applied, and says
+    so; not when /actuators/command is asked for itself, nor when the bag has both."""
+    from rosbags.highlevel import AnyReader
+
+    from spacebot.bag.typestore import typestore
+    from spacebot.nodes.replay import select_connections
+    bag = DATA / "golden_collision_handling"
+    by_topic = {"/actuators/command": {}, "/actuators/applied": {}}
+    for topic, _, m in read_messages(bag, list(by_topic)):
+        by_topic[topic][convert.time_ns(m.header.stamp)] = m
+    cmd, applied = by_topic["/actuators/command"], by_topic["/actuators/applied"]
+    assert len(applied) == len(cmd) - 1 > 2000 and set(applied) < set(cmd)
+    for t, a in applied.items():
+        c = cmd[t]
+        for f in ("joint_torque", "thruster_on_time", "gimbal_rate", "wheel_accel"):
+            np.testing.assert_array_equal(np.asarray(getattr(a, f)), np.asarray(getattr(c, f)), err_msg=f"{f} at {t}")
+    with AnyReader([bag], default_typestore=typestore()) as reader:
+        conns = list(reader.connections)
+    ask = INPUTS
+    sel, out, notice = select_connections(conns, ask)
+    assert notice is None and sorted(out.values()) == sorted(ask)
+    older = [c for c in conns if c.topic != "/actuators/applied"]        # a bag from before
+    sel, out, notice = select_connections(older, ask)
+    assert "publishing its /actuators/command as /actuators/applied" in notice
+    assert sorted(out.values()) == sorted(ask)
+    assert [c.topic for c in sel if out[c.id] == "/actuators/applied"] == ["/actuators/command"]
+    sel, out, notice = select_connections(older, ask + ["/actuators/command"])
+    assert notice is None and "/actuators/applied" not in out.values()
 
 
 @pytest.mark.dds

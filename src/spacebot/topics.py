@@ -69,13 +69,17 @@ TOPICS: tuple[Topic, ...] = (
           "200 Hz base force/torque and joint torques"),
     Topic("/actuators/command", "spacebot_msgs/msg/ActuatorCommand", "reliable", "allocator",
           "joint torques, thruster on-times, VSCMG commands for the tick (releases the plant)"),
+    Topic("/actuators/applied", "spacebot_msgs/msg/ActuatorCommand", "reliable", "plant",
+          "what the actuators applied over [t_k, t_k+1], stamped as the command due then (t_k - D): "
+          "the allocator's, or under --realtime on a deadline miss the held one (no new thruster "
+          "pulse) or the safe one; the observer's thrust input"),
     Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "reliable", "every node",
           "1 Hz and on fault"),
 )
 
 BY_NAME = {t.name: t for t in TOPICS}
 
-PLANT_TRUTH_TOPICS = tuple(t.name for t in TOPICS if t.publisher == "plant")
+PLANT_TRUTH_TOPICS = tuple(t.name for t in TOPICS if t.publisher == "plant" and not t.name.startswith("/actuators/"))
 
 
 # Which nodes subscribe to each topic (besides the recorder, which takes them all): the
@@ -94,7 +98,7 @@ CONSUMERS = {
     "/estimation/target_position": ["isolator", "mode_switcher", "controller"],
     "/observer/residual": ["isolator", "mode_switcher"], "/isolator/contact": ["mode_switcher"],
     "/control/escape": ["controller"], "/control/wrench": ["allocator"],
-    "/actuators/command": ["plant", "observer"],
+    "/actuators/command": ["plant"], "/actuators/applied": ["observer"],
 }
 
 

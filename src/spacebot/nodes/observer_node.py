@@ -36,11 +36,13 @@ class ObserverNode(SpacebotNode):
         self.sync = TickSync(self, self.time.tick_ns, [
             Input("/estimation/attitude", QuaternionStamped), Input("/estimation/velocity", TwistStamped),
             Input("/sensors/joint_states", JointState), Input("/sensors/vscmg", VscmgState),
-            # (--realtime: used when it came before the tick, as the plant uses it; never waited
-            # for). The command of t_k acts over [t_{k+D}, t_{k+D+1}] (D: actuation_delay_ticks),
-            # so it is needed from tick k + D + 1 on: waiting for it no sooner keeps D + 1 ticks
-            # in flight along the chain
-            Input("/actuators/command", ActuatorCommandMsg, offset=1 + self.time.actuation_delay_ticks,
+            # what the plant's actuators applied, not the allocator's command: under --realtime
+            # a late command's PWM period is never fired, and its thrust taken as fired is an
+            # external force to the observer (plant_node). Stamped as the command it applies,
+            # t_k's acts over [t_{k+D}, t_{k+D+1}] (D: actuation_delay_ticks), so it is needed
+            # from tick k + D + 1 on: waiting for it no sooner keeps D + 1 ticks in flight
+            # along the chain (--realtime: used when it came before the tick; never waited for)
+            Input("/actuators/applied", ActuatorCommandMsg, offset=1 + self.time.actuation_delay_ticks,
                   wait_in_realtime=False)]
             + ([Input("/sensors/wrist_wrench", WrenchStamped)] if self.stage.core.p.use_wrist_wrench else []),
             self.on_tick)
@@ -54,13 +56,13 @@ class ObserverNode(SpacebotNode):
         return resp
 
     def on_tick(self, k, t_ns, m):
-        cmd_msg = m.get("/actuators/command")
+        cmd_msg = m.get("/actuators/applied")
         if cmd_msg is not None:
             try:
                 cmd = convert.actuator_command_from_msg(cmd_msg, self.n, self.k_vs, self.n_thr)
                 self.stage.on_command(convert.time_ns(cmd_msg.header.stamp), cmd)
             except ValueError as exc:
-                self.fault("actuator_command", str(exc), t_ns)
+                self.fault("actuators_applied", str(exc), t_ns)
         try:
             js = convert.joints_from_msg(m["/sensors/joint_states"], self.n)
             vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.k_vs)

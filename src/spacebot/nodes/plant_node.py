@@ -9,6 +9,14 @@ counting the ticks whose command was late (deadline misses, on /diagnostics; per
 simulated second in the stats file); the clock starts when the chain has answered tick 0
 (``_start_wall_clock``).
 
+Before each step it publishes /actuators/applied, what the actuators apply over the
+step, stamped as the command due for it: the allocator's command in lock-step, and under
+--realtime on a deadline miss the held or safe one (``_realtime_tick``). The observer
+integrates the thrust of that, not of /actuators/command: a late command whose PWM period
+the plant never fired, taken by the observer as fired, is an external force of minus the
+thrust to it (in-process, one period in ten left unfired: 8 false alarms in 12 s of
+collision_handling, the alarm on 5.4 s instead of 0.67; README, How time works).
+
 Parameters (besides config/*.yaml): ``scenario`` (path), ``seed`` (int),
 ``duration`` [s] (0 = the scenario's), ``realtime`` (bool), ``start_delay`` [s]
 (wall time to wait before tick 0, so subscribers are matched).
@@ -67,6 +75,7 @@ class PlantNode(SpacebotNode):
         self.pubs = {t.name: self.create_publisher(msg_class(t.type), t.name, qos_for(t.name))
                      for t in TOPICS if t.publisher == "plant"}
         self.cmd = ActuatorCommand.zero(robot.n_arm, self.core.k)
+        self._last_applied = None      # the last /actuators/applied message (a lock-step re-send repeats it)
         self._pending: dict[int, ActuatorCommand] = {}
         # --realtime: wall time from publishing a tick's truth to receiving its command [s],
         # over the last 60 s (reported as median and 90th percentile on /diagnostics)
@@ -148,6 +157,8 @@ class PlantNode(SpacebotNode):
         if resend:
             for topic, msg in self._sent[0].items():
                 self.pubs[topic].resend(msg)
+            if self._last_applied is not None:      # (and the last step's actuators, for the observer)
+                self.pubs["/actuators/applied"].resend(self._last_applied)
             return
         # what the sensors node waits for first (the next tick's chain starts there), then
         # the topics only the recorder and users take
@@ -208,7 +219,7 @@ class PlantNode(SpacebotNode):
             self.fault("stale_command", f"command stamped {t_ns} ns, plant at tick {self.k} "
                        f"(waiting for the command of {due_ns} ns)", t_ns)
             return
-        self._advance(cmd)
+        self._advance(cmd, msg)
 
     def _advance_undelayed(self):
         """Lock-step, the first actuation_delay_ticks ticks (from _start: every later
@@ -216,10 +227,11 @@ class PlantNode(SpacebotNode):
         while not self.realtime and self.k < self.n_ticks and self.time.tick_time_ns(self.k) < self.delay_ns:
             self._advance(ActuatorCommand.zero(self.robot.n_arm, self.core.k))
 
-    def _advance(self, cmd: ActuatorCommand):
+    def _advance(self, cmd: ActuatorCommand, msg: ActuatorCommandMsg | None = None):
         if self.k >= self.n_ticks:
             return
         c0 = self.cpu.begin()
+        self._publish_applied(cmd, msg)
         self.core.step_tick(cmd)
         self.k += 1
         self.publish_tick()
@@ -289,9 +301,20 @@ class PlantNode(SpacebotNode):
         self.cmd = cmd
         self._pending = {t: c for t, c in self._pending.items() if t > t_cmd}
         c0 = self.cpu.begin()
+        self._publish_applied(cmd)
         self.core.step_tick(cmd)
         self.k += 1
         self.cpu.end(c0, tick_done=False)
+
+    def _publish_applied(self, cmd: ActuatorCommand, msg: ActuatorCommandMsg | None = None):
+        """/actuators/applied: ``cmd``, what the actuators apply over [t_k, t_k+1] (k:
+        the tick about to be stepped), stamped t_k - D as the command due for it (none
+        before t_D, when no command is due and the actuators are at zero); ``msg``: the
+        allocator's message ``cmd`` came from, stamped so, sent on as it is."""
+        t_cmd = self.time.tick_time_ns(self.k) - self.delay_ns
+        if t_cmd >= 0:
+            self._last_applied = msg if msg is not None else convert.actuator_command_msg(t_cmd, cmd)
+            self.pubs["/actuators/applied"].publish(self._last_applied)
 
     def extra_stats(self) -> dict:
         """--realtime: the deadline misses per simulated second (when in the run they fell)."""

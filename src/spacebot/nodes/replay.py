@@ -18,7 +18,12 @@ Typical use: run the observer and isolator nodes on recorded sensor streams::
     spacebot node observer --ros-args --params-file config/observer.yaml ... &
     spacebot node isolator --ros-args ... &
     spacebot replay BAG --topics /estimation/attitude /estimation/velocity \\
-        /estimation/target_position /sensors/joint_states /sensors/vscmg /actuators/command
+        /estimation/target_position /sensors/joint_states /sensors/vscmg /actuators/applied
+
+(/actuators/applied: what the plant's actuators applied, the observer's thrust input;
+a bag recorded before session 35 has only /actuators/command, the same in a lock-step
+run: asked for /actuators/applied, replay then publishes that as /actuators/applied, and
+says so.)
 """
 from __future__ import annotations
 
@@ -27,6 +32,28 @@ import time
 from pathlib import Path
 
 REPLAY_QOS_DEPTH = 1000      # reliable topics: keep-last depth of the replay's publishers
+# (the observer's thrust input, and what a bag recorded before it existed holds in its stead)
+LEGACY_APPLIED = ("/actuators/applied", "/actuators/command")
+
+
+def select_connections(connections, topics: list[str] | None):
+    """The bag's connections to replay for ``topics`` (None: all), the topic each goes
+    out on (by connection id), and a notice (or None): asked for /actuators/applied, a bag
+    that has none (recorded before session 35) has its /actuators/command published
+    as /actuators/applied instead, the same in a lock-step run, unless /actuators/command
+    is asked for too."""
+    conns = [c for c in connections if topics is None or c.topic in topics]
+    out_topic = {c.id: c.topic for c in conns}
+    new, old = LEGACY_APPLIED
+    notice = None
+    if topics and new in topics and old not in topics and not any(c.topic == new for c in conns):
+        older = [c for c in connections if c.topic == old]
+        if older:
+            notice = (f"no {new} (recorded before session 35): publishing its {old} as {new} "
+                      f"(the same in a lock-step run)")
+            conns += older
+            out_topic.update({c.id: new for c in older})
+    return conns, out_topic, notice
 
 
 def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, clock: bool = False,
@@ -60,21 +87,24 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
     counts: dict[str, int] = {}
     with standalone_node("spacebot_replay") as node:     # (Ctrl-C: KeyboardInterrupt, exit 130)
         with AnyReader([bag], default_typestore=typestore()) as reader:
-            conns = [c for c in reader.connections if topics is None or c.topic in topics]
+            conns, out_topic, notice = select_connections(reader.connections, topics)
+            if notice:
+                print(f"replay: {bag.name}: {notice}", file=sys.stderr)
             if topics:
-                missing = sorted(set(topics) - {c.topic for c in conns})
+                missing = sorted(set(topics) - set(out_topic.values()))
                 if missing:
                     raise ValueError(f"{bag}: no topic {', '.join(missing)} in the bag")
             pubs = {}
             for c in conns:
-                if c.topic in pubs:
+                topic = out_topic[c.id]
+                if topic in pubs:
                     continue
-                qos = qos_for(c.topic) if c.topic in BY_NAME else QoSProfile(depth=10)
+                qos = qos_for(topic) if topic in BY_NAME else QoSProfile(depth=10)
                 if qos.reliability == ReliabilityPolicy.RELIABLE:
                     qos = QoSProfile(depth=max(qos.depth, REPLAY_QOS_DEPTH), reliability=qos.reliability,
                                      durability=qos.durability, history=qos.history)
-                pubs[c.topic] = node.create_publisher(msg_class(c.msgtype), c.topic, qos)
-                counts[c.topic] = 0
+                pubs[topic] = node.create_publisher(msg_class(c.msgtype), topic, qos)
+                counts[topic] = 0
             clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
             synced = {"t": -1}
             if sync:
@@ -134,8 +164,9 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
                     due = t_wall0 + (t_ns - t_bag0) * 1e-9 / rate
                     while (dt := due - time.monotonic()) > 0:
                         time.sleep(min(dt, 0.01))
-                group.append((conn.topic, t_ns, bytes(raw)))
-                counts[conn.topic] += 1
+                topic = out_topic[conn.id]
+                group.append((topic, t_ns, bytes(raw)))
+                counts[topic] += 1
                 if bar is not None:
                     bar.update(1)
             flush()

@@ -113,7 +113,9 @@ class Pipeline:
 
     def finish(self, tick: TickOutputs) -> TickOutputs:
         """The rest of the tick :meth:`begin` began: the detection branch (observer,
-        isolator, mode switcher; E > 0) and the observer's view of the command."""
+        isolator, mode switcher; E > 0) and the observer's view of the command (the
+        node's /actuators/applied, what the plant applied: in-process, with no deadline
+        to miss, the allocator's command itself)."""
         if tick.mode is None:
             self._detect(tick)
             self._escapes.append(tick.mode)

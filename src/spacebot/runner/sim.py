@@ -136,8 +136,10 @@ class Simulation:
                 # with D >= 1 the coming tick's command is t_{k-D}'s, known now: the plant
                 # steps on it (its compiled steps on their own thread) while every stage runs
                 early = ahead and k < n
+                applied = None      # what the actuators apply over [t_k, t_k+1]: t_{k-D}'s command
                 if early:
-                    self.plant.begin_tick(delay.due())
+                    applied = delay.due()
+                    self.plant.begin_tick(applied)
                 # the stages the command needs; then (D = 0) the plant steps on it while the
                 # detection branch runs, as the plant and observer nodes run side by side
                 # (Pipeline.begin)
@@ -147,7 +149,8 @@ class Simulation:
                     delay.put(cmd)
                 elif k < n:
                     step = self.plant.begin_tick if self.plant_in_background else self.plant.step_tick
-                    step(delay.push(cmd))     # (time.actuation_delay_ticks)
+                    applied = delay.push(cmd)     # (time.actuation_delay_ticks)
+                    step(applied)
                 out = self.pipeline.finish(tick)
                 if k < n and self.plant_in_background:
                     self.pipeline.draw_ahead(k + 1)     # (the next tick's noise, while the plant steps)
@@ -175,6 +178,9 @@ class Simulation:
                                                          thresholds, self.robot.n_arm).items():
                         writer.write(topic, t_ns, msg)
                     writer.write("/actuators/command", t_ns, convert.actuator_command_msg(t_ns, cmd))
+                    if applied is not None and k >= delay.d:    # (as the plant node: none before t_D)
+                        t_cmd = t_ns - self.time.actuation_delay_ns    # (logged at its stamp, as the recorder does)
+                        writer.write("/actuators/applied", t_cmd, convert.actuator_command_msg(t_cmd, applied))
                 if k == n:
                     break
                 if bar is not None:

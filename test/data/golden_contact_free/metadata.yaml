@@ -2,7 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    spacebot.commit: c4e24dfa9c67ee6af92dae2e7e691bc8bf7a0284+changes
+    spacebot.commit: 0fb44f7ebd88cb90da748559a02227bf0461580f+changes
     spacebot.config.actuators.yaml: "# Actuators (paper Table 2 and section V.E).
       ROS 2 params file.\n/**:\n  ros__parameters:\n    actuators:\n      joints:\n\
       \        torque_limit: [20.0, 20.0, 20.0, 20.0, 10.0, 10.0, 5.0]   # saturation
@@ -337,11 +337,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 4000000000
-    message_count: 16929
+    message_count: 17729
     path: golden_contact_free.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 16929
+  message_count: 17729
   relative_file_paths:
   - golden_contact_free.mcap
   ros_distro: rosbags
@@ -927,6 +927,29 @@ rosbag2_bagfile_information:
   - message_count: 801
     topic_metadata:
       name: /actuators/command
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 100
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: spacebot_msgs/msg/ActuatorCommand
+      type_description_hash: 
+        RIHS01_e9b15fbb76bca924c891b9bdae734700fa666217d3f4dec99b80cbca80bf1a67
+  - message_count: 800
+    topic_metadata:
+      name: /actuators/applied
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
