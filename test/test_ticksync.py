@@ -137,14 +137,17 @@ def test_tick_latency_counts_from_the_first_inputs_reception():
 def test_realtime_observer_does_not_wait_for_the_chain():
     """The chain's cycle (observer tick k needs command k-1) is cut in --realtime: a tick
     runs on its sensors alone, a command that came first is used, a late one is counted
-    and dropped (no re-publish request), and nothing stalls."""
+    and handed to ``on_unserved`` (no re-publish request: the observer still takes the
+    thrust of its PWM period for the ticks to come), and nothing stalls."""
     node, sync, ran = _sync(realtime=True, wait_in_realtime=False)
+    unserved = []
+    sync.on_unserved = lambda topic, m: unserved.append((topic, m.k))
     for k in range(4):
         node.feed("/sensors/joint_states", k)
     assert ran == [(k, None) for k in range(4)]
     node.feed("/actuators/command", 0)                   # for tick 1, which ran without it
     assert sync.misses["/actuators/command"] == 1 and node.faults["late_input"] == 1
-    assert node.republished == 0
+    assert node.republished == 0 and unserved == [("/actuators/command", 0)]
     node.feed("/actuators/command", 3)                   # in time for tick 4
     node.feed("/sensors/joint_states", 4)
     node.feed("/sensors/joint_states", 5)
@@ -156,13 +159,14 @@ def test_realtime_behind_serves_the_newest_complete_tick():
     """``--realtime`` with the loop's deferred ticks (common.spin_nodes): a node that finds
     three complete ticks after one wake (it fell behind the plant) serves only the
     newest and counts the two older as dropped; their commands would have come after
-    the plant had moved on. Lock-step, and without deferral (a message at a time),
-    every tick runs in order."""
+    the plant had moved on. Their messages go to ``on_unserved``, in tick order. Lock-step,
+    and without deferral (a message at a time), every tick runs in order."""
     for realtime, deferred, expect in ((True, True, [2]), (True, False, [0, 1, 2]), (False, True, [0, 1, 2])):
         node = FakeNode(realtime)
-        ran = []
+        ran, unserved = [], []
         sync = TickSync(node, TICK_NS, [Input("/sensors/joint_states", object), Input("/sensors/vscmg", object)],
                         lambda k, t_ns, m: ran.append(k), raw_take=False)
+        sync.on_unserved = lambda topic, m: unserved.append((m.k, topic))
         sync.deferred = deferred and realtime       # (what spin_nodes sets)
         for k in range(3):
             node.feed("/sensors/joint_states", k)
@@ -171,6 +175,8 @@ def test_realtime_behind_serves_the_newest_complete_tick():
         sync.flush()
         assert ran == expect, (realtime, deferred, ran)
         assert sync.misses.get("tick", 0) == 3 - len(expect)
+        assert sorted(unserved) == unserved == [(k, t) for k in range(3) if k not in expect
+                                                for t in ("/sensors/joint_states", "/sensors/vscmg")]
         # and on from there, one tick per wake, none dropped
         node.feed("/sensors/joint_states", 3)
         node.feed("/sensors/vscmg", 3)

@@ -46,6 +46,10 @@ class ObserverNode(SpacebotNode):
                   wait_in_realtime=False)]
             + ([Input("/sensors/wrist_wrench", WrenchStamped)] if self.stage.core.p.use_wrist_wrench else []),
             self.on_tick)
+        # (--realtime: an applied command whose tick was skipped, or that came after its
+        # tick ran, still counts for the ticks its PWM period reaches)
+        self.sync.on_unserved = lambda topic, msg: (self._take_applied(msg, convert.time_ns(msg.header.stamp))
+                                                    if topic == "/actuators/applied" else None)
         self.last = None
         self._gaps_seen = 0
 
@@ -55,14 +59,18 @@ class ObserverNode(SpacebotNode):
         self.get_logger().info(resp.message)
         return resp
 
+    def _take_applied(self, cmd_msg, t_ns: int) -> None:
+        """An /actuators/applied message into the stage's commanded thrust."""
+        try:
+            cmd = convert.actuator_command_from_msg(cmd_msg, self.n, self.k_vs, self.n_thr)
+            self.stage.on_command(convert.time_ns(cmd_msg.header.stamp), cmd)
+        except ValueError as exc:
+            self.fault("actuators_applied", str(exc), t_ns)
+
     def on_tick(self, k, t_ns, m):
         cmd_msg = m.get("/actuators/applied")
         if cmd_msg is not None:
-            try:
-                cmd = convert.actuator_command_from_msg(cmd_msg, self.n, self.k_vs, self.n_thr)
-                self.stage.on_command(convert.time_ns(cmd_msg.header.stamp), cmd)
-            except ValueError as exc:
-                self.fault("actuators_applied", str(exc), t_ns)
+            self._take_applied(cmd_msg, t_ns)
         try:
             js = convert.joints_from_msg(m["/sensors/joint_states"], self.n)
             vs = convert.vscmg_from_msg(m["/sensors/vscmg"], self.k_vs)

@@ -94,6 +94,11 @@ class TickSync:
         # ticks that came and serves the newest (_drain); lock-step runs every tick anyway
         self.deferred = False
         self._dirty = False
+        # messages no tick will serve, handed over as (topic, message): a late one of an
+        # input not waited for, and those of a tick skipped (--realtime). The observer
+        # takes its applied commands from them: a PWM period's thrust outlasts the tick
+        # it came with, and one left out of the later ticks is an external force to it
+        self.on_unserved: Callable[[str, object], None] | None = None
         # --realtime: the plant does not wait, so a node serves the newest complete tick
         # and skips older incomplete ones at once (counted) instead of waiting for them
         param = getattr(node, "param", lambda n, d: d)
@@ -189,6 +194,8 @@ class TickSync:
                 # its tick ran without it (the plant did not wait for it either)
                 self.misses[inp.topic] = self.misses.get(inp.topic, 0) + 1
                 self.node.fault("late_input", f"{inp.topic}: message for tick {k} came after the tick ran")
+                if self.on_unserved is not None:
+                    self.on_unserved(inp.topic, msg)
                 return
             if k == self.next_k - 1:
                 # a re-sent input of the tick just done: someone downstream lost our output
@@ -237,8 +244,11 @@ class TickSync:
         if not later:
             return False
         j = max(later) if newest else min(later)
-        for i in [i for i in self.buf if i < j]:
-            self._forget(i)
+        for i in sorted(i for i in self.buf if i < j):
+            msgs = self._forget(i)
+            if self.on_unserved is not None:
+                for topic, msg in msgs.items():
+                    self.on_unserved(topic, msg)
         skipped = j - k
         self.misses["tick"] = self.misses.get("tick", 0) + skipped
         self.node.fault("dropped_tick", f"ticks {k}..{j - 1} skipped: a later tick was complete")
