@@ -102,8 +102,9 @@ def test_replay_takes_an_older_bags_command_for_the_applied_one():
     """The observer's thrust input is /actuators/applied (what the plant's actuators
     applied). In a lock-step recording it equals /actuators/command stamp for stamp (every
     tick but the last, whose command the plant no longer steps on), so for a bag recorded
-    before it existed replay publishes /actuators/command as /actuators/applied, and says
-    so; not when /actuators/command is asked for itself, nor when the bag has both."""
+    before it existed replay publishes /actuators/command as /actuators/applied too when
+    asked for that or for every topic (without it an observer node would wait for ever),
+    and says so; as itself too when asked for; never when the bag has both."""
     from rosbags.highlevel import AnyReader
 
     from spacebot.bag.typestore import typestore
@@ -121,15 +122,23 @@ def test_replay_takes_an_older_bags_command_for_the_applied_one():
     with AnyReader([bag], default_typestore=typestore()) as reader:
         conns = list(reader.connections)
     ask = INPUTS
+    out_of = lambda sel, out: sorted(t for c in sel for t in out[c.id])      # noqa: E731
     sel, out, notice = select_connections(conns, ask)
-    assert notice is None and sorted(out.values()) == sorted(ask)
+    assert notice is None and out_of(sel, out) == sorted(ask)
+    sel, out, notice = select_connections(conns, None)
+    assert notice is None and out_of(sel, out) == sorted(c.topic for c in conns)
     older = [c for c in conns if c.topic != "/actuators/applied"]        # a bag from before
     sel, out, notice = select_connections(older, ask)
     assert "publishing its /actuators/command as /actuators/applied" in notice
-    assert sorted(out.values()) == sorted(ask)
-    assert [c.topic for c in sel if out[c.id] == "/actuators/applied"] == ["/actuators/command"]
-    sel, out, notice = select_connections(older, ask + ["/actuators/command"])
-    assert notice is None and "/actuators/applied" not in out.values()
+    assert out_of(sel, out) == sorted(ask)
+    assert [(c.topic, out[c.id]) for c in sel if "/actuators/applied" in out[c.id]] == \
+        [("/actuators/command", ("/actuators/applied",))]
+    for asked in (ask + ["/actuators/command"], None):
+        sel, out, notice = select_connections(older, asked)
+        assert notice and [out[c.id] for c in sel if c.topic == "/actuators/command"] == \
+            [("/actuators/command", "/actuators/applied")]
+    sel, out, notice = select_connections(older, ["/sensors/vscmg"])
+    assert notice is None and out_of(sel, out) == ["/sensors/vscmg"]
 
 
 @pytest.mark.dds

@@ -22,8 +22,8 @@ Typical use: run the observer and isolator nodes on recorded sensor streams::
 
 (/actuators/applied: what the plant's actuators applied, the observer's thrust input;
 a bag recorded before session 35 has only /actuators/command, the same in a lock-step
-run: asked for /actuators/applied, replay then publishes that as /actuators/applied, and
-says so.)
+run: asked for /actuators/applied, or for every topic, replay then publishes that as
+/actuators/applied too, and says so.)
 """
 from __future__ import annotations
 
@@ -37,23 +37,23 @@ LEGACY_APPLIED = ("/actuators/applied", "/actuators/command")
 
 
 def select_connections(connections, topics: list[str] | None):
-    """The bag's connections to replay for ``topics`` (None: all), the topic each goes
-    out on (by connection id), and a notice (or None): asked for /actuators/applied, a bag
-    that has none (recorded before session 35) has its /actuators/command published
-    as /actuators/applied instead, the same in a lock-step run, unless /actuators/command
-    is asked for too."""
+    """The bag's connections to replay for ``topics`` (None: all), the topics each goes
+    out on (by connection id), and a notice (or None). Asked for /actuators/applied, or
+    for every topic, a bag that has none (recorded before session 35: without it an
+    observer node waits for ever) has its /actuators/command published as
+    /actuators/applied too (the same in a lock-step run), and as itself where asked for."""
     conns = [c for c in connections if topics is None or c.topic in topics]
-    out_topic = {c.id: c.topic for c in conns}
+    out_topics = {c.id: (c.topic,) for c in conns}
     new, old = LEGACY_APPLIED
     notice = None
-    if topics and new in topics and old not in topics and not any(c.topic == new for c in conns):
+    if (topics is None or new in topics) and not any(c.topic == new for c in connections):
         older = [c for c in connections if c.topic == old]
         if older:
             notice = (f"no {new} (recorded before session 35): publishing its {old} as {new} "
                       f"(the same in a lock-step run)")
-            conns += older
-            out_topic.update({c.id: new for c in older})
-    return conns, out_topic, notice
+            conns += [c for c in older if c.id not in out_topics]
+            out_topics.update({c.id: out_topics.get(c.id, ()) + (new,) for c in older})
+    return conns, out_topics, notice
 
 
 def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, clock: bool = False,
@@ -87,16 +87,15 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
     counts: dict[str, int] = {}
     with standalone_node("spacebot_replay") as node:     # (Ctrl-C: KeyboardInterrupt, exit 130)
         with AnyReader([bag], default_typestore=typestore()) as reader:
-            conns, out_topic, notice = select_connections(reader.connections, topics)
+            conns, out_topics, notice = select_connections(reader.connections, topics)
             if notice:
                 print(f"replay: {bag.name}: {notice}", file=sys.stderr)
             if topics:
-                missing = sorted(set(topics) - set(out_topic.values()))
+                missing = sorted(set(topics) - {t for ts in out_topics.values() for t in ts})
                 if missing:
                     raise ValueError(f"{bag}: no topic {', '.join(missing)} in the bag")
             pubs = {}
-            for c in conns:
-                topic = out_topic[c.id]
+            for c, topic in ((c, t) for c in conns for t in out_topics[c.id]):
                 if topic in pubs:
                     continue
                 qos = qos_for(topic) if topic in BY_NAME else QoSProfile(depth=10)
@@ -164,9 +163,10 @@ def replay(bag: str | Path, topics: list[str] | None = None, rate: float = 1.0, 
                     due = t_wall0 + (t_ns - t_bag0) * 1e-9 / rate
                     while (dt := due - time.monotonic()) > 0:
                         time.sleep(min(dt, 0.01))
-                topic = out_topic[conn.id]
-                group.append((topic, t_ns, bytes(raw)))
-                counts[topic] += 1
+                data = bytes(raw)
+                for topic in out_topics[conn.id]:
+                    group.append((topic, t_ns, data))
+                    counts[topic] += 1
                 if bar is not None:
                     bar.update(1)
             flush()
