@@ -76,7 +76,9 @@ class PlantNode(SpacebotNode):
                      for t in TOPICS if t.publisher == "plant"}
         self.cmd = ActuatorCommand.zero(robot.n_arm, self.core.k)
         self._last_applied = None      # the last /actuators/applied message (a lock-step re-send repeats it)
-        self._pending: dict[int, ActuatorCommand] = {}
+        # --realtime: the commands come in, by stamp, with their messages (sent on as
+        # /actuators/applied when applied as they came)
+        self._pending: dict[int, tuple[ActuatorCommand, ActuatorCommandMsg]] = {}
         # --realtime: wall time from publishing a tick's truth to receiving its command [s],
         # over the last 60 s (reported as median and 90th percentile on /diagnostics)
         self._published_at: dict[int, float] = {}
@@ -211,7 +213,7 @@ class PlantNode(SpacebotNode):
                 sent = self._published_at.pop(t_pub)
                 if t_pub == t_ns:
                     self._cmd_latency.append(time.monotonic() - sent)
-            self._pending[t_ns] = cmd
+            self._pending[t_ns] = (cmd, msg)
             self.stepped_ahead += self._step_ahead()
             return
         due_ns = self.time.tick_time_ns(self.k) - self.delay_ns
@@ -286,22 +288,23 @@ class PlantNode(SpacebotNode):
             return False                         # (not started, stepped already, or done)
         t_ns = self.time.tick_time_ns(self.k)
         t_cmd = t_ns - self.delay_ns             # the command due now (actuation_delay_ticks)
-        cmd = self._pending.pop(t_cmd, None) if t_cmd >= 0 else ActuatorCommand.zero(
-            self.robot.n_arm, self.core.k)
-        if cmd is None:
+        due = self._pending.pop(t_cmd, None) if t_cmd >= 0 else (ActuatorCommand.zero(
+            self.robot.n_arm, self.core.k), None)
+        if due is None:
             return False
         self._cmd_tick_ns = t_ns
-        self._rt_step(cmd)
+        self._rt_step(*due)
         return True
 
-    def _rt_step(self, cmd: ActuatorCommand):
-        """--realtime: step the plant over [t_k, t_k+1] with ``cmd``; later commands stay
+    def _rt_step(self, cmd: ActuatorCommand, msg: ActuatorCommandMsg | None = None):
+        """--realtime: step the plant over [t_k, t_k+1] with ``cmd`` (``msg``: the
+        allocator's message it came in, if applied as it came); later commands stay
         pending, earlier ones are dropped."""
         t_cmd = self.time.tick_time_ns(self.k) - self.delay_ns
         self.cmd = cmd
         self._pending = {t: c for t, c in self._pending.items() if t > t_cmd}
         c0 = self.cpu.begin()
-        self._publish_applied(cmd)
+        self._publish_applied(cmd, msg)
         self.core.step_tick(cmd)
         self.k += 1
         self.cpu.end(c0, tick_done=False)

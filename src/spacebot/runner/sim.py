@@ -177,10 +177,12 @@ class Simulation:
                     for topic, msg in convert.stage_msgs(k, t_ns, out, self.time, self.joint_names,
                                                          thresholds, self.robot.n_arm).items():
                         writer.write(topic, t_ns, msg)
-                    writer.write("/actuators/command", t_ns, convert.actuator_command_msg(t_ns, cmd))
+                    cmd_msg = convert.actuator_command_msg(t_ns, cmd)
+                    writer.write("/actuators/command", t_ns, cmd_msg)
                     if applied is not None and k >= delay.d:    # (as the plant node: none before t_D)
                         t_cmd = t_ns - self.time.actuation_delay_ns    # (logged at its stamp, as the recorder does)
-                        writer.write("/actuators/applied", t_cmd, convert.actuator_command_msg(t_cmd, applied))
+                        writer.write("/actuators/applied", t_cmd, cmd_msg if applied is cmd
+                                     else convert.actuator_command_msg(t_cmd, applied))
                 if k == n:
                     break
                 if bar is not None:
