@@ -144,6 +144,31 @@ def test_commanded_thrust_mean_is_the_pulse_train_integral(cfg):
         np.testing.assert_allclose(np.r_[f, m], expected, atol=2e-4 * tp.f_max * np.abs(A).max() / (t_b - t_a) * 2)
 
 
+def test_commanded_thrust_takes_each_period_once_in_start_order(cfg):
+    """A period given twice (a re-sent applied command) counts once, and one that comes
+    after a later one (served late) neither displaces the later one nor is lost: the
+    means are those of the periods given once, in order, bit for bit. Appending in
+    arrival order, the duplicate doubled a period's thrust and the late one pushed the
+    newest period out of the kept three."""
+    tp = ThrusterParams.from_config(cfg)
+    T = tp.pwm_period
+    rng = np.random.default_rng(5)
+    on = [rng.uniform(0.1 * T, 0.9 * T, tp.count) for _ in range(5)]
+    ref = CommandedThrust(tp)
+    for k, o in enumerate(on):
+        ref.command(k * T, o)
+    assert np.abs(ref.mean_wrench(4.0 * T, 4.5 * T)[0]).max() > 0.0     # (the newest fires)
+    for seq in ([0, 1, 2, 3, 4, 4],               # the newest twice
+                [0, 1, 2, 3, 4, 1],               # an old one late: 2 must stay
+                [0, 1, 1, 3, 2, 2, 4, 3]):        # both, and 2 after 3
+        got = CommandedThrust(tp)
+        for k in seq:
+            got.command(k * T, on[k])
+        for t_a, t_b in [(2.2 * T, 2.4 * T), (2.9 * T, 3.3 * T), (4.0 * T, 4.5 * T), (2.0 * T, 5.0 * T)]:
+            for a, b in zip(got.mean_wrench(t_a, t_b), ref.mean_wrench(t_a, t_b)):
+                assert np.array_equal(a, b), (seq, t_a / T, t_b / T)
+
+
 def test_infeasible_force_is_clipped_along_itself(cfg):
     alloc = ThrusterAllocator(ThrusterParams.from_config(cfg), AllocationParams.from_config(cfg))
     f = np.array([30.0, 10.0, 0.0])

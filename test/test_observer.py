@@ -296,3 +296,41 @@ def test_force_detection_sees_a_push_through_the_com(cfg):
     assert off["peak_contact_force_N"] == pytest.approx(m["peak_contact_force_N"], rel=1e-9)   # (same run until then)
     assert not off["detected"] or (off["detection_delay_s"] > 3 * m["detection_delay_s"]
                                    and all(c.startswith("tau_ext_star") for c in first_off[0]))
+
+
+@pytest.mark.parametrize("delay", [0, 1])
+def test_unfired_pwm_periods_are_no_external_force(cfg, delay):
+    """Every second thruster PWM period left unfired (what a --realtime plant node does
+    with a command that came late, Simulation.actuator_fault): the observer integrates
+    the thrust the actuators applied (/actuators/applied), so 6 s of contact_free_hold
+    raise no alarm, at D = 0 and D = 1 (the applied command's stamp is the command's,
+    t_k - D). Fed the allocator's command instead, the same run raises one: each
+    unfired period is a missing impulse of up to f_max * T the observer takes for an
+    external push."""
+    cfg = cfg.with_value("time.actuation_delay_ticks", delay)
+    sc = load_scenario(REPO / "config/scenarios/contact_free_hold.yaml")
+
+    def run(commanded: bool):
+        sim = Simulation(cfg, sc, duration=6.0)
+        periods = []
+
+        def fault(k, cmd):
+            if cmd.thruster_on_time is not None and cmd.thruster_on_time.any():
+                periods.append(k)
+                if len(periods) % 2 == 0:
+                    return dataclasses.replace(cmd, thruster_on_time=None)
+            return cmd
+        sim.actuator_fault = fault
+        if commanded:          # the observer's input before /actuators/applied
+            finish = sim.pipeline.finish
+            sim.pipeline.finish = lambda tick, applied: finish(tick, (tick.t_ns, tick.command))
+        alarm_ticks = []
+        sim.on_tick = lambda tr, out: alarm_ticks.append(out.residual.alarm_active)
+        sim.run()
+        return len(periods), sum(alarm_ticks)
+
+    fired, alarm = run(commanded=False)
+    assert fired > 50                 # (the hold controller fires: there are periods to leave out)
+    assert alarm == 0
+    if delay == 0:
+        assert run(commanded=True)[1] > 20      # (ticks with the alarm on)

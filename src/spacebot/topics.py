@@ -79,9 +79,6 @@ TOPICS: tuple[Topic, ...] = (
 
 BY_NAME = {t.name: t for t in TOPICS}
 
-PLANT_TRUTH_TOPICS = tuple(t.name for t in TOPICS if t.publisher == "plant" and not t.name.startswith("/actuators/"))
-
-
 # Which nodes subscribe to each topic (besides the recorder, which takes them all): the
 # launcher waits for these matches before time starts, and each node, when launched,
 # waits until its own publishers have matched them (SpacebotNode.unmatched_outputs).

@@ -36,9 +36,21 @@ class CommandedThrust:
         self._t1 = np.zeros((0, tp.count))
 
     def command(self, t0: float, on_time) -> None:
+        """The PWM period starting at ``t0`` [s] with valve open times ``on_time`` (N,) [s].
+
+        Kept in start order, whatever the order they come in, and a period given again
+        (the same start) replaces itself: over DDS an applied command can come twice or
+        after a later one (a re-sent tick, one served late under --realtime), and a
+        period counted twice or a newer one dropped for an older one is thrust the
+        plant did not fire, an external force to the observer."""
         on = np.asarray(on_time, float)
-        self._t0 = np.vstack([self._t0, [[t0]]])[-self.KEPT_PERIODS:]
-        self._t1 = np.vstack([self._t1, t0 + on[None, :]])[-self.KEPT_PERIODS:]
+        keep = self._t0[:, 0] != t0
+        t0s = np.vstack([self._t0[keep], [[t0]]])
+        t1s = np.vstack([self._t1[keep], t0 + on[None, :]])
+        if t0s.shape[0] > 1 and t0 < t0s[-2, 0]:          # (came after a later one)
+            order = np.argsort(t0s[:, 0], kind="stable")
+            t0s, t1s = t0s[order], t1s[order]
+        self._t0, self._t1 = t0s[-self.KEPT_PERIODS:], t1s[-self.KEPT_PERIODS:]
 
     def mean_wrench(self, t_a: float, t_b: float) -> tuple[np.ndarray, np.ndarray]:
         """Mean (force, torque about B) in B over [t_a, t_b] [N, N m]."""

@@ -88,8 +88,10 @@ class Pipeline:
         return imu, js, vs, slow, ae, ve, omega
 
     def tick(self, k: int, tr: PlantTruth) -> TickOutputs:
-        """Every stage at tick k, on the plant's truth at t_k."""
-        return self.finish(self.begin(k, tr))
+        """Every stage at tick k, on the plant's truth at t_k; the actuators apply the
+        tick's command at once (no actuation delay, no deadline to miss)."""
+        tick = self.begin(k, tr)
+        return self.finish(tick, (tick.t_ns, tick.command))
 
     def begin(self, k: int, tr: PlantTruth) -> TickOutputs:
         """The stages the tick's actuator command needs (``.command``): the sensors, the
@@ -111,15 +113,18 @@ class Pipeline:
         tick.command = self.allocator.step(k, tick.control, omega, vs)
         return tick
 
-    def finish(self, tick: TickOutputs) -> TickOutputs:
+    def finish(self, tick: TickOutputs, applied: tuple[int, ActuatorCommand] | None) -> TickOutputs:
         """The rest of the tick :meth:`begin` began: the detection branch (observer,
-        isolator, mode switcher; E > 0) and the observer's view of the command (the
-        node's /actuators/applied, what the plant applied: in-process, with no deadline
-        to miss, the allocator's command itself)."""
+        isolator, mode switcher; E > 0), then the observer takes what the actuators
+        applied over the coming tick (the node's /actuators/applied, from the plant):
+        ``applied`` = (stamp [ns], command), the command due then, stamped as it was
+        computed (t_k - D), or None when none is due yet (the first D ticks: the plant
+        node publishes none)."""
         if tick.mode is None:
             self._detect(tick)
             self._escapes.append(tick.mode)
-        self.observer.on_command(tick.t_ns, tick.command)
+        if applied is not None:
+            self.observer.on_command(*applied)
         return tick
 
     def draw_ahead(self, k: int) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 from ..bag.metrics import Trace, compute_metrics
 from ..config import Config
 from ..model.robot import load_robot
-from ..plant.plant import ActuationDelay, Plant, PlantParams
+from ..plant.plant import ActuationDelay, ActuatorCommand, Plant, PlantParams
 from .pipeline import Pipeline
 from ..scenario import Scenario, load_scenario
 from ..timing import TimeParams
@@ -97,7 +97,16 @@ class Simulation:
         # optional callable(truth, TickOutputs), e.g. for sweeps; called while the plant steps
         # to the next tick (Plant.begin_tick): the truth it is given is t_k's, sim.plant the next
         self.on_tick = None
+        # optional callable(k, command) -> the command the actuators apply over tick k
+        # (fault injection: e.g. PWM periods left unfired, as a --realtime plant node does
+        # on a deadline miss; test_sim). The observer takes what it returns, as the
+        # plant node's /actuators/applied, not the allocator's command
+        self.actuator_fault = None
         self.joint_names = self.robot.robot.arm_joints
+
+    def _actuate(self, k: int, cmd: ActuatorCommand) -> ActuatorCommand:
+        """What the actuators apply over tick k of the command due (``actuator_fault``)."""
+        return cmd if self.actuator_fault is None else self.actuator_fault(k, cmd)
 
     def run(self) -> SimResult:
         writer = None
@@ -138,7 +147,7 @@ class Simulation:
                 early = ahead and k < n
                 applied = None      # what the actuators apply over [t_k, t_k+1]: t_{k-D}'s command
                 if early:
-                    applied = delay.due()
+                    applied = self._actuate(k, delay.due())
                     self.plant.begin_tick(applied)
                 # the stages the command needs; then (D = 0) the plant steps on it while the
                 # detection branch runs, as the plant and observer nodes run side by side
@@ -149,9 +158,12 @@ class Simulation:
                     delay.put(cmd)
                 elif k < n:
                     step = self.plant.begin_tick if self.plant_in_background else self.plant.step_tick
-                    applied = delay.push(cmd)     # (time.actuation_delay_ticks)
+                    applied = self._actuate(k, delay.push(cmd))     # (time.actuation_delay_ticks)
                     step(applied)
-                out = self.pipeline.finish(tick)
+                # the observer's thrust input: what the actuators apply, stamped as the
+                # command it is, t_{k-D}'s (as the plant node's /actuators/applied: none before t_D)
+                t_cmd = t_ns - self.time.actuation_delay_ns
+                out = self.pipeline.finish(tick, (t_cmd, applied) if applied is not None and k >= delay.d else None)
                 if k < n and self.plant_in_background:
                     self.pipeline.draw_ahead(k + 1)     # (the next tick's noise, while the plant steps)
                 c = max(tr.contacts, key=lambda s: float(np.linalg.norm(s.force_world))) if tr.contacts else None
@@ -179,8 +191,7 @@ class Simulation:
                         writer.write(topic, t_ns, msg)
                     cmd_msg = convert.actuator_command_msg(t_ns, cmd)
                     writer.write("/actuators/command", t_ns, cmd_msg)
-                    if applied is not None and k >= delay.d:    # (as the plant node: none before t_D)
-                        t_cmd = t_ns - self.time.actuation_delay_ns    # (logged at its stamp, as the recorder does)
+                    if applied is not None and k >= delay.d:    # (logged at its stamp, as the recorder does)
                         writer.write("/actuators/applied", t_cmd, cmd_msg if applied is cmd
                                      else convert.actuator_command_msg(t_cmd, applied))
                 if k == n:
