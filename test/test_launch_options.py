@@ -155,3 +155,60 @@ def test_bench_prints_its_json_alone_on_stdout(monkeypatch, capfd):
     out, err = capfd.readouterr()
     assert json.loads(out) == {"component": "plant", "repeat": 2}
     assert "RTPS_TRANSPORT_SHM" in err
+
+
+_THREAD_POLICIES = """
+import json, os, sys
+os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+import rclpy
+rclpy.init()
+node = rclpy.create_node("fifo_probe")
+out = {}
+for tid in sorted(os.listdir("/proc/self/task")):
+    with open(f"/proc/self/task/{tid}/comm") as f:
+        name = f.read().strip()
+    out.setdefault(name.rsplit(".", 2)[0] if name.startswith("dds.asyn") else name, []).append(
+        os.sched_getscheduler(int(tid)))
+node.destroy_node()
+rclpy.shutdown()
+print(json.dumps(out))
+"""
+
+
+def test_fifo_profile_keeps_the_dds_sender_thread_in_the_normal_class(tmp_path):
+    """Under --sched fifo each participant's profile (dds_profile(fifo=True)) puts Fast
+    DDS's asynchronous sender thread in the normal class, since it can spin (and at FIFO
+    starve its core: runner/launch.py, _SENDER_THREAD_NORMAL), while the process's other
+    threads, its DDS reception threads among them, keep the FIFO policy. Without it the
+    sender thread inherits FIFO: the setting is what moves it."""
+    import json
+    import os
+    import subprocess
+    import sys
+    try:
+        pid = os.fork()
+        if pid == 0:                      # (probe in a child: this process keeps its policy)
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+                os._exit(0)
+            except OSError:
+                os._exit(1)
+        permitted = os.waitpid(pid, 0)[1] == 0
+    except OSError:
+        permitted = False
+    if not permitted:
+        pytest.skip("SCHED_FIFO is not permitted here (no CAP_SYS_NICE)")
+    policies = {}
+    for fifo in (True, False):
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                   **L.dds_profile(tmp_path, f"probe_{fifo}", 0, fifo=fifo))
+        r = subprocess.run([sys.executable, "-c", _THREAD_POLICIES], env=env, capture_output=True,
+                           text=True, timeout=120)
+        assert r.returncode == 0, r.stderr[-2000:]
+        policies[fifo] = json.loads(r.stdout.strip().splitlines()[-1])
+    for fifo, pol in policies.items():
+        assert "dds.asyn" in pol and any(n.startswith("dds.shm") or n.startswith("dds.udp") for n in pol), pol
+        others = [p for n, ps in pol.items() if n != "dds.asyn" for p in ps]
+        assert set(others) == {os.SCHED_FIFO}, pol
+    assert set(policies[True]["dds.asyn"]) == {os.SCHED_OTHER}
+    assert set(policies[False]["dds.asyn"]) == {os.SCHED_FIFO}

@@ -117,7 +117,9 @@ def _die_with_parent():
 # can be starved by priority inversion: in session 20 two nodes at FIFO whose launcher
 # had stalled in the normal class kept both cores busy (state R) for minutes, the
 # machine crawling, until killed; with the launcher at the nodes' priority it did not
-# recur, but other programs on the graph are outside the launcher's reach.
+# recur, but other programs on the graph are outside the launcher's reach. In session 36
+# it recurred with the launcher at the nodes' priority: the spinning threads were Fast
+# DDS's sender threads (_SENDER_THREAD_NORMAL), which since then run in the normal class.
 # Measured in session 20 (12 s collision handling, interleaved runs; the launcher then
 # in the normal class):
 # - lock-step: 1.17 / 1.31 / 0.97x real time against 0.69 / 0.75 / 0.88x with "none"
@@ -249,20 +251,35 @@ def _uninterrupted():
 _PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="spacebot_{name}" is_default_profile="true">
-    <rtps><participantID>{pid}</participantID></rtps>
+    <rtps><participantID>{pid}</participantID>{threads}</rtps>
   </participant>
 </profiles>
 """
+# --sched fifo: the participant's asynchronous sender thread ("dds.asyn.N.0": Fast DDS's
+# builtin flow controllers, which send discovery data, reliable repairs and a latched
+# topic's history to late joiners; rmw_fastrtps publishes the nodes' own samples
+# synchronously, in the publishing thread) runs in the normal class (policy 0, nice 0),
+# not at its process's FIFO priority. Fast DDS 2.14's sender thread can spin (the
+# busy loop of eProsima/Fast-DDS#5272 and ros2/rmw_fastrtps#666): in the normal class
+# that costs idle CPU, at FIFO it starves every thread of its priority on its core. In
+# session 36 a `bench launch` realtime fifo run hung for 20 minutes so: the launcher's
+# and the velocity filter's sender threads at FIFO 55 each held a core at 100 %, the
+# launcher's log readers (55) never ran, and the plant (60) blocked writing its full
+# stderr pipe; the run went on when the nodes were killed by hand.
+_SENDER_THREAD_NORMAL = ("\n      <builtin_controllers_sender_thread><scheduling_policy>0</scheduling_policy>"
+                         "<priority>0</priority></builtin_controllers_sender_thread>\n    ")
 
 
-def dds_profile(run_dir: Path, name: str, participant_id: int) -> dict:
+def dds_profile(run_dir: Path, name: str, participant_id: int, fifo: bool = False) -> dict:
     """Environment giving one process a fixed Fast DDS participant id. Processes started
     together otherwise race for the same id (and unicast port) and may then never
-    discover each other under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST."""
+    discover each other under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. ``fifo`` (under
+    --sched fifo): the participant's sender thread in the normal class
+    (_SENDER_THREAD_NORMAL)."""
     d = run_dir / "dds"
     d.mkdir(exist_ok=True)
     f = d / f"{name}.xml"
-    f.write_text(_PROFILE.format(name=name, pid=participant_id))
+    f.write_text(_PROFILE.format(name=name, pid=participant_id, threads=_SENDER_THREAD_NORMAL if fifo else ""))
     return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(f.resolve()),
             "FASTDDS_DEFAULT_PROFILES_FILE": str(f.resolve())}
 
@@ -381,7 +398,7 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
             # staggered: DDS participants started in the same instant can race for the
             # same participant id / ports and then never discover each other
             time.sleep(0.3)
-        node_env = dict(env, **dds_profile(run_dir, label, 1 + len(procs)))
+        node_env = dict(env, **dds_profile(run_dir, label, 1 + len(procs), fifo=sched == "fifo"))
         # (a group's scheduling: the plant's if it is in it, else its first node's: the
         # other composable nodes all share one)
         spawn_args[label] = ([exe, "node", *members, "--ros-args", *common, *node_args], node_env,
@@ -422,7 +439,7 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
     wall0 = time.perf_counter()
     try:
         _wait_and_start(procs, names, bool(record), time_p, dur, progress and sys.stderr.isatty() and not quiet,
-                        stats, respawn, realtime)
+                        stats, respawn, realtime, fifo=sched == "fifo")
         died = [n for n, p in procs.items() if p.poll() not in (None, 0) or (p.poll() == 0 and n != plant_proc)]
         if died:
             raise LaunchError(f"died during the run: {', '.join(map(_who, died))} (logs in {run_dir})")
@@ -656,7 +673,7 @@ def _spawn(name, args, run_dir, echo, threads, restart=False):
 
 
 def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float, progress: bool,
-                    stats: dict, respawn, realtime: bool = False):
+                    stats: dict, respawn, realtime: bool = False, fifo: bool = False):
     import rclpy
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
@@ -668,7 +685,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
 
     from ..nodes.common import LATCHED
 
-    os.environ.update(dds_profile(_RUN_DIR[0], "launcher", 0))
+    os.environ.update(dds_profile(_RUN_DIR[0], "launcher", 0, fifo=fifo))
     # No rclpy signal handlers (as in the nodes, nodes/common.run): Ctrl-C and SIGTERM stay
     # the KeyboardInterrupt of launch(), which stops the nodes in order
     from rclpy.signals import SignalHandlerOptions

@@ -99,7 +99,7 @@ class Simulation:
         self.on_tick = None
         # optional callable(k, command) -> the command the actuators apply over tick k
         # (fault injection: e.g. PWM periods left unfired, as a --realtime plant node does
-        # on a deadline miss; test_sim). The observer takes what it returns, as the
+        # on a deadline miss; test_observer). The observer takes what it returns, as the
         # plant node's /actuators/applied, not the allocator's command
         self.actuator_fault = None
         self.joint_names = self.robot.robot.arm_joints
