@@ -223,3 +223,31 @@ def test_bench_targets_report_each_figure_against_its_bound():
                    "launch --compose --realtime, pace 1, D = 1": False, "recorder at 200 Hz": False}
     assert rows["launch lock-step, D = 2 [x real time]"]["measured"] == 1.06
     assert rows["recorder at 200 Hz [fraction of one core]"]["target"] == "< 0.5"
+
+
+@pytest.mark.parametrize("d", [0, 1, 2])
+def test_sim_observer_takes_each_command_as_the_plant_node_echoes_it(d):
+    """``sim`` hands its observer what the actuators apply over each tick, as the plant
+    node's /actuators/applied carries it: at tick k the command computed at t_{k-D}
+    (the allocator's own object, no fault injected), stamped t_{k-D}, and none before
+    t_D. (A stamp one tick off shifts each PWM period by 5 ms in the observer's thrust
+    model, less than the thresholds see: this checks it directly.)"""
+    cfg = Config(REPO / "config").with_overrides([("time.actuation_delay_ticks", d)])
+    sim = Simulation(cfg, load_scenario(REPO / "config/scenarios/contact_free_hold.yaml"), duration=0.2)
+    computed = {}                 # stamp [ns] -> the allocator's command
+    taken = []                    # (tick, stamp [ns], command) of each observer call
+    alloc_step, on_command = sim.pipeline.allocator.step, sim.pipeline.observer.on_command
+
+    def step(k, *args):
+        computed[sim.time.tick_time_ns(k)] = cmd = alloc_step(k, *args)
+        return cmd
+
+    def take(t_ns, cmd):
+        taken.append((len(computed) - 1, t_ns, cmd))
+        on_command(t_ns, cmd)
+    sim.pipeline.allocator.step, sim.pipeline.observer.on_command = step, take
+    sim.run()
+    n = sim.time.n_ticks(0.2)
+    assert [k for k, _, _ in taken] == list(range(d, n))
+    for k, t_ns, cmd in taken:
+        assert t_ns == sim.time.tick_time_ns(k - d) and cmd is computed[t_ns]

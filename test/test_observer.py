@@ -303,8 +303,9 @@ def test_unfired_pwm_periods_are_no_external_force(cfg, delay):
     """Every second thruster PWM period left unfired (what a --realtime plant node does
     with a command that came late, Simulation.actuator_fault): the observer integrates
     the thrust the actuators applied (/actuators/applied), so 6 s of contact_free_hold
-    raise no alarm, at D = 0 and D = 1 (the applied command's stamp is the command's,
-    t_k - D). Fed the allocator's command instead, the same run raises one: each
+    raise no alarm, at D = 0 and D = 1 (the applied command's stamp, t_k - D, is
+    checked in test_actuation_delay.py). Fed the allocator's command instead, the same
+    run raises one: each
     unfired period is a missing impulse of up to f_max * T the observer takes for an
     external push."""
     cfg = cfg.with_value("time.actuation_delay_ticks", delay)
