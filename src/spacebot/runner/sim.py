@@ -163,7 +163,8 @@ class Simulation:
                 # the observer's thrust input: what the actuators apply, stamped as the
                 # command it is, t_{k-D}'s (as the plant node's /actuators/applied: none before t_D)
                 t_cmd = t_ns - self.time.actuation_delay_ns
-                out = self.pipeline.finish(tick, (t_cmd, applied) if applied is not None and k >= delay.d else None)
+                due = (t_cmd, applied) if applied is not None and k >= delay.d else None
+                out = self.pipeline.finish(tick, due)
                 if k < n and self.plant_in_background:
                     self.pipeline.draw_ahead(k + 1)     # (the next tick's noise, while the plant steps)
                 c = max(tr.contacts, key=lambda s: float(np.linalg.norm(s.force_world))) if tr.contacts else None
@@ -191,7 +192,7 @@ class Simulation:
                         writer.write(topic, t_ns, msg)
                     cmd_msg = convert.actuator_command_msg(t_ns, cmd)
                     writer.write("/actuators/command", t_ns, cmd_msg)
-                    if applied is not None and k >= delay.d:    # (logged at its stamp, as the recorder does)
+                    if due is not None:    # (logged at its stamp, as the recorder does)
                         writer.write("/actuators/applied", t_cmd, cmd_msg if applied is cmd
                                      else convert.actuator_command_msg(t_cmd, applied))
                 if k == n:
