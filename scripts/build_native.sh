@@ -14,12 +14,17 @@ done
 out="$venv/lib/spacebot"
 mkdir -p "$out"
 # pinocchio's CMake export (cmeel.prefix/lib/cmake/pinocchio/pinocchioTargets.cmake)
-# gives these definitions; with PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION, ABA is the
-# wheel's own compiled instantiation. -ffp-contract=off: no fused multiply-adds, so
-# the arithmetic rounds as numpy's does (the step is bit-identical to the numpy code).
-# -w: the headers' deprecation warnings.
-g++ -O2 -ffp-contract=off -w -std=c++17 -shared -fPIC -pthread \
-  -DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION -DBOOST_MPL_LIMIT_LIST_SIZE=30 \
+# gives these definitions but PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION: without it ABA is
+# compiled here from the headers, at -O3, instead of linked from the wheel's own
+# instantiation (libpinocchio_default): 7 % faster a plant tick (session 37: a 5-step
+# tick 103 against 111 us), the same values bit for bit (ddq of 5000 random states with
+# and without f_ext, the golden bags' every topic; test_plant_physics checks the step
+# against the numpy reference, whose ABA is the Python binding's). No -march: the
+# library must run on any x86-64 the venv is copied to (docker/). -ffp-contract=off: no
+# fused multiply-adds, so the arithmetic rounds as numpy's does. -w: the headers'
+# deprecation warnings.
+g++ -O3 -ffp-contract=off -w -std=c++17 -shared -fPIC -pthread \
+  -DBOOST_MPL_LIMIT_LIST_SIZE=30 \
   -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS \
   -DBOOST_FUSION_INVOKE_MAX_ARITY=12 \
   -I"$prefix/include" -I"$prefix/include/eigen3" \

@@ -180,13 +180,26 @@ class ReferencePlant(Plant):
         self._x[3:7] *= 1.0 / np.sqrt(self._x[3:7] @ self._x[3:7])
 
 
+# exp element by element with the C library's (math.exp), as the compiled kernels call
+# it: numpy's float64 exp runs its own SIMD code on a CPU with AVX-512 (numpy's X86_V4
+# dispatch), which can round differently in the last bit; on such a machine (session 37)
+# the numpy form differed from the kernel's on-times in the last bit for some impulses,
+# on the AVX2 machines before it they agreed bit for bit. Every other operation is
+# numpy's, as before.
+_libm_exp = np.frompyfunc(math.exp, 1, 1)
+
+
+def _exp(x):
+    return np.asarray(_libm_exp(x), float)
+
+
 def reference_on_time_for_impulse(tp, impulse):
     """ThrusterParams.on_time_for_impulse as numpy computed it before it was compiled
-    (session 27): vectorised Newton, 8 steps."""
+    (session 27): vectorised Newton, 8 steps (its exp the C library's: _exp)."""
     J = np.asarray(impulse, float)
     t = J / tp.f_max
     for _ in range(8):
-        e = np.exp(-np.maximum(t, 0.0) / tp.tau_rise)
+        e = _exp(-np.maximum(t, 0.0) / tp.tau_rise)
         g = tp.f_max * (t - tp.tau_rise * (1 - e) + (1 - e) * tp.tau_fall) - J
         dg = tp.f_max * (1 - e + e * tp.tau_fall / tp.tau_rise)
         t = t - g / np.maximum(dg, 1e-12)

@@ -86,7 +86,8 @@ class Allocator:
             a = self.thrusters.allocate(f_b)
             on, clipped = a.on_time, a.clipped
         gdot, wdot = self.steering.command(m_b, omega_b, gamma, omega_w)
-        tau = np.clip(np.asarray(tau, float), -self.tau_limit, self.tau_limit)
+        # (np.minimum(np.maximum(...)): np.clip's values, without its ~3 us of wrapping)
+        tau = np.minimum(np.maximum(np.asarray(tau, float), -self.tau_limit), self.tau_limit)
         cmd = ActuatorCommand(tau, gdot, wdot, on, np.asarray(f_b, float).copy(),
                               np.asarray(m_b, float).copy())
         return AllocatorOutput(cmd, clipped)

@@ -24,6 +24,14 @@ def most_frequent(links: list[str]) -> str:
     return max(counts, key=lambda link: (counts[link], last[link]))
 
 
+# the fill of a missing sample's vector (read-only, one array for every such sample: a
+# Trace is only read, np.asarray stacks it; np.full per sample cost ~1 us each, at 200 Hz)
+_NAN3 = np.full(3, np.nan)
+_NAN3.setflags(write=False)
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
+
+
 @dataclass
 class Trace:
     t: list = field(default_factory=list)                 # [s]
@@ -52,16 +60,16 @@ class Trace:
         self.quat_des.append(np.asarray(quat_des, float))
         self.contact_active.append(contact is not None)
         self.contact_link.append(contact[0] if contact else "")
-        self.contact_point_w.append(np.asarray(contact[1], float) if contact else np.full(3, np.nan))
-        self.contact_force_w.append(np.asarray(contact[2], float) if contact else np.zeros(3))
+        self.contact_point_w.append(np.asarray(contact[1], float) if contact else _NAN3)
+        self.contact_force_w.append(np.asarray(contact[2], float) if contact else _ZERO3)
         self.alarm_active.append(bool(alarm))
         self.est_valid.append(estimate is not None)
         self.est_link.append(estimate[0] if estimate else "")
-        self.est_point_w.append(np.asarray(estimate[1], float) if estimate else np.full(3, np.nan))
-        self.est_force_w.append(np.asarray(estimate[2], float) if estimate else np.full(3, np.nan))
+        self.est_point_w.append(np.asarray(estimate[1], float) if estimate else _NAN3)
+        self.est_force_w.append(np.asarray(estimate[2], float) if estimate else _NAN3)
         self.mode.append(int(mode))
         self.est_point_true_kin.append(np.asarray(est_point_true_kin, float) if est_point_true_kin is not None
-                                       else np.full(3, np.nan))
+                                       else _NAN3)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

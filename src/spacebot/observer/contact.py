@@ -8,6 +8,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+# the defaults' values, copied per estimate (``ndarray.copy`` of a constant: ~0.2 us
+# against np.full's ~1 us; every quiet tick makes an invalid estimate)
+_NAN3 = np.full(3, np.nan)
+_NAN33 = np.full((3, 3), np.nan)
+
+
 @dataclass
 class ContactEstimate:
     """The isolated contact (eqs. 25-31); ``valid`` False while no alarm is active.
@@ -35,16 +41,16 @@ class ContactEstimate:
 
     valid: bool
     link: str = ""
-    point_link: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    point_world: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    force_world: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    point_link: np.ndarray = field(default_factory=_NAN3.copy)
+    point_world: np.ndarray = field(default_factory=_NAN3.copy)
+    force_world: np.ndarray = field(default_factory=_NAN3.copy)
     residual_norm: float = float("nan")
     candidates: list = field(default_factory=list)
     f_hat_t: np.ndarray | None = None        # eq. (59) input, T [N]
     tau_hat_ext: np.ndarray | None = None    # eq. (61) [N m]
     note: str = ""
     point_sigma: float = float("nan")        # [m]
-    force_covariance: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))   # [N^2], T
+    force_covariance: np.ndarray = field(default_factory=_NAN33.copy)   # [N^2], T
     force_period_means: int = 0
     force_period_means_kept: bool = False
 

@@ -32,6 +32,45 @@ from ..timing import TimeParams
 
 _STREAMS = {"gyro": 1, "accel": 2, "enc": 3, "tau": 4, "cam": 5, "st": 6, "vscmg": 7, "bias0": 8,
             "wrist": 9}
+_UNIFORM_STREAMS = ("tau",)          # (the others draw normals, but cam, st and bias0: their own)
+
+
+class BlockDraws:
+    """One noise stream's draws, taken from blocks the generator fills ``BLOCK`` at a
+    time: a tick's dozen draws then cost a slice and a product each instead of a numpy
+    Generator call (~1 us each, `spacebot sim` pays them in its loop). ``normal(sigma,
+    n)`` gives ``rng.normal(0, sigma, n)``'s values and ``uniform(h, n)``
+    ``rng.uniform(-h, h, n)``'s, bit for bit and in the same order: numpy computes them
+    as loc + scale z and low + (high - low) u of its standard normals z and doubles u,
+    drawn one after another whatever the call's size (test_sensors checks it; a zero
+    drawn, probability 2^-52, would come out as -0.0 where numpy gives 0.0). A stream
+    draws one kind only (``kind``: "normal" or "uniform")."""
+
+    BLOCK = 1024
+
+    def __init__(self, rng: np.random.Generator, kind: str):
+        if kind not in ("normal", "uniform"):
+            raise ValueError(f"BlockDraws: kind must be normal or uniform, got {kind!r}")
+        self.kind = kind
+        self._fill = rng.standard_normal if kind == "normal" else rng.random
+        self._buf = np.empty(0)
+        self._i = 0
+
+    def _take(self, n: int, kind: str) -> np.ndarray:
+        if kind != self.kind:
+            raise ValueError(f"BlockDraws: a {kind} draw from a {self.kind} stream")
+        i = self._i
+        if i + n > self._buf.size:
+            self._buf = np.concatenate((self._buf[i:], self._fill(max(self.BLOCK, n))))
+            i = 0
+        self._i = i + n
+        return self._buf[i:i + n]
+
+    def normal(self, sigma: float, n: int) -> np.ndarray:
+        return sigma * self._take(n, "normal")
+
+    def uniform(self, h: float, n: int) -> np.ndarray:
+        return -h + (h - -h) * self._take(n, "uniform")
 
 
 @dataclass(frozen=True)
@@ -159,6 +198,9 @@ class Sensors:
         self.dropouts = tuple(dropouts)      # scenario.SensorDropout: camera / star_tracker silent
         self.rng = {name: np.random.default_rng(np.random.SeedSequence([seed, sid]))
                     for name, sid in _STREAMS.items()}
+        # the per-tick streams, drawn a block at a time (BlockDraws: the same values)
+        self._draws = {name: BlockDraws(self.rng[name], "uniform" if name in _UNIFORM_STREAMS else "normal")
+                       for name in _STREAMS if name not in ("cam", "st", "bias0")}
         dt = time.tick
         self.dt = dt
         # per-sample sigmas of the IMU [rad/s, m/s^2]: the bias random walks' (sigma sqrt(dt))
@@ -180,10 +222,11 @@ class Sensors:
         self._pending = None          # (tick, draws, wrist draws) of prepare
         self._wrist_pending = None    # the wrist's of the tick sampled last, until wrist() adds it
 
-    def _n(self, stream: str, sigma: float, shape) -> np.ndarray:
+    def _n(self, stream: str, sigma: float, n: int) -> np.ndarray:
+        """n draws of N(0, sigma) from ``stream`` (zeros without noise)."""
         if not self.noise or sigma == 0.0:
-            return np.zeros(shape)
-        return self.rng[stream].normal(0.0, sigma, shape)
+            return np.zeros(n)
+        return self._draws[stream].normal(sigma, n)
 
     def prepare(self, k: int, n_arm: int, k_vscmg: int) -> None:
         """Draw tick k's noise now, for ``sample(tr, k)`` and ``wrist(tr)`` to add: the
@@ -209,7 +252,7 @@ class Sensors:
         p = self.p
         if self.noise and p.sigma_tau > 0:
             h = p.sigma_tau * np.sqrt(3.0)
-            tau = self.rng["tau"].uniform(-h, h, n)
+            tau = self._draws["tau"].uniform(h, n)
         else:
             tau = np.zeros(n)
         return tau, (self._n("enc", p.sigma_q, n), self._n("enc", p.sigma_qdot, n))
@@ -227,7 +270,7 @@ class Sensors:
         p = self.p
         if not p.wrist_enabled:
             return None
-        return np.r_[self._n("wrist", p.wrist_sigma_force, 3), self._n("wrist", p.wrist_sigma_torque, 3)]
+        return np.concatenate((self._n("wrist", p.wrist_sigma_force, 3), self._n("wrist", p.wrist_sigma_torque, 3)))
 
     # each sensor's sample from the truth and its noise (drawn now when not given)
     def imu(self, tr: PlantTruth, noise: tuple | None = None) -> ImuSample:

@@ -6,11 +6,11 @@
 // step of
 //     dp_tb/dt = R_tb v_b,  dquat/dt = 1/2 quat (x) [omega_b, 0],  dq_int/dt = qdot,
 //     dnu/dt = ABA(q, nu, tau, f_ext),
-// and the tick's delta-velocity sums of the IMU's view. ABA is the pinocchio wheel's own
-// instantiation (libpinocchio_default), and every other operation is written in the
-// order of the numpy code it replaced (built with -ffp-contract=off, no fast-math), so
-// the step is bit-identical to it: test/test_plant_physics.py checks it against that
-// code, kept as test/plant_reference.py.
+// and the tick's delta-velocity sums of the IMU's view. ABA is pinocchio's, compiled here
+// from its headers (scripts/build_native.sh says why), and every other operation is
+// written in the order of the numpy code it replaced (built with -ffp-contract=off, no
+// fast-math), so the step is bit-identical to it: test/test_plant_physics.py checks it
+// against that code, kept as test/plant_reference.py.
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/serialization.hpp>
@@ -150,6 +150,15 @@ void drop_inherited_worker(Plant* p) {
   if (p->worker && p->worker->owner != getpid()) p->worker.release();
 }
 
+// Polls (without the lock) until a job is posted or `until` passes.
+static void spin_until_posted(Worker* w, std::chrono::steady_clock::time_point until) {
+  while (!w->posted.load(std::memory_order_acquire) && std::chrono::steady_clock::now() < until) {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();
+#endif
+  }
+}
+
 // The Plant's worker thread, started at the first call (0; 1 when it cannot be).
 static int start_worker(Plant* p) {
   drop_inherited_worker(p);
@@ -165,12 +174,7 @@ static int start_worker(Plant* p) {
           if (!w->queued) {   // woken ahead of a job (sb_advance_prepare): poll for it, then sleep
             w->wake = false;
             lk.unlock();
-            const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1);
-            while (!w->posted.load(std::memory_order_acquire) && std::chrono::steady_clock::now() < until) {
-#if defined(__x86_64__) || defined(__i386__)
-              __builtin_ia32_pause();
-#endif
-            }
+            spin_until_posted(w, std::chrono::steady_clock::now() + std::chrono::milliseconds(1));
             lk.lock();
             if (!w->queued) continue;
           }
@@ -184,6 +188,13 @@ static int start_worker(Plant* p) {
           w->rc = rc;
           w->busy = false;
           w->cv.notify_all();
+          // linger: poll for the next job for up to 1 ms before sleeping. A caller that
+          // gives one job per control tick (`spacebot sim`: ~0.3 ms apart) then never
+          // waits on a sleeping thread, and its sb_advance_prepare and sb_advance_start
+          // make no system call (~16 us each on a virtual CPU to wake a sleeper)
+          lk.unlock();
+          spin_until_posted(w, std::chrono::steady_clock::now() + std::chrono::milliseconds(1));
+          lk.lock();
         }
       });
     }
