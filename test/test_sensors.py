@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from spacebot.plant.plant import PlantTruth
-from spacebot.sensors.models import ExpCorrelated, SensorParams, Sensors
+from spacebot.sensors.models import BlockDraws, ExpCorrelated, SensorParams, Sensors
 from spacebot.timing import TimeParams
 
 N = 100_000
@@ -163,3 +163,26 @@ def test_noise_drawn_ahead_equals_noise_drawn_at_sampling(cfg):
     b.prepare(150, 7, 4)
     with pytest.raises(RuntimeError, match="tick 151's sample, but the noise drawn is tick 150's"):
         b.sample(_truth(tp.tick_time_ns(151)), 151)
+
+
+def test_block_draws_equal_the_generator_calls_they_replace():
+    """BlockDraws.normal(sigma, n) and .uniform(h, n) give rng.normal(0, sigma, n) and
+    rng.uniform(-h, h, n) bit for bit, call after call, across block refills (sizes that
+    do not divide the block; a draw larger than a block), and refuse the other kind."""
+    sizes = [3, 7, 4, 1, 1500, 3, 7] * 60          # (BLOCK 1024: refills mid-call, leftovers)
+    sigmas = [1.3e-5, 0.02, 3.7, 1e-9, 0.5, 2.0, 1e-3] * 60
+    ref, blk = np.random.default_rng(np.random.SeedSequence([7, 1])), np.random.default_rng(np.random.SeedSequence([7, 1]))
+    d = BlockDraws(blk, "normal")
+    for n, s in zip(sizes, sigmas):
+        a, b = ref.normal(0.0, s, n), d.normal(s, n)
+        assert a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+    ref, blk = np.random.default_rng(3), np.random.default_rng(3)
+    d = BlockDraws(blk, "uniform")
+    for n in sizes:
+        h = 0.01 * np.sqrt(3.0) * (1 + n % 5)
+        a, b = ref.uniform(-h, h, n), d.uniform(h, n)
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))
+    with pytest.raises(ValueError, match="normal draw from a uniform stream"):
+        d.normal(1.0, 3)
+    with pytest.raises(ValueError, match="kind must be"):
+        BlockDraws(blk, "gamma")
