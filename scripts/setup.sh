@@ -54,12 +54,13 @@ fi
 echo "[setup] compiling (or loading) the cores' numba kernels (~40 s the first time)"
 "$venv/bin/python" -c "
 from spacebot.observer import episode_kernel, momentum_kernel
+from spacebot.sensors import imu_kernel
 from spacebot.model import centroidal_kernel
 from spacebot.estimation import filter_kernel
 from spacebot.control import law_kernel
 from spacebot.actuation import bvls_kernel, steering_kernel
 from spacebot.plant import thruster_kernel
 for m in (episode_kernel, momentum_kernel, centroidal_kernel, filter_kernel, law_kernel, steering_kernel,
-          bvls_kernel, thruster_kernel):
+          bvls_kernel, thruster_kernel, imu_kernel):
     m.warm_up()"
 echo "[setup] ready: $venv"

@@ -175,16 +175,8 @@ print(json.dumps(out))
 """
 
 
-def test_fifo_profile_keeps_the_dds_sender_thread_in_the_normal_class(tmp_path):
-    """Under --sched fifo each participant's profile (dds_profile(fifo=True)) puts Fast
-    DDS's asynchronous sender thread in the normal class, since it can spin (and at FIFO
-    starve its core: runner/launch.py, _SENDER_THREAD_NORMAL), while the process's other
-    threads, its DDS reception threads among them, keep the FIFO policy. Without it the
-    sender thread inherits FIFO: the setting is what moves it."""
-    import json
+def _fifo_permitted() -> bool:
     import os
-    import subprocess
-    import sys
     try:
         pid = os.fork()
         if pid == 0:                      # (probe in a child: this process keeps its policy)
@@ -193,10 +185,22 @@ def test_fifo_profile_keeps_the_dds_sender_thread_in_the_normal_class(tmp_path):
                 os._exit(0)
             except OSError:
                 os._exit(1)
-        permitted = os.waitpid(pid, 0)[1] == 0
+        return os.waitpid(pid, 0)[1] == 0
     except OSError:
-        permitted = False
-    if not permitted:
+        return False
+
+
+def test_fifo_profile_keeps_the_dds_sender_thread_in_the_normal_class(tmp_path):
+    """Under --sched fifo each participant's profile (dds_profile(fifo=True)) puts Fast
+    DDS's asynchronous sender thread in the normal class, since it can spin (and at FIFO
+    starve its core: nodes/dds_profiles.py), while the process's other
+    threads, its DDS reception threads among them, keep the FIFO policy. Without it the
+    sender thread inherits FIFO: the setting is what moves it."""
+    import json
+    import os
+    import subprocess
+    import sys
+    if not _fifo_permitted():
         pytest.skip("SCHED_FIFO is not permitted here (no CAP_SYS_NICE)")
     policies = {}
     for fifo in (True, False):
@@ -212,3 +216,56 @@ def test_fifo_profile_keeps_the_dds_sender_thread_in_the_normal_class(tmp_path):
         assert set(others) == {os.SCHED_FIFO}, pol
     assert set(policies[True]["dds.asyn"]) == {os.SCHED_OTHER}
     assert set(policies[False]["dds.asyn"]) == {os.SCHED_FIFO}
+
+
+_HAND_STARTED = """
+import json, os, sys
+from spacebot.nodes.dds_profiles import sender_thread_profile_for_realtime
+if sys.argv[1] != "normal":
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+note = sender_thread_profile_for_realtime("probe")
+path = os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE")
+import rclpy
+rclpy.init()
+node = rclpy.create_node("hand_probe")
+pol = sorted({os.sched_getscheduler(int(t)) for t in os.listdir("/proc/self/task")
+              if open(f"/proc/self/task/{t}/comm").read().startswith("dds.asyn")})
+node.destroy_node()
+rclpy.shutdown()
+print(json.dumps({"note": note, "path": path, "sender": pol}))
+"""
+
+
+def test_a_node_started_by_hand_under_fifo_gets_the_sender_thread_profile(tmp_path):
+    """``spacebot node NAME`` under chrt (no launcher, so no launcher profile): run_main
+    writes a profile with Fast DDS's sender thread in the normal class before rclpy
+    starts (dds_profiles.sender_thread_profile_for_realtime), says so in its log, and
+    removes the file at exit; a profile the user set is left as it is, with a warning
+    when it lacks the setting (the sender thread then stays at FIFO); in the normal
+    policy nothing changes."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from spacebot.nodes.dds_profiles import profile_xml
+    if not _fifo_permitted():
+        pytest.skip("SCHED_FIFO is not permitted here (no CAP_SYS_NICE)")
+    env = {k: v for k, v in os.environ.items() if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE",
+                                                             "FASTDDS_DEFAULT_PROFILES_FILE")}
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+    def probe(mode, extra=()):
+        r = subprocess.run([sys.executable, "-c", _HAND_STARTED, mode], env=dict(env, **dict(extra)),
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr[-2000:]
+        return json.loads(r.stdout.strip().splitlines()[-1])
+
+    out = probe("fifo")
+    assert out["sender"] == [os.SCHED_OTHER] and out["note"][1] is False and out["path"] in out["note"][0]
+    assert not os.path.exists(out["path"])                    # (removed at exit)
+    own = tmp_path / "own.xml"           # (a user's profile: no sender thread setting)
+    own.write_text(profile_xml("own"))
+    out = probe("fifo", {"FASTRTPS_DEFAULT_PROFILES_FILE": str(own)})
+    assert out["sender"] == [os.SCHED_FIFO] and out["note"][1] is True and out["path"] == str(own)
+    out = probe("normal")
+    assert out["note"] is None and out["path"] is None and out["sender"] == [os.SCHED_OTHER]

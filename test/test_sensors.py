@@ -186,3 +186,28 @@ def test_block_draws_equal_the_generator_calls_they_replace():
         d.normal(1.0, 3)
     with pytest.raises(ValueError, match="kind must be"):
         BlockDraws(blk, "gamma")
+
+
+def test_imu_kernel_equals_its_numpy_form(cfg):
+    """Sensors.imu (imu_kernel, compiled) against the numpy form it replaced, bit for bit,
+    on random truths and noise, read-only inputs (a decoded message's) included:
+    omega_m = omega_b + b_g + white_g, f_m = a_b + omega_dot x r + omega x (omega x r)
+    + b_a + white_a (model.robot.cross); a wrong-sized input is refused."""
+    from spacebot.model.robot import cross
+    p = SensorParams.from_config(cfg)
+    sensors = Sensors(p, TimeParams.from_config(cfg), seed=3, noise=True)
+    rng = np.random.default_rng(11)
+    r = p.imu_position_b
+    for i in range(200):
+        tr = dataclasses.replace(_truth(), a_b=rng.normal(0, 0.3, 3), omega_dot_b=rng.normal(0, 0.05, 3),
+                                 omega_b=rng.normal(0, 0.2, 3))
+        if i % 2:
+            for name in ("a_b", "omega_dot_b", "omega_b"):
+                getattr(tr, name).setflags(write=False)
+        noise = (None, (rng.normal(0, 1e-3, 3), rng.normal(0, 1e-2, 3)))
+        s = sensors.imu(tr, noise)
+        a_imu = tr.a_b + cross(tr.omega_dot_b, r) + cross(tr.omega_b, cross(tr.omega_b, r))
+        assert np.array_equal(s.omega_m, tr.omega_b + sensors.b_g + noise[1][0])
+        assert np.array_equal(s.f_m, a_imu + sensors.b_a + noise[1][1])
+    with pytest.raises(ValueError, match="3 values"):
+        sensors.imu(dataclasses.replace(_truth(), a_b=np.zeros(2)), noise)

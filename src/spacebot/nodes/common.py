@@ -24,6 +24,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from ..config import Config, default_config_dir
 from ..topics import BY_NAME, dds_consumers
 from .convert import time_msg
+from .dds_profiles import sender_thread_profile_for_realtime
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
@@ -653,6 +654,10 @@ def run(node_cls, args=None, names=None) -> int:
     classes = list(node_cls) if isinstance(node_cls, (list, tuple)) else [node_cls]
     label = "+".join(c.__name__ for c in classes)
     stop = threading.Event()
+    # started by hand under a real-time policy (chrt): the DDS sender thread in the
+    # normal class, as the launcher's profiles put it under --sched fifo (before rclpy
+    # creates the participant)
+    dds_note = sender_thread_profile_for_realtime(label)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -680,6 +685,9 @@ def run(node_cls, args=None, names=None) -> int:
         # starts, not at a node's first fault: a composed chain's first late-input
         # warning at the contact had stalled it for 60-90 ms (15-22 missed ticks).
         nodes[0].get_logger().info(f"up: {', '.join(names)} (pid {os.getpid()})")
+        if dds_note is not None:
+            line, warn = dds_note
+            (nodes[0].get_logger().warning if warn else nodes[0].get_logger().info)(line)
         # (rclpy.experimental.EventsExecutor would cut the per-wake cost, but in this
         # rclpy it does not return on SIGTERM, so nodes would not stop cleanly)
         spin = (lambda: spin_nodes(nodes, stop.is_set)) if len(nodes) > 1 else nodes[0].spin_loop

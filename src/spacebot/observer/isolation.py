@@ -266,8 +266,7 @@ class _Episode:
 class Candidate:
     link: str
     delta: float                  # eq. (30) [N m]
-    point_link: np.ndarray
-    point_world: np.ndarray
+    point_link: np.ndarray        # [m], link frame (the estimate's point_world: X.act of the best's)
     force_world: np.ndarray       # from eq. (27)
     hit: bool
     rank_ok: bool
@@ -615,8 +614,8 @@ class Isolator:
         Fs, oks, p_ls, entries, hits, deltas = candidate_lines(
             A_os, W, r, Rs, self.rank_tol, S.kind, S.center, S.radius, S.hl, S.half)
         f_w = Fs[:, 0:3]
-        cands = [Candidate(link, float(deltas[i]), p_ls[i], self.data.oMi[jids[i]].act(p_ls[i]), f_w[i],
-                           bool(hits[i]), bool(oks[i])) for i, link in enumerate(self.links)]
+        cands = [Candidate(link, float(deltas[i]), p_ls[i], f_w[i], bool(hits[i]), bool(oks[i]))
+                 for i, link in enumerate(self.links)]
         best = min(cands, key=lambda k: k.delta)                  # eq. (30), per sample
         sigma = float("nan")
         if self.p.episode_window > 0.0 and t_ns is not None:
@@ -638,7 +637,6 @@ class Isolator:
             if np.isfinite(D).any():       # else no link has an inward point yet: per sample
                 for i, k in enumerate(cands):          # each link at its episode point
                     k.point_link = self._points[i]
-                    k.point_world = self.data.oMi[jids[i]].act(self._points[i])
                     k.delta = float(np.sqrt(max(D[i], 0.0))) if np.isfinite(D[i]) else float("inf")   # D >= 0 (rounding)
                 best = cands[int(np.argmin(D))]
                 sigma = self.point_sigma(best.link)

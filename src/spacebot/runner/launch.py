@@ -25,6 +25,7 @@ from datetime import datetime
 from pathlib import Path
 
 from ..config import Config
+from ..nodes.dds_profiles import PROFILE_ENV, profile_xml
 from ..nodes.registry import GRAPH, check_group
 from ..scenario import load_scenario
 from ..timing import TimeParams
@@ -119,7 +120,7 @@ def _die_with_parent():
 # machine crawling, until killed; with the launcher at the nodes' priority it did not
 # recur, but other programs on the graph are outside the launcher's reach. In session 36
 # it recurred with the launcher at the nodes' priority: the spinning threads were Fast
-# DDS's sender threads (_SENDER_THREAD_NORMAL), which since then run in the normal class.
+# DDS's sender threads (nodes/dds_profiles.py), which since then run in the normal class.
 # Measured in session 20 (12 s collision handling, interleaved runs; the launcher then
 # in the normal class):
 # - lock-step: 1.17 / 1.31 / 0.97x real time against 0.69 / 0.75 / 0.88x with "none"
@@ -248,40 +249,17 @@ def _uninterrupted():
             raise KeyboardInterrupt
 
 
-_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <participant profile_name="spacebot_{name}" is_default_profile="true">
-    <rtps><participantID>{pid}</participantID>{threads}</rtps>
-  </participant>
-</profiles>
-"""
-# --sched fifo: the participant's asynchronous sender thread ("dds.asyn.N.0": Fast DDS's
-# builtin flow controllers, which send discovery data, reliable repairs and a latched
-# topic's history to late joiners; rmw_fastrtps publishes the nodes' own samples
-# synchronously, in the publishing thread) runs in the normal class (policy 0, nice 0),
-# not at its process's FIFO priority. Fast DDS 2.14's sender thread can spin (the
-# busy loop of eProsima/Fast-DDS#5272 and ros2/rmw_fastrtps#666): in the normal class
-# that costs idle CPU, at FIFO it starves every thread of its priority on its core. In
-# session 36 a `bench launch` realtime fifo run hung for 20 minutes so: the launcher's
-# and the velocity filter's sender threads at FIFO 55 each held a core at 100 %, the
-# launcher's log readers (55) never ran, and the plant (60) blocked writing its full
-# stderr pipe; the run went on when the nodes were killed by hand.
-_SENDER_THREAD_NORMAL = ("\n      <builtin_controllers_sender_thread><scheduling_policy>0</scheduling_policy>"
-                         "<priority>0</priority></builtin_controllers_sender_thread>\n    ")
-
-
 def dds_profile(run_dir: Path, name: str, participant_id: int, fifo: bool = False) -> dict:
     """Environment giving one process a fixed Fast DDS participant id. Processes started
     together otherwise race for the same id (and unicast port) and may then never
     discover each other under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST. ``fifo`` (under
     --sched fifo): the participant's sender thread in the normal class
-    (_SENDER_THREAD_NORMAL)."""
+    (nodes/dds_profiles.py)."""
     d = run_dir / "dds"
     d.mkdir(exist_ok=True)
     f = d / f"{name}.xml"
-    f.write_text(_PROFILE.format(name=name, pid=participant_id, threads=_SENDER_THREAD_NORMAL if fifo else ""))
-    return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(f.resolve()),
-            "FASTDDS_DEFAULT_PROFILES_FILE": str(f.resolve())}
+    f.write_text(profile_xml(name, participant_id, sender_thread_normal=fifo))
+    return {k: str(f.resolve()) for k in PROFILE_ENV}
 
 
 def _stream(proc, name, log_path, echo):

@@ -26,13 +26,25 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config
-from ..model.robot import cross
 from ..plant.plant import PlantTruth
 from ..timing import TimeParams
+from .imu_kernel import imu_measurement, warm_up as imu_warm_up
 
 _STREAMS = {"gyro": 1, "accel": 2, "enc": 3, "tau": 4, "cam": 5, "st": 6, "vscmg": 7, "bias0": 8,
             "wrist": 9}
 _UNIFORM_STREAMS = ("tau",)          # (the others draw normals, but cam, st and bias0: their own)
+
+
+def _float3(a) -> np.ndarray:
+    """``a`` as a writable float64 (3,) array for the IMU kernel, which reads three values
+    unchecked (a copy when it is not one: a decoded message's arrays are read-only,
+    another type for numba)."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.writeable and a.shape == (3,):
+        return a
+    a = np.array(a, dtype=float)
+    if a.shape != (3,):
+        raise ValueError(f"IMU input must have 3 values, got shape {a.shape}")
+    return a
 
 
 class BlockDraws:
@@ -219,6 +231,8 @@ class Sensors:
         if not noise:
             self.cam.eps[:] = 0.0
             self.st.eps[:] = 0.0
+        self._r_imu = np.array(p.imu_position_b, float)      # (float64, contiguous: imu_kernel)
+        imu_warm_up()           # compile or load the kernel now, not at the first sample
         self._pending = None          # (tick, draws, wrist draws) of prepare
         self._wrist_pending = None    # the wrist's of the tick sampled last, until wrist() adds it
 
@@ -278,9 +292,11 @@ class Sensors:
         if bias is not None:
             self.b_g = self.b_g + bias[0]
             self.b_a = self.b_a + bias[1]
-        r = self.p.imu_position_b
-        a_imu = tr.a_b + cross(tr.omega_dot_b, r) + cross(tr.omega_b, cross(tr.omega_b, r))
-        return ImuSample(tr.t_ns, tr.omega_b + self.b_g + white[0], a_imu + self.b_a + white[1])
+        # eq. (74) at the IMU's point (imu_kernel: the numpy form's operations, compiled)
+        omega_m, f_m = np.empty(3), np.empty(3)
+        imu_measurement(_float3(tr.a_b), _float3(tr.omega_dot_b), _float3(tr.omega_b), self._r_imu,
+                        _float3(self.b_g), _float3(self.b_a), _float3(white[0]), _float3(white[1]), omega_m, f_m)
+        return ImuSample(tr.t_ns, omega_m, f_m)
 
     def joints(self, tr: PlantTruth, noise: tuple | None = None) -> JointSample:
         tau, enc = self._draw_joints(tr.q.size) if noise is None else noise
