@@ -581,3 +581,32 @@ def test_prepared_thread_steps_or_sleeps_again(cfg):
     import gc
     gc.collect()
     assert time.perf_counter() - t0 < 0.5
+
+
+def test_thruster_windows_move_to_the_front_of_a_full_row_and_a_stuck_bank_is_an_error(cfg):
+    """ThrusterBank.command (thruster_kernel.schedule_pulses) when a thruster's row of
+    valve windows fills up: the pending windows move to the front of the row and the
+    new one follows them, as the Python loop's list (plant_reference) has them, bit for
+    bit; with every row's windows pending (the plant not advancing), the next command
+    is a RuntimeError naming the thruster, not a write past the row."""
+    from plant_reference import ReferenceThrusterBank
+    p = ThrusterParams.from_config(cfg)
+    bank, ref = ThrusterBank(p), ReferenceThrusterBank(p)
+    on = np.zeros(p.count)
+    on[[2, 7]] = 0.003                       # short pulses: no window touches the next
+    period_ns = int(round(p.pwm_period * 1e9))
+    for j in range(ThrusterBank._CAP):
+        bank.command(j * p.pwm_period, on)
+        ref.command(j * p.pwm_period, on)
+    # the first three windows over (advanced past, 1 ms steps), then three more periods
+    t_ns = 0
+    while t_ns < 3 * period_ns:
+        bank.advance(t_ns, 1e-3, 1, 1_000_000)
+        ref.advance_py(t_ns * 1e-9, 1e-3)
+        t_ns += 1_000_000
+    for j in range(ThrusterBank._CAP, ThrusterBank._CAP + 3):
+        bank.command(j * p.pwm_period, on)
+        ref.command(j * p.pwm_period, on)
+    assert bank.windows == ref.windows and len(bank.windows[2]) == ThrusterBank._CAP
+    with pytest.raises(RuntimeError, match=f"thruster {p.names[2]}: {ThrusterBank._CAP} valve windows pending"):
+        bank.command((ThrusterBank._CAP + 3) * p.pwm_period, on)

@@ -24,6 +24,38 @@ from ..model.jit_util import maximum, minimum
 
 
 @njit(cache=True)
+def schedule_pulses(on_time, t0, valve_delay, pwm_period, min_on_time, win, first, end):
+    """ThrusterBank.command's valve windows for a PWM period starting at t0 [s], in place
+    on win, first, end: each on-time after the period clip and the dead zone
+    (ThrusterParams.effective_on_time's np.clip and np.where), then, when it fires, the
+    window (t0 + valve_delay, t0 + valve_delay + t_on) joined to the last pending one
+    it touches, else appended, the pending ones moved to the front when the row is full.
+    Returns -1, or the index of a thruster whose row is full of pending windows (the
+    caller raises; the thrusters before it are scheduled). The Python loop's
+    operations in its order (test_plant_physics compares the windows)."""
+    cap = win.shape[1]
+    for i in range(on_time.shape[0]):
+        t = minimum(maximum(on_time[i], 0.0), pwm_period)
+        t_on = 0.0 if t < min_on_time else t
+        if t_on > 0.0:
+            start, stop = t0 + valve_delay, t0 + valve_delay + t_on
+            a, b = first[i], end[i]
+            if b > a and win[i, b - 1, 1] >= start:      # contiguous with the previous window
+                win[i, b - 1, 1] = stop
+                continue
+            if b == cap:                                 # full: move the pending ones to the front
+                for j in range(b - a):
+                    win[i, j, 0], win[i, j, 1] = win[i, a + j, 0], win[i, a + j, 1]
+                a, b = 0, b - a
+                first[i], end[i] = a, b
+                if b == cap:
+                    return i
+            win[i, b, 0], win[i, b, 1] = start, stop
+            end[i] = b + 1
+    return -1
+
+
+@njit(cache=True)
 def bank_active(force, first, end, eps):
     """Whether a thruster has a window left or a force >= eps (ThrusterBank.active)."""
     for i in range(force.shape[0]):
@@ -132,4 +164,5 @@ def warm_up() -> None:
     d = np.zeros((2, 3)).T          # (3, N) transposed views, as the plant's (F order only)
     base_wrenches(mean, taken, d, d, 0, np.zeros((2, 1, 6)))
     on_times_for_impulses(np.zeros(2), 1.0, 1e-3, 1e-3, 0.1, np.zeros(2))
+    schedule_pulses(np.zeros(2), 0.0, 8e-3, 0.05, 2e-3, win, first, end)
     pulse_impulses(np.zeros(2), 1.0, 1e-3, 1e-3, 0.1, 0.0, np.zeros(2))

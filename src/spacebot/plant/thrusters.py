@@ -18,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Config
-from .thruster_kernel import bank_active, lag_advance, on_times_for_impulses, pulse_impulses, warm_up
+from .thruster_kernel import (bank_active, lag_advance, on_times_for_impulses, pulse_impulses,
+                              schedule_pulses, warm_up)
 
 
 @dataclass(frozen=True)
@@ -131,27 +132,19 @@ class ThrusterBank:
                 for i in range(self.p.count)]
 
     def command(self, t0: float, on_time: np.ndarray) -> None:
-        """Start a PWM period at t0 [s] with the given on-times [s]."""
-        on = self.p.effective_on_time(on_time)
-        if on.shape != (self.p.count,):
-            raise ValueError(f"thruster_on_time: expected {self.p.count} values, got {on.size}")
-        win = self._win
-        for i, t_on in enumerate(on):
-            if t_on > 0.0:
-                start, end = t0 + self.p.valve_delay, t0 + self.p.valve_delay + t_on
-                a, b = self._first[i], self._end[i]
-                if b > a and win[i, b - 1, 1] >= start:      # contiguous with the previous window
-                    win[i, b - 1, 1] = end
-                    continue
-                if b == self._CAP:                         # full: move the pending ones to the front
-                    win[i, 0:b - a] = win[i, a:b].copy()
-                    a, b = 0, b - a
-                    self._first[i], self._end[i] = a, b
-                    if b == self._CAP:
-                        raise RuntimeError(f"thruster {self.p.names[i]}: {b} valve windows pending "
-                                           "(the plant is not advancing)")
-                win[i, b] = (start, end)
-                self._end[i] = b + 1
+        """Start a PWM period at t0 [s] with the given on-times [s] (after the dead zone
+        and the period clip, :meth:`ThrusterParams.effective_on_time`): each firing
+        thruster's valve window opens valve_delay later (compiled: thruster_kernel)."""
+        p = self.p
+        # (a copy: the kernel's float64 type, whatever the caller's array; e.g. read-only)
+        on = np.array(on_time, dtype=float)
+        if on.shape != (p.count,):
+            raise ValueError(f"thruster_on_time: expected {p.count} values, got {on.size}")
+        full = schedule_pulses(on, float(t0), float(p.valve_delay), float(p.pwm_period), float(p.min_on_time),
+                               self._win, self._first, self._end)
+        if full >= 0:
+            raise RuntimeError(f"thruster {p.names[full]}: {self._CAP} valve windows pending "
+                               "(the plant is not advancing)")
         self._update_active()
 
     def advance(self, t_ns: int, h: float, n: int = 1, step_ns: int = 0) -> tuple[np.ndarray, int]:
