@@ -839,3 +839,31 @@ def test_joint_pd_spectral_radius_matches_the_transfer_function():
     assert stable_up_to({0: 1.2, 1: 0.9}) is None
     with pytest.raises(ValueError):
         joint_pd_spectral_radius(np.array([[0.02]]), np.array([1.0]), np.array([0.1]), h, -1)
+
+
+def test_compiled_pwm_pulses_equal_the_numpy_form(cfg):
+    """ThrusterAllocator.allocate's pulses (thruster_kernel.pwm_pulses, compiled) against
+    the numpy form they replaced, bit for bit, over 300 PWM periods of random forces
+    (feasible, beyond capacity: the LP, and none) with the carry running on: impulse =
+    u T + carry, on = t_on where t_on >= min_on_time else 0 (t_on from
+    on_time_for_impulse), delivered = pulse_impulses(on) where fired, carry =
+    min(impulse - delivered, f_max T), the mean wrench A delivered / T."""
+    tp = ThrusterParams.from_config(cfg)
+    alloc = ThrusterAllocator(tp, AllocationParams.from_config(cfg))
+    rng = np.random.default_rng(4)
+    carry = alloc.carry.copy()
+    for i in range(300):
+        f_b = rng.normal(0.0, (0.5, 3.0, 30.0)[i % 3], 3) * (i % 7 != 0)
+        u, _ = alloc._solve(np.asarray(f_b, float))
+        T, fmax = tp.pwm_period, tp.f_max
+        impulse = u * T + carry
+        t_on = tp.on_time_for_impulse(impulse)
+        fire = t_on >= tp.min_on_time
+        on = np.where(fire, t_on, 0.0)
+        delivered = np.where(fire, tp.pulse_impulses(on), 0.0)
+        carry = np.minimum(impulse - delivered, fmax * T)
+        mean = alloc.A @ (delivered / T)
+        a = alloc.allocate(f_b)
+        assert np.array_equal(a.on_time, on) and np.array_equal(alloc.carry, carry)
+        assert np.array_equal(a.force_b, mean[0:3]) and np.array_equal(a.torque_b, mean[3:6])
+    assert carry.any()          # (sub-minimum remainders were carried)

@@ -35,7 +35,7 @@ import numpy as np
 from ..config import Config
 from ..model.robot import norm, skew
 from ..model.vscmg import VscmgParams
-from ..plant.thruster_kernel import warm_up as thruster_warm_up
+from ..plant.thruster_kernel import pwm_pulses, warm_up as thruster_warm_up
 from ..plant.thrusters import ThrusterParams
 from .bvls_kernel import bvls, warm_up as bvls_warm_up
 from .steering_kernel import steering_command, warm_up as steering_warm_up
@@ -139,15 +139,15 @@ class ThrusterAllocator:
         if f_b.shape != (3,) or not np.isfinite(f_b).all():
             raise ValueError(f"base force must be 3 finite numbers, got {f_b!r}")
         u, alpha = self._solve(f_b)
-        T, fmax = self.tp.pwm_period, self.tp.f_max
-        impulse = u * T + self.carry
-        # the on-time whose pulse (with the valve's rise/fall lag) delivers the impulse
-        t_on = self.tp.on_time_for_impulse(impulse)
-        fire = t_on >= self.tp.min_on_time
-        on = np.where(fire, t_on, 0.0)
-        delivered = np.where(fire, self.tp.pulse_impulses(on), 0.0)
-        self.carry = np.minimum(impulse - delivered, fmax * T)
-        mean = self.A @ (delivered / T)          # what the pulses deliver, lag included
+        tp, n = self.tp, self.tp.count
+        # impulse u T + carry; the on-time whose pulse (with the valve's rise/fall lag)
+        # delivers it, fired from min_on_time; what each delivers; the carry left
+        # (compiled: thruster_kernel.pwm_pulses, the numpy form's operations)
+        on, delivered, carry = np.empty(n), np.empty(n), np.empty(n)
+        pwm_pulses(np.ascontiguousarray(u, dtype=float), self.carry, tp.f_max, tp.tau_rise, tp.tau_fall, tp.pwm_period,
+                   tp.min_on_time, on, delivered, carry)
+        self.carry = carry
+        mean = self.A @ (delivered / tp.pwm_period)          # what the pulses deliver, lag included
         return ThrusterAllocation(on, mean[0:3], mean[3:6], alpha < 1.0 - 1e-9, alpha)
 
     def nominal_force(self, on_time: np.ndarray) -> np.ndarray:

@@ -24,6 +24,29 @@ from ..model.jit_util import maximum, minimum
 
 
 @njit(cache=True)
+def pwm_pulses(u, carry, f_max, tau_rise, tau_fall, pwm_period, min_on_time, on, delivered, carry_out):
+    """ThrusterAllocator.allocate's pulses for one PWM period, into on, delivered and
+    carry_out (each (N,)): impulse = u T + carry, the on-time that delivers it
+    (:func:`on_times_for_impulses`), fired when at least min_on_time (else 0), the
+    impulse each fired pulse delivers (:func:`pulse_impulses`; 0 unfired), and the carry
+    min(impulse - delivered, f_max T) -- the numpy form's operations in its order."""
+    n = u.shape[0]
+    impulse = np.empty(n)
+    for i in range(n):
+        impulse[i] = u[i] * pwm_period + carry[i]
+    t_on = np.empty(n)
+    on_times_for_impulses(impulse, f_max, tau_rise, tau_fall, pwm_period, t_on)
+    for i in range(n):
+        on[i] = t_on[i] if t_on[i] >= min_on_time else 0.0
+    pulse_impulses(on, f_max, tau_rise, tau_fall, pwm_period, min_on_time, delivered)
+    cap = f_max * pwm_period
+    for i in range(n):
+        if not t_on[i] >= min_on_time:
+            delivered[i] = 0.0
+        carry_out[i] = minimum(impulse[i] - delivered[i], cap)
+
+
+@njit(cache=True)
 def schedule_pulses(on_time, t0, valve_delay, pwm_period, min_on_time, win, first, end):
     """ThrusterBank.command's valve windows for a PWM period starting at t0 [s], in place
     on win, first, end: each on-time after the period clip and the dead zone
@@ -165,4 +188,5 @@ def warm_up() -> None:
     base_wrenches(mean, taken, d, d, 0, np.zeros((2, 1, 6)))
     on_times_for_impulses(np.zeros(2), 1.0, 1e-3, 1e-3, 0.1, np.zeros(2))
     schedule_pulses(np.zeros(2), 0.0, 8e-3, 0.05, 2e-3, win, first, end)
+    pwm_pulses(np.zeros(2), np.zeros(2), 1.0, 1e-3, 1e-3, 0.1, 0.0, np.zeros(2), np.zeros(2), np.zeros(2))
     pulse_impulses(np.zeros(2), 1.0, 1e-3, 1e-3, 0.1, 0.0, np.zeros(2))
