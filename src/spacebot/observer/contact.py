@@ -12,6 +12,8 @@ import numpy as np
 # against np.full's ~1 us; every quiet tick makes an invalid estimate)
 _NAN3 = np.full(3, np.nan)
 _NAN33 = np.full((3, 3), np.nan)
+_NAN3.setflags(write=False)          # (their copies are writable)
+_NAN33.setflags(write=False)
 
 
 @dataclass

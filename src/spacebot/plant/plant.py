@@ -207,9 +207,11 @@ class Plant:
         own thread (outside the GIL) while the caller goes on; :meth:`end_tick` ends the
         tick. Reading the state (``q``, ``v``, ``t``, :meth:`truth`, ...) ends it too,
         so the two calls give the state :meth:`step_tick` does, bit for bit (``t_ns``,
-        an attribute, holds the time before the last run until then). A run of steps
-        costs ~0.2 ms; handing it over ~20 us, and the other core's waking ~30 us more
-        before it starts: worth it when the caller has other work meanwhile, as `spacebot
+        an attribute, holds the time before the last run until then). A tick's run of
+        steps costs ~0.09 ms (session 37's machine), handing it over a few us: the thread
+        polls for 1 ms after each run before it sleeps, so one tick's run after another
+        finds it awake (a sleeping one took ~30 us to wake, and the futex wake ~16 us of
+        the caller's). Worth it when the caller has other work meanwhile, as `spacebot
         sim` has (README, How time works)."""
         self._tick(cmd, background=True)
 
