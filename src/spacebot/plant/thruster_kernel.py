@@ -24,12 +24,21 @@ from ..model.jit_util import maximum, minimum
 
 
 @njit(cache=True)
+def effective_on_time(x, pwm_period, min_on_time):
+    """One on-time [s] after the period clip and the dead zone
+    (ThrusterParams.effective_on_time's np.clip and np.where, NaN kept)."""
+    t = minimum(maximum(x, 0.0), pwm_period)
+    return 0.0 if t < min_on_time else t
+
+
+@njit(cache=True)
 def pwm_pulses(u, carry, f_max, tau_rise, tau_fall, pwm_period, min_on_time, on, delivered, carry_out):
     """ThrusterAllocator.allocate's pulses for one PWM period, into on, delivered and
     carry_out (each (N,)): impulse = u T + carry, the on-time that delivers it
     (:func:`on_times_for_impulses`), fired when at least min_on_time (else 0), the
     impulse each fired pulse delivers (:func:`pulse_impulses`; 0 unfired), and the carry
-    min(impulse - delivered, f_max T) -- the numpy form's operations in its order."""
+    min(impulse - delivered, f_max T) -- the numpy form's operations in its order (an
+    unfired thruster's on-time is 0, whose pulse_impulses value is 0: np.where's)."""
     n = u.shape[0]
     impulse = np.empty(n)
     for i in range(n):
@@ -41,8 +50,6 @@ def pwm_pulses(u, carry, f_max, tau_rise, tau_fall, pwm_period, min_on_time, on,
     pulse_impulses(on, f_max, tau_rise, tau_fall, pwm_period, min_on_time, delivered)
     cap = f_max * pwm_period
     for i in range(n):
-        if not t_on[i] >= min_on_time:
-            delivered[i] = 0.0
         carry_out[i] = minimum(impulse[i] - delivered[i], cap)
 
 
@@ -58,8 +65,7 @@ def schedule_pulses(on_time, t0, valve_delay, pwm_period, min_on_time, win, firs
     operations in its order (test_plant_physics compares the windows)."""
     cap = win.shape[1]
     for i in range(on_time.shape[0]):
-        t = minimum(maximum(on_time[i], 0.0), pwm_period)
-        t_on = 0.0 if t < min_on_time else t
+        t_on = effective_on_time(on_time[i], pwm_period, min_on_time)
         if t_on > 0.0:
             start, stop = t0 + valve_delay, t0 + valve_delay + t_on
             a, b = first[i], end[i]
@@ -166,9 +172,7 @@ def pulse_impulses(on, f_max, tau_rise, tau_fall, pwm_period, min_on_time, out):
     <= 0): the dead zone and the period clip, then the isolated pulse's analytic impulse."""
     for i in range(on.shape[0]):
         x = on[i]
-        t = minimum(maximum(x, 0.0), pwm_period)
-        if t < min_on_time:
-            t = 0.0
+        t = effective_on_time(x, pwm_period, min_on_time)
         if not x > 0.0 or t == 0.0:
             out[i] = 0.0
             continue
