@@ -153,7 +153,8 @@ def test_centroidal_in_one_call_equals_its_steps(robot):
     """RobotModel.centroidal(q) (crba's upper triangle, the symmetric M, R_tb and the
     terms in one compiled call) equals the steps one at a time bit for bit: M is crba's
     upper triangle mirrored (numpy's indexing), R_tb pinocchio's normalized rotation, and
-    the terms centroidal_terms' on them; read-only q as a node's messages give it."""
+    the terms centroidal_terms' on them; read-only q as a node's messages give it. The
+    controller's com_frame gives its quantities the same values."""
     import pinocchio as pin
     from spacebot.model.centroidal_kernel import centroidal_terms
     rng = np.random.default_rng(8)
@@ -172,3 +173,5 @@ def test_centroidal_in_one_call_equals_its_steps(robot):
         assert all(np.array_equal(g, w) for g, w in zip(got, want))
         d = robot.centroidal(q, M)          # (M given: the terms on it)
         assert all(np.array_equal(getattr(d, f), getattr(c, f)) for f in ("M", "R_tb", "Gamma", "M_star", "p_tc"))
+        f = robot.com_frame(q)              # (the controller's part: the same values)
+        assert all(np.array_equal(getattr(f, k), getattr(c, k)) for k in ("m", "p_tc", "p_bc", "R_tb", "Gamma", "Jv_bar"))

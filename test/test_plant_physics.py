@@ -358,6 +358,83 @@ def test_compiled_thruster_lag_equals_python_loop(cfg):
     assert merged and rests and not bank.active      # windows merged; the bank came to rest
 
 
+def test_thruster_wrench_in_one_call_equals_its_kernels(cfg):
+    """ThrusterBank.advance_wrenches (one compiled call: thruster_kernel.thruster_fext)
+    against advance then base_wrenches on a twin bank, bit for bit over 1 s of random PWM
+    commands in runs of 1 to 5 steps: the fext blocks (zero but the base joint's, and
+    for the steps after the bank comes to rest), the forces, the windows, whether
+    active. A buffer too short for the run is refused."""
+    from spacebot.plant.thruster_kernel import base_wrenches
+    plant = make_plant(cfg, _scenario())
+    p, base, nj = plant.thruster_params, plant.robot.base_joint, plant.model.njoints
+    dir_T, mom_T = plant._thr_dir_T, plant._thr_mom_T
+    bank, twin = ThrusterBank(p), ThrusterBank(p)
+    rng = np.random.default_rng(3)
+    step_ns, h = 1_000_000, 1e-3
+    period_ns = int(round(p.pwm_period * 1e9))
+    t_ns, rests = 0, 0
+    fext = np.full((5, nj, 6), np.nan)
+    while t_ns < 1_000_000_000:
+        if t_ns % period_ns < step_ns and t_ns < 500_000_000:
+            on = rng.uniform(0.0, 1.2 * p.pwm_period, p.count) * (rng.random(p.count) < 0.5)
+            bank.command(t_ns * 1e-9, on)
+            twin.command(t_ns * 1e-9, on)
+        n = int(rng.integers(1, 6))
+        fext[:] = np.nan                       # (every block the run owns is written)
+        bank.advance_wrenches(t_ns, h, n, step_ns, dir_T, mom_T, base, fext)
+        mean, taken = twin.advance(t_ns, h, n, step_ns)
+        expect = np.zeros((n, nj, 6))
+        base_wrenches(mean, taken, dir_T, mom_T, base, expect)
+        assert np.array_equal(fext[:n], expect), f"t {t_ns} ns"
+        assert np.isnan(fext[n:]).all()        # (the blocks past the run untouched)
+        assert np.array_equal(bank.force, twin.force) and bank.windows == twin.windows
+        assert bank.active == twin.active
+        rests += taken < n
+        t_ns += n * step_ns
+    assert rests and not bank.active
+    with pytest.raises(ValueError, match="advance_wrenches: fext of shape"):
+        bank.advance_wrenches(t_ns, h, 6, step_ns, dir_T, mom_T, base, fext)
+
+
+def test_tick_kernels_equal_numpy_form(cfg):
+    """The plant's per-tick glue, compiled (plant/tick_kernel.py), against the numpy
+    form it replaced, bit for bit: the saturated joint torques, gimbal rates and wheel
+    torques (with and without the non-idealities' clip; inputs past the limits, NaN),
+    and ContactModel.closing_speed_bound against 2 point_speed_bound + obstacle_speed_bound
+    over random velocities (an obstacle moving or not; NaN stays NaN)."""
+    from spacebot.plant.tick_kernel import actuator_inputs, closing_speed_bound
+    plant = make_plant(cfg, _scenario())
+    r, vs = plant.robot, plant.robot.vscmg
+    n, k = r.n_arm, plant.k
+    lim = plant.p.joint_torque_limit
+    rng = np.random.default_rng(8)
+    for trial in range(300):
+        jt = rng.normal(0.0, 2.0, n) * lim
+        rate = rng.normal(0.0, 2.0, k) * vs.gimbal_rate_limit
+        accel = rng.normal(0.0, 2.0, k) * vs.wheel_torque_limit / vs.wheel_inertia_stg[0]
+        if trial % 10 == 0:
+            jt[trial % n], rate[trial % k], accel[(trial + 1) % k] = np.nan, np.nan, np.nan
+        clip = bool(trial % 2)
+        tau, rc, tw = np.full(r.nv, 7.0), np.empty(k), np.empty(k)
+        actuator_inputs(jt, lim, r.idx_v_arm, tau, rate, accel, vs.wheel_inertia_stg[0], clip,
+                        vs.gimbal_rate_limit, vs.wheel_torque_limit, rc, tw)
+        tau_ref = np.full(r.nv, 7.0)
+        tau_ref[r.idx_v_arm] = np.minimum(np.maximum(jt, -lim), lim)
+        rc_ref, tw_ref = rate.copy(), np.multiply(vs.wheel_inertia_stg[0], accel)
+        if clip:
+            rc_ref = np.minimum(np.maximum(rc_ref, -vs.gimbal_rate_limit), vs.gimbal_rate_limit)
+            tw_ref = np.minimum(np.maximum(tw_ref, -vs.wheel_torque_limit), vs.wheel_torque_limit)
+        for got, ref in ((tau, tau_ref), (rc, rc_ref), (tw, tw_ref)):
+            assert np.array_equal(got, ref, equal_nan=True)
+    for velocity in ([-0.2, 0.0, 0.0], None):      # a moving obstacle, one at rest
+        c = make_plant(cfg, _sphere_off_base(cfg, 0.10, **({"velocity": velocity} if velocity else {}))()).contacts
+        for _ in range(1000):
+            v = rng.normal(0.0, 1.0, r.nv) * 10.0 ** rng.uniform(-4, 1, r.nv)
+            c.obstacle_v[:] = rng.normal(0.0, 0.1, c.obstacle_v.shape) if velocity else 0.0
+            assert c.closing_speed_bound(v) == 2.0 * c.point_speed_bound(v) + c.obstacle_speed_bound()
+        assert c.closing_speed_bound(np.full(r.nv, np.nan)) != c.closing_speed_bound(np.full(r.nv, np.nan))
+
+
 def test_compiled_pulse_impulses_equal_numpy_form(cfg):
     """ThrusterParams.on_time_for_impulse and pulse_impulses (compiled, thruster_kernel.py)
     against the numpy and scalar forms they replaced (plant_reference.py), bit for bit:

@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from ..config import Config
 from ..model.jit_util import quat_error
-from ..model.robot import Centroidal, RobotModel
+from ..model.robot import ComFrame, RobotModel
 from .law_kernel import actuator_map, nominal_rates, reaction_terms
 from .law_kernel import reaction_command as reaction_command_kernel
 
@@ -113,7 +113,7 @@ class Setpoint:
 class Kinematics:
     """What the laws need at the current configuration (one crba per tick)."""
 
-    c: Centroidal
+    c: ComFrame
     q_full: np.ndarray
     nu: np.ndarray
     arm_cols: np.ndarray      # arm columns among the internal DoF
@@ -127,7 +127,7 @@ def kinematics(robot: RobotModel, s: RobotState) -> Kinematics:
     q = robot.configuration(s.p_tb, s.quat_tb, s.q, s.gamma if robot.idx_q_gimbal.size else None)
     nu = robot.velocity(s.v_b, s.omega_b, s.qdot, s.gamma_dot if robot.idx_v_gimbal.size else None,
                         s.omega_w if robot.idx_v_wheel.size else None)
-    return Kinematics(robot.centroidal(q), q, nu, robot.idx_v_arm - 6)
+    return Kinematics(robot.com_frame(q), q, nu, robot.idx_v_arm - 6)
 
 
 def quaternion_error(quat_tb: np.ndarray, quat_d: np.ndarray) -> tuple[np.ndarray, float]:

@@ -29,32 +29,53 @@ from .jit_util import skew as _skew
 
 
 @njit(cache=True)
-def centroidal_terms(M, R, p_tb):
-    """(m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star) of the module
-    docstring from the symmetric M (6+n, 6+n), R = R_tb and p_tb [m]."""
+def _com_frame(M, R, p_tb):
+    """(m, p_tc, p_bc, Gamma, Jv_bar, M_tr, M_tm) of the module docstring from R = R_tb,
+    p_tb [m] and M's first three rows, which are in crba's upper triangle (M itself, or
+    that triangle)."""
     m = M[0, 0]
     M_tr = np.ascontiguousarray(M[0:3, 3:6])
     p_bc = -np.array([M_tr[2, 1], M_tr[0, 2], M_tr[1, 0]]) / m
     M_tm = np.ascontiguousarray(M[0:3, 6:])
     Jv_bar = M_tm / m
+    n = M.shape[0] - 6
+    Gamma = np.eye(6 + n)
+    Gamma[0:3, 0:3] = R
+    Gamma[0:3, 3:6] = -R @ _skew(p_bc)
+    Gamma[0:3, 6:] = R @ Jv_bar
+    p_tc = p_tb + R @ p_bc
+    return m, p_tc, p_bc, Gamma, Jv_bar, M_tr, M_tm
+
+
+@njit(cache=True)
+def centroidal_terms(M, R, p_tb):
+    """(m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star) of the module
+    docstring from the symmetric M (6+n, 6+n), R = R_tb and p_tb [m]."""
+    m, p_tc, p_bc, Gamma, Jv_bar, M_tr, M_tm = _com_frame(M, R, p_tb)
     M_r, M_rm, M_m = M[3:6, 3:6], M[3:6, 6:], M[6:, 6:]
     M_trT = np.ascontiguousarray(M_tr.T)
     I_c = M_r - M_trT @ M_tr / m
     Jw_bar = np.linalg.solve(I_c, M_rm - M_trT @ M_tm / m)
     Mm_tilde = M_m - np.ascontiguousarray(M_tm.T) @ M_tm / m
     n = M.shape[0] - 6
-    Gamma = np.eye(6 + n)
-    Gamma[0:3, 0:3] = R
-    Gamma[0:3, 3:6] = -R @ _skew(p_bc)
-    Gamma[0:3, 6:] = R @ Jv_bar
     M_star = np.empty((3 + n, 3 + n))
     M_star[0:3, 0:3] = I_c
     IJ = I_c @ Jw_bar
     M_star[0:3, 3:] = IJ
     M_star[3:, 0:3] = IJ.T
     M_star[3:, 3:] = Mm_tilde
-    p_tc = p_tb + R @ p_bc
     return m, p_tc, p_bc, Gamma, Jv_bar, Jw_bar, Mm_tilde, I_c, M_star
+
+
+@njit(cache=True)
+def com_frame_from_crba(M_up, q):
+    """(R_tb, m, p_tc, p_bc, Gamma, Jv_bar) at the configuration q (its base position and
+    attitude quaternion, normalised here) from crba's upper triangle M_up: what
+    :func:`centroidal_from_crba` gives of them, the same operations (RobotModel.com_frame:
+    the controller's need, without eqs. 14, 15 and 33 or the symmetric copy of M)."""
+    R = jit_util.quat_to_rotation(jit_util.quat_normalized(q[3:7].copy()))
+    m, p_tc, p_bc, Gamma, Jv_bar, _, _ = _com_frame(M_up, R, q[0:3].copy())
+    return R, m, p_tc, p_bc, Gamma, Jv_bar
 
 
 @njit(cache=True)
@@ -87,4 +108,5 @@ def warm_up() -> None:
     M = np.eye(8)
     centroidal_terms(M, np.eye(3), np.zeros(3))
     centroidal_from_crba(M, np.r_[np.zeros(6), 1.0, np.zeros(1)])
+    com_frame_from_crba(M, np.r_[np.zeros(6), 1.0, np.zeros(1)])
     jit_util.warm_up()

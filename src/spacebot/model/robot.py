@@ -18,7 +18,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..config import Config, ConfigError
-from .centroidal_kernel import centroidal_from_crba, centroidal_terms, symmetric_from_upper, warm_up
+from .centroidal_kernel import (centroidal_from_crba, centroidal_terms, com_frame_from_crba, symmetric_from_upper,
+                                warm_up)
 from .jit_util import quat_normalized, quat_to_rotation
 from .vscmg import VscmgParams
 
@@ -105,6 +106,20 @@ class Centroidal:
     Mm_tilde: np.ndarray
     I_c: np.ndarray
     M_star: np.ndarray
+
+
+@dataclass
+class ComFrame:
+    """The part of :class:`Centroidal` the controller needs (RobotModel.com_frame), the
+    same values: m [kg], p_tc in T [m], p_bc in B [m], R_tb, Gamma (eq. 9), Jv_bar
+    (3, n) (eq. 10)."""
+
+    m: float
+    p_tc: np.ndarray
+    p_bc: np.ndarray
+    R_tb: np.ndarray
+    Gamma: np.ndarray
+    Jv_bar: np.ndarray
 
 
 class RobotModel:
@@ -264,6 +279,14 @@ class RobotModel:
         return Centroidal(m=m, p_tc=p_tc, p_bc=p_bc, R_tb=R, M=M, Gamma=Gamma,
                           Jv_bar=Jv_bar, Jw_bar=Jw_bar, Mm_tilde=Mm_tilde, I_c=I_c,
                           M_star=M_star)
+
+    def com_frame(self, q: np.ndarray) -> ComFrame:
+        """:meth:`centroidal`'s m, p_tc, p_bc, R_tb, Gamma and Jv_bar at q, the same
+        values, in one compiled call after crba (centroidal_kernel.com_frame_from_crba:
+        none of eqs. 14, 15, 33; ~half the cost)."""
+        R, m, p_tc, p_bc, Gamma, Jv_bar = com_frame_from_crba(pin.crba(self.model, self.data, q),
+                                                             np.array(q, dtype=float))
+        return ComFrame(m=m, p_tc=p_tc, p_bc=p_bc, R_tb=R, Gamma=Gamma, Jv_bar=Jv_bar)
 
     @staticmethod
     def gamma_inv_T(com_terms) -> np.ndarray:

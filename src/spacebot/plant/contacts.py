@@ -27,6 +27,7 @@ import pinocchio as pin
 
 from ..model.robot import RobotModel, cross, norm
 from ..scenario import Scenario
+from .tick_kernel import closing_speed_bound
 
 
 @dataclass
@@ -110,6 +111,12 @@ class ContactModel:
         geometry: |v_b| + (|omega_b| + sum |qdot_arm|) * reach."""
         r = self.robot
         return float(norm(v[0:3]) + (norm(v[3:6]) + np.abs(v[r.idx_v_arm]).sum()) * self.reach)
+
+    def closing_speed_bound(self, v: np.ndarray) -> float:
+        """``2 point_speed_bound(v) + obstacle_speed_bound()`` [m/s], the most any robot
+        point can close on an obstacle, in one compiled call (plant/tick_kernel.py: the
+        same value)."""
+        return closing_speed_bound(v, self.robot.idx_v_arm, self.reach, self.obstacle_v, bool(self._moving))
 
     def _distances(self, t: float, data: pin.Data) -> None:
         """Every robot geometry's distance to every obstacle at time t [s] into

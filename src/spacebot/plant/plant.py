@@ -33,7 +33,7 @@ from ..scenario import Scenario
 from ..timing import TimeParams
 from .contacts import ContactModel, ContactSample
 from .native import NativeStep
-from .thruster_kernel import base_wrenches
+from .tick_kernel import actuator_inputs, warm_up as warm_up_tick_kernels
 from .thrusters import ThrusterBank, ThrusterParams
 
 
@@ -147,6 +147,7 @@ class Plant:
         self.tau = np.zeros(self.model.nv)
         self._last_contacts: list[ContactSample] = []
         self._gimbal_gain = 0.0
+        self._i_ws = 0.0
         if self.k:
             ig_total = vs.gimbal_inertia_stg[2] + vs.wheel_inertia_stg[2]
             self._gimbal_gain = ig_total * vs.gimbal_rate_bandwidth
@@ -164,6 +165,7 @@ class Plant:
             self._x, self.tau, self._rate_cmd if self.k else None, self._wheel_torque if self.k else None,
             self._gimbal_torque_limit if self.k and nonideal else None, self._fext, self._acc, self._work_tick)
         self._running = None      # (time [ns], acc, work) of the last run begin_tick left under way
+        warm_up_tick_kernels()    # (compile or load the kernels now, not at the first tick)
 
     def __getstate__(self):
         # a copy (deepcopy, pickle) is of the tick's end, not of a state being stepped;
@@ -228,28 +230,26 @@ class Plant:
         if background:
             self._native.prepare()      # (its thread wakes while this tick's inputs are made)
         r = self.robot
-        # (lengths checked before anything moves: numpy would broadcast a 1-element array)
-        for name, size in (("joint_torque", r.n_arm),) + ((("gimbal_rate", self.k), ("wheel_accel", self.k))
-                                                          if self.k else ()):
-            if np.shape(getattr(cmd, name)) != (size,):
+        # (float64 copies, the compiled kernel's type whatever the caller's arrays: lists,
+        # a decoded message's read-only ones; lengths checked before anything moves: the
+        # kernel does not check its indices, and numpy would broadcast a 1-element array)
+        jt = np.array(cmd.joint_torque, dtype=float)
+        if self.k:
+            rate, accel = np.array(cmd.gimbal_rate, dtype=float), np.array(cmd.wheel_accel, dtype=float)
+        else:
+            rate = accel = self._rate_cmd
+        for name, a, size in (("joint_torque", jt, r.n_arm), ("gimbal_rate", rate, self.k), ("wheel_accel", accel, self.k)):
+            if a.shape != (size,):
                 raise ValueError(f"ActuatorCommand.{name} has shape {np.shape(getattr(cmd, name))}, "
                                  f"expected ({size},)")
         if cmd.thruster_on_time is not None:
             self.thrusters.command(self.t_ns * 1e-9, cmd.thruster_on_time)
-        tau = self.tau          # (in place: the compiled step's buffer)
-        # (np.minimum(np.maximum(...)): np.clip's values, without its ~3 us of wrapping)
-        joint_lim = self.p.joint_torque_limit
-        tau[r.idx_v_arm] = np.minimum(np.maximum(cmd.joint_torque, -joint_lim), joint_lim)
+        # the tau, servo rate and wheel torque buffers of the compiled step, in place
+        vs = self.robot.vscmg
+        actuator_inputs(jt, self.p.joint_torque_limit, r.idx_v_arm, self.tau, rate, accel, self._i_ws,
+                        bool(self.nonideal), vs.gimbal_rate_limit if self.k else 0.0,
+                        vs.wheel_torque_limit if self.k else 0.0, self._rate_cmd, self._wheel_torque)
         self._last_contacts = []
-        if self.k:
-            vs = self.robot.vscmg
-            rate_cmd, tw = self._rate_cmd, self._wheel_torque
-            rate_cmd[:] = cmd.gimbal_rate
-            np.multiply(self._i_ws, cmd.wheel_accel, out=tw)
-            if self.nonideal:
-                np.minimum(np.maximum(rate_cmd, -vs.gimbal_rate_limit, out=rate_cmd), vs.gimbal_rate_limit,
-                           out=rate_cmd)
-                np.minimum(np.maximum(tw, -vs.wheel_torque_limit, out=tw), vs.wheel_torque_limit, out=tw)
         gain = self._gimbal_gain
         acc = self._acc
         acc.fill(0.0)
@@ -264,8 +264,8 @@ class Plant:
         # the most any robot point can close on an obstacle this tick: twice the speed
         # bound at its start, plus the fastest obstacle's speed (it changes only while a
         # contact acts, when the distances are evaluated at every step)
-        travel = ((2.0 * contacts.point_speed_bound(self._x[self._nq:]) + contacts.obstacle_speed_bound())
-                  * self.h * self.substeps if contacts.obstacles else 0.0)
+        travel = (contacts.closing_speed_bound(self._x[self._nq:]) * self.h * self.substeps
+                  if contacts.obstacles else 0.0)
         if self._clearance is not None and self.skip_far_obstacles:
             # no obstacle in reach at the last distance evaluation: skip this tick's too
             # while the robot cannot have closed the clearance left (the same bound)
@@ -282,9 +282,7 @@ class Plant:
             # (otherwise none can act, and ABA without f_ext equals ABA with zero f_ext)
             if has_contacts and (check_obstacles or contacts.applied_active(t)):
                 fext = self._fext[:1]
-                fext.fill(0.0)
-                if self.thrusters.active:
-                    self._thruster_wrenches(fext)
+                self._thruster_wrenches(1, fext)
                 pin.forwardKinematics(self.model, self.data, self.q, self.v)
                 self._last_contacts = contacts.evaluate(t, self.q, self.v, self.data, fext[0], h,
                                                         obstacles=check_obstacles)
@@ -306,9 +304,7 @@ class Plant:
                         n += 1
                 with_fext = self.thrusters.active
                 if with_fext:
-                    fext = self._fext[:n]
-                    fext.fill(0.0)
-                    self._thruster_wrenches(fext)
+                    self._thruster_wrenches(n, self._fext)
             if background and i_sub + n == self.substeps:     # the tick's last run: end_tick ends it
                 bound.start(n, gain, h, with_fext, track_work)
                 self._running = (n * step_ns, acc, self._work_tick if track_work else None)
@@ -327,13 +323,17 @@ class Plant:
         # renormalise the quaternion once per tick (its RK4 drift is O(h^5) per step)
         self._x[3:7] *= 1.0 / np.sqrt(self._x[3:7] @ self._x[3:7])
 
-    def _thruster_wrenches(self, fext: np.ndarray) -> None:
-        """Advance the thrusters over the fext.shape[0] plant steps from now, in one call
-        of the compiled lag, and put each step's mean thrust, as a wrench on the base
-        joint in B, into ``fext`` (n, njoints, 6); the steps after the bank comes to rest
-        (no force, no window left) get none."""
-        mean, taken = self.thrusters.advance(self.t_ns, self.h, fext.shape[0], self.p.time.plant_step_ns)
-        base_wrenches(mean, taken, self._thr_dir_T, self._thr_mom_T, self.robot.base_joint, fext)
+    def _thruster_wrenches(self, n: int, fext: np.ndarray) -> None:
+        """Advance the thrusters over the n plant steps from now, in one call of the
+        compiled lag, and put each step's mean thrust, as a wrench on the base joint in
+        B, into the first n blocks of ``fext`` (>= n, njoints, 6), zero elsewhere; the
+        steps after the bank comes to rest (no force, no window left) get none, and a
+        bank at rest none at all."""
+        if not self.thrusters.active:
+            fext[:n].fill(0.0)
+            return
+        self.thrusters.advance_wrenches(self.t_ns, self.h, n, self.p.time.plant_step_ns, self._thr_dir_T,
+                                        self._thr_mom_T, self.robot.base_joint, fext)
 
     # -- outputs ------------------------------------------------------------------
     def truth(self) -> PlantTruth:

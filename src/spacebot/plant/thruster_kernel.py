@@ -151,6 +151,22 @@ def base_wrenches(mean, taken, dir_T, mom_T, base_joint, fext):
 
 
 @njit(cache=True)
+def thruster_fext(force, win, first, end, t0_ns, step_ns, h, n, f_max, tau_rise, tau_fall, eps, mean,
+                  dir_T, mom_T, base_joint, fext):
+    """The plant's thruster wrench over a run of n steps in one call: fext[:n] zeroed,
+    :func:`lag_advance` into mean[:n] (mean: (>= n, N), its later rows untouched),
+    :func:`base_wrenches` of its steps into fext; returns :func:`bank_active` after them
+    (ThrusterBank.advance_wrenches; the three kernels' own arithmetic, in their order)."""
+    for j in range(n):
+        for b in range(fext.shape[1]):
+            for c in range(6):
+                fext[j, b, c] = 0.0
+    taken = lag_advance(force, win, first, end, t0_ns, step_ns, h, n, f_max, tau_rise, tau_fall, eps, mean)
+    base_wrenches(mean, taken, dir_T, mom_T, base_joint, fext)
+    return bank_active(force, first, end, eps)
+
+
+@njit(cache=True)
 def on_times_for_impulses(J, f_max, tau_rise, tau_fall, pwm_period, out):
     """ThrusterParams.on_time_for_impulse into out: per thruster, 8 Newton steps on the
     pulse-impulse function from t = J / f_max, then clipped to [0, pwm_period] -- the
@@ -190,6 +206,8 @@ def warm_up() -> None:
     taken = lag_advance(force, win, first, end, 0, 1_000_000, 1e-3, 2, 1.0, 1e-3, 1e-3, 1e-14, mean)
     d = np.zeros((2, 3)).T          # (3, N) transposed views, as the plant's (F order only)
     base_wrenches(mean, taken, d, d, 0, np.zeros((2, 1, 6)))
+    thruster_fext(force, win, first, end, 0, 1_000_000, 1e-3, 2, 1.0, 1e-3, 1e-3, 1e-14, mean, d, d, 0,
+                  np.zeros((2, 1, 6)))
     on_times_for_impulses(np.zeros(2), 1.0, 1e-3, 1e-3, 0.1, np.zeros(2))
     schedule_pulses(np.zeros(2), 0.0, 8e-3, 0.05, 2e-3, win, first, end)
     pwm_pulses(np.zeros(2), np.zeros(2), 1.0, 1e-3, 1e-3, 0.1, 0.0, np.zeros(2), np.zeros(2), np.zeros(2))

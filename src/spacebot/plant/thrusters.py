@@ -19,7 +19,7 @@ import numpy as np
 
 from ..config import Config
 from .thruster_kernel import (bank_active, lag_advance, on_times_for_impulses, pulse_impulses,
-                              schedule_pulses, warm_up)
+                              schedule_pulses, thruster_fext, warm_up)
 
 
 @dataclass(frozen=True)
@@ -123,6 +123,7 @@ class ThrusterBank:
         self._first = np.zeros(n, np.int64)
         self._end = np.zeros(n, np.int64)
         self._active = False
+        self._mean = np.zeros((1, n))     # advance_wrenches' mean forces per step [N]
         warm_up()           # compile or load the kernels now, not at the first pulse
 
     @property
@@ -158,6 +159,24 @@ class ThrusterBank:
                             int(n), p.f_max, p.tau_rise, p.tau_fall, self._EPS_F, mean)
         self._update_active()
         return mean, taken
+
+    def advance_wrenches(self, t_ns: int, h: float, n: int, step_ns: int, dir_T: np.ndarray,
+                         mom_T: np.ndarray, base_joint: int, fext: np.ndarray) -> None:
+        """:meth:`advance` over ``n`` steps and each step's mean thrust as a wrench on
+        the base joint, in one compiled call (thruster_kernel.thruster_fext): ``fext``
+        (>= n, njoints, 6) gets, in its first n blocks, zeros but
+        ``fext[j, base_joint] = [dir_T f_j, mom_T f_j]`` (force and torque about B, in B;
+        dir_T, mom_T (3, N) per unit thruster force) for the steps taken while the bank
+        was active (:meth:`advance`'s ``taken``)."""
+        if not (fext.ndim == 3 and fext.shape[0] >= n and fext.shape[2] == 6 and 0 <= base_joint < fext.shape[1]):
+            raise ValueError(f"ThrusterBank.advance_wrenches: fext of shape {fext.shape} for {n} steps "
+                             f"and base joint {base_joint}")
+        if self._mean.shape[0] < n:
+            self._mean = np.zeros((n, self.p.count))
+        p = self.p
+        self._active = thruster_fext(self.force, self._win, self._first, self._end, int(t_ns), int(step_ns),
+                                     float(h), int(n), p.f_max, p.tau_rise, p.tau_fall, self._EPS_F,
+                                     self._mean, dir_T, mom_T, int(base_joint), fext)
 
     @property
     def active(self) -> bool:
