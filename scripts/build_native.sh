@@ -21,9 +21,14 @@ mkdir -p "$out"
 # and without f_ext, the golden bags' every topic; test_plant_physics checks the step
 # against the numpy reference, whose ABA is the Python binding's). No -march: the
 # library must run on any x86-64 the venv is copied to (docker/). -ffp-contract=off: no
-# fused multiply-adds, so the arithmetic rounds as numpy's does. -w: the headers'
-# deprecation warnings.
-g++ -O3 -ffp-contract=off -w -std=c++17 -shared -fPIC -pthread \
+# fused multiply-adds, so the arithmetic rounds as numpy's does. -DNDEBUG: Eigen's
+# debug assertions off (eigen_assert checks every coefficient access and block; the
+# wheel's own libraries are built so too), with -fno-math-errno (sqrt as the instruction,
+# the same correctly rounded value): a 5-step tick 121 -> 93 us (session 38), the same
+# values bit for bit (the golden bags' every topic). pinocchio's argument checks
+# (PINOCCHIO_CHECK_INPUT_ARGUMENT, exceptions) stay. -w: the headers' deprecation
+# warnings.
+g++ -O3 -DNDEBUG -fno-math-errno -ffp-contract=off -w -std=c++17 -shared -fPIC -pthread \
   -DBOOST_MPL_LIMIT_LIST_SIZE=30 \
   -DBOOST_MPL_LIMIT_VECTOR_SIZE=30 -DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS \
   -DBOOST_FUSION_INVOKE_MAX_ARITY=12 \
