@@ -106,12 +106,13 @@ def test_attitude_bad_input_keeps_state(cfg):
            lambda: f.update(10_000_000, [0, 0, 1.0]),              # wrong size
            lambda: f.predict(15_000_000, [np.nan, 0, 0]),          # NaN
            lambda: f.predict(15_000_000, [0, 0]),                  # wrong size
+           lambda: f.predict(15_000_000, ["a", "b", "c"]),         # not numbers
            lambda: f.predict(10_000_000, [0, 0, 0]),               # same stamp
            lambda: f.predict(5_000_000, [0, 0, 0])]                # older stamp
     for call in bad:
         assert call() is False
     assert f.rej.total == len(bad)
-    assert set(f.rej.counts) == {"zero_quaternion", "non_finite", "wrong_size", "stale_stamp"}
+    assert set(f.rej.counts) == {"zero_quaternion", "non_finite", "wrong_size", "not_numeric", "stale_stamp"}
     np.testing.assert_array_equal(f.q.coeffs(), before[0])
     np.testing.assert_array_equal(f.b, before[1])
     np.testing.assert_array_equal(f.P, before[2])

@@ -161,7 +161,7 @@ def test_long_gap_decays_instead_of_integrating(robot):
 
 
 def test_observer_rejects_bad_samples_and_resets(robot, rng):
-    """NaN/Inf, wrong sizes, zero quaternion and stale stamps are counted and leave the
+    """NaN/Inf, wrong sizes, strings, zero quaternion and stale stamps are counted and leave the
     integrator untouched (the next good sample integrates over the real elapsed time);
     reset() zeroes residuals and alarm."""
     p = ObserverParams(20, 20, 20, np.full(10, 0.01), 0.5)
@@ -174,12 +174,13 @@ def test_observer_rejects_bad_samples_and_resets(robot, rng):
            dataclasses.replace(good[2], tau=np.ones(6)),
            dataclasses.replace(good[2], omega_w=np.array([np.inf, 0, 0, 0])),
            dataclasses.replace(good[2], quat_tb=np.zeros(4)),
+           dataclasses.replace(good[2], q=np.array(["a"] * good[2].q.size, dtype=object)),
            dataclasses.replace(good[2], t_ns=good[1].t_ns)]
     for u in bad:
         s = obs.step(u)
         assert np.all(np.isfinite(s.m_ext_c)) and np.all(np.isfinite(s.tau_ext_star))
     assert obs.rej.total == len(bad)
-    assert set(obs.rej.counts) == {"non_finite", "wrong_size", "zero_quaternion", "stale_stamp"}
+    assert set(obs.rej.counts) == {"non_finite", "wrong_size", "zero_quaternion", "not_numeric", "stale_stamp"}
     for u in good[2:]:
         a, b = obs.step(u), ref.step(u)
         np.testing.assert_array_equal(a.tau_ext_star, b.tau_ext_star)

@@ -22,7 +22,11 @@ class Rejections:
 
 
 def check_vector(rej: Rejections, name: str, v, n: int) -> np.ndarray | None:
-    a = np.asarray(v, float) if v is not None else None
+    try:
+        a = np.asarray(v, float) if v is not None else None
+    except (TypeError, ValueError):      # strings, objects, ragged lists
+        rej.reject(f"not_numeric: {name} is not {n} numbers")
+        return None
     if a is None or a.shape != (n,):
         rej.reject(f"wrong_size: {name} expected {n} values, got {None if a is None else a.size}")
         return None

@@ -150,6 +150,12 @@ class MomentumObserver:
         self._R, self._p_bc, self._v_c = np.zeros((3, 3)), np.zeros(3), np.zeros(3)
         self._nu_bar = np.zeros(robot.nv)
         self._no_extra = (np.zeros(3), np.zeros(3), np.zeros(self.n))     # (no wrist wrench)
+        # _valid's checks: (field, size) each, and the shapes they must have, without and
+        # with the wrist wrench
+        k = robot.idx_v_gimbal.size
+        fields = [("omega_b", 3), ("quat_tb", 4), ("v_b", 3), ("q", self.n), ("qdot", self.n), ("tau", self.n),
+                  ("f_thr_b", 3), ("m_thr_b", 3)] + ([("gamma", k), ("gamma_dot", k), ("omega_w", k)] if k else [])
+        self._checks = tuple((f, [(size,) for _, size in f]) for f in (fields, fields + [("wrench_ee", 6)]))
         warm_up()           # compile or load the kernels now, not at the first sample
         self.rej = Rejections()
         self.gaps = 0                  # input gaps longer than max_gap (re-anchored)
@@ -211,24 +217,18 @@ class MomentumObserver:
     def _valid(self, u: ObserverInput) -> bool:
         """Sizes and finiteness of every input, and a stamp newer than the last one;
         a rejected sample is counted in ``self.rej`` and leaves the state untouched."""
-        n, k = self.n, self.robot.idx_v_gimbal.size
-        checks = [("omega_b", u.omega_b, 3), ("quat_tb", u.quat_tb, 4), ("v_b", u.v_b, 3),
-                  ("q", u.q, n), ("qdot", u.qdot, n), ("tau", u.tau, n), ("f_thr_b", u.f_thr_b, 3),
-                  ("m_thr_b", u.m_thr_b, 3)]
-        if k:
-            checks += [("gamma", u.gamma, k), ("gamma_dot", u.gamma_dot, k), ("omega_w", u.omega_w, k)]
-        if self.p.use_wrist_wrench and u.wrench_ee is not None:
-            checks.append(("wrench_ee", u.wrench_ee, 6))
+        fields, shapes = self._checks[self.p.use_wrist_wrench and u.wrench_ee is not None]
+        vals = [getattr(u, name) for name, _ in fields]
         try:      # fast path: float arrays of the right shapes, one isfinite over all of them
-            ok = all(v.shape == (size,) for _, v, size in checks)
-            ok = ok and bool(np.isfinite(np.concatenate([v for _, v, _ in checks])).all())
+            ok = [v.shape for v in vals] == shapes and bool(np.isfinite(np.concatenate(vals)).all())
         except (AttributeError, TypeError):     # lists, None, objects: the slow path decides
             ok = False
         if not ok:       # slow path names the offending field
-            for name, v, size in checks:
+            for (name, size), v in zip(fields, vals):
                 if check_vector(self.rej, name, v, size) is None:
                     return False
-        if np.linalg.norm(u.quat_tb) < 1e-6:
+        quat = u.quat_tb
+        if float(np.dot(quat, quat)) < 1e-12:        # (|quat| < 1e-6)
             return self.rej.reject("zero_quaternion: attitude quaternion of zero norm")
         if self.prev is not None and u.t_ns <= self.prev[0]:
             return self.rej.reject(f"stale_stamp: sample stamp {u.t_ns} <= {self.prev[0]}")
