@@ -635,6 +635,20 @@ def test_command_of_the_wrong_length_is_refused(cfg):
     assert np.array_equal(plant._x, x0) and plant.t_ns == 0
 
 
+def test_joint_torque_limit_of_the_wrong_length_is_refused(cfg):
+    """A joint torque limit that is not one value per arm joint (e.g. a plant node's
+    config with a joint too few, or a scalar) is a ValueError naming it when the plant
+    is built: the compiled saturation reads it per joint and would not check."""
+    from dataclasses import replace
+    from spacebot.model.robot import load_robot
+    from spacebot.plant.plant import Plant, PlantParams
+    robot = load_robot(cfg, with_vscmg=True)
+    p = PlantParams.from_config(cfg)
+    for bad in (p.joint_torque_limit[:-1], np.r_[p.joint_torque_limit, 1.0], 50.0):
+        with pytest.raises(ValueError, match=rf"joint_torque_limit .* has shape .*, expected \({robot.n_arm},\)"):
+            Plant(replace(p, joint_torque_limit=bad), robot, _scenario())
+
+
 def test_prepared_thread_steps_or_sleeps_again(cfg):
     """NativeStep.prepare wakes the compiled step's thread ahead of a run (it polls for
     the job up to 1 ms, then sleeps again): a run started after its poll timed out, or

@@ -112,6 +112,11 @@ class Plant:
     def __init__(self, params: PlantParams, robot: RobotModel, scenario: Scenario):
         self.p = params
         self.robot = robot
+        # (the compiled tick glue reads it per joint without checking: its length here)
+        self._joint_lim = np.array(params.joint_torque_limit, dtype=float)
+        if self._joint_lim.shape != (robot.n_arm,):
+            raise ValueError(f"PlantParams.joint_torque_limit (actuators.joints.torque_limit) has shape "
+                             f"{np.shape(params.joint_torque_limit)}, expected ({robot.n_arm},)")
         self.model = robot.model
         self.data = robot.model.createData()
         vs = robot.vscmg
@@ -246,7 +251,7 @@ class Plant:
             self.thrusters.command(self.t_ns * 1e-9, cmd.thruster_on_time)
         # the tau, servo rate and wheel torque buffers of the compiled step, in place
         vs = self.robot.vscmg
-        actuator_inputs(jt, self.p.joint_torque_limit, r.idx_v_arm, self.tau, rate, accel, self._i_ws,
+        actuator_inputs(jt, self._joint_lim, r.idx_v_arm, self.tau, rate, accel, self._i_ws,
                         bool(self.nonideal), vs.gimbal_rate_limit if self.k else 0.0,
                         vs.wheel_torque_limit if self.k else 0.0, self._rate_cmd, self._wheel_torque)
         self._last_contacts = []
