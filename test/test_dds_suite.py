@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from spacebot.bag.reader import read_messages, topic_counts
+from spacebot.config import Config
 from spacebot.nodes.registry import GRAPH
 from spacebot.runner import launch as L
 
@@ -393,6 +394,67 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
     # --sched auto (the default): nice under --realtime, as the OS reports it
     assert s["sched"] == "nice" and set(s["scheduling"]) == set(d)
     assert s["scheduling"] == _realtime_nice_scheme(s["scheduling"])
+
+
+def test_realtime_overload_holds_then_goes_safe_without_a_false_alarm(tmp_path):
+    """``launch --realtime --pace 8`` (1 s simulated in 0.125 s: 0.625 ms of wall time a
+    tick, under a fifth of what the chain's CPU takes per tick on the fastest phase of
+    this machine measured, README Benchmarks): most ticks miss their deadline, whatever
+    the machine's phase, so the miss path runs in every ``make test``, not only when the
+    machine happens to be slow. Each tick the plant steps is one of three, told apart in
+    the bag's /actuators/applied: the allocator's command as it came (on time), the last
+    applied command's joint torques and VSCMG rates held with no thruster pulse (a held
+    command must not fire its PWM period twice: test_dds_plant fires and withholds
+    pulses on purpose), or the zero command once ``plant.realtime_command_timeout`` has
+    passed since the last command applied as it came (``safe_ticks``); their counts are
+    the launch's own. The recorder still loses nothing, and the observer, which integrates
+    the thrust the actuators applied (not the allocator's command), raises no alarm on
+    the contact-free hold."""
+    scenario = str(REPO / "config/scenarios/contact_free_hold.yaml")
+    r = subprocess.run([SPACEBOT, "launch", "--scenario", scenario, "--duration", "1.0", "--realtime", "--pace", "8",
+                        "--record", str(tmp_path / "bag"), "--run-dir", str(tmp_path / "run"), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    s = json.loads((tmp_path / "run" / "launch.json").read_text())
+    ticks = 200
+    plant = s["deadlines"]["plant"]
+    misses, safe = plant["deadline_misses"], plant["safe_ticks"]
+    assert misses >= ticks // 2, plant          # (the overload this test is about)
+    assert s["messages"]["lost"] == {} and s["messages"]["missing_stats"] == [], s["messages"]
+    commands = {}
+    applied = []
+    for topic, _, m in read_messages(tmp_path / "bag", ["/actuators/command", "/actuators/applied"]):
+        stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        if topic == "/actuators/applied":
+            applied.append((stamp, m))
+        else:
+            commands[stamp] = m
+    assert len(applied) == ticks                # (D = 0: one per tick stepped, t_0 .. t_199)
+    timeout_ns = round(1e9 * Config(REPO / "config").section("plant").float("realtime_command_timeout"))
+    kinds = {"on_time": 0, "held": 0, "safe": 0}
+    last, last_ns = None, 0         # the last command applied as it came (the zero one before any)
+    for stamp, m in applied:
+        values = [np.asarray(getattr(m, f), float) for f in ("joint_torque", "gimbal_rate", "wheel_accel")]
+        c = commands.get(stamp)
+        if c is not None and _flatten(c, []) == _flatten(m, []):
+            kinds["on_time"] += 1
+            last, last_ns = values, stamp
+            continue
+        assert not np.any(m.thruster_on_time), stamp          # no pulse fired twice
+        if stamp - last_ns > timeout_ns:                      # (D = 0: a command's stamp is its tick)
+            assert not any(v.any() for v in values), stamp
+            kinds["safe"] += 1
+        else:
+            held = last if last is not None else [np.zeros_like(v) for v in values]
+            assert all(np.array_equal(a, b) for a, b in zip(values, held)), stamp
+            kinds["held"] += 1
+    assert kinds == {"on_time": ticks - misses, "held": misses - safe, "safe": safe}, (kinds, plant)
+    assert s["on_time_fraction"] == pytest.approx(1.0 - misses / ticks, abs=1.0 / ticks)
+    r = subprocess.run([SPACEBOT, "analyze", str(tmp_path / "bag"), "--metrics", str(tmp_path / "m.json")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    m = json.loads((tmp_path / "m.json").read_text())
+    assert m["false_alarms"] == 0 and not m["detected"], m
 
 
 def _realtime_nice_scheme(names) -> dict:
