@@ -397,11 +397,13 @@ def test_realtime_launch_paces_and_counts_deadlines(tmp_path):
 
 
 def test_realtime_overload_holds_then_goes_safe_without_a_false_alarm(tmp_path):
-    """``launch --realtime --pace 8`` (1 s simulated in 0.125 s: 0.625 ms of wall time a
-    tick, under a fifth of what the chain's CPU takes per tick on the fastest phase of
-    this machine measured, README Benchmarks): most ticks miss their deadline, whatever
-    the machine's phase, so the miss path runs in every ``make test``, not only when the
-    machine happens to be slow. Each tick the plant steps is one of three, told apart in
+    """``launch --realtime --pace 8`` (8 simulated seconds per wall second: 0.625 ms of
+    wall time a tick, under a fifth of what the chain's CPU takes per tick on the fastest
+    phase of this machine measured, README Benchmarks; the plant's own steps cannot keep
+    that pace either, so it steps every tick the wall clock has reached as fast as it
+    can, ~0.7x real time here): most ticks miss their deadline, whatever the machine's
+    phase, so the miss path runs in every ``make test``, not only when the machine
+    happens to be slow. Each tick the plant steps is one of three, told apart in
     the bag's /actuators/applied: the allocator's command as it came (on time), the last
     applied command's joint torques and VSCMG rates held with no thruster pulse (a held
     command must not fire its PWM period twice: test_dds_plant fires and withholds
