@@ -349,9 +349,10 @@ class Plant:
             t_ns=self.t_ns, p_tb=q[0:3].copy(), quat_tb=q[3:7].copy(), v_b=v[0:3].copy(),
             omega_b=v[3:6].copy(),
             a_b=accel[0:3].copy(), omega_dot_b=accel[3:6].copy(),
-            q=q[r.idx_q_arm].copy(), qdot=v[r.idx_v_arm].copy(), tau=self.tau[r.idx_v_arm].copy(),
-            gamma=q[r.idx_q_gimbal].copy(), gamma_dot=v[r.idx_v_gimbal].copy(),
-            omega_w=v[r.idx_v_wheel].copy(), p_tc=r.com(q),
+            # (indexing with the index arrays makes copies already)
+            q=q[r.idx_q_arm], qdot=v[r.idx_v_arm], tau=self.tau[r.idx_v_arm],
+            gamma=q[r.idx_q_gimbal], gamma_dot=v[r.idx_v_gimbal],
+            omega_w=v[r.idx_v_wheel], p_tc=r.com(q),
             thruster_force=self.thrusters.force.copy(), contacts=list(self._last_contacts),
             wrist_wrench=self._wrist_wrench(q))
 
