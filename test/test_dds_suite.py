@@ -16,6 +16,7 @@ import pytest
 
 from spacebot.bag.reader import read_messages, topic_counts
 from spacebot.config import Config
+from spacebot.nodes.convert import time_ns
 from spacebot.nodes.registry import GRAPH
 from spacebot.runner import launch as L
 
@@ -282,7 +283,7 @@ def test_delayed_actuation_launch_equals_sim(tmp_path):
     applied, commanded, echoed = {}, {}, {}
     for topic, _, m in read_messages(tmp_path / "launch", ["/plant/joint_states", "/actuators/command",
                                                                "/actuators/applied"]):
-        stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        stamp = time_ns(m.header.stamp)
         if topic == "/plant/joint_states":
             applied[stamp] = np.array(m.effort)
         elif topic == "/actuators/command":
@@ -426,7 +427,7 @@ def test_realtime_overload_holds_then_goes_safe_without_a_false_alarm(tmp_path):
     commands = {}
     applied = []
     for topic, _, m in read_messages(tmp_path / "bag", ["/actuators/command", "/actuators/applied"]):
-        stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        stamp = time_ns(m.header.stamp)
         if topic == "/actuators/applied":
             applied.append((stamp, m))
         else:
