@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from spacebot.plant.plant import ActuatorCommand, make_plant
@@ -184,16 +185,38 @@ def _sphere_off_base(cfg, gap, **obstacle):
     return lambda **kw: _scenario(contacts=[ob], **kw)
 
 
-@pytest.mark.parametrize("mover", ["base", "obstacle", "free_obstacle"])
+def _sphere_ahead_of_wrist(cfg, gap, joint_velocities):
+    """A scenario (no control, noise off) whose arm starts at ``joint_velocities``
+    [rad/s] with a fixed 5 cm sphere ``gap`` [m] beyond link7's bounding sphere, along
+    the way its centre moves at t = 0."""
+    plant0 = make_plant(cfg, _scenario(initial={"joint_velocities": joint_velocities}))
+    r = plant0.robot
+    pin.forwardKinematics(r.model, r.data, plant0.q, plant0.v)
+    j = r.link_joint["link7"]
+    go = next(g for g in r.geom.geometryObjects if g.parentJoint == j)
+    go.geometry.computeLocalAABB()
+    c_j = go.placement.act(np.asarray(go.geometry.aabb_center))      # in joint 7's frame
+    X, vel = r.data.oMi[j], r.data.v[j]
+    u = X.rotation @ (vel.linear + np.cross(vel.angular, c_j))
+    center = X.act(c_j) + u / np.linalg.norm(u) * (float(go.geometry.aabb_radius) + 0.05 + gap)
+    ob = {"type": "obstacle", "shape": "sphere", "center": center.tolist(), "radius": 0.05,
+          "stiffness": 2000.0, "damping": 20.0}
+    return _scenario(contacts=[ob], initial={"joint_velocities": joint_velocities})
+
+
+@pytest.mark.parametrize("mover", ["base", "obstacle", "free_obstacle", "arm"])
 def test_far_obstacle_skip_is_exact(cfg, mover):
     """The plant skips an obstacle's distances for the rest of a tick when no point of
     the robot can reach it (speed bound, plus the obstacle's speed): a base moving at
-    0.2 m/s into a sphere 10 cm beyond its +x face, or the sphere moving so into the base
-    at rest (infinitely heavy, or a free 2 kg one) gives bit for bit the same states and
-    contact forces as evaluating the distances at every plant step, with fewer
-    evaluations."""
+    0.2 m/s into a sphere 10 cm beyond its +x face, the sphere moving so into the base
+    at rest (infinitely heavy, or a free 2 kg one), or the arm swung by joint 2 at
+    0.5 rad/s into a sphere ahead of the wrist (the per-joint lever arms of
+    contacts._reach_bounds) gives bit for bit the same states and contact forces as
+    evaluating the distances at every plant step, with fewer evaluations."""
     if mover == "base":
         sc = _sphere_off_base(cfg, 0.10)(initial={"base_linear_velocity": [0.2, 0.0, 0.0]})
+    elif mover == "arm":
+        sc = _sphere_ahead_of_wrist(cfg, 0.05, [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
     else:
         sc = _sphere_off_base(cfg, 0.10, velocity=[-0.2, 0.0, 0.0],
                               **({"mass": 2.0} if mover == "free_obstacle" else {}))()
@@ -218,7 +241,42 @@ def test_far_obstacle_skip_is_exact(cfg, mover):
     assert np.abs(f2).max() > 5.0                     # the contact happened
     assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
     assert n2 == 160 * 5 and n1 < 0.45 * n2           # every plant step vs most skipped (322 of 800
-    #                                                   for the base; 412 with the skip within a tick only)
+    # for the base, 412 with the skip within a tick only; 262 for the arm, 689 with the
+    # whole robot's reach as every joint's lever arm)
+
+
+def test_point_speed_bound_bounds_every_geometry_point(cfg):
+    """ContactModel.point_speed_bound(v) against the speeds of the corners of every
+    collision geometry's bounding box (pinocchio's joint velocities; the largest speed
+    over a box is at a corner, a point's velocity being affine in it), over random
+    configurations and velocities of every joint, VSCMG rotors included: never below
+    them. And the per-joint lever arms are what make it tight: with only joint 7
+    turning, the bound is joint 7's lever arm (link7's bounding sphere, 6.7 cm) times
+    its rate, within 1.5x of the fastest corner (1.19x), where the whole robot's reach
+    gave 49x."""
+    plant = make_plant(cfg, _sphere_off_base(cfg, 0.10)())
+    r, c = plant.robot, plant.contacts
+    corners = []                      # (joint id, the 8 corners in its frame)
+    for go in r.geom.geometryObjects:
+        go.geometry.computeLocalAABB()
+        lo, hi = np.asarray(go.geometry.aabb_local.min_), np.asarray(go.geometry.aabb_local.max_)
+        box = np.array([[(lo, hi)[b >> i & 1][i] for i in range(3)] for b in range(8)])
+        corners.append((go.parentJoint, np.array([go.placement.act(p) for p in box])))
+    rng = np.random.default_rng(11)
+
+    def fastest_corner(q, v):
+        pin.forwardKinematics(r.model, r.data, q, v)
+        return max(np.linalg.norm(r.data.v[j].linear + np.cross(r.data.v[j].angular, pts), axis=1).max()
+                   for j, pts in corners)
+    for _ in range(300):
+        quat = rng.normal(0.0, 1.0, 4)
+        q = np.r_[rng.uniform(-1.0, 1.0, 3), quat / np.linalg.norm(quat), rng.uniform(-np.pi, np.pi, r.nq - 7)]
+        v = rng.normal(0.0, 1.0, r.nv) * 10.0 ** rng.uniform(-3, 0.5, r.nv)
+        assert c.point_speed_bound(v) >= fastest_corner(q, v) * (1.0 - 1e-12)
+    v = np.zeros(r.nv)
+    v[r.idx_v_arm[6]] = 0.3
+    ratio = c.point_speed_bound(v) / fastest_corner(plant.q, v)
+    assert 1.0 <= ratio < 1.5
 
 
 def _sphere_run(cfg, scenario, ticks, rate=None):

@@ -40,6 +40,46 @@ class ContactSample:
     force_world: np.ndarray   # [N], T
 
 
+def _reach_bounds(model: pin.Model, root: int, geom: pin.GeometryModel, gids) -> tuple[float, np.ndarray, np.ndarray]:
+    """The lever arms of ContactModel.point_speed_bound, valid in any configuration:
+    (reach [m]: no point of the geometries ``gids`` is farther than this from the origin
+    of the base joint ``root``; the v indices of the joints j that move some of them, and
+    their lever arms R_j [m]: no such point is farther from joint j's origin, on its axis).
+    A point of geometry g on joint k is at most sum |offset_m| (the joint placements'
+    translations on the way from j down to k) + |g's AABB centre in k's frame| + g's AABB
+    radius from joint j's origin, however the joints between turn (the triangle
+    inequality along the chain; coal fills aabb_center / aabb_radius in
+    computeLocalAABB, which returns nothing). Per joint rather than the whole robot's
+    reach times every joint's rate, since a wrist joint swings only the links beyond it:
+    in the 12 s collision_handling run the bound is ~4.6x tighter while the arm moves,
+    and the plant evaluates the obstacle's distances 410 times instead of 905, with the
+    same states bit for bit (test_plant_physics.py)."""
+    size = {}           # joint k -> the largest size of a geometry on it [m]
+    for gid in gids:
+        go = geom.geometryObjects[gid]
+        go.geometry.computeLocalAABB()
+        s = float(np.linalg.norm(go.placement.act(np.asarray(go.geometry.aabb_center)))) + float(go.geometry.aabb_radius)
+        size[go.parentJoint] = max(size.get(go.parentJoint, 0.0), s)
+    lever = np.zeros(model.njoints)    # R_j, by joint id (0 for a joint that moves no geometry)
+    for k, s in size.items():
+        j, path = k, 0.0
+        while j > 0:                   # joint k's origin and its ancestors', up to the base's
+            lever[j] = max(lever[j], path + s)
+            path += float(np.linalg.norm(model.jointPlacements[j].translation))
+            j = model.parents[j]
+    idx, arms = [], []
+    for j in range(1, model.njoints):
+        if j == root or lever[j] == 0.0:
+            continue
+        jm = model.joints[j]
+        if jm.nv != 1 or not jm.shortname().startswith("JointModelR"):
+            raise ValueError(f"contact speed bound: joint {model.names[j]} ({jm.shortname()}) moves collision "
+                             "geometry; only revolute joints are bounded")
+        idx.append(jm.idx_v)
+        arms.append(lever[j])
+    return float(lever[root]), np.array(idx, np.int64), np.array(arms, float)
+
+
 class ContactModel:
     """Evaluates the scenario's contacts; wrenches go to pinocchio's fext (local frames)."""
 
@@ -74,19 +114,9 @@ class ContactModel:
                     self._pair_info.append((gid, k))
             self._geom = g
             self._gdata = g.createData()
-            # reach bound [m]: no point of the robot's collision geometry is farther than
-            # this from the base origin, in any configuration: the chain of joint offsets
-            # plus, for the farthest geometry, the distance from its joint to the centre of
-            # its local AABB and the radius of the sphere around that AABB (coal fills
-            # aabb_center / aabb_radius in computeLocalAABB, which returns nothing)
-            size = 0.0
-            for gid in robot_geoms:
-                go = g.geometryObjects[gid]
-                go.geometry.computeLocalAABB()
-                size = max(size, float(np.linalg.norm(go.placement.act(np.asarray(go.geometry.aabb_center))))
-                           + float(go.geometry.aabb_radius))
-            self.reach = size + sum(float(np.linalg.norm(robot.model.jointPlacements[robot.link_joint[n]].translation))
-                                    for n in robot.robot.contact_links if n in robot.link_joint)
+            self.reach, self._bound_v_idx, self._bound_reach = _reach_bounds(robot.model, robot.base_joint, g, robot_geoms)
+        else:
+            self.reach, self._bound_v_idx, self._bound_reach = 0.0, np.zeros(0, np.int64), np.zeros(0)
         self.min_distance = np.inf     # least robot-obstacle distance at the last evaluation [m]
 
     @property
@@ -108,15 +138,18 @@ class ContactModel:
 
     def point_speed_bound(self, v: np.ndarray) -> float:
         """Upper bound [m/s] on the speed in T of any point of the robot's collision
-        geometry: |v_b| + (|omega_b| + sum |qdot_arm|) * reach."""
-        r = self.robot
-        return float(norm(v[0:3]) + (norm(v[3:6]) + np.abs(v[r.idx_v_arm]).sum()) * self.reach)
+        geometry: |v_b| + |omega_b| reach + sum_j |qdot_j| R_j over the revolute joints j
+        that move some of it (:func:`_reach_bounds`: a point's velocity is v_b + omega_b x
+        r_b + sum_j qdot_j a_j x r_j, with r_b, r_j its offsets from the base's and joint
+        j's origins and |a_j| = 1)."""
+        return float(norm(v[0:3]) + norm(v[3:6]) * self.reach + (np.abs(v[self._bound_v_idx]) * self._bound_reach).sum())
 
     def closing_speed_bound(self, v: np.ndarray) -> float:
         """``2 point_speed_bound(v) + obstacle_speed_bound()`` [m/s], the most any robot
         point can close on an obstacle, in one compiled call (plant/tick_kernel.py: the
         same value)."""
-        return closing_speed_bound(v, self.robot.idx_v_arm, self.reach, self.obstacle_v, bool(self._moving))
+        return closing_speed_bound(v, self._bound_v_idx, self._bound_reach, self.reach, self.obstacle_v,
+                                   bool(self._moving))
 
     def _distances(self, t: float, data: pin.Data) -> None:
         """Every robot geometry's distance to every obstacle at time t [s] into

@@ -51,15 +51,17 @@ def _norm3(v, i0):
 
 
 @njit(cache=True)
-def closing_speed_bound(v, idx_v_arm, reach, obstacle_v, moving):
-    """2 (|v_b| + (|omega_b| + sum |qdot_arm|) reach) + the fastest moving obstacle's
-    speed [m/s] (0 when none moves): twice ContactModel.point_speed_bound(v) plus
-    obstacle_speed_bound(), the most any robot point can close on an obstacle.
-    v: the generalized velocity nu; obstacle_v (n_ob, 3) [m/s]."""
+def closing_speed_bound(v, bound_v_idx, bound_reach, reach, obstacle_v, moving):
+    """2 (|v_b| + |omega_b| reach + sum_j |v[bound_v_idx[j]]| bound_reach[j]) + the
+    fastest moving obstacle's speed [m/s] (0 when none moves): twice
+    ContactModel.point_speed_bound(v) plus obstacle_speed_bound(), the most any robot
+    point can close on an obstacle. v: the generalized velocity nu; bound_v_idx,
+    bound_reach: the joints' v indices and lever arms [m] (contacts._reach_bounds);
+    obstacle_v (n_ob, 3) [m/s]."""
     s = 0.0
-    for i in range(idx_v_arm.shape[0]):
-        s += abs(v[idx_v_arm[i]])
-    point = _norm3(v, 0) + (_norm3(v, 3) + s) * reach
+    for i in range(bound_v_idx.shape[0]):
+        s += abs(v[bound_v_idx[i]]) * bound_reach[i]
+    point = _norm3(v, 0) + _norm3(v, 3) * reach + s
     ob = 0.0
     if moving:
         best = -np.inf
@@ -76,4 +78,4 @@ def warm_up() -> None:
     """Compile (or load from the on-disk cache) the kernels with the plant's argument types."""
     z = np.zeros(2)
     actuator_inputs(z, z, np.zeros(2, np.int64), np.zeros(4), z, z, 1.0, True, 1.0, 1.0, np.zeros(2), np.zeros(2))
-    closing_speed_bound(np.zeros(8), np.zeros(2, np.int64), 1.0, np.zeros((1, 3)), True)
+    closing_speed_bound(np.zeros(8), np.zeros(2, np.int64), np.zeros(2), 1.0, np.zeros((1, 3)), True)
