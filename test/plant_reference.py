@@ -165,7 +165,7 @@ class ReferencePlant(Plant):
                     self._last_contacts = self.contacts.evaluate(t, self.q, self.v, self.data, forces, self.h,
                                                                  obstacles=check_obstacles)
                     if i_sub == 0 and self.contacts.obstacles:
-                        reach = 2.0 * self.contacts.point_speed_bound(self.v) * self.h * self.substeps + 1e-3
+                        reach = 2.0 * self.contacts.point_speed_bound(self.v) * self.h * self.substeps + self.skip_margin
                         check_obstacles = self.contacts.min_distance <= reach or not self.skip_far_obstacles
                 fext = pin.StdVec_Force()
                 fext.extend([pin.Force(row[:3], row[3:]) for row in forces])

@@ -240,9 +240,22 @@ def test_far_obstacle_skip_is_exact(cfg, mover):
     (s1, f1, n1), (s2, f2, n2) = runs
     assert np.abs(f2).max() > 5.0                     # the contact happened
     assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
-    assert n2 == 160 * 5 and n1 < 0.45 * n2           # every plant step vs most skipped (322 of 800
-    # for the base, 412 with the skip within a tick only; 262 for the arm, 689 with the
-    # whole robot's reach as every joint's lever arm)
+    assert n2 == 160 * 5 and n1 < 0.45 * n2           # every plant step vs most skipped (337 of 800
+    # for the base, 303 for the arm; with 1 mm in hand instead of skip_margin's 4 mm 322
+    # and 262, the arm's 689 with the whole robot's reach as every joint's lever arm,
+    # and the base's 412 with the skip within a tick only)
+
+
+def _geometry_box_corners(robot):
+    """(joint id, the 8 corners of the geometry's local bounding box in that joint's
+    frame) for every collision geometry of ``robot``."""
+    corners = []
+    for go in robot.geom.geometryObjects:
+        go.geometry.computeLocalAABB()
+        lo, hi = np.asarray(go.geometry.aabb_local.min_), np.asarray(go.geometry.aabb_local.max_)
+        box = np.array([[(lo, hi)[b >> i & 1][i] for i in range(3)] for b in range(8)])
+        corners.append((go.parentJoint, np.array([go.placement.act(p) for p in box])))
+    return corners
 
 
 def test_point_speed_bound_bounds_every_geometry_point(cfg):
@@ -256,12 +269,7 @@ def test_point_speed_bound_bounds_every_geometry_point(cfg):
     gave 49x."""
     plant = make_plant(cfg, _sphere_off_base(cfg, 0.10)())
     r, c = plant.robot, plant.contacts
-    corners = []                      # (joint id, the 8 corners in its frame)
-    for go in r.geom.geometryObjects:
-        go.geometry.computeLocalAABB()
-        lo, hi = np.asarray(go.geometry.aabb_local.min_), np.asarray(go.geometry.aabb_local.max_)
-        box = np.array([[(lo, hi)[b >> i & 1][i] for i in range(3)] for b in range(8)])
-        corners.append((go.parentJoint, np.array([go.placement.act(p) for p in box])))
+    corners = _geometry_box_corners(r)
     rng = np.random.default_rng(11)
 
     def fastest_corner(q, v):
@@ -277,6 +285,40 @@ def test_point_speed_bound_bounds_every_geometry_point(cfg):
     v[r.idx_v_arm[6]] = 0.3
     ratio = c.point_speed_bound(v) / fastest_corner(plant.q, v)
     assert 1.0 <= ratio < 1.5
+
+
+def test_skip_margin_covers_torque_limited_accelerations(cfg):
+    """The obstacle skip's margin (plant.OBSTACLE_SKIP_ACCELERATION, 0.5 a T^2) against
+    the largest acceleration the joint torque limits give any collision-geometry point
+    from rest (what twice the speed bound cannot cover: a robot at rest next to an
+    obstacle, then full torque): at 200 random arm configurations, the joints' torques
+    at every corner of their limits' box (a point's acceleration is linear in them, so
+    its largest norm is at a corner), through M^-1 and each joint's Jacobian, at the
+    corners of each geometry's bounding box. Above them all, by at most 2x (the margin
+    is not a blanket: ~245 m/s^2 on link7 over 2000 configurations, 320 allowed)."""
+    import itertools
+    from spacebot.plant.plant import OBSTACLE_SKIP_ACCELERATION
+    plant = make_plant(cfg, _sphere_off_base(cfg, 0.10)())
+    r, m, d = plant.robot, plant.robot.model, plant.robot.data
+    tick = plant.h * plant.substeps
+    assert plant.skip_margin == pytest.approx(0.5 * OBSTACLE_SKIP_ACCELERATION * tick ** 2)
+    lim = np.broadcast_to(plant.p.joint_torque_limit, (r.n_arm,)).astype(float)
+    taus = (np.array(list(itertools.product([-1.0, 1.0], repeat=r.n_arm))) * lim).T     # (n_arm, 2^n)
+    corners = _geometry_box_corners(r)
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(200):
+        q = plant.q.copy()
+        q[r.idx_q_arm] = rng.uniform(-np.pi, np.pi, r.n_arm)
+        M = pin.crba(m, d, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        qdd = np.linalg.solve(M, np.eye(r.nv)[:, r.idx_v_arm]) @ taus     # at rest: no velocity terms
+        pin.computeJointJacobians(m, d, q)
+        for j, pts in corners:
+            a6 = pin.getJointJacobian(m, d, j, pin.LOCAL) @ qdd           # spatial accelerations, local
+            for p in pts:
+                worst = max(worst, float(np.linalg.norm(a6[0:3] + np.cross(a6[3:6].T, p).T, axis=0).max()))
+    assert 0.5 * OBSTACLE_SKIP_ACCELERATION < worst < OBSTACLE_SKIP_ACCELERATION
 
 
 def _sphere_run(cfg, scenario, ticks, rate=None):

@@ -52,8 +52,9 @@ def _reach_bounds(model: pin.Model, root: int, geom: pin.GeometryModel, gids) ->
     computeLocalAABB, which returns nothing). Per joint rather than the whole robot's
     reach times every joint's rate, since a wrist joint swings only the links beyond it:
     in the 12 s collision_handling run the bound is ~4.6x tighter while the arm moves,
-    and the plant evaluates the obstacle's distances 410 times instead of 905, with the
-    same states bit for bit (test_plant_physics.py)."""
+    and the plant evaluates the obstacle's distances 485 times instead of 905
+    (Plant.skip_margin's 4 mm in hand), with the same states bit for bit
+    (test_plant_physics.py)."""
     size = {}           # joint k -> the largest size of a geometry on it [m]
     for gid in gids:
         go = geom.geometryObjects[gid]

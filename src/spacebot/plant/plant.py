@@ -36,6 +36,15 @@ from .native import NativeStep
 from .tick_kernel import actuator_inputs, warm_up as warm_up_tick_kernels
 from .thrusters import ThrusterBank, ThrusterParams
 
+# The point acceleration [m/s^2] the obstacle skip allows within a tick, beyond what
+# twice the speed bound at the tick's start covers: it keeps 0.5 a T^2 in hand (4 mm at
+# the 5 ms tick), for a robot that starts from rest at full joint torque next to an
+# obstacle. The joint torque limits (config/actuators.yaml) give the collision geometry
+# up to ~245 m/s^2 from rest (link7, sampled over 2000 arm configurations; the test
+# test_plant_physics.test_skip_margin_covers_torque_limited_accelerations holds this to
+# them). Until session 42 the skip kept 1 mm, enough for ~80 m/s^2 only.
+OBSTACLE_SKIP_ACCELERATION = 320.0
+
 
 @dataclass(frozen=True)
 class PlantParams:
@@ -148,6 +157,8 @@ class Plant:
         self.track_work = False   # accumulate the work of the internal torques (tests)
         self.skip_far_obstacles = True   # skip obstacle distances while out of reach (step_tick)
         self._clearance = None           # obstacle distance left after the ticks skipped since the last evaluation [m]
+        tick = self.h * self.substeps
+        self.skip_margin = 0.5 * OBSTACLE_SKIP_ACCELERATION * tick * tick   # [m] (OBSTACLE_SKIP_ACCELERATION)
         self.t_ns = 0
         self.tau = np.zeros(self.model.nv)
         self._last_contacts: list[ContactSample] = []
@@ -268,13 +279,14 @@ class Plant:
         check_obstacles = True
         # the most any robot point can close on an obstacle this tick: twice the speed
         # bound at its start, plus the fastest obstacle's speed (it changes only while a
-        # contact acts, when the distances are evaluated at every step)
+        # contact acts, when the distances are evaluated at every step), plus skip_margin
+        # for the tick's accelerations (OBSTACLE_SKIP_ACCELERATION)
         travel = (contacts.closing_speed_bound(self._x[self._nq:]) * self.h * self.substeps
                   if contacts.obstacles else 0.0)
         if self._clearance is not None and self.skip_far_obstacles:
             # no obstacle in reach at the last distance evaluation: skip this tick's too
             # while the robot cannot have closed the clearance left (the same bound)
-            if self._clearance - travel > 1e-3:
+            if self._clearance - travel > self.skip_margin:
                 self._clearance -= travel
                 check_obstacles = False
             else:
@@ -293,10 +305,10 @@ class Plant:
                                                         obstacles=check_obstacles)
                 if check_obstacles and i_sub == 0 and contacts.obstacles:
                     # obstacles out of reach for the rest of the tick (twice the speed
-                    # bound at its start, plus 1 mm): their distances need not be computed
+                    # bound at its start, plus skip_margin): their distances need not be computed
                     # again this tick (no force either way), nor in the next ticks while
                     # their travel bounds add up to less than the clearance left
-                    check_obstacles = contacts.min_distance <= travel + 1e-3 or not self.skip_far_obstacles
+                    check_obstacles = contacts.min_distance <= travel + self.skip_margin or not self.skip_far_obstacles
                     self._clearance = None if check_obstacles else contacts.min_distance - travel
                 n, with_fext = 1, True
             else:
