@@ -310,9 +310,7 @@ def test_skip_margin_covers_torque_limited_accelerations(cfg):
     for _ in range(200):
         q = plant.q.copy()
         q[r.idx_q_arm] = rng.uniform(-np.pi, np.pi, r.n_arm)
-        M = pin.crba(m, d, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        qdd = np.linalg.solve(M, np.eye(r.nv)[:, r.idx_v_arm]) @ taus     # at rest: no velocity terms
+        qdd = np.linalg.solve(r.mass_matrix(q), np.eye(r.nv)[:, r.idx_v_arm]) @ taus     # at rest: no velocity terms
         pin.computeJointJacobians(m, d, q)
         for j, pts in corners:
             a6 = pin.getJointJacobian(m, d, j, pin.LOCAL) @ qdd           # spatial accelerations, local
