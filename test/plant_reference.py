@@ -166,7 +166,9 @@ class ReferencePlant(Plant):
                                                                  obstacles=check_obstacles)
                     if i_sub == 0 and self.contacts.obstacles:
                         reach = 2.0 * self.contacts.point_speed_bound(self.v) * self.h * self.substeps + self.skip_margin
-                        check_obstacles = self.contacts.min_distance <= reach or not self.skip_far_obstacles
+                        forced = any(self.contacts.applied_active((self.t_ns + i * self.p.time.plant_step_ns) * 1e-9)
+                                     for i in range(self.substeps))     # (Plant: no skip under an applied force)
+                        check_obstacles = self.contacts.min_distance <= reach or not self.skip_far_obstacles or forced
                 fext = pin.StdVec_Force()
                 fext.extend([pin.Force(row[:3], row[3:]) for row in forces])
             v0 = self._x[self._nq:self._nq + 6].copy()

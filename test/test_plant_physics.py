@@ -204,6 +204,31 @@ def _sphere_ahead_of_wrist(cfg, gap, joint_velocities):
     return _scenario(contacts=[ob], initial={"joint_velocities": joint_velocities})
 
 
+def _runs_with_and_without_skip(cfg, sc, ticks=160, counts=lambda c: True):
+    """Zero commands for ``ticks`` ticks with the obstacle skip on, then off: per run
+    (states [q, nu] after each tick, the summed force of the tick's last-step contacts
+    that ``counts`` keeps [N, T], how many contact evaluations computed the obstacle
+    distances)."""
+    runs = []
+    for skip in (True, False):
+        plant = make_plant(cfg, sc)
+        plant.skip_far_obstacles = skip
+        queries = []
+        evaluate = plant.contacts.evaluate
+
+        def counted(*a, obstacles=True, _ev=evaluate, _q=queries):
+            _q.append(obstacles)
+            return _ev(*a, obstacles=obstacles)
+        plant.contacts.evaluate = counted
+        states, forces = [], []
+        for _ in range(ticks):
+            plant.step_tick(ActuatorCommand.zero(7, 4))
+            states.append(np.r_[plant.q, plant.v])
+            forces.append(sum((c.force_world for c in plant.truth().contacts if counts(c)), np.zeros(3)))
+        runs.append((np.array(states), np.array(forces), sum(queries)))
+    return runs
+
+
 @pytest.mark.parametrize("mover", ["base", "obstacle", "free_obstacle", "arm"])
 def test_far_obstacle_skip_is_exact(cfg, mover):
     """The plant skips an obstacle's distances for the rest of a tick when no point of
@@ -220,30 +245,50 @@ def test_far_obstacle_skip_is_exact(cfg, mover):
     else:
         sc = _sphere_off_base(cfg, 0.10, velocity=[-0.2, 0.0, 0.0],
                               **({"mass": 2.0} if mover == "free_obstacle" else {}))()
-    runs = []
-    for skip in (True, False):
-        plant = make_plant(cfg, sc)
-        plant.skip_far_obstacles = skip
-        queries = []
-        evaluate = plant.contacts.evaluate
-
-        def counted(*a, obstacles=True, _ev=evaluate, _q=queries):
-            _q.append(obstacles)
-            return _ev(*a, obstacles=obstacles)
-        plant.contacts.evaluate = counted
-        states, forces = [], []
-        for _ in range(160):                   # 0.8 s: closing in, bounce, away
-            plant.step_tick(ActuatorCommand.zero(7, 4))
-            states.append(np.r_[plant.q, plant.v])
-            forces.append(sum((c.force_world for c in plant.truth().contacts), np.zeros(3)))
-        runs.append((np.array(states), np.array(forces), sum(queries)))
-    (s1, f1, n1), (s2, f2, n2) = runs
+    (s1, f1, n1), (s2, f2, n2) = _runs_with_and_without_skip(cfg, sc)   # 0.8 s: closing in, bounce, away
     assert np.abs(f2).max() > 5.0                     # the contact happened
     assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
     assert n2 == 160 * 5 and n1 < 0.45 * n2           # every plant step vs most skipped (337 of 800
     # for the base, 303 for the arm; with 1 mm in hand instead of skip_margin's 4 mm 322
     # and 262, the arm's 689 with the whole robot's reach as every joint's lever arm,
     # and the base's 412 with the skip within a tick only)
+
+
+def test_obstacle_skip_is_exact_under_an_applied_force(cfg):
+    """A scenario's applied force has no acceleration bound, so the plant does not skip
+    an obstacle's distances in a tick in which one acts: a 1 kN, 5 ms blow on link7 at
+    rest (~1100 m/s^2 along its most mobile direction, M^-1 through the point's
+    Jacobian) drives it into a sphere 6 mm away within that first tick. The states and
+    forces are bit for bit those of evaluating the distances at every step, with fewer
+    evaluations. (The skip's bound alone, 4 mm for 320 m/s^2, let the tick's later
+    steps skip them: the contact began a tick late, and joint 6's rate was 8.4 rad/s
+    off 0.8 s later.)"""
+    plant0 = make_plant(cfg, _scenario())
+    r = plant0.robot
+    j = r.link_joint["link7"]
+    go = next(g for g in r.geom.geometryObjects if g.parentJoint == j)
+    go.geometry.computeLocalAABB()
+    c_j = go.placement.act(np.asarray(go.geometry.aabb_center))      # in joint 7's frame
+    pin.computeJointJacobians(r.model, r.data, plant0.q)
+    X = r.data.oMi[j]
+    J = pin.getJointJacobian(r.model, r.data, j, pin.LOCAL_WORLD_ALIGNED)
+    J_p = J[0:3] - np.cross(X.rotation @ c_j, J[3:6].T).T     # the point's linear velocity
+    mobility, axes = np.linalg.eigh(J_p @ np.linalg.solve(r.mass_matrix(plant0.q), J_p.T))   # [1/kg]
+    u, gap = axes[:, -1], 0.006
+    ob = {"type": "obstacle", "shape": "sphere", "radius": 0.05, "stiffness": 2000.0, "damping": 20.0,
+          "center": (X.act(c_j) + u * (float(go.geometry.aabb_radius) + 0.05)).tolist()}
+    probe = make_plant(cfg, _scenario(contacts=[ob]))
+    pin.forwardKinematics(probe.robot.model, probe.robot.data, probe.q)
+    d0 = min(probe.contacts.link_clearances(0.0, probe.robot.data).values())
+    ob["center"] = (np.array(ob["center"]) - u * (d0 - gap)).tolist()     # 6 mm from link7's geometry
+    blow = {"type": "applied_force", "link": "link7", "point": c_j.tolist(), "force": (1000.0 * u).tolist(),
+            "frame": "world", "start": 0.0, "duration": 0.005}
+    assert mobility[-1] * 1000.0 > 3 * 320.0          # far beyond OBSTACLE_SKIP_ACCELERATION
+    (s1, f1, n1), (s2, f2, n2) = _runs_with_and_without_skip(
+        cfg, _scenario(contacts=[ob, blow]), counts=lambda c: not np.array_equal(c.point_link, c_j))
+    assert np.abs(f2[0]).max() > 5.0                  # the obstacle pushes back within the blow's tick
+    assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
+    assert n2 == 160 * 5 and n1 < 0.45 * n2           # (207 of 800)
 
 
 def _geometry_box_corners(robot):

@@ -42,7 +42,9 @@ from .thrusters import ThrusterBank, ThrusterParams
 # obstacle. The joint torque limits (config/actuators.yaml) give the collision geometry
 # up to ~245 m/s^2 from rest (link7, sampled over 2000 arm configurations; the test
 # test_plant_physics.test_skip_margin_covers_torque_limited_accelerations holds this to
-# them). Until session 42 the skip kept 1 mm, enough for ~80 m/s^2 only.
+# them). Until session 42 the skip kept 1 mm, enough for ~80 m/s^2 only. A scenario's
+# applied force, whose acceleration has no such bound, turns the skip off for every
+# tick it acts in (since session 43).
 OBSTACLE_SKIP_ACCELERATION = 320.0
 
 
@@ -283,7 +285,12 @@ class Plant:
         # for the tick's accelerations (OBSTACLE_SKIP_ACCELERATION)
         travel = (contacts.closing_speed_bound(self._x[self._nq:]) * self.h * self.substeps
                   if contacts.obstacles else 0.0)
-        if self._clearance is not None and self.skip_far_obstacles:
+        # no skip in a tick in which a scenario's applied force acts at some step: its
+        # acceleration has no bound here (a force is the scenario's to choose), and the
+        # speed it leaves is in the next tick's bound
+        skip = self.skip_far_obstacles and not (applied and contacts.obstacles and any(
+            contacts.applied_active((self.t_ns + i * step_ns) * 1e-9) for i in range(self.substeps)))
+        if self._clearance is not None and skip:
             # no obstacle in reach at the last distance evaluation: skip this tick's too
             # while the robot cannot have closed the clearance left (the same bound)
             if self._clearance - travel > self.skip_margin:
@@ -308,7 +315,7 @@ class Plant:
                     # bound at its start, plus skip_margin): their distances need not be computed
                     # again this tick (no force either way), nor in the next ticks while
                     # their travel bounds add up to less than the clearance left
-                    check_obstacles = contacts.min_distance <= travel + self.skip_margin or not self.skip_far_obstacles
+                    check_obstacles = contacts.min_distance <= travel + self.skip_margin or not skip
                     self._clearance = None if check_obstacles else contacts.min_distance - travel
                 n, with_fext = 1, True
             else:
