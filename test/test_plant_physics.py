@@ -27,7 +27,9 @@ def _scenario(**kw):
 def _zero_linear_momentum(plant):
     """Choose v_b so that the system CoM is at rest: v_b = -(omega_b x p_bc + Jv_bar qdot)."""
     c = plant.robot.centroidal(plant.q)
-    plant.v[0:3] = -(np.cross(plant.v[3:6], c.p_bc) + c.Jv_bar @ plant.v[6:])
+    v = plant.v.copy()
+    v[0:3] = -(np.cross(v[3:6], c.p_bc) + c.Jv_bar @ v[6:])
+    plant.set_state(v=v)
 
 
 def _drive(plant, seconds, k0=0):
@@ -289,6 +291,58 @@ def test_obstacle_skip_is_exact_under_an_applied_force(cfg):
     assert np.abs(f2[0]).max() > 5.0                  # the obstacle pushes back within the blow's tick
     assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
     assert n2 == 160 * 5 and n1 < 0.45 * n2           # (207 of 800)
+
+
+def test_set_state_checks_its_input_and_the_state_views_are_read_only(cfg):
+    """q and v are read-only views (a state written in place would leave the obstacle
+    skip's clearance stale); set_state refuses a wrong length or a NaN with one
+    ValueError line and leaves the state as it was."""
+    plant = make_plant(cfg, _scenario())
+    with pytest.raises(ValueError, match="read-only"):
+        plant.q[0] = 1.0
+    with pytest.raises(ValueError, match="read-only"):
+        plant.v[0] = 1.0
+    x0 = np.r_[plant.q, plant.v]
+    with pytest.raises(ValueError, match=r"v must be 21 finite values, got shape \(20,\)"):
+        plant.set_state(q=plant.q + 0.1, v=np.zeros(20))
+    bad = plant.v.copy()
+    bad[4] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        plant.set_state(v=bad)
+    assert np.array_equal(np.r_[plant.q, plant.v], x0)       # nothing written, q neither
+    plant.set_state(v=np.arange(21.0))
+    assert np.array_equal(plant.v, np.arange(21.0)) and np.array_equal(plant.q, x0[:22])
+
+
+def test_set_state_makes_the_obstacle_skip_look_again(cfg):
+    """A base at rest 10 cm from a sphere: the skip stops computing its distance. Placed
+    1 cm into it with set_state, the robot feels the contact at the next tick, bit for
+    bit as with the skip off; with the clearance of before the move kept (what writing
+    q in place would have left), the skip would not have looked."""
+    sc = _sphere_off_base(cfg, 0.10)()
+    runs = []
+    for skip, stale in ((True, False), (False, False), (True, True)):
+        plant = make_plant(cfg, sc)
+        plant.skip_far_obstacles = skip
+        for _ in range(20):
+            plant.step_tick(ActuatorCommand.zero(7, 4))
+        q = plant.q.copy()
+        q[0:3] += 0.11 * pin.Quaternion(q[3:7]).toRotationMatrix()[:, 0]    # the base's +x face 1 cm in
+        clearance = plant._clearance
+        plant.set_state(q=q)
+        if stale:
+            plant._clearance = clearance
+        states, forces = [], []
+        for _ in range(40):
+            plant.step_tick(ActuatorCommand.zero(7, 4))
+            states.append(np.r_[plant.q, plant.v])
+            forces.append(sum((c.force_world for c in plant.truth().contacts), np.zeros(3)))
+        runs.append((np.array(states), np.array(forces), clearance))
+    (s1, f1, c1), (s2, f2, _), (_, f3, _) = runs
+    assert c1 is not None and c1 > 0.09               # the skip had stopped looking
+    assert np.abs(f2[0]).max() > 5.0                  # the contact, at once
+    assert np.array_equal(s1, s2) and np.array_equal(f1, f2)
+    assert not np.abs(f3[0]).any()                    # a stale clearance: unseen
 
 
 def _geometry_box_corners(robot):

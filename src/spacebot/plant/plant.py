@@ -197,16 +197,46 @@ class Plant:
         self.end_tick()
         return self.t_ns * 1e-9
 
-    # state views (after the tick under way, if any: begin_tick)
+    # state views (after the tick under way, if any: begin_tick), read-only: the
+    # obstacle skip keeps the clearance the state had (step_tick), so a state written
+    # in place would leave it stale and a contact unseen; set_state writes one
     @property
     def q(self) -> np.ndarray:
+        """Configuration [p_tb (T) [m], quat_tb (x y z w), arm, gimbal and wheel angles
+        [rad]] in pinocchio's order: a read-only view (write with :meth:`set_state`)."""
         self.end_tick()
-        return self._x[:self._nq]
+        view = self._x[:self._nq]
+        view.flags.writeable = False
+        return view
 
     @property
     def v(self) -> np.ndarray:
+        """Velocity nu [v_b (B) [m/s], omega_b (B), arm, gimbal and wheel rates [rad/s]]:
+        a read-only view (write with :meth:`set_state`)."""
         self.end_tick()
-        return self._x[self._nq:]
+        view = self._x[self._nq:]
+        view.flags.writeable = False
+        return view
+
+    def set_state(self, q=None, v=None) -> None:
+        """Overwrite the configuration and/or the velocity (layouts of :attr:`q` and
+        :attr:`v`; the quaternion is normalised at the tick's end, as every tick's), e.g.
+        to place the robot between ticks. The obstacle skip forgets its clearance, so
+        the next tick computes the obstacles' distances again. Wrong lengths and
+        non-finite values raise ValueError and leave the state as it was."""
+        self.end_tick()
+        new = []
+        for name, x, size, at in (("q", q, self._nq, 0), ("v", v, self._nv, self._nq)):
+            if x is None:
+                continue
+            a = np.array(x, dtype=float)
+            if a.shape != (size,) or not np.isfinite(a).all():
+                raise ValueError(f"Plant.set_state: {name} must be {size} finite values, got shape {a.shape}"
+                                 + ("" if a.shape != (size,) else " with non-finite entries"))
+            new.append((at, a))
+        for at, a in new:
+            self._x[at:at + a.size] = a
+        self._clearance = None
 
     @property
     def work(self) -> float:
@@ -307,8 +337,9 @@ class Plant:
             if has_contacts and (check_obstacles or contacts.applied_active(t)):
                 fext = self._fext[:1]
                 self._thruster_wrenches(1, fext)
-                pin.forwardKinematics(self.model, self.data, self.q, self.v)
-                self._last_contacts = contacts.evaluate(t, self.q, self.v, self.data, fext[0], h,
+                q, v = self._x[:self._nq], self._x[self._nq:]
+                pin.forwardKinematics(self.model, self.data, q, v)
+                self._last_contacts = contacts.evaluate(t, q, v, self.data, fext[0], h,
                                                         obstacles=check_obstacles)
                 if check_obstacles and i_sub == 0 and contacts.obstacles:
                     # obstacles out of reach for the rest of the tick (twice the speed
