@@ -295,23 +295,27 @@ def test_obstacle_skip_is_exact_under_an_applied_force(cfg):
 
 def test_set_state_checks_its_input_and_the_state_views_are_read_only(cfg):
     """q and v are read-only views (a state written in place would leave the obstacle
-    skip's clearance stale); set_state refuses a wrong length or a NaN with one
-    ValueError line and leaves the state as it was."""
+    skip's clearance stale); set_state refuses a wrong length, a NaN or a quaternion
+    off unit norm with one ValueError line and leaves the state as it was."""
     plant = make_plant(cfg, _scenario())
     with pytest.raises(ValueError, match="read-only"):
         plant.q[0] = 1.0
     with pytest.raises(ValueError, match="read-only"):
         plant.v[0] = 1.0
-    x0 = np.r_[plant.q, plant.v]
-    with pytest.raises(ValueError, match=r"v must be 21 finite values, got shape \(20,\)"):
-        plant.set_state(q=plant.q + 0.1, v=np.zeros(20))
+    x0, nq, nv = np.r_[plant.q, plant.v], plant.q.size, plant.v.size
+    with pytest.raises(ValueError, match=rf"v must be {nv} finite values, got shape \({nv - 1},\)"):
+        plant.set_state(q=plant.q + np.r_[0.1, np.zeros(nq - 1)], v=np.zeros(nv - 1))
     bad = plant.v.copy()
     bad[4] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
         plant.set_state(v=bad)
+    q = plant.q.copy()
+    q[3:7] *= 1.01
+    with pytest.raises(ValueError, match=r"unit norm, got \|quat\| = 1.01$"):
+        plant.set_state(q=q, v=np.zeros(nv))
     assert np.array_equal(np.r_[plant.q, plant.v], x0)       # nothing written, q neither
-    plant.set_state(v=np.arange(21.0))
-    assert np.array_equal(plant.v, np.arange(21.0)) and np.array_equal(plant.q, x0[:22])
+    plant.set_state(v=np.arange(float(nv)))
+    assert np.array_equal(plant.v, np.arange(float(nv))) and np.array_equal(plant.q, x0[:nq])
 
 
 def test_set_state_makes_the_obstacle_skip_look_again(cfg):

@@ -220,10 +220,12 @@ class Plant:
 
     def set_state(self, q=None, v=None) -> None:
         """Overwrite the configuration and/or the velocity (layouts of :attr:`q` and
-        :attr:`v`; the quaternion is normalised at the tick's end, as every tick's), e.g.
-        to place the robot between ticks. The obstacle skip forgets its clearance, so
-        the next tick computes the obstacles' distances again. Wrong lengths and
-        non-finite values raise ValueError and leave the state as it was."""
+        :attr:`v`), e.g. to place the robot between ticks; written as given (the
+        quaternion must be of unit norm within 1e-6: the steps take it as a rotation, and
+        the tick's end renormalises it, as every tick's). The obstacle skip forgets its
+        clearance, so the next tick computes the obstacles' distances again. Wrong
+        lengths, non-finite values and a non-unit quaternion raise ValueError and leave
+        the state as it was."""
         self.end_tick()
         new = []
         for name, x, size, at in (("q", q, self._nq, 0), ("v", v, self._nv, self._nq)):
@@ -233,6 +235,9 @@ class Plant:
             if a.shape != (size,) or not np.isfinite(a).all():
                 raise ValueError(f"Plant.set_state: {name} must be {size} finite values, got shape {a.shape}"
                                  + ("" if a.shape != (size,) else " with non-finite entries"))
+            if name == "q" and abs(float(np.sqrt(a[3:7] @ a[3:7])) - 1.0) > 1e-6:
+                raise ValueError(f"Plant.set_state: quat_tb (q[3:7], x y z w) must be of unit norm, "
+                                 f"got |quat| = {float(np.sqrt(a[3:7] @ a[3:7])):.9g}")
             new.append((at, a))
         for at, a in new:
             self._x[at:at + a.size] = a
