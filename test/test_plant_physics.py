@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from spacebot.plant.plant import ActuatorCommand, make_plant
+from spacebot.plant.plant import OBSTACLE_SKIP_ACCELERATION, ActuatorCommand, make_plant
 from spacebot.plant.thrusters import ThrusterBank, ThrusterParams
 from spacebot.scenario import parse_scenario
 from spacebot.timing import TimeParams
@@ -285,7 +285,8 @@ def test_obstacle_skip_is_exact_under_an_applied_force(cfg):
     ob["center"] = (np.array(ob["center"]) - u * (d0 - gap)).tolist()     # 6 mm from link7's geometry
     blow = {"type": "applied_force", "link": "link7", "point": c_j.tolist(), "force": (1000.0 * u).tolist(),
             "frame": "world", "start": 0.0, "duration": 0.005}
-    assert mobility[-1] * 1000.0 > 3 * 320.0          # far beyond OBSTACLE_SKIP_ACCELERATION
+    # a blow far beyond the skip's acceleration bound, at a gap the bound alone passes over
+    assert mobility[-1] * 1000.0 > 3 * OBSTACLE_SKIP_ACCELERATION and gap > plant0.skip_margin
     (s1, f1, n1), (s2, f2, n2) = _runs_with_and_without_skip(
         cfg, _scenario(contacts=[ob, blow]), counts=lambda c: not np.array_equal(c.point_link, c_j))
     assert np.abs(f2[0]).max() > 5.0                  # the obstacle pushes back within the blow's tick
@@ -400,7 +401,6 @@ def test_skip_margin_covers_torque_limited_accelerations(cfg):
     corners of each geometry's bounding box. Above them all, by at most 2x (the margin
     is not a blanket: ~245 m/s^2 on link7 over 2000 configurations, 320 allowed)."""
     import itertools
-    from spacebot.plant.plant import OBSTACLE_SKIP_ACCELERATION
     plant = make_plant(cfg, _sphere_off_base(cfg, 0.10)())
     r, m, d = plant.robot, plant.robot.model, plant.robot.data
     tick = plant.h * plant.substeps
