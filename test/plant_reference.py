@@ -166,8 +166,8 @@ class ReferencePlant(Plant):
                                                                  obstacles=check_obstacles)
                     if i_sub == 0 and self.contacts.obstacles:
                         reach = 2.0 * self.contacts.point_speed_bound(self.v) * self.h * self.substeps + self.skip_margin
-                        forced = any(self.contacts.applied_active((self.t_ns + i * self.p.time.plant_step_ns) * 1e-9)
-                                     for i in range(self.substeps))     # (Plant: no skip under an applied force)
+                        forced = self.contacts.applied_active_in_steps(     # (Plant: no skip under an applied force)
+                            self.t_ns, self.p.time.plant_step_ns, self.substeps)
                         check_obstacles = self.contacts.min_distance <= reach or not self.skip_far_obstacles or forced
                 fext = pin.StdVec_Force()
                 fext.extend([pin.Force(row[:3], row[3:]) for row in forces])

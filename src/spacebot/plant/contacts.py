@@ -128,6 +128,11 @@ class ContactModel:
         """Whether an applied force of the scenario acts at time t [s]."""
         return any(c.active(t) for c in self.applied)
 
+    def applied_active_in_steps(self, t0_ns: int, step_ns: int, n: int) -> bool:
+        """Whether an applied force of the scenario acts at the start of one of the ``n``
+        plant steps of ``step_ns`` [ns] from ``t0_ns`` [ns] (as the steps evaluate it)."""
+        return bool(self.applied) and any(self.applied_active((t0_ns + i * step_ns) * 1e-9) for i in range(n))
+
     def obstacle_center(self, k: int, t: float) -> np.ndarray:
         """Obstacle k's centre in T at time t [s] (the last contact step's start or later) [m]."""
         return self.obstacle_p0[k] + self.obstacle_v[k] * (t - self.obstacle_t0[k])

@@ -235,9 +235,10 @@ class Plant:
             if a.shape != (size,) or not np.isfinite(a).all():
                 raise ValueError(f"Plant.set_state: {name} must be {size} finite values, got shape {a.shape}"
                                  + ("" if a.shape != (size,) else " with non-finite entries"))
-            if name == "q" and abs(float(np.sqrt(a[3:7] @ a[3:7])) - 1.0) > 1e-6:
+            quat_norm = float(np.sqrt(a[3:7] @ a[3:7])) if name == "q" else 1.0
+            if abs(quat_norm - 1.0) > 1e-6:
                 raise ValueError(f"Plant.set_state: quat_tb (q[3:7], x y z w) must be of unit norm, "
-                                 f"got |quat| = {float(np.sqrt(a[3:7] @ a[3:7])):.9g}")
+                                 f"got |quat| = {quat_norm:.9g}")
             new.append((at, a))
         for at, a in new:
             self._x[at:at + a.size] = a
@@ -323,8 +324,8 @@ class Plant:
         # no skip in a tick in which a scenario's applied force acts at some step: its
         # acceleration has no bound here (a force is the scenario's to choose), and the
         # speed it leaves is in the next tick's bound
-        skip = self.skip_far_obstacles and not (applied and contacts.obstacles and any(
-            contacts.applied_active((self.t_ns + i * step_ns) * 1e-9) for i in range(self.substeps)))
+        skip = self.skip_far_obstacles and not (contacts.obstacles and contacts.applied_active_in_steps(
+            self.t_ns, step_ns, self.substeps))
         if self._clearance is not None and skip:
             # no obstacle in reach at the last distance evaluation: skip this tick's too
             # while the robot cannot have closed the clearance left (the same bound)
