@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import shutil
+import time
+import types
 from pathlib import Path
 
 import numpy as np
@@ -105,8 +107,14 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
         runs.append((rt, pace, dur, overrides, config_dir, sched, compose))
         f = next(factors)
         return {"exit": 0, "real_time_factor": None if rt else f, "on_time_fraction": f if rt else None}
+    refs = iter(range(100, 200))           # the machine's speed, measured before each run
     monkeypatch.setattr(bench, "_launch_figures", fake)
+    monkeypatch.setattr(bench, "reference_us", lambda: next(refs))
     out = bench.bench_launch(cfg, repeat=2)
+    # each run carries the reference taken just before it: round 1 took 100-113, round 2 114-127
+    n_cases = len(bench.LAUNCH_CASES)
+    for i, case in enumerate(bench.LAUNCH_CASES):
+        assert [r["reference_us"] for r in out[case[0]]["runs"]] == [100 + i, 100 + n_cases + i]
     assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "realtime_delay_1", "lockstep_delay_1",
                          "lockstep_delay_2", "lockstep_escape_0", "lockstep_none", "lockstep_fifo",
                          "realtime_fifo", "realtime_delay_1_fifo", "lockstep_composed", "realtime_composed",
@@ -140,6 +148,39 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
         assert yaml.safe_load((copy.dir / "sim.yaml").read_text()) == doc
     with pytest.raises(ValueError, match="repeat"):
         bench.bench_launch(cfg, repeat=0)
+
+
+def test_bench_sim_pairs_each_run_with_the_machine_speed_before_it(monkeypatch):
+    """``bench sim``: the machine's speed (reference_us) is measured right before each
+    run's build, and ``runs_reference_us`` lists them in the order of ``runs``, so a
+    run's factor is read against the speed of its own minute, not the bench's start."""
+    import spacebot.bench as bench
+    import spacebot.runner.sim as sim_mod
+    events = []
+    walls = iter([0.2, 0.1, 0.4])            # each run's wall time [s]: the median run is the first
+
+    class FakeSim:
+        def __init__(self, cfg, sc):
+            events.append("build")
+            self.wall = next(walls)
+
+        def run(self):
+            time.sleep(self.wall)
+            events.append("run")
+            return types.SimpleNamespace(metrics={"detected": True})
+    refs = iter([21.0, 16.0, 25.0])
+
+    def ref():
+        events.append("ref")
+        return next(refs)
+    monkeypatch.setattr(sim_mod, "Simulation", FakeSim)
+    monkeypatch.setattr(bench, "reference_us", ref)
+    out = bench.bench_sim(Config(REPO / "config"), repeat=3)
+    assert events == ["ref", "build", "run"] * 3
+    assert out["runs_reference_us"] == [21.0, 16.0, 25.0]
+    f = out["runs"]
+    assert f[1] > f[0] > f[2]
+    assert out["real_time_factor"] == f[0] and out["reference_us"] == 21.0     # the median run's
 
 
 def test_bench_median_run_ranks_failed_runs_lowest():

@@ -156,7 +156,10 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     kernels and models (~1.5 s), a fixed cost that a longer run does not repeat, and
     which ``bench all`` pays in its earlier benches. ``cpu_s``: the process's CPU over
     each run, all threads (the plant's compiled steps run on a thread of their own beside
-    the detection branch: ``Simulation``), so ``cpu_s / wall_s`` is the cores it kept busy."""
+    the detection branch: ``Simulation``), so ``cpu_s / wall_s`` is the cores it kept busy.
+    ``runs_reference_us``: the machine's speed (:func:`reference_us`) measured just before
+    each run, in the order of ``runs``: the figure a run is to be read against, as the
+    machine's speed drifts between runs (here 16-26 us within minutes)."""
     from pathlib import Path
 
     from .runner.sim import Simulation
@@ -165,16 +168,17 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     sc = load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
     runs = []
     for _ in range(repeat):
+        ref = reference_us()
         t0 = time.perf_counter()
         sim = Simulation(cfg, sc)
         t1, c1 = time.perf_counter(), time.process_time()
         m = sim.run().metrics
         wall, cpu = time.perf_counter() - t1, time.process_time() - c1
         runs.append({"wall_s": wall, "cpu_s": cpu, "startup_s": t1 - t0, "real_time_factor": sc.duration / wall,
-                     "detected": m["detected"]})
+                     "detected": m["detected"], "reference_us": ref})
     med = _median_run(runs, "real_time_factor")
     return {"simulated_s": sc.duration, **med, "runs": [r["real_time_factor"] for r in runs],
-            "startup_s": [r["startup_s"] for r in runs]}
+            "runs_reference_us": [r["reference_us"] for r in runs], "startup_s": [r["startup_s"] for r in runs]}
 
 
 LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides, --sched, --compose):
@@ -221,7 +225,8 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     the machine's speed (here +-20 % from one run to the next, 2x over a day) falls on all
     cases alike. A case reports its median run's figures (by ``real_time_factor``, or
     ``on_time_fraction`` with ``--realtime``; a failed run counts as the worst), and
-    ``runs``: every run's headline figures, in order."""
+    ``runs``: every run's headline figures, in order, each with ``reference_us``, the
+    machine's speed measured just before it (:func:`reference_us`)."""
     import sys
     from pathlib import Path
 
@@ -235,14 +240,15 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
         for _ in range(repeat):
             for label, rt, pace, dur, overrides, sched, compose in LAUNCH_CASES:
                 bar.set_postfix_str(label)
+                ref = reference_us()
                 runs[label].append(_launch_figures(sc, rt, pace, dur, cfg.dir, overrides, sched=sched,
-                                                   compose=compose))
+                                                   compose=compose) | {"reference_us": ref})
                 bar.update(1)
     out = {}
     for label, rt, *_ in LAUNCH_CASES:
         out[label] = dict(_median_run(runs[label], "on_time_fraction" if rt else "real_time_factor"))
         out[label]["runs"] = [{k: r.get(k) for k in ("exit", "real_time_factor", "on_time_fraction",
-                                                     "wall_ms_per_tick")}
+                                                     "wall_ms_per_tick", "reference_us")}
                               | {"chain_cpu_ms_per_tick": (r.get("chain_cpu_ms_per_tick") or {}).get("process")}
                               for r in runs[label]]
     return out
