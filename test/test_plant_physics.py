@@ -206,11 +206,20 @@ def _sphere_ahead_of_wrist(cfg, gap, joint_velocities):
     return _scenario(contacts=[ob], initial={"joint_velocities": joint_velocities})
 
 
+def _coast(plant, ticks, counts=lambda c: True):
+    """Zero commands for ``ticks`` ticks: (states [q, nu] after each tick, the summed
+    force of the tick's last-step contacts that ``counts`` keeps [N, T])."""
+    states, forces = [], []
+    for _ in range(ticks):
+        plant.step_tick(ActuatorCommand.zero(7, 4))
+        states.append(np.r_[plant.q, plant.v])
+        forces.append(sum((c.force_world for c in plant.truth().contacts if counts(c)), np.zeros(3)))
+    return np.array(states), np.array(forces)
+
+
 def _runs_with_and_without_skip(cfg, sc, ticks=160, counts=lambda c: True):
-    """Zero commands for ``ticks`` ticks with the obstacle skip on, then off: per run
-    (states [q, nu] after each tick, the summed force of the tick's last-step contacts
-    that ``counts`` keeps [N, T], how many contact evaluations computed the obstacle
-    distances)."""
+    """:func:`_coast` with the obstacle skip on, then off: per run (states, forces, how
+    many contact evaluations computed the obstacle distances)."""
     runs = []
     for skip in (True, False):
         plant = make_plant(cfg, sc)
@@ -222,12 +231,7 @@ def _runs_with_and_without_skip(cfg, sc, ticks=160, counts=lambda c: True):
             _q.append(obstacles)
             return _ev(*a, obstacles=obstacles)
         plant.contacts.evaluate = counted
-        states, forces = [], []
-        for _ in range(ticks):
-            plant.step_tick(ActuatorCommand.zero(7, 4))
-            states.append(np.r_[plant.q, plant.v])
-            forces.append(sum((c.force_world for c in plant.truth().contacts if counts(c)), np.zeros(3)))
-        runs.append((np.array(states), np.array(forces), sum(queries)))
+        runs.append((*_coast(plant, ticks, counts), sum(queries)))
     return runs
 
 
@@ -337,12 +341,7 @@ def test_set_state_makes_the_obstacle_skip_look_again(cfg):
         plant.set_state(q=q)
         if stale:
             plant._clearance = clearance
-        states, forces = [], []
-        for _ in range(40):
-            plant.step_tick(ActuatorCommand.zero(7, 4))
-            states.append(np.r_[plant.q, plant.v])
-            forces.append(sum((c.force_world for c in plant.truth().contacts), np.zeros(3)))
-        runs.append((np.array(states), np.array(forces), clearance))
+        runs.append((*_coast(plant, 40), clearance))
     (s1, f1, c1), (s2, f2, _), (_, f3, _) = runs
     assert c1 is not None and c1 > 0.09               # the skip had stopped looking
     assert np.abs(f2[0]).max() > 5.0                  # the contact, at once
