@@ -235,10 +235,11 @@ class Plant:
             if a.shape != (size,) or not np.isfinite(a).all():
                 raise ValueError(f"Plant.set_state: {name} must be {size} finite values, got shape {a.shape}"
                                  + ("" if a.shape != (size,) else " with non-finite entries"))
-            quat_norm = float(np.sqrt(a[3:7] @ a[3:7])) if name == "q" else 1.0
-            if abs(quat_norm - 1.0) > 1e-6:
-                raise ValueError(f"Plant.set_state: quat_tb (q[3:7], x y z w) must be of unit norm, "
-                                 f"got |quat| = {quat_norm:.9g}")
+            if name == "q":
+                quat_norm = float(np.sqrt(a[3:7] @ a[3:7]))
+                if abs(quat_norm - 1.0) > 1e-6:
+                    raise ValueError(f"Plant.set_state: quat_tb (q[3:7], x y z w) must be of unit norm, "
+                                     f"got |quat| = {quat_norm:.9g}")
             new.append((at, a))
         for at, a in new:
             self._x[at:at + a.size] = a
