@@ -379,8 +379,29 @@ def bench_recorder(cfg: Config) -> dict:
             "lost": {t: k - got.get(t, 0) for t, k in sent.items() if k != got.get(t, 0)}}
 
 
-BENCHES = {"plant": bench_plant, "components": bench_components, "sim": bench_sim, "recorder": bench_recorder,
-           "launch": bench_launch}
+def bench_ticks(cfg: Config) -> dict:
+    """Where a `sim` tick's wall time goes, on the 12 s collision-handling scenario
+    (runner/tick_profile.py): per tick [us], each part of the tick on the main thread
+    (``groups``: ``Pipeline.begin``, ``finish``, the plant's ``begin_tick`` and ``truth``,
+    the next tick's noise draw, the loop's rest) and each stage inside them (``stages``),
+    with the part of each in compiled calls (numba kernels, pinocchio's functions, the
+    plant's compiled step: starting it, and waiting for it in ``plant_truth``) and the
+    Python around them; ``begin_stages_compiled_share``: the compiled part of the stages
+    a tick's command waits for at E >= 1 (sensors and filters, controller, allocator).
+    One untimed run, then one timed (its ``real_time_factor``; the untimed one's
+    beside it: the timers cost a few per cent)."""
+    from pathlib import Path
+
+    from .runner.tick_profile import compiled_share, profile_sim
+    from .scenario import load_scenario
+    out = profile_sim(cfg, load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml"))
+    del out["runs"]
+    out["begin_stages_compiled_share"] = compiled_share(out)
+    return out
+
+
+BENCHES = {"plant": bench_plant, "components": bench_components, "sim": bench_sim, "ticks": bench_ticks,
+           "recorder": bench_recorder, "launch": bench_launch}
 
 
 REPEATED = ("sim", "launch")     # benches whose figure is the median of ``repeat`` runs

@@ -294,7 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_analyze)
     p = sub.add_parser("bench", help="benchmarks; prints one JSON object")
     p.add_argument("component", nargs="?", default="all",
-                   help="plant, components, sim, recorder, launch or all (default)")
+                   help="plant, components, sim, ticks (where a sim tick's time goes), recorder, "
+                        "launch or all (default)")
     p.add_argument("--repeat", type=int, default=3, metavar="N",
                    help="runs per case of sim and launch, in rounds; the median is reported, "
                         "with every run (default 3)")

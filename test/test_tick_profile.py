@@ -1,0 +1,91 @@
+"""``spacebot bench ticks`` (runner/tick_profile.py): its timers change no value, are
+all taken out again, and account for the tick's time without counting any of it twice."""
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from numba.core.dispatcher import Dispatcher
+
+from spacebot.config import Config
+from spacebot.plant import native
+from spacebot.plant.plant import Plant
+from spacebot.runner import tick_profile as tp
+from spacebot.runner.pipeline import Pipeline
+from spacebot.runner.sim import load_run_scenario
+from spacebot.runner.stages import ObserverStage
+
+
+@pytest.fixture(scope="module")
+def profile():
+    cfg = Config(None)
+    sc = load_run_scenario(cfg, "config/scenarios/collision_handling.yaml")
+    return tp.profile_sim(cfg, sc, duration=3.5)     # (the alarm at ~3.0 s: the isolator's kernels too)
+
+
+def _originals():
+    from spacebot.observer import momentum_kernel
+    return {"Plant.truth": Plant.__dict__["truth"], "Pipeline.begin": Pipeline.__dict__["begin"],
+            "ObserverStage.step": ObserverStage.__dict__["step"],
+            "kernels": {n: v for n, v in vars(momentum_kernel).items() if isinstance(v, Dispatcher)},
+            "pin.crba": pin.crba, "sb_advance_wait": native._lib().sb_advance_wait}
+
+
+def test_the_timed_run_is_the_untimed_run_bit_for_bit(profile):
+    """Every series of the two runs' traces (truth, estimates, alarm, mode) is the same."""
+    untimed, timed = profile["runs"]
+    for f in dataclasses.fields(untimed.trace):
+        a, b = getattr(untimed.trace, f.name), getattr(timed.trace, f.name)
+        assert len(a) == len(b) == profile["ticks"], f.name
+        for x, y in zip(a, b):
+            if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+                assert np.array_equal(x, y, equal_nan=True), f.name
+            else:
+                assert x == y, f.name
+    assert any(timed.trace.alarm_active)      # (the run reaches the contact: the isolator ran)
+
+
+def test_every_timer_is_taken_out_after_the_run_and_after_an_error(profile):
+    before = _originals()
+    with pytest.raises(RuntimeError, match="inside"):
+        with tp.TickTimers():
+            assert Plant.__dict__["truth"] is not before["Plant.truth"]
+            assert not isinstance(pin.crba, type(before["pin.crba"]))
+            raise RuntimeError("inside")
+    after = _originals()
+    assert after["kernels"] and after["kernels"] == before["kernels"]
+    for key in before:
+        assert after[key] is before[key] or after[key] == before[key], key
+    assert type(after["pin.crba"]).__module__ == "Boost.Python"
+
+
+def test_the_parts_of_a_tick_add_up_without_double_counting(profile):
+    g, s = profile["groups"], profile["stages"]
+    # the groups are the main thread's calls one after another: their sum is the run's
+    # wall time, loop_rest (the remainder) is not negative
+    assert sum(v["wall_us"] for v in g.values()) == pytest.approx(profile["wall_us_per_tick"], rel=1e-9)
+    assert g["loop_rest"]["wall_us"] > 0
+    for part in list(g.values()) + list(s.values()):
+        assert 0.0 <= part["compiled_us"] <= part["wall_us"]
+        assert part["compiled_us"] == pytest.approx(sum(part[f"{k}_us"] for k in tp.COMPILED_KINDS))
+        assert part["python_us"] == pytest.approx(part["wall_us"] - part["compiled_us"])
+    # E = 1 (config/sim.yaml): begin holds the sensors, filters, controller and allocator;
+    # finish the detection branch; each stage once a tick
+    for group, stages in (("begin", ("sensors_filters", "controller", "allocator")),
+                          ("finish", ("observer", "isolator", "mode_switcher"))):
+        assert sum(s[n]["wall_us"] for n in stages) <= g[group]["wall_us"]
+        assert sum(s[n]["compiled_us"] for n in stages) <= g[group]["compiled_us"] + 1e-9
+        for n in stages:
+            assert s[n]["calls_per_tick"] == 1.0, n
+    # known compiled calls are seen where they are made: the observer's crba and Coriolis
+    # matrix (pinocchio), the plant's compiled step started in begin_tick and waited for
+    # in truth (native), the filters' kernels (numba)
+    assert s["observer"]["pinocchio_us"] > 0 and s["observer"]["compiled_calls_per_tick"] >= 2
+    assert g["plant_begin_tick"]["native_us"] > 0 and g["plant_truth"]["native_us"] > 0
+    assert s["sensors_filters"]["numba_us"] > 0
+    assert g["noise_draw"]["compiled_us"] == 0.0      # (numpy's generator: not a kernel of ours)
+    share = tp.compiled_share(profile)
+    assert 0.0 < share < 1.0
+    # the CPU the main thread used is at most its wall time; the process's at most two cores'
+    assert profile["main_thread_cpu_us_per_tick"] <= profile["wall_us_per_tick"] * 1.02
+    assert profile["process_cpu_us_per_tick"] <= 2 * profile["wall_us_per_tick"] * 1.02
