@@ -31,6 +31,17 @@ def _originals():
             "pin.crba": pin.crba, "sb_advance_wait": native._lib().sb_advance_wait}
 
 
+ORIGINALS = _originals()        # (at import: before any timed run of this module)
+
+
+def _timers_left():
+    """Every module global of spacebot's and pinocchio's that is still one of the timers."""
+    import sys
+    return [f"{m}.{n}" for m, mod in list(sys.modules.items())
+            if mod is not None and (m.startswith("spacebot") or m == "pinocchio")
+            for n, v in list(vars(mod).items()) if getattr(v, "__qualname__", "").startswith("TickTimers.")]
+
+
 def test_the_timed_run_is_the_untimed_run_bit_for_bit(profile):
     """Every series of the two runs' traces (truth, estimates, alarm, mode) is the same."""
     untimed, timed = profile["runs"]
@@ -46,17 +57,21 @@ def test_the_timed_run_is_the_untimed_run_bit_for_bit(profile):
 
 
 def test_every_timer_is_taken_out_after_the_run_and_after_an_error(profile):
-    before = _originals()
+    def same_as_at_import():
+        now = _originals()
+        assert now["kernels"] and now["kernels"] == ORIGINALS["kernels"]
+        for key in ORIGINALS:
+            assert now[key] is ORIGINALS[key] or now[key] == ORIGINALS[key], key
+        assert type(now["pin.crba"]).__module__ == "Boost.Python"
+        assert _timers_left() == []
+    same_as_at_import()                       # (after the fixture's timed run)
     with pytest.raises(RuntimeError, match="inside"):
         with tp.TickTimers():
-            assert Plant.__dict__["truth"] is not before["Plant.truth"]
-            assert not isinstance(pin.crba, type(before["pin.crba"]))
+            assert Plant.__dict__["truth"] is not ORIGINALS["Plant.truth"]
+            assert not isinstance(pin.crba, type(ORIGINALS["pin.crba"]))
+            assert _timers_left()
             raise RuntimeError("inside")
-    after = _originals()
-    assert after["kernels"] and after["kernels"] == before["kernels"]
-    for key in before:
-        assert after[key] is before[key] or after[key] == before[key], key
-    assert type(after["pin.crba"]).__module__ == "Boost.Python"
+    same_as_at_import()
 
 
 def test_the_parts_of_a_tick_add_up_without_double_counting(profile):

@@ -12,9 +12,10 @@ stages could take `sim` (README, Benchmarks).
 
 The timers are installed for the run and removed after it (:class:`TickTimers`), and
 change no value: the run's outputs are the same bit for bit (test/test_tick_profile.py).
-They cost ~0.4 us a timed call (~25 compiled calls and ~10 stages a tick), so the run
-is a few per cent slower than an untimed one; its ``real_time_factor`` is reported as
-timed. Compiled calls are timed where the Python code calls them: a numba kernel called
+They cost 0.4-0.8 us a timed call (measured on a small kernel; ~25 compiled calls and
+11 groups and stages a tick), ~5 % of a 0.43 ms tick, so the run is a few per cent
+slower than an untimed one; its ``real_time_factor`` is reported as timed, the untimed
+run's beside it. Compiled calls are timed where the Python code calls them: a numba kernel called
 from another counts in its caller's call, and pinocchio's methods on its objects
 (``SE3.act``, ``oMi[...]``) are not module functions, so they count as Python.
 """
@@ -25,8 +26,6 @@ import ctypes
 import sys
 import time
 from collections import defaultdict
-
-import numpy as np
 
 # the stages timed, as (class path, method, label): the outermost ("group") calls of a
 # tick on the main thread, then the stages inside them (graph order)
@@ -207,4 +206,4 @@ def compiled_share(report: dict, labels=("sensors_filters", "controller", "alloc
     E >= 1), in [0, 1]."""
     s = report["stages"]
     wall = sum(s[label]["wall_us"] for label in labels)
-    return float(np.divide(sum(s[label]["compiled_us"] for label in labels), wall)) if wall else 0.0
+    return sum(s[label]["compiled_us"] for label in labels) / wall if wall else 0.0
