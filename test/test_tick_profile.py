@@ -104,3 +104,21 @@ def test_the_parts_of_a_tick_add_up_without_double_counting(profile):
     # the CPU the main thread used is at most its wall time; the process's at most two cores'
     assert profile["main_thread_cpu_us_per_tick"] <= profile["wall_us_per_tick"] * 1.02
     assert profile["process_cpu_us_per_tick"] <= 2 * profile["wall_us_per_tick"] * 1.02
+    assert g["plant_step_tick"]["calls_per_tick"] == 0.0     # (the plant's ticks on its thread)
+
+
+def test_the_plant_in_line_puts_its_steps_in_its_own_group():
+    """``plant_in_background=False`` (``bench ticks``' ``plant_in_line``): the plant's
+    ticks run on the main thread, step_tick once a tick (none after the last sample), its
+    compiled steps in its native_us; nothing begins a tick in the background, nothing
+    waits for one."""
+    cfg = Config(None)
+    sc = load_run_scenario(cfg, "config/scenarios/collision_handling.yaml")
+    r = tp.profile_sim(cfg, sc, duration=1.0, plant_in_background=False)
+    g = r["groups"]
+    step = g["plant_step_tick"]
+    assert step["calls_per_tick"] * r["ticks"] == r["ticks"] - 1
+    assert 0.0 < step["native_us"] <= step["compiled_us"] <= step["wall_us"]
+    assert g["plant_begin_tick"]["calls_per_tick"] == 0.0
+    assert g["plant_truth"]["native_us"] == 0.0
+    assert _timers_left() == []

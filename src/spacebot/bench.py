@@ -389,14 +389,22 @@ def bench_ticks(cfg: Config) -> dict:
     Python around them; ``begin_stages_compiled_share``: the compiled part of the stages
     a tick's command waits for at E >= 1 (sensors and filters, controller, allocator).
     One untimed run, then one timed (its ``real_time_factor``; the untimed one's
-    beside it: the timers cost a few per cent)."""
+    beside it: the timers cost a few per cent). Then the same two with the plant's tick
+    in line (``plant_in_line``: its wall time per tick, and ``plant_step_tick``, whose
+    ``native_us`` is the plant's compiled steps a tick, ``python_us`` the Python of its
+    tick; at D = 0 the steps run beside the detection branch only)."""
     from pathlib import Path
 
     from .runner.tick_profile import compiled_share, profile_sim
     from .scenario import load_scenario
-    out = profile_sim(cfg, load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml"))
+    sc = load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
+    out = profile_sim(cfg, sc)
     del out["runs"]
     out["begin_stages_compiled_share"] = compiled_share(out)
+    inline = profile_sim(cfg, sc, plant_in_background=False)
+    out["plant_in_line"] = {"real_time_factor": inline["real_time_factor"],
+                            "wall_us_per_tick": inline["wall_us_per_tick"],
+                            "plant_step_tick": inline["groups"]["plant_step_tick"]}
     return out
 
 

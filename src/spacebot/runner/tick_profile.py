@@ -32,6 +32,9 @@ from collections import defaultdict
 GROUPS = (("runner.pipeline:Pipeline", "begin", "begin"),
           ("runner.pipeline:Pipeline", "finish", "finish"),
           ("plant.plant:Plant", "begin_tick", "plant_begin_tick"),
+          # (the plant's tick in line, Simulation.plant_in_background = False: its steps
+          # on the main thread, their compiled time this group's native_us)
+          ("plant.plant:Plant", "step_tick", "plant_step_tick"),
           ("plant.plant:Plant", "truth", "plant_truth"),
           ("runner.pipeline:Pipeline", "draw_ahead", "noise_draw"))
 STAGES = (("runner.pipeline:Pipeline", "estimate", "sensors_filters"),
@@ -177,17 +180,21 @@ class TickTimers:
                 "stages": {label: entry(label, self.wall[label]) for *_, label in STAGES}}
 
 
-def profile_sim(cfg, scenario, seed: int | None = None, duration: float | None = None) -> dict:
+def profile_sim(cfg, scenario, seed: int | None = None, duration: float | None = None,
+                plant_in_background: bool = True) -> dict:
     """A `sim` run of ``scenario`` untimed, then the same run timed: :meth:`TickTimers.report`
     of the timed one, both runs' real-time factors, and the timed run's main-thread and
     process CPU per tick [us] (the rest of the process's is the plant's worker thread: its
     steps, and its wait for the next). The untimed run goes first so that every kernel the
     timed one calls is loaded (compiled, or read from numba's cache) before the timers
-    stand in for the kernels' module globals. ``runs``: both runs' results (untimed, timed)."""
+    stand in for the kernels' module globals. ``runs``: both runs' results (untimed, timed).
+    ``plant_in_background`` False: the plant's ticks in line (``Simulation``), so that
+    ``plant_step_tick``'s ``native_us`` is what its compiled steps take a tick."""
     from .sim import Simulation
     runs, factors = [], []
     for timed in (False, True):
         sim = Simulation(cfg, scenario, seed, duration)
+        sim.plant_in_background = plant_in_background
         ticks = sim.time.n_ticks(sim.duration) + 1
         with TickTimers() if timed else contextlib.nullcontext() as timers:
             w0, m0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
