@@ -68,13 +68,14 @@ class Simulation:
     At each tick the plant steps on the tick's command while the detection branch
     (observer, isolator, mode switcher) runs, its compiled steps on their own thread, as
     the plant and observer nodes run side by side (Pipeline.begin, Plant.begin_tick):
-    the same values as one stage after the other, ~7 % less wall time on 2 cores (README,
-    Benchmarks). With an actuation delay (``time.actuation_delay_ticks`` = D >= 1) the
+    the same values as one stage after the other, in less wall time on 2 cores (~7 % when
+    it came in session 26; 1.20x in session 47, with the next tick's noise drawn meanwhile:
+    README, Benchmarks). With an actuation delay (``time.actuation_delay_ticks`` = D >= 1) the
     coming tick's command is t_{k-D}'s, known before the tick's stages run: the plant
     then steps while all of them run.
     ``plant_in_background = False`` steps it after the tick instead (a process pool's
     runs, which have every core busy already; ``bench components``, which times the
-    plant's tick alone).
+    plant's tick alone; ``bench ticks``' ``plant_in_line``).
     """
 
     plant_in_background = True

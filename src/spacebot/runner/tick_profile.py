@@ -15,9 +15,9 @@ change no value: the run's outputs are the same bit for bit (test/test_tick_prof
 They cost 0.4-0.8 us a timed call (measured on a small kernel; ~25 compiled calls and
 11 groups and stages a tick), ~5 % of a 0.43 ms tick, so the run is a few per cent
 slower than an untimed one; its ``real_time_factor`` is reported as timed, the untimed
-run's beside it. Compiled calls are timed where the Python code calls them: a numba kernel called
-from another counts in its caller's call, and pinocchio's methods on its objects
-(``SE3.act``, ``oMi[...]``) are not module functions, so they count as Python.
+run's beside it. Compiled calls are timed where the Python code calls them: a numba
+kernel called from another counts in its caller's call, and pinocchio's methods on its
+objects (``SE3.act``, ``oMi[...]``) are not module functions, so they count as Python.
 """
 from __future__ import annotations
 
@@ -162,7 +162,8 @@ class TickTimers:
         """Per tick [us]: each group's and stage's wall time, the part of it in compiled
         calls (by kind), and their calls per tick; ``loop_rest``: the main thread's time
         outside every group (the loop's own bookkeeping: the metrics trace, the estimated
-        contact point placed with the true kinematics)."""
+        contact point placed with the true kinematics; and the run's set-up and its final
+        metrics, once a run)."""
         us = 1e6 / ticks
 
         def entry(label: str, wall: float) -> dict:
