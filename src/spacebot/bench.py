@@ -26,6 +26,13 @@ def _timeit(fn, repeats: int) -> list[float]:
     return out
 
 
+def _collision_scenario(cfg: Config):
+    """The 12 s collision-handling scenario of ``cfg``'s directory, the one ``sim``,
+    ``ticks`` and ``launch`` run (a Path)."""
+    from pathlib import Path
+    return Path(cfg.dir) / "scenarios" / "collision_handling.yaml"
+
+
 def bench_plant(cfg: Config, seconds: float = 2.0, repeats: int = 3) -> dict:
     """Plant alone (RK4 at plant_rate, VSCMG servos, idle thrusters, no contact), driven
     like free_floating.yaml; plus the same with one thruster pair firing at 50 % duty."""
@@ -160,12 +167,10 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     ``runs_reference_us``: the machine's speed (:func:`reference_us`) measured just before
     each run, in the order of ``runs``: the figure a run is to be read against, as the
     machine's speed drifts between runs (here 16-26 us within minutes)."""
-    from pathlib import Path
-
     from .runner.sim import Simulation
     from .scenario import load_scenario
     _check_repeat(repeat)
-    sc = load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
+    sc = load_scenario(_collision_scenario(cfg))
     runs = []
     for _ in range(repeat):
         ref = reference_us()
@@ -228,11 +233,10 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     ``runs``: every run's headline figures, in order, each with ``reference_us``, the
     machine's speed measured just before it (:func:`reference_us`)."""
     import sys
-    from pathlib import Path
 
     from tqdm import tqdm
     _check_repeat(repeat)
-    sc = str(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
+    sc = str(_collision_scenario(cfg))
     runs: dict[str, list[dict]] = {case[0]: [] for case in LAUNCH_CASES}
     # (a progress bar on a terminal: the bench takes minutes)
     with tqdm(total=repeat * len(LAUNCH_CASES), desc="bench launch", unit="run", leave=False,
@@ -390,19 +394,20 @@ def bench_ticks(cfg: Config) -> dict:
     a tick's command waits for at E >= 1 (sensors and filters, controller, allocator).
     One untimed run, then one timed (its ``real_time_factor``; the untimed one's
     beside it: the timers cost a few per cent). Then the same two with the plant's tick
-    in line (``plant_in_line``: its wall time per tick, and ``plant_step_tick``, whose
+    in line (``plant_in_line``: both runs' real-time factors, so that the two untimed
+    ones compare the plant on its thread with the plant in line; the timed run's wall
+    time per tick, and ``plant_step_tick``, whose
     ``native_us`` is the plant's compiled steps a tick, ``python_us`` the Python of its
     tick; at D = 0 the steps run beside the detection branch only)."""
-    from pathlib import Path
-
     from .runner.tick_profile import compiled_share, profile_sim
     from .scenario import load_scenario
-    sc = load_scenario(Path(cfg.dir) / "scenarios" / "collision_handling.yaml")
+    sc = load_scenario(_collision_scenario(cfg))
     out = profile_sim(cfg, sc)
     del out["runs"]
     out["begin_stages_compiled_share"] = compiled_share(out)
     inline = profile_sim(cfg, sc, plant_in_background=False)
     out["plant_in_line"] = {"real_time_factor": inline["real_time_factor"],
+                            "untimed_real_time_factor": inline["untimed_real_time_factor"],
                             "wall_us_per_tick": inline["wall_us_per_tick"],
                             "plant_step_tick": inline["groups"]["plant_step_tick"]}
     return out
