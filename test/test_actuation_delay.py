@@ -2,6 +2,7 @@
 [t_{k+D}, t_{k+D+1}], in the plant and in the observer's commanded-thrust model alike."""
 from __future__ import annotations
 
+import os
 import shutil
 import time
 import types
@@ -106,7 +107,8 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
     def fake(sc, rt, pace, dur, config_dir, overrides, sched, compose):
         runs.append((rt, pace, dur, overrides, config_dir, sched, compose))
         f = next(factors)
-        return {"exit": 0, "real_time_factor": None if rt else f, "on_time_fraction": f if rt else None}
+        return {"exit": 0, "real_time_factor": None if rt else f, "on_time_fraction": f if rt else None,
+                "steal_share": len(runs) / 1000}
     refs = iter(range(100, 200))           # the machine's speed, measured before each run
     monkeypatch.setattr(bench, "_launch_figures", fake)
     monkeypatch.setattr(bench, "reference_us", lambda: next(refs))
@@ -115,6 +117,8 @@ def test_bench_launch_runs_its_delayed_cases_with_one_and_two_ticks(monkeypatch,
     n_cases = len(bench.LAUNCH_CASES)
     for i, case in enumerate(bench.LAUNCH_CASES):
         assert [r["reference_us"] for r in out[case[0]]["runs"]] == [100 + i, 100 + n_cases + i]
+        # ... and the host's steal over it, from its launch.json
+        assert [r["steal_share"] for r in out[case[0]]["runs"]] == [(1 + i) / 1000, (1 + n_cases + i) / 1000]
     assert list(out) == ["lockstep", "realtime", "realtime_pace_0.1", "realtime_delay_1", "lockstep_delay_1",
                          "lockstep_delay_2", "lockstep_escape_0", "lockstep_none", "lockstep_fifo",
                          "realtime_fifo", "realtime_delay_1_fifo", "lockstep_composed", "realtime_composed",
@@ -155,6 +159,7 @@ def test_bench_sim_pairs_each_run_with_the_machine_speed_before_it(monkeypatch):
     run's build, and ``runs_reference_us`` lists them in the order of ``runs``, so a
     run's factor is read against the speed of its own minute, not the bench's start."""
     import spacebot.bench as bench
+    import spacebot.runner.host as host
     import spacebot.runner.sim as sim_mod
     events = []
     walls = iter([0.2, 0.1, 0.4])            # each run's wall time [s]: the median run is the first
@@ -173,14 +178,54 @@ def test_bench_sim_pairs_each_run_with_the_machine_speed_before_it(monkeypatch):
     def ref():
         events.append("ref")
         return next(refs)
+    stolen = iter([100.0, 100.3, 200.0, 200.0, 300.0, 300.8])   # steal_s before and after each run [s]
+
+    def steal():
+        events.append("steal")
+        return next(stolen)
     monkeypatch.setattr(sim_mod, "Simulation", FakeSim)
     monkeypatch.setattr(bench, "reference_us", ref)
+    monkeypatch.setattr(host, "steal_s", steal)
     out = bench.bench_sim(Config(REPO / "config"), repeat=3)
-    assert events == ["ref", "build", "run"] * 3
+    # the steal is read around the run alone, not the build nor the reference loop
+    assert events == ["ref", "build", "steal", "run", "steal"] * 3
     assert out["runs_reference_us"] == [21.0, 16.0, 25.0]
     f = out["runs"]
     assert f[1] > f[0] > f[2]
     assert out["real_time_factor"] == f[0] and out["reference_us"] == 21.0     # the median run's
+    # the stolen seconds over the run's wall time on every CPU
+    walls = [12.0 / x for x in f]
+    cpus = os.cpu_count()
+    assert out["runs_steal_share"] == pytest.approx([0.3 / (walls[0] * cpus), 0.0, 0.8 / (walls[2] * cpus)],
+                                                    rel=1e-3)
+    assert out["steal_share"] == out["runs_steal_share"][0]
+
+
+def test_steal_s_reads_the_cpu_line_of_proc_stat(monkeypatch, tmp_path):
+    """``steal_s`` (runner/host.py): /proc/stat's summed ``cpu`` line, its 8th value
+    (steal) in USER_HZ ticks, as seconds; None, not an error, where the file or the field
+    is missing, and a StealMeter then has no share to give."""
+    import spacebot.runner.host as host
+    stat = tmp_path / "stat"
+    stat.write_text("cpu  5075856 821574 760905 7750464 16797 0 11315 186187 0 0\n"
+                    "cpu0 2537928 410787 380452 3875232 8398 0 5657 93093 0 0\n")
+    monkeypatch.setattr(host, "PROC_STAT", str(stat))
+    assert host.steal_s() == 186187 / os.sysconf("SC_CLK_TCK")
+    with host.StealMeter() as m:
+        pass
+    assert m.share == 0.0
+    for text in ("cpu  5075856 821574 760905 7750464\n", "intr 1 2 3 4 5 6 7 8 9\n", ""):
+        stat.write_text(text)
+        assert host.steal_s() is None
+    monkeypatch.setattr(host, "PROC_STAT", str(tmp_path / "missing"))
+    assert host.steal_s() is None
+    with host.StealMeter() as m:
+        pass
+    assert m.share is None
+    # the share: stolen seconds over wall seconds x CPUs, none without both readings
+    cpus = os.cpu_count()
+    assert host.steal_share(10.0, 10.5, 2.0) == pytest.approx(0.25 / cpus)
+    assert host.steal_share(None, 10.5, 2.0) is None and host.steal_share(10.0, 10.5, 0.0) is None
 
 
 def test_bench_median_run_ranks_failed_runs_lowest():

@@ -311,6 +311,8 @@ def test_cpu_per_tick_is_reported_per_node(bags):
         assert c["ticks"] == (360 if name == "plant" else 361), (name, c)
         assert 0 < c["core"] <= c["tick"] <= c["main_thread"] <= c["process"], (name, c)
         assert c["main_thread"] <= s["wall_ms_per_tick"], (name, c, s["wall_ms_per_tick"])
+    # the hypervisor's steal over the run: a share of the CPUs' time (None without /proc/stat)
+    assert s["steal_share"] is None or 0.0 <= s["steal_share"] < 1.0, s["steal_share"]
 
 
 def test_launch_bag_metrics(bags):

@@ -14,6 +14,7 @@ import numpy as np
 from .config import Config
 from .model.robot import load_robot
 from .plant.plant import ActuatorCommand, Plant, PlantParams
+from .runner.host import StealMeter
 from .scenario import parse_scenario
 
 
@@ -166,7 +167,9 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
     the detection branch: ``Simulation``), so ``cpu_s / wall_s`` is the cores it kept busy.
     ``runs_reference_us``: the machine's speed (:func:`reference_us`) measured just before
     each run, in the order of ``runs``: the figure a run is to be read against, as the
-    machine's speed drifts between runs (here 16-26 us within minutes)."""
+    machine's speed drifts between runs (here 16-26 us within minutes).
+    ``runs_steal_share``: the share of the machine's CPU time the hypervisor took during
+    each run (runner/host.py), the other thing a slow run is to be read against."""
     from .runner.sim import Simulation
     from .scenario import load_scenario
     _check_repeat(repeat)
@@ -176,14 +179,16 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
         ref = reference_us()
         t0 = time.perf_counter()
         sim = Simulation(cfg, sc)
-        t1, c1 = time.perf_counter(), time.process_time()
-        m = sim.run().metrics
-        wall, cpu = time.perf_counter() - t1, time.process_time() - c1
+        with StealMeter() as stolen:
+            t1, c1 = time.perf_counter(), time.process_time()
+            m = sim.run().metrics
+            wall, cpu = time.perf_counter() - t1, time.process_time() - c1
         runs.append({"wall_s": wall, "cpu_s": cpu, "startup_s": t1 - t0, "real_time_factor": sc.duration / wall,
-                     "detected": m["detected"], "reference_us": ref})
+                     "detected": m["detected"], "reference_us": ref, "steal_share": stolen.share})
     med = _median_run(runs, "real_time_factor")
     return {"simulated_s": sc.duration, **med, "runs": [r["real_time_factor"] for r in runs],
-            "runs_reference_us": [r["reference_us"] for r in runs], "startup_s": [r["startup_s"] for r in runs]}
+            "runs_reference_us": [r["reference_us"] for r in runs],
+            "runs_steal_share": [r["steal_share"] for r in runs], "startup_s": [r["startup_s"] for r in runs]}
 
 
 LAUNCH_CASES = (  # (label, realtime, pace, duration, --set overrides, --sched, --compose):
@@ -231,7 +236,9 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     cases alike. A case reports its median run's figures (by ``real_time_factor``, or
     ``on_time_fraction`` with ``--realtime``; a failed run counts as the worst), and
     ``runs``: every run's headline figures, in order, each with ``reference_us``, the
-    machine's speed measured just before it (:func:`reference_us`)."""
+    machine's speed measured just before it (:func:`reference_us`), and ``steal_share``,
+    the share of the machine's CPU time the hypervisor took during it (launch.json's,
+    over the run: runner/host.py)."""
     import sys
 
     from tqdm import tqdm
@@ -252,7 +259,7 @@ def bench_launch(cfg: Config, repeat: int = 3) -> dict:
     for label, rt, *_ in LAUNCH_CASES:
         out[label] = dict(_median_run(runs[label], "on_time_fraction" if rt else "real_time_factor"))
         out[label]["runs"] = [{k: r.get(k) for k in ("exit", "real_time_factor", "on_time_fraction",
-                                                     "wall_ms_per_tick", "reference_us")}
+                                                     "wall_ms_per_tick", "reference_us", "steal_share")}
                               | {"chain_cpu_ms_per_tick": (r.get("chain_cpu_ms_per_tick") or {}).get("process")}
                               for r in runs[label]]
     return out
@@ -291,6 +298,8 @@ def _launch_figures(sc: str, rt: bool, pace: float, dur, config_dir, overrides=(
     return {"exit": rc, "real_time_factor": s["real_time_factor"], "run_wall_s": s["run_wall_time_s"],
             "sched": s.get("sched"), "processes": len(s.get("processes") or {}) or None,
             "on_time_fraction": s.get("on_time_fraction"),
+            # the hypervisor's share of the CPUs' time over the run (runner/host.py)
+            "steal_share": s.get("steal_share"),
             "late_ticks": {n: v.get("late_ticks", v.get("deadline_misses")) for n, v in dl.items()},
             # ticks each node had done, and skipped, at its last /diagnostics (once per
             # 200-tick block and at the final tick): in --realtime, how much of the plant's
@@ -398,18 +407,24 @@ def bench_ticks(cfg: Config) -> dict:
     ones compare the plant on its thread with the plant in line; the timed run's wall
     time per tick, and ``plant_step_tick``, whose
     ``native_us`` is the plant's compiled steps a tick, ``python_us`` the Python of its
-    tick; at D = 0 the steps run beside the detection branch only)."""
+    tick; at D = 0 the steps run beside the detection branch only). ``steal_share``
+    (and ``plant_in_line``'s): the hypervisor's share of the machine's CPU time over
+    each pair of runs (runner/host.py)."""
     from .runner.tick_profile import compiled_share, profile_sim
     from .scenario import load_scenario
     sc = load_scenario(_collision_scenario(cfg))
-    out = profile_sim(cfg, sc)
+    with StealMeter() as stolen:
+        out = profile_sim(cfg, sc)
     del out["runs"]
+    out["steal_share"] = stolen.share
     out["begin_stages_compiled_share"] = compiled_share(out)
-    inline = profile_sim(cfg, sc, plant_in_background=False)
+    with StealMeter() as stolen:
+        inline = profile_sim(cfg, sc, plant_in_background=False)
     out["plant_in_line"] = {"real_time_factor": inline["real_time_factor"],
                             "untimed_real_time_factor": inline["untimed_real_time_factor"],
                             "wall_us_per_tick": inline["wall_us_per_tick"],
-                            "plant_step_tick": inline["groups"]["plant_step_tick"]}
+                            "plant_step_tick": inline["groups"]["plant_step_tick"],
+                            "steal_share": stolen.share}
     return out
 
 
@@ -468,7 +483,9 @@ def check_targets(result: dict) -> list[dict]:
 
 def run_bench(component: str = "all", config_dir=None, repeat: int = 3) -> dict:
     """The benchmarks named (``all``: every one), as one dict; ``repeat``: runs per case of
-    ``sim`` and ``launch`` (their median reported, with every run)."""
+    ``sim`` and ``launch`` (their median reported, with every run). ``machine``: the CPUs,
+    the machine's speed before and after (``reference_us``), and the hypervisor's share of
+    its CPU time over the benches (``steal_share``, runner/host.py)."""
     _check_repeat(repeat)            # (before any bench runs)
     cfg = Config(config_dir)
     names = list(BENCHES) if component in (None, "all") else [component]
@@ -481,8 +498,10 @@ def run_bench(component: str = "all", config_dir=None, repeat: int = 3) -> dict:
                "processor": platform.processor() or platform.machine(),
                "reference_us": {"start": reference_us()}}
     result = {"machine": machine}
-    for n in names:
-        result[n] = BENCHES[n](cfg, repeat=repeat) if n in REPEATED else BENCHES[n](cfg)
+    with StealMeter() as stolen:        # (the host's share over the whole bench)
+        for n in names:
+            result[n] = BENCHES[n](cfg, repeat=repeat) if n in REPEATED else BENCHES[n](cfg)
     machine["reference_us"]["end"] = reference_us()
+    machine["steal_share"] = stolen.share
     result["targets"] = check_targets(result)
     return result

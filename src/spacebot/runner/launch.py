@@ -30,6 +30,7 @@ from ..nodes.registry import GRAPH, check_group
 from ..scenario import load_scenario
 from ..timing import TimeParams
 from ..topics import CONSUMERS
+from .host import steal_s, steal_share
 from .sim import git_commit, parameters_metadata
 
 _RUN_DIR = [Path(".")]
@@ -491,6 +492,11 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
                    for n in stats.get("cpu_end", {})
                    if run_wall > 0 and stats["cpu_end"][n] is not None
                    and stats["cpu_start"].get(n) is not None},
+               # the share of the machine's CPU time (wall time x CPUs) over the run that
+               # the hypervisor took for other work (steal; runner/host.py), None where
+               # the kernel does not count it: a slow or late run with a large share was
+               # starved by the host, not by the nodes
+               "steal_share": steal_share(stats.get("steal_start"), stats.get("steal_end"), run_wall),
                # where each node's CPU goes per tick it served [ms] (nodes.common.TickCpu:
                # core, tick, main_thread, process), from its stats file; and the run's wall
                # time per tick: in lock-step about the sum of the chain's main_thread
@@ -519,10 +525,12 @@ def _launch(scenario, seed, record, metrics, duration, realtime, config_dir, run
     if realtime and summary["deadlines"]:
         late = ", ".join(f"{n} {int(d.get('late_ticks', d.get('deadline_misses', 0)))}"
                          for n, d in sorted(summary["deadlines"].items()))
-        frac = summary["on_time_fraction"]
-        print(f"spacebot launch: realtime: {100 * frac:.1f} % of plant ticks had their command in time; "
-              f"late ticks per node: {late}" if frac is not None else f"late ticks per node: {late}",
-              file=sys.stderr)
+        frac, stolen = summary["on_time_fraction"], summary["steal_share"]
+        msg = (f"spacebot launch: realtime: {100 * frac:.1f} % of plant ticks had their command in time; "
+               f"late ticks per node: {late}" if frac is not None else f"late ticks per node: {late}")
+        if stolen:          # (deadlines the host, not the nodes, made them miss)
+            msg += f"; the host took {100 * stolen:.1f} % of the CPUs' time (steal)"
+        print(msg, file=sys.stderr)
     if metrics and rc == 0:
         from ..bag.analyze import metrics_from_bag
         m = metrics_from_bag(record, cfg, wall_time=run_wall if run_wall > 0 else wall)
@@ -758,6 +766,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
         rclpy.spin_until_future_complete(node, fut, timeout_sec=20.0)
         stats["t_start"] = time.perf_counter()
         stats["cpu_start"] = {n: _cpu_s(p.pid) for n, p in procs.items()}
+        stats["steal_start"] = steal_s()
         plant = procs[stats["plant_process"]]
         last_t, last_change = -1.0, time.monotonic()
         while plant.poll() is None:
@@ -775,6 +784,7 @@ def _wait_and_start(procs, names, recording, time_p: TimeParams, duration: float
                     raise LaunchError(f"{_who(n)} died (code {p.returncode}) at t = {state['t']:.3f} s")
         stats["t_end"] = time.perf_counter()
         stats["cpu_end"] = {n: _cpu_s(p.pid) for n, p in procs.items()}
+        stats["steal_end"] = steal_s()
         stats["sim_s"] = state["t"]
         if realtime:
             # the plant did not wait for the chain: give the nodes behind it up to 10 s to
