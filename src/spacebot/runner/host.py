@@ -44,10 +44,10 @@ class StealMeter:
     ``m.share`` (None inside the block, and where there is no steal figure). At 10 ms a
     count, a share over a 1 s interval on 2 CPUs is known to 0.5 %.
 
-    Session 48, 12 s ``sim`` runs: runs of 3.6-5.2x lost a quarter to a third of the two
-    CPUs' time (1.2-2.5 s of 2.3-3.3 s wall), runs of 9-12x under 2 %; the bench's own runs
-    of 8.0-9.8x lost 1-2 % (their slowness a slow phase of each core: ``reference_us``
-    18-29)."""
+    Session 48, 34 untimed 12 s ``sim`` runs of collision handling: every run under 7x
+    lost 13-37 % of the two CPUs' time (3.6x: 2.46 s of 3.33 s wall x 2), every run over
+    9x under 6 %; the bench's own runs of 8.0-9.8x lost 0.7-2.3 % (their slowness a slow
+    phase of each core: ``reference_us`` 18-29)."""
 
     def __enter__(self) -> "StealMeter":
         self.share = None
