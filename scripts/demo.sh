@@ -23,6 +23,8 @@ sed 's/^/[demo] /' "$run/analysis/summary.txt"
 .venv/bin/python - "$run" <<'PY'
 import json, sys
 L = json.load(open(f"{sys.argv[1]}/launch/launch.json"))
-print(f"[demo] node suite: {L['sim_time_s']:.1f} s simulated in {L['run_wall_time_s']:.1f} s (lock-step)")
+stolen = L.get("steal_share")     # the host's share of the CPUs' time over the run (runner/host.py)
+print(f"[demo] node suite: {L['sim_time_s']:.1f} s simulated in {L['run_wall_time_s']:.1f} s (lock-step)"
+      + (f"; the host took {100 * stolen:.1f} % of the CPUs' time (steal)" if stolen else ""))
 PY
 echo "[demo] bags, metrics, per-node logs in $run/"
