@@ -159,7 +159,6 @@ def test_bench_sim_pairs_each_run_with_the_machine_speed_before_it(monkeypatch):
     run's build, and ``runs_reference_us`` lists them in the order of ``runs``, so a
     run's factor is read against the speed of its own minute, not the bench's start."""
     import spacebot.bench as bench
-    import spacebot.runner.host as host
     import spacebot.runner.sim as sim_mod
     events = []
     walls = iter([0.2, 0.1, 0.4])            # each run's wall time [s]: the median run is the first
@@ -185,7 +184,7 @@ def test_bench_sim_pairs_each_run_with_the_machine_speed_before_it(monkeypatch):
         return next(stolen)
     monkeypatch.setattr(sim_mod, "Simulation", FakeSim)
     monkeypatch.setattr(bench, "reference_us", ref)
-    monkeypatch.setattr(host, "steal_s", steal)
+    monkeypatch.setattr(bench, "steal_s", steal)
     out = bench.bench_sim(Config(REPO / "config"), repeat=3)
     # the steal is read around the run alone, not the build nor the reference loop
     assert events == ["ref", "build", "steal", "run", "steal"] * 3
@@ -197,7 +196,7 @@ def test_bench_sim_pairs_each_run_with_the_machine_speed_before_it(monkeypatch):
     walls = [12.0 / x for x in f]
     cpus = os.cpu_count()
     assert out["runs_steal_share"] == pytest.approx([0.3 / (walls[0] * cpus), 0.0, 0.8 / (walls[2] * cpus)],
-                                                    rel=1e-3)
+                                                    rel=1e-9)
     assert out["steal_share"] == out["runs_steal_share"][0]
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from .config import Config
 from .model.robot import load_robot
 from .plant.plant import ActuatorCommand, Plant, PlantParams
-from .runner.host import StealMeter
+from .runner.host import StealMeter, steal_s, steal_share
 from .scenario import parse_scenario
 
 
@@ -179,12 +179,11 @@ def bench_sim(cfg: Config, repeat: int = 3) -> dict:
         ref = reference_us()
         t0 = time.perf_counter()
         sim = Simulation(cfg, sc)
-        with StealMeter() as stolen:
-            t1, c1 = time.perf_counter(), time.process_time()
-            m = sim.run().metrics
-            wall, cpu = time.perf_counter() - t1, time.process_time() - c1
+        s1, t1, c1 = steal_s(), time.perf_counter(), time.process_time()
+        m = sim.run().metrics
+        wall, cpu = time.perf_counter() - t1, time.process_time() - c1
         runs.append({"wall_s": wall, "cpu_s": cpu, "startup_s": t1 - t0, "real_time_factor": sc.duration / wall,
-                     "detected": m["detected"], "reference_us": ref, "steal_share": stolen.share})
+                     "detected": m["detected"], "reference_us": ref, "steal_share": steal_share(s1, steal_s(), wall)})
     med = _median_run(runs, "real_time_factor")
     return {"simulated_s": sc.duration, **med, "runs": [r["real_time_factor"] for r in runs],
             "runs_reference_us": [r["reference_us"] for r in runs],
